@@ -1,0 +1,31 @@
+# Two commands: `make run` (end-to-end quickstart) and `make test`. Both self-install into .venv.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-stamp
+
+.PHONY: run test test-slow clean install
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/segdrop validate configs/quickstart.yaml
+	$(BIN)/segdrop run configs/quickstart.yaml --runs-dir runs
+	$(BIN)/segdrop status runs/quickstart
+	@echo "outputs: runs/quickstart/<case_id>/seed-<k>.nc"
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -q -m slow
+
+clean:
+	rm -rf runs/*/ build *.egg-info .pytest_cache
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -1,0 +1,19 @@
+"""segdrop: Oseen-dynamics simulator and sweep runner for falling suspension droplets.
+
+Public API: ``load_sweep`` (validate a sweep file), ``expand`` (cases), ``simulate`` (one case
+and seed → xarray.Dataset).
+"""
+__version__ = "0.1.0"
+
+from .config import load_sweep  # noqa: E402
+from .cases import expand  # noqa: E402
+
+
+def simulate(case, seed: int = 0, numerics=None):
+    """Run one case and seed in memory; returns an ``xarray.Dataset`` laid out like the files."""
+    from .runner import simulate as _simulate
+
+    return _simulate(case, seed, numerics)
+
+
+__all__ = ["__version__", "load_sweep", "expand", "simulate"]

@@ -1,0 +1,125 @@
+"""Sweep expansion: a Sweep → resolved cases (each with a stable case_id) × seeds.
+
+``case_id`` is the first 12 hex digits of SHA-256 over the canonical JSON (sorted keys, no
+whitespace, floats in repr form) of ``{"case": <resolved Case>, "numerics": <resolved
+Numerics>}``: every parameter that changes the result, and nothing else (not the sweep name,
+not the seed list, not the package version — that is stored beside it in every file).
+
+``population_key`` hashes only what decides the random draws (N0, eps, population, alpha,
+sigma, bins, initial): cases differing only in Re_d, chi, beta, buoyancy, dynamics,
+interaction or numerics get the *same* initial state for the same seed (common random numbers,
+so a sweep over those compares like with like).
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from .config import Case, Numerics, Sweep
+from .errors import ConfigError
+
+
+def canonical_json(data: Any) -> str:
+    """Deterministic JSON text: sorted keys, compact, repr floats (round-trips exactly)."""
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
+
+
+def short_hash(data: Any, digits: int = 12) -> str:
+    return hashlib.sha256(canonical_json(data).encode()).hexdigest()[:digits]
+
+
+@dataclass(frozen=True)
+class ResolvedCase:
+    """One point of a sweep: validated Case and Numerics plus the values that were swept."""
+
+    case: Case
+    numerics: Numerics
+    swept: tuple[tuple[str, Any], ...]
+
+    @property
+    def resolved(self) -> dict:
+        return {"case": self.case.model_dump(mode="json"), "numerics": self.numerics.model_dump(mode="json")}
+
+    @property
+    def case_id(self) -> str:
+        return short_hash(self.resolved)
+
+    @property
+    def population_key(self) -> str:
+        c = self.case
+        key = {"N0": c.N0, "eps": c.eps, "population": c.resolved_population, "alpha": c.alpha,
+               "sigma": c.sigma, "bins": c.bins,
+               "initial": None if c.initial is None else c.initial.model_dump(mode="json")}
+        return short_hash(key, digits=32)
+
+    def seed_sequence(self, seed: int) -> np.random.SeedSequence:
+        """The per-(case, seed) RNG seed: independent of process, order and thread count."""
+        words = [int(self.population_key[k:k + 8], 16) for k in range(0, 32, 8)]
+        return np.random.SeedSequence([int(seed), *words])
+
+    @property
+    def label(self) -> str:
+        return ", ".join(f"{k}={v}" for k, v in self.swept) or "base"
+
+
+@dataclass(frozen=True)
+class Job:
+    """A (case, seed) pair: the unit of work the runner executes."""
+
+    case: ResolvedCase
+    seed: int
+
+    @property
+    def key(self) -> str:
+        return f"{self.case.case_id}/seed-{self.seed}"
+
+
+def expand(sweep: Sweep) -> list[ResolvedCase]:
+    """Cartesian product over sweep keys, with each ``zip`` group varied together; validated."""
+    zipped = {k for group in sweep.zip for k in group}
+    axes: list[list[tuple[tuple[str, Any], ...]]] = []
+    for group in sweep.zip:
+        axes.append([tuple(zip(group, values)) for values in zip(*(sweep.sweep[k] for k in group))])
+    for key, values in sweep.sweep.items():
+        if key not in zipped:
+            axes.append([((key, v),) for v in values])
+    base_case = sweep.case.model_dump()
+    base_numerics = sweep.numerics.model_dump()
+    cases: list[ResolvedCase] = []
+    seen: set[str] = set()
+    for combo in itertools.product(*axes) if axes else [()]:
+        swept = tuple(item for part in combo for item in part)
+        case_data = dict(base_case)
+        numerics_data = dict(base_numerics)
+        for key, value in swept:
+            if key.startswith("numerics."):
+                numerics_data[key.removeprefix("numerics.")] = value
+            else:
+                case_data[key] = value
+        label = ", ".join(f"{k}={v!r}" for k, v in swept)
+        try:
+            case = Case.model_validate(case_data)
+            numerics = Numerics.model_validate(numerics_data)
+        except ValidationError as exc:
+            error = exc.errors(include_url=False)[0]
+            loc = ".".join(str(p) for p in error["loc"])
+            msg = error["msg"].removeprefix("Value error, ")
+            where = f"{loc}: " if loc else ""
+            raise ConfigError(f"sweep: case {label}: {where}{msg}") from None
+        resolved = ResolvedCase(case=case, numerics=numerics, swept=swept)
+        if resolved.case_id in seen:
+            raise ConfigError(f"sweep: case {label} duplicates an earlier case (same resolved parameters)")
+        seen.add(resolved.case_id)
+        cases.append(resolved)
+    return cases
+
+
+def jobs(sweep: Sweep) -> list[Job]:
+    """Every case × seed, in sweep order then seed order."""
+    return [Job(case, seed) for case in expand(sweep) for seed in sweep.seed_list]

@@ -1,0 +1,129 @@
+"""The Typer app: parses arguments, calls the library, maps errors to exit codes. No physics.
+
+Exit codes: 0 all good, 1 some jobs failed, 2 bad input (one line on stderr, no traceback,
+nothing written), 130 interrupted.
+"""
+from __future__ import annotations
+
+import hashlib
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from .cases import canonical_json, expand, jobs
+from .config import load_sweep
+from .errors import SegdropError
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+app = typer.Typer(add_completion=False, pretty_exceptions_show_locals=False, no_args_is_help=True,
+                  help="segdrop: Oseen-dynamics simulations of falling suspension droplets.")
+
+
+def _fail(message: str, code: int = EXIT_BAD_INPUT):
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code)
+
+
+@app.command()
+def validate(file: Path = typer.Argument(..., help="sweep YAML file")):
+    """Check a sweep file; print the number of cases and jobs."""
+    try:
+        sweep = load_sweep(file)
+        cases = expand(sweep)
+    except SegdropError as exc:
+        _fail(str(exc))
+    typer.echo(f"{file}: ok — sweep {sweep.name!r}: {len(cases)} case(s) x {len(sweep.seed_list)} seed(s) = "
+               f"{len(cases) * len(sweep.seed_list)} job(s)")
+
+
+@app.command()
+def plan(file: Path = typer.Argument(..., help="sweep YAML file"),
+         runs_dir: Path = typer.Option(Path("runs"), "--runs-dir", help="runs directory")):
+    """List every case x seed with its id and done/pending/failed state."""
+    from .runner import job_states
+
+    try:
+        sweep = load_sweep(file)
+        states = job_states(sweep, runs_dir)
+    except SegdropError as exc:
+        _fail(str(exc))
+    typer.echo(f"{'job':<24} {'state':<8} parameters")
+    for state in states:
+        typer.echo(f"{state.job.key:<24} {state.status:<8} {state.job.case.label}")
+    counts = {s: sum(1 for x in states if x.status == s) for s in ("done", "pending", "partial", "failed")}
+    typer.echo(" ".join(f"{k}={v}" for k, v in counts.items()))
+
+
+@app.command()
+def run(file: Path = typer.Argument(..., help="sweep YAML file"),
+        runs_dir: Path = typer.Option(Path("runs"), "--runs-dir", help="runs directory"),
+        jobs_n: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="parallel jobs (default: cores)"),
+        force: bool = typer.Option(False, "--force", help="accept a changed sweep in an existing folder"),
+        rerun_failed: bool = typer.Option(False, "--rerun-failed", help="run failed jobs again")):
+    """Run every job of a sweep that is not finished; write NetCDF trajectories."""
+    from .runner import run_sweep, sweep_dir
+
+    try:
+        sweep = load_sweep(file)
+        expand(sweep)
+        summary = run_sweep(sweep, runs_dir, jobs_n, force=force, rerun_failed=rerun_failed)
+    except SegdropError as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        typer.echo("interrupted: finished jobs are kept; run again to resume", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED)
+    root = sweep_dir(runs_dir, sweep)
+    typer.echo(f"{len(summary.done)} job(s) run, {len(summary.skipped)} already done or skipped, "
+               f"{len(summary.failed)} failed, {summary.wall_time:.1f} s -> {root}")
+    if summary.failed:
+        typer.echo(f"{'failed job':<24} error", err=True)
+        for state, message in summary.failed:
+            typer.echo(f"{state.job.key:<24} {message}", err=True)
+        raise typer.Exit(EXIT_FAILED)
+
+
+@app.command()
+def status(runs_dir: Path = typer.Argument(Path("runs"), help="runs directory or one sweep folder in it")):
+    """Show done/pending/failed jobs of every sweep folder in RUNS_DIR."""
+    from .runner import read_sweep_record
+    from .store import finished_hash, partial_path, read_failure
+
+    runs_dir = Path(runs_dir)
+    if not runs_dir.is_dir():
+        _fail(f"runs_dir: {runs_dir} is not a directory")
+    folders = [runs_dir] if (runs_dir / "sweep.yaml").is_file() else sorted(p.parent for p in runs_dir.glob("*/sweep.yaml"))
+    if not folders:
+        _fail(f"runs_dir: no sweep folders (with sweep.yaml) in {runs_dir}")
+    any_failed = False
+    for folder in folders:
+        try:
+            record = read_sweep_record(folder)
+        except SegdropError as exc:
+            _fail(str(exc))
+        counts = {"done": 0, "pending": 0, "partial": 0, "failed": 0}
+        for case_id, resolved in record["cases"].items():
+            digest = hashlib.sha256(canonical_json(resolved).encode()).hexdigest()
+            for seed in record["seeds"]:
+                path = folder / case_id / f"seed-{seed}.nc"
+                if finished_hash(path) == digest:
+                    counts["done"] += 1
+                elif read_failure(path) is not None:
+                    counts["failed"] += 1
+                    any_failed = True
+                    typer.echo(f"  failed {case_id}/seed-{seed}: {read_failure(path)}")
+                elif partial_path(path).exists():
+                    counts["partial"] += 1
+                else:
+                    counts["pending"] += 1
+        typer.echo(f"{folder.name}: " + " ".join(f"{k}={v}" for k, v in counts.items()))
+    raise typer.Exit(EXIT_FAILED if any_failed else EXIT_OK)
+
+
+def main():  # console-script entry point
+    try:
+        app()
+    except KeyboardInterrupt:
+        sys.exit(EXIT_INTERRUPTED)

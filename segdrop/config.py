@@ -1,0 +1,384 @@
+"""Sweep files: pydantic models, YAML loading with file:line errors, and the ConfigError rule.
+
+A sweep file has ``name``, ``case`` (base parameters), ``numerics``, ``sweep`` (lists of values
+per key, Cartesian product, plus optional ``zip`` groups varied together) and ``seeds`` (a
+count or a list). Every model forbids unknown keys; every float must be finite.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+from pathlib import Path
+from typing import Any, Literal, Optional, Union
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .errors import ConfigError
+
+MAX_N0 = 100_000
+MAX_PLACEABLE_PHI = 0.35  # random sequential addition jams near 0.38; keep a margin
+ALPHA_MAX = 1.0 / math.sqrt(2.0)
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}$"
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, validate_default=True, strict=True)
+
+
+class InitialState(_Model):
+    """Explicit initial state: positions in units of L, optional d* and ρ* per particle.
+
+    Each field is inline (a list) or a path to ``.npy``/``.csv``/``.nc`` relative to the sweep
+    file. Paths are loaded and inlined when the sweep is resolved, so outputs are self-contained.
+    """
+
+    positions: Union[list[list[float]], str]
+    diameter: Optional[Union[list[float], str]] = None
+    density: Optional[Union[list[float], str]] = None
+
+    @field_validator("positions")
+    @classmethod
+    def _three_columns(cls, value):
+        if isinstance(value, list):
+            if not value:
+                raise ValueError("must hold at least one position")
+            if any(len(row) != 3 for row in value):
+                raise ValueError("every position must have 3 coordinates")
+        return value
+
+    @field_validator("diameter", "density")
+    @classmethod
+    def _positive(cls, value):
+        if isinstance(value, list) and any(not (v > 0) for v in value):
+            raise ValueError("must be > 0 for every particle")
+        return value
+
+
+class Case(_Model):
+    """Physical parameters of one case (SPEC §2–3); all dimensionless."""
+
+    N0: int = Field(300, ge=1, le=MAX_N0, description="number of particles")
+    eps: float = Field(0.04, gt=0, lt=0.5, description="ε = d̄ / L")
+    chi: float = Field(1.0 / 3.0, gt=0, lt=1, description="χ = ρ_f / ρ̄_p")
+    Re_d: float = Field(10.0, gt=0, le=1e4, description="droplet Reynolds number L U_d,HR / ν")
+    beta: float = Field(0.0, ge=0, lt=1, description="density contrast |ρ2 − ρ1| / 2ρ̄")
+    alpha: float = Field(0.0, ge=0, lt=ALPHA_MAX, description="size contrast |r2 − r1| / d̄")
+    sigma: float = Field(0.0, ge=0, le=1, description="std. dev. of Gaussian ρ* and d*")
+    bins: int = Field(1, ge=1, le=1000, description="equal-count bins by U_n* (σ > 0 only)")
+    population: Literal["auto", "uniform", "two_kinds", "distribution"] = "auto"
+    buoyancy: Literal["nominal", "archimedes"] = "nominal"
+    dynamics: Literal["auto", "overdamped", "inertial"] = "auto"
+    interaction: Literal["oseen", "stokes"] = "oseen"
+    initial: Optional[InitialState] = None
+
+    @property
+    def resolved_population(self) -> str:
+        """The population kind after ``auto``: σ > 0 → distribution; β or α > 0 → two_kinds."""
+        if self.population != "auto":
+            return self.population
+        if self.sigma > 0:
+            return "distribution"
+        if self.beta > 0 or self.alpha > 0:
+            return "two_kinds"
+        return "uniform"
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        population = self.resolved_population
+        if population == "two_kinds" and self.N0 % 2:
+            raise ValueError(f"N0: two_kinds needs an even N0 (half light/small, half heavy/large), got {self.N0}")
+        if population == "distribution" and self.sigma == 0:
+            raise ValueError("sigma: population 'distribution' needs sigma > 0")
+        if population != "distribution" and self.sigma > 0:
+            raise ValueError(f"sigma: only the 'distribution' population uses sigma, got population {population!r}")
+        if population == "distribution" and (self.beta > 0 or self.alpha > 0):
+            raise ValueError("sigma: a Gaussian distribution cannot be combined with beta or alpha")
+        if population == "uniform" and (self.beta > 0 or self.alpha > 0):
+            raise ValueError("population: 'uniform' cannot have beta or alpha > 0")
+        if self.bins > 1 and population != "distribution":
+            raise ValueError(f"bins: bins > 1 needs a Gaussian distribution (sigma > 0), got bins={self.bins}")
+        if self.N0 % self.bins:
+            raise ValueError(f"bins: N0={self.N0} is not divisible by bins={self.bins} (bins must have equal counts)")
+        if self.initial is not None and isinstance(self.initial.positions, list) and len(self.initial.positions) != self.N0:
+            raise ValueError(f"initial.positions: N0={self.N0} but {len(self.initial.positions)} positions given")
+        if self.initial is None:
+            phi = self.N0 * self.eps**3 * _mean_cube_diameter(self)
+            if phi > MAX_PLACEABLE_PHI:
+                raise ValueError(
+                    f"N0: volume fraction phi = N0 eps^3 <d^3> = {phi:.3g} cannot be placed without overlap "
+                    f"(limit {MAX_PLACEABLE_PHI})")
+        return self
+
+
+def _mean_cube_diameter(case: Case) -> float:
+    """⟨d*³⟩ of the population (exact for two kinds, Gaussian moment for σ) to check φ up front."""
+    if case.resolved_population == "two_kinds":
+        root = math.sqrt(1 - case.alpha**2)
+        return 0.5 * ((root - case.alpha) ** 3 + (root + case.alpha) ** 3)
+    if case.resolved_population == "distribution":
+        return 1 + 3 * case.sigma**2
+    return 1.0
+
+
+class Numerics(_Model):
+    """Time span, output cadence and integrator settings (defaults chosen by `segdrop bench accuracy`)."""
+
+    t_end: float = Field(10.0, gt=0, le=1e4, description="end time t*")
+    output_every: Optional[float] = Field(0.05, gt=0, description="frame spacing in t*")
+    output_times: Optional[list[float]] = Field(None, description="explicit frame times (instead of output_every)")
+    integrator: Literal["rk4", "heun", "euler", "dp45"] = "rk4"
+    dt: float = Field(0.005, gt=0, le=10, description="fixed time step (rk4/heun/euler; initial step for dp45)")
+    tol: float = Field(1e-6, gt=0, lt=1, description="dp45: local position error per step, units of L")
+    solver: Literal["auto", "gauss_seidel", "anderson"] = "auto"
+    solver_tol: float = Field(1e-8, gt=0, lt=1, description="relative residual of the implicit fluid solve")
+    solver_max_iter: int = Field(1000, ge=1, le=100_000)
+    anderson_depth: int = Field(8, ge=1, le=50)
+    st_threshold: float = Field(1e-3, gt=0, lt=1, description="dynamics auto: overdamped when St below this")
+
+    @model_validator(mode="after")
+    def _frames(self):
+        if self.output_times is not None:
+            times = self.output_times
+            if not times:
+                raise ValueError("output_times: must not be empty")
+            if any(not math.isfinite(t) for t in times):
+                raise ValueError("output_times: must be finite")
+            if any(b <= a for a, b in zip(times, times[1:])):
+                raise ValueError("output_times: must be strictly increasing")
+            if times[0] < 0 or times[-1] > self.t_end:
+                raise ValueError(f"output_times: must lie in [0, t_end={self.t_end}]")
+        elif self.output_every is None:
+            raise ValueError("output_every: give output_every or output_times")
+        elif self.t_end / self.output_every > 1_000_000:
+            raise ValueError("output_every: more than 1e6 frames; choose a larger spacing")
+        return self
+
+    def frame_times(self) -> np.ndarray:
+        """Frame times (F,), always starting at t* = 0 and ending at t_end."""
+        if self.output_times is not None:
+            times = [0.0] + [t for t in self.output_times if t > 0]
+            if times[-1] < self.t_end:
+                times.append(self.t_end)
+            return np.asarray(times, dtype=float)
+        count = int(math.floor(self.t_end / self.output_every + 1e-9))
+        times = np.arange(count + 1) * self.output_every
+        if self.t_end - times[-1] > 1e-9 * self.t_end:
+            times = np.append(times, self.t_end)
+        else:
+            times[-1] = self.t_end
+        return times
+
+
+class Sweep(_Model):
+    """A sweep file: base case, numerics, swept values (product + zip groups) and seeds."""
+
+    name: str = Field(pattern=NAME_PATTERN, description="output folder name under the runs directory")
+    case: Case = Case()
+    numerics: Numerics = Numerics()
+    sweep: dict[str, list[Any]] = Field(default_factory=dict)
+    zip: list[list[str]] = Field(default_factory=list)
+    seeds: Union[int, list[int]] = 1
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, value):
+        if isinstance(value, bool):
+            raise ValueError("must be a count or a list of integers")
+        if isinstance(value, int):
+            if not 1 <= value <= 10_000:
+                raise ValueError(f"a seed count must be in [1, 10000], got {value}")
+        else:
+            if not value:
+                raise ValueError("the seed list must not be empty")
+            if any(s < 0 for s in value):
+                raise ValueError(f"seeds must be >= 0, got {min(value)}")
+            if len(set(value)) != len(value):
+                raise ValueError("seeds must not repeat")
+        return value
+
+    @model_validator(mode="after")
+    def _sweep_keys(self):
+        case_keys = set(Case.model_fields) - {"initial"}
+        numerics_keys = {f"numerics.{k}" for k in Numerics.model_fields}
+        for key, values in self.sweep.items():
+            if key not in case_keys and key not in numerics_keys:
+                hint = difflib.get_close_matches(key, sorted(case_keys | numerics_keys), n=1)
+                raise ValueError(f"sweep.{key}: unknown sweep key" + (f" (did you mean {hint[0]!r}?)" if hint else ""))
+            if not values:
+                raise ValueError(f"sweep.{key}: needs at least one value")
+        zipped: set[str] = set()
+        for group in self.zip:
+            for key in group:
+                if key not in self.sweep:
+                    raise ValueError(f"zip: {key!r} is not a sweep key")
+                if key in zipped:
+                    raise ValueError(f"zip: {key!r} appears in two zip groups")
+                zipped.add(key)
+            lengths = {len(self.sweep[k]) for k in group}
+            if len(lengths) > 1:
+                raise ValueError(f"zip: keys {group} have lists of different lengths")
+        return self
+
+    @property
+    def seed_list(self) -> list[int]:
+        return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
+
+
+# ---------------------------------------------------------------- loading with file:line errors
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep YAML file (``yaml.safe_load`` only). Raises ConfigError."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read sweep file ({exc.__class__.__name__}: {exc})") from None
+    return parse_sweep(text, source=str(path), base_dir=path.parent)
+
+
+def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = None) -> Sweep:
+    """Validate sweep YAML text; errors are ``ConfigError('source:line: field: rule')``."""
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+        line = f":{mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(f"{source}{line}: YAML syntax error: {problem}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: YAML nesting too deep") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: a sweep file must be a mapping with at least 'name', got {type(data).__name__}")
+    try:
+        sweep = Sweep.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_describe(exc, node, source)) from None
+    except RecursionError:
+        raise ConfigError(f"{source}: configuration nesting too deep") from None
+    if sweep.case.initial is not None:
+        try:
+            sweep = sweep.model_copy(update={"case": resolve_initial(sweep.case, base_dir or Path("."))})
+        except ConfigError as exc:
+            line = _line_of(node, ("case", "initial"))
+            raise ConfigError(f"{source}{line}: {exc}") from None
+    return sweep
+
+
+def resolve_initial(case: Case, base_dir: Path) -> Case:
+    """Load file-based initial-state fields and inline them; check counts against N0."""
+    initial = case.initial
+    positions = _load_array(initial.positions, base_dir, "initial.positions", columns=3)
+    if positions.shape[0] != case.N0:
+        raise ConfigError(f"initial.positions: N0={case.N0} but {positions.shape[0]} positions given")
+    if not np.all(np.isfinite(positions)):
+        raise ConfigError("initial.positions: must be finite")
+    fields: dict[str, Any] = {"positions": positions.tolist()}
+    for name in ("diameter", "density"):
+        value = getattr(initial, name)
+        if value is None:
+            continue
+        array = _load_array(value, base_dir, f"initial.{name}", columns=None).reshape(-1)
+        if array.shape[0] != case.N0:
+            raise ConfigError(f"initial.{name}: N0={case.N0} but {array.shape[0]} values given")
+        if not np.all(np.isfinite(array)) or np.any(array <= 0):
+            raise ConfigError(f"initial.{name}: must be finite and > 0 for every particle")
+        fields[name] = array.tolist()
+    return case.model_copy(update={"initial": InitialState(**fields)})
+
+
+def _load_array(value, base_dir: Path, field: str, columns: int | None) -> np.ndarray:
+    if isinstance(value, list):
+        return np.asarray(value, dtype=float)
+    path = (base_dir / value) if not Path(value).is_absolute() else Path(value)
+    try:
+        if path.suffix == ".npy":
+            array = np.load(path, allow_pickle=False)
+        elif path.suffix == ".csv":
+            array = np.loadtxt(path, delimiter=",", ndmin=2 if columns else 1)
+        elif path.suffix == ".nc":
+            import netCDF4
+
+            with netCDF4.Dataset(path) as ds:
+                if columns == 3:
+                    array = np.stack([np.asarray(ds.variables[k][-1] if ds.variables[k].ndim == 2 else ds.variables[k][:])
+                                      for k in ("x", "y", "z")], axis=-1)
+                else:
+                    key = field.split(".")[-1]
+                    array = np.asarray(ds.variables[key][:])
+        else:
+            raise ConfigError(f"{field}: unsupported file type {path.suffix!r} (use .npy, .csv or .nc)")
+    except ConfigError:
+        raise
+    except (OSError, ValueError, KeyError) as exc:
+        raise ConfigError(f"{field}: cannot load {path} ({exc.__class__.__name__}: {exc})") from None
+    array = np.asarray(array, dtype=float)
+    if columns and (array.ndim != 2 or array.shape[1] != columns):
+        raise ConfigError(f"{field}: expected an (N, {columns}) array in {path}, got shape {array.shape}")
+    return array
+
+
+def _describe(exc: ValidationError, node, source: str) -> str:
+    """One line for the first validation error: 'source:line: field: rule (got value)'."""
+    error = exc.errors(include_url=False)[0]
+    loc = tuple(str(p) for p in error["loc"])
+    message = error["msg"].removeprefix("Value error, ")
+    if error["type"] == "extra_forbidden":
+        key = loc[-1]
+        model = _model_at(loc[:-1])
+        hint = difflib.get_close_matches(key, list(model.model_fields), n=1) if model else []
+        message = "unknown key" + (f" (did you mean {hint[0]!r}?)" if hint else "")
+    loc = tuple(p for p in loc if not p.startswith(("list[", "int", "str", "float", "union", "function-")))
+    head, sep, rest = message.partition(": ")
+    if sep and " " not in head and error["type"] == "value_error":
+        # a model-level rule names its own field ("N0: ...", "zip: ..."): attach it to the path
+        loc = loc + tuple(head.split("."))
+        message = rest
+    got = ""
+    if "input" in error and error["type"] not in ("extra_forbidden", "value_error") and not isinstance(error["input"], (dict, list)):
+        got = f" (got {error['input']!r})"
+    field = ".".join(loc)
+    prefix = f"{field}: " if field else ""
+    return f"{source}{_line_of(node, loc)}: {prefix}{message}{got}"
+
+
+def _model_at(loc: tuple[str, ...]):
+    model: Any = Sweep
+    for part in loc:
+        field = model.model_fields.get(part) if hasattr(model, "model_fields") else None
+        if field is None:
+            return None
+        annotation = field.annotation
+        candidates = [a for a in getattr(annotation, "__args__", (annotation,)) if isinstance(a, type) and issubclass(a, BaseModel)]
+        if not candidates:
+            return None
+        model = candidates[0]
+    return model
+
+
+def _line_of(node, loc: tuple[str, ...]) -> str:
+    """':line' of the deepest YAML node along loc, or '' if the path is not in the file."""
+    best = node
+    current = node
+    for part in loc:
+        if isinstance(current, yaml.MappingNode):
+            nxt = None
+            for key_node, value_node in current.value:
+                if getattr(key_node, "value", None) == part:
+                    nxt = value_node
+                    best = key_node
+                    break
+        elif isinstance(current, yaml.SequenceNode) and part.isdigit() and int(part) < len(current.value):
+            nxt = current.value[int(part)]
+            best = nxt
+        else:
+            nxt = None
+        if nxt is None:
+            break
+        current = nxt
+    if best is None:
+        return ""
+    return f":{best.start_mark.line + 1}"

@@ -1,0 +1,1 @@
+"""Pure Numba kernels over arrays and floats: no I/O, no objects, no segdrop imports but `_jit`."""

@@ -1,0 +1,78 @@
+"""Plain NumPy versions of the kernels, written from eq. 3.1 in the particle's local spherical
+frame (a different route from the Numba kernels' vector form). Ground truth for tests only:
+O(N²) memory, no guards beyond the documented close-pair rule.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def oseen_sphere_velocity(r_vec: np.ndarray, a: float, slip: np.ndarray, nu: float, oseen: bool = True) -> np.ndarray:
+    """Velocity (M, 3) at offsets r_vec (M, 3) from one sphere (radius a, slip (3,)), eq. 3.1.
+
+    Re = a S / ν (radius-based, SPEC §4 Decision); u_r and u_θ from the thesis formula.
+    """
+    r_vec = np.atleast_2d(np.asarray(r_vec, dtype=float))
+    slip = np.asarray(slip, dtype=float)
+    speed = float(np.linalg.norm(slip))
+    if speed == 0.0:
+        return np.zeros_like(r_vec)
+    e = slip / speed
+    r = np.linalg.norm(r_vec, axis=1)
+    rhat = r_vec / np.maximum(r, 1e-300)[:, None]
+    r = np.maximum(r, a)
+    c = rhat @ e
+    if oseen:
+        re = a * speed / nu
+        arg = re * (r / a) * (1.0 + c) / 2.0
+        big_e = np.exp(-arg)
+        # (3/(2Re)) (1 − E), through expm1 so that small Re does not cancel
+        source = 3.0 / (2.0 * re) * (-np.expm1(-arg))
+    else:
+        big_e = np.ones_like(r)
+        source = 0.75 * (r / a) * (1.0 + c)
+    u_r = speed * (a / r) ** 2 * (-(a / (2 * r)) * c - 0.75 * (r / a) * (1 - c) * big_e + source)
+    # u_θ θ̂ written without dividing by sin θ (SPEC §4)
+    u_theta_vec = -speed * (a / r)[:, None] * ((a / r) ** 2 / 4 + 0.75 * big_e)[:, None] * (c[:, None] * rhat - e)
+    return u_r[:, None] * rhat + u_theta_vec
+
+
+def stokes_sphere_velocity(r_vec: np.ndarray, a: float, slip: np.ndarray) -> np.ndarray:
+    """SPEC §4 closed form: u = (3a/4)(I/r + r r/r³)·s + (a³/4)(I/r³ − 3 r r/r⁵)·s; (M, 3)."""
+    r_vec = np.atleast_2d(np.asarray(r_vec, dtype=float))
+    r = np.linalg.norm(r_vec, axis=1)[:, None]
+    rs = (r_vec @ slip)[:, None]
+    return 0.75 * a * (slip / r + rs * r_vec / r**3) + 0.25 * a**3 * (slip / r**3 - 3 * rs * r_vec / r**5)
+
+
+def induced_velocity(x: np.ndarray, radius: np.ndarray, slip: np.ndarray, nu: float, oseen: bool = True) -> np.ndarray:
+    """u_i = Σ_{j≠i} u^(j)(x_i) for x, slip (N, 3), radius (N,); returns (N, 3)."""
+    n = x.shape[0]
+    out = np.zeros((n, 3))
+    for j in range(n):
+        others = np.arange(n) != j
+        out[others] += oseen_sphere_velocity(x[others] - x[j], radius[j], slip[j], nu, oseen)
+    return out
+
+
+def induced_vorticity(x: np.ndarray, radius: np.ndarray, slip: np.ndarray, nu: float, oseen: bool = True) -> np.ndarray:
+    """ω_i from the closed-form curl ω_φ = (3 a S sin θ / 4r²)(2 + S r/ν) E, per pair."""
+    n = x.shape[0]
+    out = np.zeros((n, 3))
+    for j in range(n):
+        speed = np.linalg.norm(slip[j])
+        if speed == 0.0:
+            continue
+        others = np.arange(n) != j
+        r_vec = x[others] - x[j]
+        r = np.linalg.norm(r_vec, axis=1)
+        rhat = r_vec / r[:, None]
+        r = np.maximum(r, radius[j])
+        if oseen:
+            c = rhat @ (slip[j] / speed)
+            big_e = np.exp(-speed * r * (1 + c) / (2 * nu))
+            mag = 0.75 * radius[j] / r**2 * (2 + speed * r / nu) * big_e
+        else:
+            mag = 1.5 * radius[j] / r**2
+        out[others] += mag[:, None] * np.cross(slip[j], rhat)
+    return out

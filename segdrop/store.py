@@ -1,0 +1,248 @@
+"""NetCDF trajectory layout: write frames as they come, finalize atomically, read, check.
+
+One file per (case, seed): ``<runs>/<sweep>/<case_id>/seed-<k>.nc``. While running it is
+``seed-<k>.partial.nc`` (frames appended and flushed as computed, so an interrupted run keeps
+what it had); on success the global attribute ``complete = 1`` is written and the file is
+renamed into place with ``os.replace`` (atomic on one filesystem), so a file under the final
+name is always complete. A failed job leaves ``seed-<k>.failed.json`` with the error instead.
+
+Layout (CF-style, every variable has ``long_name`` and ``units = "1"``; lengths in units of the
+droplet diameter L, velocities in units of U, time in L/U)::
+
+    dims      time (unlimited), particle
+    coords    time (t*), particle (index)
+    (time, particle)  x, y, z, vx, vy, vz        float64, zlib-compressed
+    (particle)        diameter (d*), density (ρ*), settling_speed (U_n*), kind (int32, flag_values/flag_meanings)
+    (time)            steps, rejected_steps, kernel_evaluations, solver_iterations, solver_residual, min_gap
+    global attrs      Conventions, title, source, history, segdrop_version, git_commit, config (resolved
+                      YAML), config_hash, case_id, seed, dynamics, derived parameters, wall_time, complete
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import functools
+import json
+import os
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import netCDF4
+import numpy as np
+import xarray as xr
+import yaml
+
+from . import __version__
+from .cases import ResolvedCase, canonical_json
+from .errors import StoreError
+from .integrate import DIAGNOSTICS, Frame, Scene
+
+POSITION_VARS = {"x": "x position", "y": "y position (gravity along -y)", "z": "z position"}
+VELOCITY_VARS = {"vx": "x velocity", "vy": "y velocity", "vz": "z velocity"}
+SCALING = "dimensionless: lengths / L (droplet diameter), velocities / U (isolated nominal settling speed), time / (L/U)"
+
+
+@functools.lru_cache(maxsize=1)
+def git_commit() -> str:
+    """The git commit of the segdrop source tree (``+dirty`` when modified), or ``unknown``."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        sha = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                             timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no", "--", "segdrop"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return sha + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def resolved_config(case: ResolvedCase, seed: int) -> dict[str, Any]:
+    return {**case.resolved, "seed": int(seed)}
+
+
+def config_yaml(config: dict[str, Any]) -> str:
+    return yaml.safe_dump(config, sort_keys=True, default_flow_style=None, width=1_000_000)
+
+
+def config_hash(case: ResolvedCase) -> str:
+    """Full SHA-256 of the canonical resolved case + numerics (its first 12 digits are the case_id)."""
+    import hashlib
+
+    return hashlib.sha256(canonical_json(case.resolved).encode()).hexdigest()
+
+
+def global_attrs(case: ResolvedCase, seed: int, scene: Scene) -> dict[str, Any]:
+    params = scene.params.as_dict()
+    return {
+        "Conventions": "CF-1.8",
+        "title": f"segdrop suspension-droplet trajectory, case {case.case_id} seed {seed}",
+        "source": f"segdrop {__version__}",
+        "history": f"{_dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds')} created by segdrop {__version__}",
+        "segdrop_version": __version__,
+        "git_commit": git_commit(),
+        "config": config_yaml(resolved_config(case, seed)),
+        "config_hash": config_hash(case),
+        "case_id": case.case_id,
+        "seed": int(seed),
+        "dynamics": scene.dynamics,
+        "scaling": SCALING,
+        "kind_labels": " ".join(scene.population.kind_labels),
+        **{f"param_{k}": float(v) for k, v in params.items()},
+    }
+
+
+class TrajectoryWriter:
+    """Appends frames to ``<final>.partial.nc``; `finalize` marks complete and renames atomically."""
+
+    def __init__(self, final_path: Path, case: ResolvedCase, seed: int, scene: Scene):
+        self.final_path = Path(final_path)
+        self.partial_path = partial_path(self.final_path)
+        self.final_path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.partial_path.unlink(missing_ok=True)
+            self.ds = netCDF4.Dataset(self.partial_path, "w", format="NETCDF4")
+        except OSError as exc:
+            raise StoreError(f"cannot write {self.partial_path}: {exc}") from None
+        n = scene.population.size
+        self.n_frames = 0
+        ds = self.ds
+        ds.setncatts(global_attrs(case, seed, scene))
+        ds.setncattr("complete", 0)
+        ds.createDimension("time", None)
+        ds.createDimension("particle", n)
+        chunk = (min(16, max(1, 65536 // max(n, 1))), n)
+        t = ds.createVariable("time", "f8", ("time",))
+        t.setncatts({"long_name": "time t*", "units": "1", "standard_name": "time", "scaling": "t / (L/U)"})
+        p = ds.createVariable("particle", "i4", ("particle",))
+        p.setncatts({"long_name": "particle index", "units": "1"})
+        p[:] = np.arange(n, dtype=np.int32)
+        for name, long_name in {**POSITION_VARS, **VELOCITY_VARS}.items():
+            var = ds.createVariable(name, "f8", ("time", "particle"), zlib=True, complevel=4, shuffle=True, chunksizes=chunk)
+            var.setncatts({"long_name": long_name, "units": "1",
+                           "scaling": "length / L" if name in POSITION_VARS else "velocity / U"})
+        pop = scene.population
+        for name, values, long_name in (("diameter", pop.diameter, "particle diameter d*"),
+                                        ("density", pop.density, "particle density rho*"),
+                                        ("settling_speed", pop.settling_speed, "isolated settling speed U_n*")):
+            var = ds.createVariable(name, "f8", ("particle",))
+            var.setncatts({"long_name": long_name, "units": "1"})
+            var[:] = values
+        kind = ds.createVariable("kind", "i4", ("particle",))
+        kind.setncatts({"long_name": "particle kind (species index or bin number)", "units": "1",
+                        "flag_values": np.asarray(pop.kind_values, dtype=np.int32),
+                        "flag_meanings": " ".join(pop.kind_labels)})
+        kind[:] = pop.kind
+        for name, long_name in DIAGNOSTICS.items():
+            var = ds.createVariable(name, "f8", ("time",))
+            var.setncatts({"long_name": long_name, "units": "1"})
+        ds.sync()
+
+    def write(self, frame: Frame) -> None:
+        k = self.n_frames
+        ds = self.ds
+        ds["time"][k] = frame.t
+        for axis, name in enumerate(POSITION_VARS):
+            ds[name][k, :] = frame.x[:, axis]
+        for axis, name in enumerate(VELOCITY_VARS):
+            ds[name][k, :] = frame.v[:, axis]
+        for name in DIAGNOSTICS:
+            ds[name][k] = frame.diagnostics.get(name, np.nan)
+        self.n_frames += 1
+        ds.sync()
+
+    def finalize(self, totals: dict[str, float]) -> Path:
+        self.ds.setncattr("wall_time", float(totals["wall_time"]))
+        self.ds.setncattr("complete", 1)
+        self.ds.close()
+        os.replace(self.partial_path, self.final_path)
+        return self.final_path
+
+    def abort(self) -> None:
+        """Close and remove the partial file (the job failed; nothing half-written remains)."""
+        try:
+            if self.ds.isopen():
+                self.ds.close()
+        finally:
+            self.partial_path.unlink(missing_ok=True)
+
+
+def partial_path(final_path: Path) -> Path:
+    return final_path.with_name(final_path.stem + ".partial.nc")
+
+
+def failure_path(final_path: Path) -> Path:
+    return final_path.with_name(final_path.stem + ".failed.json")
+
+
+def dataset_from_frames(frames: list[Frame], case: ResolvedCase, seed: int, scene: Scene,
+                        totals: dict[str, float]) -> xr.Dataset:
+    """The in-memory Dataset with the same variables and attributes as a finished file."""
+    pop = scene.population
+    n = pop.size
+    times = np.array([f.t for f in frames])
+    data_vars: dict[str, Any] = {}
+    for axis, (name, long_name) in enumerate(POSITION_VARS.items()):
+        data_vars[name] = (("time", "particle"), np.stack([f.x[:, axis] for f in frames]),
+                           {"long_name": long_name, "units": "1", "scaling": "length / L"})
+    for axis, (name, long_name) in enumerate(VELOCITY_VARS.items()):
+        data_vars[name] = (("time", "particle"), np.stack([f.v[:, axis] for f in frames]),
+                           {"long_name": long_name, "units": "1", "scaling": "velocity / U"})
+    data_vars["diameter"] = ("particle", pop.diameter, {"long_name": "particle diameter d*", "units": "1"})
+    data_vars["density"] = ("particle", pop.density, {"long_name": "particle density rho*", "units": "1"})
+    data_vars["settling_speed"] = ("particle", pop.settling_speed, {"long_name": "isolated settling speed U_n*", "units": "1"})
+    data_vars["kind"] = ("particle", pop.kind.astype(np.int32),
+                         {"long_name": "particle kind (species index or bin number)", "units": "1",
+                          "flag_values": np.asarray(pop.kind_values, dtype=np.int32), "flag_meanings": " ".join(pop.kind_labels)})
+    for name, long_name in DIAGNOSTICS.items():
+        data_vars[name] = ("time", np.array([f.diagnostics.get(name, np.nan) for f in frames], dtype=float),
+                           {"long_name": long_name, "units": "1"})
+    coords = {"time": ("time", times, {"long_name": "time t*", "units": "1", "standard_name": "time", "scaling": "t / (L/U)"}),
+              "particle": ("particle", np.arange(n, dtype=np.int32), {"long_name": "particle index", "units": "1"})}
+    attrs = global_attrs(case, seed, scene)
+    attrs.update(complete=1, wall_time=float(totals["wall_time"]))
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def read_trajectory(path: str | Path) -> xr.Dataset:
+    """Open a finished trajectory (loaded into memory; the file is closed)."""
+    with xr.open_dataset(path, engine="netcdf4") as ds:
+        return ds.load()
+
+
+def finished_hash(path: Path) -> str | None:
+    """The stored config_hash of a complete, readable trajectory file, else None (missing/partial/corrupt)."""
+    if not path.is_file():
+        return None
+    try:
+        with netCDF4.Dataset(path) as ds:
+            if int(getattr(ds, "complete", 0)) != 1:
+                return None
+            n_time = len(ds.dimensions["time"])
+            if n_time == 0 or ds["x"].shape != (n_time, len(ds.dimensions["particle"])):
+                return None
+            ds["x"][-1, :]  # force a read of the last frame: a truncated file fails here
+            return str(ds.getncattr("config_hash"))
+    except (OSError, RuntimeError, KeyError, AttributeError, IndexError, ValueError):
+        return None
+
+
+def write_failure(final_path: Path, message: str) -> None:
+    path = failure_path(final_path)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps({"error": message}, indent=1))
+    os.replace(tmp, path)
+
+
+def read_failure(final_path: Path) -> str | None:
+    path = failure_path(final_path)
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text()).get("error", "failed")
+    except (OSError, ValueError):
+        return "failed"
+
+
+def config_from_attrs(ds: xr.Dataset) -> dict[str, Any]:
+    """The resolved config stored in a trajectory's attributes, parsed back into a dict."""
+    return yaml.safe_load(ds.attrs["config"])
