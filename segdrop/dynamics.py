@@ -106,7 +106,9 @@ def solve_slip(pair_sum: PairSum, x: np.ndarray, rhs: np.ndarray, kappa: np.ndar
     if not math.isfinite(rel):
         raise SolverError("fluid solve: non-finite residual at the initial guess")
     if rel <= tol:
-        return slip, SolveReport(0, rel, "none")
+        # the warm start already satisfies tol: still take the free Jacobi update (U(guess) is
+        # computed), so that slowly drifting right-hand sides are tracked rather than frozen
+        return slip - res, SolveReport(0, rel, "none")
     iterations = 0
     history = [rel]
     if method in ("auto", "gauss_seidel"):

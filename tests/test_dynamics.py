@@ -1,0 +1,163 @@
+"""Overdamped and inertial dynamics, the fluid solve and the integrators (SPEC §5)."""
+import math
+
+import numpy as np
+import pytest
+
+from segdrop.config import Case, Numerics
+from segdrop.dynamics import PairSum, gravity_slip, relaxation_time, solve_slip
+from segdrop.params import derive
+from segdrop.errors import SolverError
+from segdrop.integrate import INTEGRATOR_ORDER, Scene, build_scene, integrate
+from segdrop.population import make_population
+
+from conftest import resolved
+
+
+def run_scene(scene):
+    frames = []
+    integrate(scene, frames.append)
+    return frames
+
+
+def explicit_scene(positions, numerics, **case):
+    positions = np.asarray(positions, float)
+    c = Case(N0=len(positions), initial={"positions": positions.tolist()}, **case)
+    pop = make_population(c, np.random.default_rng(0))
+    return Scene(positions=positions, population=pop, case=c, numerics=numerics)
+
+
+@pytest.mark.parametrize("dynamics", ["overdamped", "inertial"])
+@pytest.mark.parametrize("Re_d,density,diameter", [(10.0, 1.0, 1.0), (360.0, 1.7, 0.6), (0.01, 0.4, 1.3)])
+def test_single_particle_falls_at_its_settling_speed(dynamics, Re_d, density, diameter):
+    c = Case(N0=1, Re_d=Re_d, dynamics=dynamics, initial={"positions": [[0.1, 0.2, 0.3]], "diameter": [diameter],
+                                                          "density": [density]})
+    pop = make_population(c, np.random.default_rng(0))
+    pop_tau = relaxation_time(derive(1, c.eps, c.chi, Re_d).St, pop.diameter, pop.density, c.chi)[0]
+    t_end = 1.0 if dynamics == "overdamped" else max(1.0, 60 * pop_tau)  # inertial: starts from rest
+    scene = Scene(np.array([[0.1, 0.2, 0.3]]), pop, c, Numerics(t_end=t_end, output_every=t_end / 2, dt=0.01))
+    frames = run_scene(scene)
+    expected = density * diameter**2
+    np.testing.assert_allclose(frames[-1].v[0], [0.0, -expected, 0.0], rtol=1e-12, atol=1e-14)
+    if dynamics == "overdamped":
+        assert frames[-1].x[0, 1] == pytest.approx(0.2 - expected * 1.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("dynamics", ["overdamped", "inertial"])
+def test_two_spheres_one_above_the_other_fall_together(dynamics):
+    eps, gap = 0.04, 0.1
+    t_end = 1.0 if dynamics == "overdamped" else 4.0  # inertial starts from rest (tau ~ 0.03 here)
+    scene = explicit_scene([[0, 0, 0], [0, gap, 0]], Numerics(t_end=t_end, output_every=0.25, dt=0.01, solver_tol=1e-14),
+                           eps=eps, interaction="stokes", dynamics=dynamics)
+    frames = run_scene(scene)
+    a = eps / 2
+    speed = 1 + 1.5 * a / gap - 0.5 * (a / gap) ** 3  # Stokes sphere field on its axis
+    final = frames[-1]
+    assert final.x[1, 1] - final.x[0, 1] == pytest.approx(gap, rel=1e-12)
+    np.testing.assert_allclose(final.v[:, 1], -speed, rtol=1e-10)
+
+
+def test_initial_mean_fall_velocity_of_uniform_cloud():
+    """Stokes limit, t = 0: mean of 1 + sum_j (3a/4)(1/r + y^2/r^3) over i.i.d. points in the sphere
+    is 1 + (6/5)(N0 - 1) eps. Tolerance 1.5%: the no-overlap rule removes pairs closer than d
+    (a 0.8% bias at eps = 0.04, estimated from the pair-distance density 3 r^2 / R^3), plus 3
+    standard errors of the 10-seed mean (0.4%)."""
+    n0, eps = 300, 0.04
+    means = []
+    for seed in range(10):
+        scene = build_scene(resolved(N0=n0, eps=eps, interaction="stokes"), seed)
+        pair_sum = PairSum(scene.hydrodynamics)
+        slip = gravity_slip(scene.population.settling_speed)
+        means.append(-(pair_sum(scene.positions, slip) + slip)[:, 1].mean())
+    assert np.mean(means) == pytest.approx(1 + 1.2 * (n0 - 1) * eps, rel=0.015)
+
+
+def trajectory_error(integrator, dt, reference):
+    scene = build_scene(resolved(N0=50, dynamics="overdamped", numerics=Numerics(t_end=0.25, output_every=0.25, dt=dt, integrator=integrator)), 1)
+    return np.max(np.abs(run_scene(scene)[-1].x - reference))
+
+
+@pytest.mark.parametrize("integrator", ["euler", "heun", "rk4"])
+def test_measured_convergence_order_matches_nominal(integrator):
+    ref_scene = build_scene(resolved(N0=50, dynamics="overdamped", numerics=Numerics(t_end=0.25, output_every=0.25, dt=0.25 / 512,
+                                                              integrator="rk4")), 1)
+    reference = run_scene(ref_scene)[-1].x
+    dts = {"euler": (0.25 / 64, 0.25 / 128), "heun": (0.25 / 16, 0.25 / 32), "rk4": (0.25 / 8, 0.25 / 16)}[integrator]
+    errors = [trajectory_error(integrator, dt, reference) for dt in dts]
+    order = math.log2(errors[0] / errors[1])
+    assert order == pytest.approx(INTEGRATOR_ORDER[integrator], abs=0.3)
+
+
+def test_adaptive_dp45_meets_its_tolerance():
+    ref_scene = build_scene(resolved(N0=50, dynamics="overdamped", numerics=Numerics(t_end=0.25, output_every=0.25, dt=0.25 / 512)), 1)
+    reference = run_scene(ref_scene)[-1].x
+    scene = build_scene(resolved(N0=50, dynamics="overdamped", numerics=Numerics(t_end=0.25, output_every=0.25, integrator="dp45", tol=1e-7)), 1)
+    frames = run_scene(scene)
+    assert np.max(np.abs(frames[-1].x - reference)) < 1e-5
+    assert frames[-1].diagnostics["steps"] > 1
+
+
+def test_inertial_approaches_overdamped_as_stokes_number_shrinks():
+    """Difference between inertial and overdamped trajectories shrinks proportionally to St (via Re_d)."""
+    diffs = []
+    for Re_d in (1.0, 0.1, 0.01):  # St = Re_p eps / (18 chi) is proportional to Re_d
+        base = dict(N0=30, Re_d=Re_d, interaction="stokes")
+        numerics = Numerics(t_end=0.2, output_every=0.2, dt=0.002, solver_tol=1e-12)
+        over = run_scene(build_scene(resolved(numerics=numerics, dynamics="overdamped", **base), 2))[-1]
+        iner = run_scene(build_scene(resolved(numerics=numerics, dynamics="inertial", **base), 2))[-1]
+        diffs.append(np.max(np.abs(over.x - iner.x)))
+    assert diffs[1] / diffs[0] == pytest.approx(0.1, rel=0.25)
+    assert diffs[2] / diffs[1] == pytest.approx(0.1, rel=0.25)
+
+
+def test_inertial_scheme_is_stable_far_beyond_relaxation_time():
+    """St ~ 1e-8 (Re_d = 1e-4), dt = 0.01 >> tau: no blow-up, and the result matches overdamped."""
+    base = dict(N0=40, Re_d=1e-4)
+    numerics = Numerics(t_end=0.5, output_every=0.25, dt=0.01)
+    iner = run_scene(build_scene(resolved(numerics=numerics, dynamics="inertial", **base), 0))[-1]
+    over = run_scene(build_scene(resolved(numerics=Numerics(t_end=0.5, output_every=0.25, dt=0.001),
+                                          dynamics="overdamped", **base), 0))[-1]
+    assert np.all(np.isfinite(iner.x))
+    assert np.max(np.abs(iner.x - over.x)) < 1e-3
+
+
+def thesis_system(n, eps, seed):
+    scene = build_scene(resolved(N0=n, eps=eps, interaction="stokes"), seed)
+    pair_sum = PairSum(scene.hydrodynamics)
+    v = gravity_slip(scene.population.settling_speed)
+    return scene, pair_sum, v
+
+
+@pytest.mark.parametrize("method", ["gauss_seidel", "anderson", "auto"])
+def test_solvers_reach_the_same_solution_of_the_thesis_system(method):
+    """u = W(v - u) (kappa = 1): all methods satisfy the residual and agree."""
+    scene, pair_sum, v = thesis_system(100, 0.04, 0)
+    kappa = np.ones(100)
+    slip, report = solve_slip(pair_sum, scene.positions, v, kappa, v, method=method, tol=1e-10, max_iter=2000)
+    u = pair_sum(scene.positions, slip)
+    assert np.max(np.abs(slip - (v - u))) < 1e-8 * np.abs(v).max()
+    ref, _ = solve_slip(pair_sum, scene.positions, v, kappa, v, method="anderson", tol=1e-13, max_iter=2000)
+    np.testing.assert_allclose(slip, ref, atol=1e-8)
+
+
+def test_anderson_needs_far_fewer_iterations_than_gauss_seidel():
+    scene, pair_sum, v = thesis_system(300, 0.04, 1)
+    kappa = np.ones(300)
+    _, gs = solve_slip(pair_sum, scene.positions, v, kappa, v, method="gauss_seidel", tol=1e-5, max_iter=5000)
+    _, aa = solve_slip(pair_sum, scene.positions, v, kappa, v, method="anderson", tol=1e-5, max_iter=5000)
+    assert aa.iterations < gs.iterations / 2
+
+
+def test_non_convergence_raises():
+    scene, pair_sum, v = thesis_system(100, 0.04, 0)
+    with pytest.raises(SolverError, match="did not reach"):
+        solve_slip(pair_sum, scene.positions, v, np.ones(100), v, method="gauss_seidel", tol=1e-12, max_iter=3)
+    with pytest.raises(SolverError):
+        solve_slip(pair_sum, scene.positions, v, np.ones(100), v, method="anderson", tol=1e-14, max_iter=3)
+
+
+def test_ill_posed_system_is_detected_not_iterated_forever():
+    """kappa = 1 with W scaled far beyond the positive-definite range: the solve must stop with an error."""
+    scene, pair_sum, v = thesis_system(100, 0.04, 0)
+    with pytest.raises(SolverError):
+        solve_slip(pair_sum, scene.positions, v, np.full(100, -1.0), v, method="auto", tol=1e-10, max_iter=400)

@@ -1,0 +1,181 @@
+"""Oseen-sphere kernel: analytic limits, invariances and Numba == NumPy reference (SPEC §4)."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from segdrop.kernels import oseen, reference
+
+
+def random_cloud(rng, n, spread=0.5, a_range=(0.005, 0.03)):
+    x = rng.uniform(-spread, spread, (n, 3))
+    a = rng.uniform(*a_range, n)
+    s = rng.normal(size=(n, 3))
+    return x, a, s
+
+
+def single_sphere_field(points, a, slip, nu, oseen_flag=True):
+    return oseen.field_velocity(points, np.zeros((1, 3)), np.array([a]), np.asarray(slip, float)[None, :], nu, oseen_flag)
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(2, 60), seed=st.integers(0, 2**32 - 1), log_nu=st.floats(-2, 3), use_oseen=st.booleans())
+def test_numba_equals_numpy_reference(n, seed, log_nu, use_oseen):
+    rng = np.random.default_rng(seed)
+    x, a, s = random_cloud(rng, n)
+    nu = 10.0**log_nu
+    fast = oseen.induced_velocity(x, a, s, nu, use_oseen)
+    slow = reference.induced_velocity(x, a, s, nu, use_oseen)
+    assert np.max(np.abs(fast - slow)) <= 1e-12 * np.max(np.abs(slow))
+    fast_w = oseen.induced_vorticity(x, a, s, nu, use_oseen)
+    slow_w = reference.induced_vorticity(x, a, s, nu, use_oseen)
+    assert np.max(np.abs(fast_w - slow_w)) <= 1e-12 * np.max(np.abs(slow_w))
+
+
+def test_small_reynolds_limit_is_stokes_field(rng):
+    points = rng.normal(size=(500, 3))
+    points *= rng.uniform(0.05, 3.0, (500, 1)) / np.linalg.norm(points, axis=1, keepdims=True)
+    a, slip = 0.02, np.array([0.3, -1.0, 0.2])
+    oseen_field = single_sphere_field(points, a, slip, nu=1e12)
+    stokes_closed_form = reference.stokes_sphere_velocity(points, a, slip)
+    assert np.max(np.abs(oseen_field - stokes_closed_form)) <= 1e-10 * np.max(np.abs(stokes_closed_form))
+    stokes_kernel = single_sphere_field(points, a, slip, nu=1.0, oseen_flag=False)
+    np.testing.assert_allclose(stokes_kernel, stokes_closed_form, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("use_oseen", [True, False])
+def test_divergence_free_outside_sphere(rng, use_oseen):
+    a, slip, nu = 1.0, np.array([0.0, -1.0, 0.0]), 2.0  # Re = a S / nu = 0.5
+    points = rng.normal(size=(200, 3))
+    points *= rng.uniform(1.5, 20.0, (200, 1)) / np.linalg.norm(points, axis=1, keepdims=True)
+    h = 1e-4
+    div = np.zeros(len(points))
+    scale = np.zeros(len(points))
+    for axis in range(3):
+        step = np.zeros(3)
+        step[axis] = h
+        up = single_sphere_field(points + step, a, slip, nu, use_oseen)
+        down = single_sphere_field(points - step, a, slip, nu, use_oseen)
+        div += (up[:, axis] - down[:, axis]) / (2 * h)
+        scale += np.abs(up - down).sum(axis=1) / (2 * h)
+    assert np.max(np.abs(div) / scale) < 1e-6
+
+
+def test_vorticity_equals_curl_of_velocity(rng):
+    n = 5
+    x, a, s = random_cloud(rng, n)
+    nu = 0.3
+    target = 0
+    h = 1e-5
+    def u_at(p):
+        return oseen.field_velocity(p[None, :], x[1:], a[1:], s[1:], nu, True)[0]
+    grad = np.zeros((3, 3))
+    for axis in range(3):
+        step = np.zeros(3)
+        step[axis] = h
+        grad[:, axis] = (u_at(x[target] + step) - u_at(x[target] - step)) / (2 * h)
+    curl = np.array([grad[2, 1] - grad[1, 2], grad[0, 2] - grad[2, 0], grad[1, 0] - grad[0, 1]])
+    omega = oseen.induced_vorticity(x, a, s, nu, True)[target]
+    np.testing.assert_allclose(omega, curl, rtol=1e-6, atol=1e-8 * np.abs(curl).max())
+
+
+def test_surface_velocity_equals_slip_to_order_reynolds(rng):
+    a, slip = 1.0, np.array([0.0, -1.0, 0.0])
+    directions = rng.normal(size=(300, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    errors = []
+    for re in (1e-2, 1e-3, 1e-4):
+        u = single_sphere_field(a * directions * (1 + 1e-12), a, slip, nu=a * 1.0 / re)
+        errors.append(np.max(np.abs(u - slip)))
+    assert errors[0] < 0.05
+    assert errors[1] / errors[0] == pytest.approx(0.1, rel=0.1)
+    assert errors[2] / errors[1] == pytest.approx(0.1, rel=0.1)
+
+
+def test_far_field_is_potential_source_outside_wake():
+    a, speed, nu = 1.0, 1.0, 10.0  # Re = 0.1, screening length l = nu / S = 10 a... far field r >> 10
+    slip = np.array([0.0, -speed, 0.0])
+    re = a * speed / nu
+    for theta in (0.0, math.pi / 4, math.pi / 2):
+        e = slip / speed
+        perp = np.array([1.0, 0.0, 0.0])
+        direction = math.cos(theta) * e + math.sin(theta) * perp
+        r = 5e4
+        u = single_sphere_field(r * direction[None, :], a, slip, nu)[0]
+        u_r = u @ direction
+        assert r**2 * u_r == pytest.approx(3 * speed * a**2 / (2 * re), rel=1e-3)
+
+
+def test_wake_axis_equals_stokes():
+    a, slip, nu = 1.0, np.array([0.0, -1.0, 0.0]), 10.0
+    behind = np.array([0.0, 1.0, 0.0])  # theta = pi: opposite to the motion
+    r = np.geomspace(1.0, 1e4, 50)[:, None] * behind
+    np.testing.assert_allclose(single_sphere_field(r, a, slip, nu, True), single_sphere_field(r, a, slip, nu, False),
+                               rtol=1e-13, atol=1e-300)
+
+
+def test_zero_slip_gives_zero_field(rng):
+    x, a, s = random_cloud(rng, 20)
+    s[:] = 0.0
+    assert np.all(oseen.induced_velocity(x, a, s, 0.5, True) == 0.0)
+    assert np.all(oseen.induced_vorticity(x, a, s, 0.5, True) == 0.0)
+
+
+def random_rotation(rng):
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q *= np.sign(np.diag(r))
+    if np.linalg.det(q) < 0:
+        q[:, 0] *= -1
+    return q
+
+
+@pytest.mark.parametrize("use_oseen", [True, False])
+def test_rotation_translation_and_permutation_invariance(rng, use_oseen):
+    x, a, s = random_cloud(rng, 40)
+    nu = 0.7
+    base = oseen.induced_velocity(x, a, s, nu, use_oseen)
+    rot = random_rotation(rng)
+    rotated = oseen.induced_velocity(x @ rot.T, a, s @ rot.T, nu, use_oseen)
+    np.testing.assert_allclose(rotated, base @ rot.T, rtol=1e-11, atol=1e-12 * np.abs(base).max())
+    shifted = oseen.induced_velocity(x + np.array([3.0, -100.0, 7.0]), a, s, nu, use_oseen)
+    np.testing.assert_allclose(shifted, base, rtol=1e-9, atol=1e-10 * np.abs(base).max())
+    perm = rng.permutation(len(x))
+    permuted = oseen.induced_velocity(x[perm], a[perm], s[perm], nu, use_oseen)
+    np.testing.assert_allclose(permuted, base[perm], rtol=1e-12, atol=1e-13 * np.abs(base).max())
+
+
+def test_close_pairs_stay_finite():
+    x = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1e-9, 0.0, 0.0], [0.0, 0.01, 0.0]])
+    a = np.full(4, 0.02)
+    s = np.tile([0.0, -1.0, 0.0], (4, 1))
+    u = oseen.induced_velocity(x, a, s, 1.0, True)
+    assert np.all(np.isfinite(u))
+    # inside the source sphere the field is capped at the sphere-surface value, i.e. about |s|
+    assert np.max(np.abs(u)) < 4 * 1.5
+
+
+def fig15_magnitude(theta, r_over_a, re, use_oseen):
+    a, speed = 1.0, 1.0
+    e = np.array([1.0, 0.0, 0.0])
+    direction = np.array([math.cos(theta), math.sin(theta), 0.0])
+    return np.linalg.norm(single_sphere_field(r_over_a[:, None] * direction, a, speed * e, a * speed / re, use_oseen), axis=1)
+
+
+@pytest.mark.parametrize("theta", [0.0, math.pi / 4, math.pi / 2])
+def test_fig15_oseen_and_stokes_agree_near_the_sphere(theta):
+    """Thesis §3.1 (Fig. 15, Re_p = 0.1): within ~10% for r/r_p ≤ 2 and ~15% for r/r_p ≤ 3."""
+    re = 0.05  # the thesis's Re_p = 0.1 is diameter-based; eq. 3.1 takes the radius-based Re (SPEC §4)
+    for r_max, tol in ((2.0, 0.10), (3.0, 0.15)):
+        r = np.linspace(1.0, r_max, 50)
+        o = fig15_magnitude(theta, r, re, True)
+        s = fig15_magnitude(theta, r, re, False)
+        assert np.max(np.abs(o - s) / s) < tol
+
+
+def test_fig15_oseen_decays_faster_far_off_wake():
+    re = 0.05
+    r = np.array([1e3])
+    assert fig15_magnitude(math.pi / 2, r, re, True)[0] < 0.1 * fig15_magnitude(math.pi / 2, r, re, False)[0]
+    np.testing.assert_allclose(fig15_magnitude(math.pi, np.geomspace(1, 1e3, 20), re, True),
+                               fig15_magnitude(math.pi, np.geomspace(1, 1e3, 20), re, False), rtol=1e-12)
