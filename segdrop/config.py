@@ -329,7 +329,7 @@ def _describe(exc: ValidationError, node, source: str) -> str:
     if error["type"] == "extra_forbidden":
         key = loc[-1]
         model = _model_at(loc[:-1])
-        hint = difflib.get_close_matches(key, list(model.model_fields), n=1) if model else []
+        hint = difflib.get_close_matches(key, list(model.model_fields), n=1, cutoff=0.5) if model else []
         message = "unknown key" + (f" (did you mean {hint[0]!r}?)" if hint else "")
     loc = tuple(p for p in loc if not p.startswith(("list[", "int", "str", "float", "union", "function-")))
     head, sep, rest = message.partition(": ")

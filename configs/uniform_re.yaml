@@ -1,0 +1,13 @@
+# Thesis Figs. 18-20: uniform droplet, N0 = 300, three droplet Reynolds numbers.
+name: uniform_re
+case:
+  N0: 300
+  eps: 0.04
+  chi: 0.3333333333333333
+  Re_d: 58
+numerics:
+  t_end: 10
+  output_every: 0.05
+sweep:
+  Re_d: [58, 144, 360]
+seeds: 5

@@ -1,0 +1,168 @@
+"""CLI, runner and store: exit codes, nothing half-written, resume/skip, round trips, determinism."""
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+import yaml
+from typer.testing import CliRunner
+
+from segdrop.cli import app
+from segdrop.config import Case, Numerics, parse_sweep
+from segdrop.cases import expand
+
+runner = CliRunner()
+
+SMALL = """name: small
+case: {N0: 12, Re_d: 10, beta: 0.5, population: two_kinds, dynamics: overdamped}
+numerics: {t_end: 0.2, output_every: 0.1, dt: 0.01}
+sweep:
+  Re_d: [10, 58]
+seeds: 2
+"""
+
+
+def write(tmp_path, text, name="s.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def all_files(root: Path):
+    return sorted(p for p in root.rglob("*") if p.is_file()) if root.exists() else []
+
+
+@pytest.mark.parametrize("text", [
+    "name: t\ncase:\n  N0: -1\n",
+    "name: t\ncase:\n  N_0: 1\n",
+    "name: t\ncase: [unclosed\n",
+    "name: t\ncase:\n  beta: 0.5\n  N0: 7\n",
+    "name: ../escape\n",
+    "name: t\nseeds: 0\n",
+])
+@pytest.mark.parametrize("command", ["validate", "plan", "run"])
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, text, command):
+    config = write(tmp_path, text)
+    runs = tmp_path / "runs"
+    args = [command, str(config)] + (["--runs-dir", str(runs)] if command != "validate" else [])
+    result = runner.invoke(app, args)
+    assert result.exit_code == 2
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    assert "Traceback" not in result.output
+    assert all_files(runs) == []
+
+
+def test_missing_file_and_unwritable_runs_dir(tmp_path):
+    result = runner.invoke(app, ["run", str(tmp_path / "nope.yaml")])
+    assert result.exit_code == 2 and "cannot read" in result.stderr
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    result = runner.invoke(app, ["run", str(write(tmp_path, SMALL)), "--runs-dir", str(blocker)])
+    assert result.exit_code == 2 and "cannot write" in result.stderr
+
+
+def test_run_skip_status_plan_and_round_trip(tmp_path):
+    config = write(tmp_path, SMALL)
+    runs = tmp_path / "runs"
+    result = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", "1"])
+    assert result.exit_code == 0, result.output
+    files = sorted(runs.glob("small/*/seed-*.nc"))
+    assert len(files) == 4
+    assert not list(runs.rglob("*.partial.nc"))
+    mtimes = [f.stat().st_mtime_ns for f in files]
+    again = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs)])
+    assert again.exit_code == 0 and "0 job(s) run, 4 already done" in again.stdout
+    assert [f.stat().st_mtime_ns for f in files] == mtimes
+    assert "done=4 pending=0" in runner.invoke(app, ["status", str(runs)]).stdout
+    assert "done=4 pending=0" in runner.invoke(app, ["plan", str(config), "--runs-dir", str(runs)]).stdout
+
+    ds = xr.open_dataset(files[0])
+    for name in ("x", "y", "z", "vx", "vy", "vz", "diameter", "density", "settling_speed", "kind", "time"):
+        assert ds[name].attrs["units"] == "1" and ds[name].attrs["long_name"]
+    assert ds.attrs["complete"] == 1 and ds.attrs["git_commit"] and ds.attrs["source"].startswith("segdrop ")
+    stored = yaml.safe_load(ds.attrs["config"])
+    case = Case.model_validate(stored["case"])
+    numerics = Numerics.model_validate(stored["numerics"])
+    originals = {c.case_id: c for c in expand(parse_sweep(SMALL))}
+    original = originals[ds.attrs["case_id"]]
+    assert case == original.case and numerics == original.numerics
+    assert ds.attrs["config_hash"].startswith(ds.attrs["case_id"])
+    assert ds.sizes["time"] == 3 and ds.time.values[0] == 0.0
+    # frame 0 carries the velocities at t = 0 (overdamped: u + s)
+    assert np.all(ds.vy.isel(time=0).values < 0)
+    ds.close()
+
+
+def test_changed_sweep_is_refused_without_force(tmp_path):
+    runs = tmp_path / "runs"
+    runner.invoke(app, ["run", str(write(tmp_path, SMALL)), "--runs-dir", str(runs)])
+    changed = write(tmp_path, SMALL.replace("seeds: 2", "seeds: 3"), "changed.yaml")
+    refused = runner.invoke(app, ["run", str(changed), "--runs-dir", str(runs)])
+    assert refused.exit_code == 2 and "different configuration" in refused.stderr
+    accepted = runner.invoke(app, ["run", str(changed), "--runs-dir", str(runs), "--force"])
+    assert accepted.exit_code == 0 and "2 job(s) run, 4 already done" in accepted.stdout
+
+
+def test_failing_case_is_reported_and_others_finish(tmp_path):
+    text = """name: mixed
+case: {N0: 12, population: uniform}
+numerics: {t_end: 0.1, output_every: 0.1, dt: 0.01, solver: gauss_seidel, solver_max_iter: 1, solver_tol: 1.0e-14}
+sweep:
+  dynamics: [overdamped, inertial]
+seeds: 1
+"""
+    runs = tmp_path / "runs"
+    result = runner.invoke(app, ["run", str(write(tmp_path, text)), "--runs-dir", str(runs), "--jobs", "1"])
+    assert result.exit_code == 1
+    assert "did not reach" in result.stderr
+    assert len(list(runs.glob("mixed/*/seed-0.nc"))) == 1
+    assert len(list(runs.glob("mixed/*/seed-0.failed.json"))) == 1
+    assert not list(runs.rglob("*.partial.nc"))
+    status = runner.invoke(app, ["status", str(runs / "mixed")])
+    assert status.exit_code == 1 and "failed=1" in status.stdout
+
+
+def test_simulate_matches_the_file(tmp_path):
+    import segdrop
+
+    config = write(tmp_path, SMALL)
+    runs = tmp_path / "runs"
+    runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", "1"])
+    case = expand(parse_sweep(SMALL))[0]
+    from_file = xr.open_dataset(runs / "small" / case.case_id / "seed-1.nc")
+    in_memory = segdrop.simulate(case, 1)
+    assert set(from_file.data_vars) == set(in_memory.data_vars)
+    for name in in_memory.data_vars:
+        if name != "wall_time":
+            np.testing.assert_array_equal(from_file[name].values, in_memory[name].values, err_msg=name)
+    from_file.close()
+
+
+def test_bitwise_identical_with_one_or_two_numba_threads(tmp_path):
+    config = write(tmp_path, SMALL.replace("N0: 12", "N0: 64").replace("seeds: 2", "seeds: 1").replace("[10, 58]", "[10]"))
+    outputs = []
+    for threads in ("1", "2"):
+        runs = tmp_path / f"runs{threads}"
+        env = dict(os.environ, NUMBA_NUM_THREADS=threads)
+        subprocess.run([sys.executable, "-m", "segdrop", "run", str(config), "--runs-dir", str(runs), "--jobs", "1"],
+                       check=True, env=env, capture_output=True)
+        (path,) = runs.glob("small/*/seed-0.nc")
+        outputs.append(xr.open_dataset(path).load())
+    for name in ("x", "y", "z", "vx", "vy", "vz"):
+        assert np.array_equal(outputs[0][name].values, outputs[1][name].values), name
+
+
+def test_process_pool_gives_the_same_data(tmp_path):
+    config = write(tmp_path, SMALL)
+    data = []
+    for jobs in ("1", "2"):
+        runs = tmp_path / f"runs{jobs}"
+        assert runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", jobs]).exit_code == 0
+        data.append({p.relative_to(runs): xr.open_dataset(p).load() for p in runs.glob("small/*/seed-*.nc")})
+    assert data[0].keys() == data[1].keys()
+    for key in data[0]:
+        assert np.array_equal(data[0][key].y.values, data[1][key].y.values)
