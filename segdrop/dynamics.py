@@ -43,28 +43,29 @@ class Hydrodynamics:
     nu: float
     oseen: bool
 
-    @property
-    def inv_two_nu(self) -> float:
-        return 0.5 / self.nu if self.oseen else 0.0
-
 
 class PairSum:
-    """Evaluates U(s) at positions x with preallocated work arrays; counts evaluations."""
+    """Evaluates U(s) at positions x with preallocated SoA work arrays; counts evaluations."""
 
     def __init__(self, hydro: Hydrodynamics):
         self.hydro = hydro
-        n = hydro.radius.shape[0]
-        self.speed = np.empty(n)
+        self.workspace = kernels.PairSumWorkspace(hydro.radius, hydro.nu, hydro.oseen)
         self.evaluations = 0
-        self._kernel = kernels.velocity_at_particles_oseen if hydro.oseen else kernels.velocity_at_particles_stokes
 
     def __call__(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """u (N, 3) at the particles x (N, 3) induced by slips (N, 3)."""
-        out = np.empty_like(x) if out is None else out
-        kernels.slip_speed(slip, self.speed)
-        self._kernel(x, self.hydro.radius, slip, self.speed, self.hydro.inv_two_nu, out)
         self.evaluations += 1
-        return out
+        return self.workspace.velocity(x, slip, out)
+
+    def gauss_seidel(self, x: np.ndarray, slip: np.ndarray, rhs: np.ndarray, kappa: np.ndarray, sweeps: int = 1) -> np.ndarray:
+        """`sweeps` in-place-ordered Gauss–Seidel sweeps of s = rhs − κ⊙U(s); returns the new slip (N, 3)."""
+        ws = self.workspace
+        ws.load(x, slip)
+        rhs_soa = np.ascontiguousarray(rhs.T)
+        for _ in range(sweeps):
+            kernels.gauss_seidel_sweep(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, ws.nu, ws.oseen, rhs_soa, kappa)
+            self.evaluations += 1
+        return ws.slip.T.copy()
 
 
 def gravity_slip(settling_speed: np.ndarray) -> np.ndarray:
@@ -112,12 +113,9 @@ def solve_slip(pair_sum: PairSum, x: np.ndarray, rhs: np.ndarray, kappa: np.ndar
     iterations = 0
     history = [rel]
     if method in ("auto", "gauss_seidel"):
-        hydro = pair_sum.hydro
-        speed = np.empty(slip.shape[0])
-        kernels.slip_speed(slip, speed)
+        kappa_flat = kappa_col.ravel()
         while iterations < max_iter:
-            kernels.gauss_seidel_sweep(x, hydro.radius, slip, speed, hydro.inv_two_nu, hydro.oseen, rhs, kappa_col.ravel())
-            pair_sum.evaluations += 1
+            slip = pair_sum.gauss_seidel(x, slip, rhs, kappa_flat)
             iterations += 1
             res, rel = residual_of(slip)
             history.append(rel)
