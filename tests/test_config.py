@@ -119,3 +119,12 @@ def test_initial_state_from_files(tmp_path):
     sweep = load_sweep(tmp_path / "s.yaml")
     assert sweep.case.initial.positions == positions.tolist()
     assert sweep.case.initial.diameter == [1.0, 1.2, 0.8]
+
+
+def test_readme_documents_every_config_field():
+    from segdrop.config import Case, InitialState, Numerics, Sweep
+
+    readme = Path("README.md").read_text()
+    for model in (Sweep, Case, Numerics, InitialState):
+        for field in model.model_fields:
+            assert f"`{field}`" in readme, f"README config reference misses {model.__name__}.{field}"
