@@ -10,9 +10,10 @@ import sys
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import typer
 
-from .cases import canonical_json, expand, jobs
+from .cases import canonical_json, expand
 from .config import load_sweep
 from .errors import SegdropError
 
@@ -120,6 +121,33 @@ def status(runs_dir: Path = typer.Argument(Path("runs"), help="runs directory or
                     counts["pending"] += 1
         typer.echo(f"{folder.name}: " + " ".join(f"{k}={v}" for k, v in counts.items()))
     raise typer.Exit(EXIT_FAILED if any_failed else EXIT_OK)
+
+
+@app.command()
+def analyze(runs_dir: Path = typer.Argument(..., help="a sweep folder (or a runs directory of them)"),
+            effective_diameter: float = typer.Option(1.25, "--effective-diameter", min=0.01, max=100.0,
+                                                     help="droplet diameter for P and the mean-shift centre, units of L"),
+            output: Optional[Path] = typer.Option(None, "--output", "-o", help="default: RUNS_DIR/analysis.nc")):
+    """Reduce finished trajectories to P, y_ave, v_ave, U_d, y_rms, y_spread, G and Table 1; write analysis.nc."""
+    from .analysis import table1_markdown
+    from .analyze_runs import analyze as run_analysis, write_analysis
+
+    if not Path(runs_dir).is_dir():
+        _fail(f"runs_dir: {runs_dir} is not a directory")
+    try:
+        ds, stats = run_analysis(runs_dir, effective_diameter)
+        path = write_analysis(ds, output or Path(runs_dir) / "analysis.nc")
+    except SegdropError as exc:
+        _fail(str(exc))
+    typer.echo(f"{stats.cases} case(s): {stats.reduced} trajectory(ies) reduced, {stats.cached} from cache -> {path}")
+    typer.echo(f"{'case':<14} {'n_seeds':>7} {'t_end':>6}  P at t_end per group (mean over seeds)")
+    for case in ds["case"].values:
+        final = ds["P_mean"].sel(case=case).dropna("time", how="all").isel(time=-1)
+        groups = " ".join(f"{g}={float(v):.1f}%" for g, v in zip(ds["group"].values, final.values) if not np.isnan(v))
+        typer.echo(f"{case:<14} {int(ds['n_seeds'].sel(case=case)):>7} {float(ds['t_end'].sel(case=case)):>6g}  {groups}")
+    table = table1_markdown(ds)
+    if table:
+        typer.echo("\nTable 1 (mean U_n* per bin):\n" + table)
 
 
 def main():  # console-script entry point

@@ -166,3 +166,37 @@ def test_process_pool_gives_the_same_data(tmp_path):
     assert data[0].keys() == data[1].keys()
     for key in data[0]:
         assert np.array_equal(data[0][key].y.values, data[1][key].y.values)
+
+
+def test_analyze_caches_and_reduces_only_new_cases(tmp_path):
+    from segdrop.analyze_runs import open_analysis
+
+    runs = tmp_path / "runs"
+    config = write(tmp_path, SMALL.replace("Re_d: [10, 58]", "beta: [0.25, 0.5]"))
+    assert runner.invoke(app, ["run", str(config), "--runs-dir", str(runs)]).exit_code == 0
+    first = runner.invoke(app, ["analyze", str(runs / "small")])
+    assert first.exit_code == 0 and "4 trajectory(ies) reduced, 0 from cache" in first.stdout
+    ds = open_analysis(runs / "small" / "analysis.nc")
+    for name in ("P", "y_ave", "v_ave", "U_d", "U_d_ratio", "y_rms", "y_spread", "G"):
+        assert set(ds[name].dims) == {"case", "seed", "time", "group"}
+        assert f"{name}_mean" in ds and f"{name}_sem" in ds
+    assert set(ds.group.values) == {"all", "light", "heavy"}
+    assert ds.sel(beta=0.5).sizes["seed"] == 2
+    bigger = write(tmp_path, SMALL.replace("Re_d: [10, 58]", "beta: [0.25, 0.5, 0.75]"), "bigger.yaml")
+    assert runner.invoke(app, ["run", str(bigger), "--runs-dir", str(runs), "--force"]).exit_code == 0
+    second = runner.invoke(app, ["analyze", str(runs / "small")])
+    assert "2 trajectory(ies) reduced, 4 from cache" in second.stdout
+    # a changed trajectory is reduced again
+    (path,) = list(runs.glob("small/*/seed-0.nc"))[:1]
+    with xr.open_dataset(path) as original:
+        original = original.load()
+    original.to_netcdf(path)
+    third = runner.invoke(app, ["analyze", str(runs / "small")])
+    assert "1 trajectory(ies) reduced, 5 from cache" in third.stdout
+
+
+def test_analyze_bad_input(tmp_path):
+    result = runner.invoke(app, ["analyze", str(tmp_path / "nothing")])
+    assert result.exit_code == 2 and result.stderr.startswith("error: ")
+    result = runner.invoke(app, ["analyze", str(tmp_path)])
+    assert result.exit_code == 2 and "no finished trajectories" in result.stderr
