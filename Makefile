@@ -17,8 +17,9 @@ install: $(STAMP)
 run: $(STAMP)
 	$(BIN)/segdrop validate configs/quickstart.yaml
 	$(BIN)/segdrop run configs/quickstart.yaml --runs-dir runs
-	$(BIN)/segdrop status runs/quickstart
-	@echo "outputs: runs/quickstart/<case_id>/seed-<k>.nc"
+	$(BIN)/segdrop analyze runs/quickstart
+	$(BIN)/segdrop figures runs/quickstart
+	@echo "trajectories: runs/quickstart/<case_id>/seed-<k>.nc; analysis: runs/quickstart/analysis.nc; figure: runs/quickstart/figures/summary.png"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -1,13 +1,13 @@
-# Small and quick: a 100-particle two-density droplet (beta = 0.5) for t* = 2, two seeds.
+# Small and quick: the thesis two-density droplet (N0 = 300, beta = 0.5, Re_d = 10) for t* = 3, three seeds.
 name: quickstart
 case:
-  N0: 100
+  N0: 300
   eps: 0.04
   chi: 0.3333333333333333
   Re_d: 10
   beta: 0.5
   population: two_kinds
 numerics:
-  t_end: 2
+  t_end: 3
   output_every: 0.05
-seeds: 2
+seeds: 3

@@ -150,6 +150,23 @@ def analyze(runs_dir: Path = typer.Argument(..., help="a sweep folder (or a runs
         typer.echo("\nTable 1 (mean U_n* per bin):\n" + table)
 
 
+@app.command()
+def figures(runs_dir: Path = typer.Argument(..., help="a sweep folder holding analysis.nc (run `segdrop analyze` first)"),
+            out: Optional[Path] = typer.Option(None, "--out", help="output folder (default: RUNS_DIR/figures)")):
+    """Summary figure (P, v_ave, y_rms, G per case and group, mean +/- s.e.) from RUNS_DIR/analysis.nc."""
+    from .analyze_runs import open_analysis
+    from .figures import summary_figure
+
+    source = Path(runs_dir) / "analysis.nc"
+    if not source.is_file():
+        _fail(f"runs_dir: {source} not found; run `segdrop analyze {runs_dir}` first")
+    try:
+        path = summary_figure(open_analysis(source), (out or Path(runs_dir) / "figures") / "summary.png")
+    except OSError as exc:
+        _fail(f"--out: cannot write figure ({exc.strerror or exc})")
+    typer.echo(f"figure -> {path}")
+
+
 def main():  # console-script entry point
     try:
         app()
