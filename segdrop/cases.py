@@ -100,6 +100,8 @@ def expand(sweep: Sweep) -> list[ResolvedCase]:
         for key, value in swept:
             if key.startswith("numerics."):
                 numerics_data[key.removeprefix("numerics.")] = value
+            elif key.startswith("contact."):
+                case_data["contact"] = {**case_data["contact"], key.removeprefix("contact."): value}
             else:
                 case_data[key] = value
         label = ", ".join(f"{k}={v!r}" for k, v in swept)

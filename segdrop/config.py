@@ -56,6 +56,20 @@ class InitialState(_Model):
         return value
 
 
+class Contact(_Model):
+    """Soft-sphere contact model and material (SPEC §6); dimensionless."""
+
+    enabled: bool = Field(True, description="compute contacts (off: particles may overlap; the kernel guard keeps it finite)")
+    elasticity: float = Field(1e5, gt=0, le=1e12, description="elasticity number E* d_bar / (mu U)")
+    poisson: float = Field(0.25, ge=0, lt=0.5, description="Poisson ratio (sets the tangential/twisting stiffness)")
+    friction: float = Field(0.3, ge=0, le=10, description="sliding friction coefficient mu_f (0: no rotation needed)")
+    twisting: bool = Field(True, description="twisting spring-slider (Marshall 2009)")
+    damping_ratio: float = Field(1.0, ge=0, le=100, description="inertial dashpot damping ratio (>= 1: restitution 0)")
+    skin: float = Field(0.5, gt=0, le=10, description="neighbour-list skin, units of d_bar")
+    substep_safety: float = Field(0.5, gt=0, le=1, description="contact sub-step as a fraction of the stability limit")
+    max_substeps: int = Field(200_000, ge=1, description="sub-steps allowed per fluid step before it is an error")
+
+
 class Case(_Model):
     """Physical parameters of one case (SPEC §2–3); all dimensionless."""
 
@@ -72,6 +86,7 @@ class Case(_Model):
     dynamics: Literal["auto", "overdamped", "inertial"] = "auto"
     interaction: Literal["oseen", "stokes"] = "oseen"
     initial: Optional[InitialState] = None
+    contact: Contact = Contact()
 
     @property
     def resolved_population(self) -> str:
@@ -200,7 +215,8 @@ class Sweep(_Model):
 
     @model_validator(mode="after")
     def _sweep_keys(self):
-        case_keys = set(Case.model_fields) - {"initial"}
+        case_keys = set(Case.model_fields) - {"initial", "contact"}
+        case_keys |= {f"contact.{k}" for k in Contact.model_fields}
         numerics_keys = {f"numerics.{k}" for k in Numerics.model_fields}
         for key, values in self.sweep.items():
             if key not in case_keys and key not in numerics_keys:

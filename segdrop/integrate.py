@@ -31,6 +31,8 @@ from .config import Case, Numerics
 from .dynamics import (ADDED_MASS_COEFFICIENT, Hydrodynamics, PairSum, gravity_slip, phi1, relaxation_time,
                        solve_slip)
 from .errors import SegdropError
+from .kernels import contacts as contact_kernels
+from .kernels import oseen as oseen_kernels
 from .kernels.geometry import nearest_gap
 from .params import DerivedParams, derive
 from .population import Population, initial_state
@@ -59,6 +61,10 @@ DIAGNOSTICS = {
     "solver_iterations": "implicit fluid-solve iterations in the last frame interval",
     "solver_residual": "largest relative residual of the fluid solve in the last frame interval",
     "min_gap": "smallest surface gap between two particles / d_bar (negative: overlap)",
+    "contacts": "pairs in contact at the frame",
+    "max_overlap": "largest contact overlap / d_bar in the last frame interval",
+    "substeps": "contact sub-steps in the last frame interval",
+    "contact_steps": "fluid steps in the last frame interval that had pairs near contact",
 }
 
 
@@ -112,6 +118,89 @@ class _Counters:
         self.rejected = 0
         self.solver_iterations = 0
         self.solver_residual = 0.0
+        self.substeps = 0
+        self.contact_steps = 0
+        self.max_overlap = 0.0
+
+
+class ContactState:
+    """Neighbour pairs and per-pair spring histories carried across fluid steps; forces at a state.
+
+    Pairs within r_i + r_j + skin are listed each fluid step (cell list); springs of pairs that
+    persist are carried over, new pairs start at zero, vanished pairs are dropped.
+    """
+
+    def __init__(self, scene: "Scene", pair_sum: PairSum):
+        case = scene.case
+        self.params = case.contact
+        self.enabled = case.contact.enabled and scene.population.size > 1
+        self.eps = case.eps
+        self.diameter = scene.population.diameter
+        self.radius = 0.5 * case.eps * scene.population.diameter
+        self.skin = case.contact.skin * case.eps
+        self.pair_sum = pair_sum
+        n = scene.population.size
+        self.pairs = np.empty((0, 2), np.int64)
+        self.spring = np.zeros((0, 3))
+        self.twist = np.zeros(0)
+        self.force = np.zeros((n, 3))
+        self.torque = np.zeros((n, 3))
+        self.omega = np.zeros((n, 3))
+        self.spins = case.contact.friction > 0.0  # nothing can spin a particle without friction
+        self.vorticity_targets = 0
+
+    def refresh(self, x: np.ndarray, reach: float = 0.0) -> bool:
+        """Rebuild the pair list at x with skin + reach (L units); True when any pair is listed."""
+        if not self.enabled:
+            return False
+        pairs = contact_kernels.neighbour_pairs(x, self.radius, self.skin + reach)
+        n = x.shape[0]
+        spring = np.zeros((len(pairs), 3))
+        twist = np.zeros(len(pairs))
+        if len(self.pairs) and len(pairs):
+            old = self.pairs[:, 0] * n + self.pairs[:, 1]
+            new = pairs[:, 0] * n + pairs[:, 1]
+            where = np.minimum(np.searchsorted(old, new), len(old) - 1)
+            same = old[where] == new
+            spring[same] = self.spring[where[same]]
+            twist[same] = self.twist[where[same]]
+        self.pairs, self.spring, self.twist = pairs, spring, twist
+        if not len(pairs):
+            self.force[:] = 0.0
+            self.torque[:] = 0.0
+        return bool(len(pairs))
+
+    def fluid_spin(self, x: np.ndarray, slip: np.ndarray) -> np.ndarray:
+        """ω/2 at the particles (N, 3): only at listed particles and only when friction can spin them."""
+        spin = np.zeros_like(x)
+        if not self.spins or not len(self.pairs):
+            return spin
+        hydro = self.pair_sum.hydro
+        targets = np.unique(self.pairs)  # only particles that can touch need their spin
+        spin[targets] = 0.5 * oseen_kernels.induced_vorticity_at(targets, x, hydro.radius, slip, hydro.nu, hydro.oseen)
+        self.vorticity_targets += len(targets)
+        return spin
+
+    def evaluate(self, x: np.ndarray, v: np.ndarray, mass: np.ndarray) -> tuple[int, float, float]:
+        """Forces/torques at (x, v) with the current springs (no history update)."""
+        return contact_kernels.contact_forces(x, v, self.omega, self.radius, mass, self.pairs, self.spring, self.twist,
+                                              self.eps, self.params.elasticity, self.params.poisson,
+                                              self.params.friction, self.params.twisting, self.params.damping_ratio,
+                                              0.0, self.force, self.torque)
+
+    def substeps(self, x: np.ndarray, held: np.ndarray, spin: np.ndarray, h: float, spring: np.ndarray,
+                 twist: np.ndarray, t: float) -> tuple[np.ndarray, int, float]:
+        """Overdamped contact sub-steps over h from x with the fluid velocity held (see kernels.contacts)."""
+        x_new = np.array(x, dtype=float, copy=True)
+        p = self.params
+        steps, _, worst = contact_kernels.overdamped_substeps(
+            x_new, np.ascontiguousarray(held), self.diameter, self.radius, np.ascontiguousarray(spin), self.pairs,
+            spring, twist, self.eps, p.elasticity, p.poisson, p.friction, p.twisting, h, p.substep_safety,
+            p.max_substeps, self.force, self.torque, self.omega)
+        if steps < 0:
+            raise SegdropError(f"contacts: more than contact.max_substeps={p.max_substeps} sub-steps in one fluid step "
+                               f"at t*={t:.6g} (overlap {worst:.3g} d_bar); lower contact.elasticity or numerics.dt")
+        return x_new, steps, worst
 
 
 def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None = None) -> dict[str, float]:
@@ -120,6 +209,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     hydro = scene.hydrodynamics
     pair_sum = PairSum(hydro)
     counters = _Counters()
+    contact = ContactState(scene, pair_sum)
     d_bar_gap = np.empty(scene.population.size)
     started = time.perf_counter()
 
@@ -129,17 +219,25 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
             gap = float(d_bar_gap.min()) / scene.case.eps
         else:
             gap = math.inf
+        in_contact = int(np.sum(contact.radius[contact.pairs[:, 0]] + contact.radius[contact.pairs[:, 1]]
+                                > np.linalg.norm(x[contact.pairs[:, 1]] - x[contact.pairs[:, 0]], axis=1))) \
+            if len(contact.pairs) else 0
         diagnostics = {"steps": counters.steps, "rejected_steps": counters.rejected,
                        "kernel_evaluations": pair_sum.evaluations, "solver_iterations": counters.solver_iterations,
-                       "solver_residual": counters.solver_residual, "min_gap": gap}
+                       "solver_residual": counters.solver_residual, "min_gap": gap, "contacts": in_contact,
+                       "max_overlap": counters.max_overlap, "substeps": counters.substeps,
+                       "contact_steps": counters.contact_steps}
         counters.solver_iterations = 0
         counters.solver_residual = 0.0
+        counters.substeps = 0
+        counters.contact_steps = 0
+        counters.max_overlap = 0.0
         on_frame(Frame(t=float(t), x=x.copy(), v=v.copy(), diagnostics=diagnostics))
 
     if scene.dynamics == "overdamped":
-        _run_overdamped(scene, pair_sum, counters, times, emit)
+        _run_overdamped(scene, pair_sum, contact, counters, times, emit)
     else:
-        _run_inertial(scene, pair_sum, counters, times, emit)
+        _run_inertial(scene, pair_sum, contact, counters, times, emit)
     return {"wall_time": time.perf_counter() - started, "steps": counters.steps,
             "kernel_evaluations": pair_sum.evaluations, "rejected_steps": counters.rejected}
 
@@ -149,47 +247,85 @@ def _check_finite(x: np.ndarray, t: float):
         raise SegdropError(f"integration: non-finite particle state at t*={t:.6g}; reduce numerics.dt or numerics.tol")
 
 
-def _run_overdamped(scene: Scene, pair_sum: PairSum, counters: _Counters, times: np.ndarray, emit):
-    slip = gravity_slip(scene.population.settling_speed)
+def _run_overdamped(scene: Scene, pair_sum: PairSum, contact: ContactState, counters: _Counters,
+                    times: np.ndarray, emit):
+    """Overdamped stepping. Steps with no pair near contact use the configured RK scheme and do no
+    contact work; steps with listed pairs use Heun on the hydrodynamics with contact sub-steps
+    (fluid velocity held within each Heun pass; `ContactState.substeps`)."""
+    gravity = gravity_slip(scene.population.settling_speed)
+    diameter = scene.population.diameter[:, None]
     numerics = scene.numerics
     c, a, b, b_low = _TABLEAUX[numerics.integrator]
-    work = np.empty_like(slip)
+    work = np.empty_like(gravity)
 
     def velocity(x):
-        pair_sum(x, slip, work)
-        return work + slip
+        pair_sum(x, gravity, work)
+        return work + gravity
+
+    def contact_step(x, h, t):
+        """Heun with sub-cycled contacts over h from x. Returns (x_new, v at x_new)."""
+        contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
+        slip0 = gravity + contact.force / diameter
+        u0 = pair_sum(x, slip0)
+        spin0 = contact.fluid_spin(x, slip0)
+        spring0, twist0 = contact.spring.copy(), contact.twist.copy()
+        x_pred, n1, worst1 = contact.substeps(x, u0 + gravity, spin0, h, spring0.copy(), twist0.copy(), t)
+        slip1 = gravity + contact.force / diameter
+        u1 = pair_sum(x_pred, slip1)
+        spin1 = contact.fluid_spin(x_pred, slip1)
+        spring, twist = spring0.copy(), twist0.copy()
+        x_new, n2, worst2 = contact.substeps(x, 0.5 * (u0 + u1) + gravity, 0.5 * (spin0 + spin1), h, spring, twist, t)
+        contact.spring, contact.twist = spring, twist
+        counters.substeps += n1 + n2
+        counters.contact_steps += 1
+        counters.max_overlap = max(counters.max_overlap, worst1, worst2)
+        slip = gravity + contact.force / diameter
+        return x_new, pair_sum(x_new, slip) + slip
+
+    def reach(v, h):
+        """Extra list reach so that no unlisted pair can touch within h: twice the largest drift."""
+        drift = v - v.mean(axis=0)
+        return 2.0 * h * float(np.sqrt(np.max(np.sum(drift**2, axis=1))))
 
     x = np.array(scene.positions, dtype=float)
     t = 0.0
-    v = velocity(x)
+    if contact.refresh(x):
+        contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
+    slip = gravity + contact.force / diameter
+    v = pair_sum(x, slip) + slip
     frame = 0
     if times[0] <= 0.0:
         emit(0.0, x, v)
         frame = 1
     h = numerics.dt
     for t_next in times[frame:]:
-        if numerics.integrator == "dp45":
-            while t < t_next:
+        while t < t_next:
+            if numerics.integrator == "dp45":
                 step = min(h, t_next - t)
+            else:
+                n_sub = max(1, math.ceil((t_next - t) / numerics.dt - 1e-9))
+                step = (t_next - t) / n_sub
+            last = step >= t_next - t - 1e-12 * max(1.0, abs(t_next))
+            if contact.refresh(x, reach(v, step)):
+                x, v = contact_step(x, step, t)
+                t = t_next if last else t + step
+                counters.steps += 1
+            elif numerics.integrator == "dp45":
                 x_new, v_new, err = _rk_step(velocity, x, v, step, c, a, b, b_low, fsal=True)
                 ratio = err / numerics.tol
                 if ratio <= 1.0 or step <= 1e-12:
-                    t = t_next if step == t_next - t else t + step
+                    t = t_next if last else t + step
                     x, v = x_new, v_new
                     counters.steps += 1
-                    _check_finite(x, t)
                 else:
                     counters.rejected += 1
                 factor = 5.0 if ratio == 0 else min(5.0, max(0.2, 0.9 * ratio ** -0.2))
                 h = step * factor
-        else:
-            n_sub = max(1, math.ceil((t_next - t) / numerics.dt - 1e-9))
-            step = (t_next - t) / n_sub
-            for _ in range(n_sub):
+            else:
                 x, _, _ = _rk_step(velocity, x, v, step, c, a, b, None, fsal=False)
                 v = velocity(x).copy()
+                t = t_next if last else t + step
                 counters.steps += 1
-            t = t_next
             _check_finite(x, t)
         emit(t, x, v)
 
@@ -220,14 +356,21 @@ def _rk_step(velocity, x, v0, h, c, a, b, b_low, fsal):
     return x_new, ks[-1], err
 
 
-def _run_inertial(scene: Scene, pair_sum: PairSum, counters: _Counters, times: np.ndarray, emit):
+def _run_inertial(scene: Scene, pair_sum: PairSum, contact: ContactState, counters: _Counters,
+                  times: np.ndarray, emit):
+    """Exponential-midpoint stepping (module doc). While pairs are near contact the fluid step is
+    shortened to the contact stability limit and the contact force (Hertz + Tsuji dashpot,
+    friction, twisting) enters the forcing f explicitly."""
     pop = scene.population
     case = scene.case
     numerics = scene.numerics
     params = scene.params
     tau = relaxation_time(params.St, pop.diameter, pop.density, case.chi)[:, None]
+    # m̂ with m̂ dv/dt = F* + d*(u − v + ...): the dashpot's mass scale
+    mass = (tau[:, 0] * pop.diameter).copy()
     added_mass = (params.St * ADDED_MASS_COEFFICIENT * case.chi * pop.diameter**2)[:, None]
     gravity = gravity_slip(pop.settling_speed)
+    diameter = pop.diameter[:, None]
     x = np.array(scene.positions, dtype=float)
     v = np.zeros_like(x)  # released from rest in a quiescent liquid
     u = np.zeros_like(x)
@@ -239,13 +382,36 @@ def _run_inertial(scene: Scene, pair_sum: PairSum, counters: _Counters, times: n
         emit(0.0, x, v)
         frame = 1
     for t_next in times[frame:]:
-        n_sub = max(1, math.ceil((t_next - t) / numerics.dt - 1e-9))
-        h = (t_next - t) / n_sub
-        kappa = (tau / (h + tau)).ravel()
-        relax = phi1(h / tau.ravel())[:, None]
-        for _ in range(n_sub):
+        while t < t_next:
+            n_sub = max(1, math.ceil((t_next - t) / numerics.dt - 1e-9))
+            h = (t_next - t) / n_sub
+            contact_force = 0.0
+            if contact.refresh(x, 2.0 * h * float(np.max(np.abs(v - v.mean(axis=0)))) * math.sqrt(3)):
+                count, _, stiffness = contact.evaluate(x, v, mass)
+                if count:
+                    closing = float(np.max(np.linalg.norm(v[contact.pairs[:, 0]] - v[contact.pairs[:, 1]], axis=1)))
+                    # linear stability of implicit drag with an explicit spring (rate κ = 2k/(ε d)) and
+                    # explicit dashpot (γ = 2c/d): h²κ + 2h(γ − 1) < 4τ and h(γ − 1) < 2τ
+                    d_min = float(pop.diameter.min())
+                    tau_min = float(tau.min())
+                    rate = 2.0 * stiffness / (case.eps * d_min)
+                    c_n = 2.0 * contact.params.damping_ratio * math.sqrt(0.5 * float(mass.min()) * stiffness / case.eps)
+                    gamma = 2.0 * c_n / d_min
+                    limit = (-(gamma - 1.0) + math.sqrt((gamma - 1.0) ** 2 + 4.0 * rate * tau_min)) / rate
+                    if gamma > 1.0:
+                        limit = min(limit, 2.0 * tau_min / (gamma - 1.0))
+                    limit *= contact.params.substep_safety
+                    if closing > 0:
+                        limit = min(limit, 0.002 * case.eps / closing)
+                    h = min(h, limit)
+                    counters.contact_steps += 1
+                    counters.substeps += 1
+                contact_force = contact.force / diameter
+            last = h >= t_next - t - 1e-12 * max(1.0, abs(t_next))
+            kappa = (tau / (h + tau)).ravel()
+            relax = phi1(h / tau.ravel())[:, None]
             x_mid = x + 0.5 * h * v
-            forcing = gravity + added_mass * fluid_acceleration
+            forcing = gravity + added_mass * fluid_acceleration + contact_force
             rhs = (h * forcing + tau * v) / (h + tau)
             slip, report = solve_slip(pair_sum, x_mid, rhs, kappa, slip, numerics.solver, numerics.solver_tol,
                                       numerics.solver_max_iter, numerics.anderson_depth)
@@ -256,10 +422,24 @@ def _run_inertial(scene: Scene, pair_sum: PairSum, counters: _Counters, times: n
             x = x + h * (v_new + (v - v_new) * relax)
             fluid_acceleration = (u_new - u) / h
             u, v = u_new, v_new
+            if len(contact.pairs):
+                # advance the spring histories with the sliding over this step
+                contact_kernels.contact_forces(x, v, contact.omega, contact.radius, mass, contact.pairs, contact.spring,
+                                               contact.twist, contact.eps, contact.params.elasticity,
+                                               contact.params.poisson, contact.params.friction,
+                                               contact.params.twisting, contact.params.damping_ratio, h,
+                                               contact.force, contact.torque)
+                counters.max_overlap = max(counters.max_overlap, _max_overlap(x, contact))
             counters.steps += 1
-        t = t_next
-        _check_finite(x, t)
+            t = t_next if last else t + h
+            _check_finite(x, t)
         emit(t, x, v)
+
+
+def _max_overlap(x: np.ndarray, contact: ContactState) -> float:
+    i, j = contact.pairs[:, 0], contact.pairs[:, 1]
+    overlap = contact.radius[i] + contact.radius[j] - np.linalg.norm(x[j] - x[i], axis=1)
+    return float(max(overlap.max(), 0.0) / contact.eps)
 
 
 def build_scene(case, seed: int) -> Scene:

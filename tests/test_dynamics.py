@@ -73,13 +73,13 @@ def test_initial_mean_fall_velocity_of_uniform_cloud():
 
 
 def trajectory_error(integrator, dt, reference):
-    scene = build_scene(resolved(N0=50, dynamics="overdamped", numerics=Numerics(t_end=0.25, output_every=0.25, dt=dt, integrator=integrator)), 1)
+    scene = build_scene(resolved(N0=50, dynamics="overdamped", contact={"enabled": False}, numerics=Numerics(t_end=0.25, output_every=0.25, dt=dt, integrator=integrator)), 1)
     return np.max(np.abs(run_scene(scene)[-1].x - reference))
 
 
 @pytest.mark.parametrize("integrator", ["euler", "heun", "rk4"])
 def test_measured_convergence_order_matches_nominal(integrator):
-    ref_scene = build_scene(resolved(N0=50, dynamics="overdamped", numerics=Numerics(t_end=0.25, output_every=0.25, dt=0.25 / 512,
+    ref_scene = build_scene(resolved(N0=50, dynamics="overdamped", contact={"enabled": False}, numerics=Numerics(t_end=0.25, output_every=0.25, dt=0.25 / 512,
                                                               integrator="rk4")), 1)
     reference = run_scene(ref_scene)[-1].x
     dts = {"euler": (0.25 / 64, 0.25 / 128), "heun": (0.25 / 16, 0.25 / 32), "rk4": (0.25 / 8, 0.25 / 16)}[integrator]
@@ -89,9 +89,9 @@ def test_measured_convergence_order_matches_nominal(integrator):
 
 
 def test_adaptive_dp45_meets_its_tolerance():
-    ref_scene = build_scene(resolved(N0=50, dynamics="overdamped", numerics=Numerics(t_end=0.25, output_every=0.25, dt=0.25 / 512)), 1)
+    ref_scene = build_scene(resolved(N0=50, dynamics="overdamped", contact={"enabled": False}, numerics=Numerics(t_end=0.25, output_every=0.25, dt=0.25 / 512)), 1)
     reference = run_scene(ref_scene)[-1].x
-    scene = build_scene(resolved(N0=50, dynamics="overdamped", numerics=Numerics(t_end=0.25, output_every=0.25, integrator="dp45", tol=1e-7)), 1)
+    scene = build_scene(resolved(N0=50, dynamics="overdamped", contact={"enabled": False}, numerics=Numerics(t_end=0.25, output_every=0.25, integrator="dp45", tol=1e-7)), 1)
     frames = run_scene(scene)
     assert np.max(np.abs(frames[-1].x - reference)) < 1e-5
     assert frames[-1].diagnostics["steps"] > 1
@@ -101,7 +101,7 @@ def test_inertial_approaches_overdamped_as_stokes_number_shrinks():
     """Difference between inertial and overdamped trajectories shrinks proportionally to St (via Re_d)."""
     diffs = []
     for Re_d in (1.0, 0.1, 0.01):  # St = Re_p eps / (18 chi) is proportional to Re_d
-        base = dict(N0=30, Re_d=Re_d, interaction="stokes")
+        base = dict(N0=30, Re_d=Re_d, interaction="stokes", contact={"enabled": False})
         numerics = Numerics(t_end=0.2, output_every=0.2, dt=0.002, solver_tol=1e-12)
         over = run_scene(build_scene(resolved(numerics=numerics, dynamics="overdamped", **base), 2))[-1]
         iner = run_scene(build_scene(resolved(numerics=numerics, dynamics="inertial", **base), 2))[-1]
@@ -112,7 +112,7 @@ def test_inertial_approaches_overdamped_as_stokes_number_shrinks():
 
 def test_inertial_scheme_is_stable_far_beyond_relaxation_time():
     """St ~ 1e-8 (Re_d = 1e-4), dt = 0.01 >> tau: no blow-up, and the result matches overdamped."""
-    base = dict(N0=40, Re_d=1e-4)
+    base = dict(N0=40, Re_d=1e-4, contact={"enabled": False})
     numerics = Numerics(t_end=0.5, output_every=0.25, dt=0.01)
     iner = run_scene(build_scene(resolved(numerics=numerics, dynamics="inertial", **base), 0))[-1]
     over = run_scene(build_scene(resolved(numerics=Numerics(t_end=0.5, output_every=0.25, dt=0.001),

@@ -203,6 +203,21 @@ def vorticity_at_particles(x, radius, inv_radius, slip, speed, nu, oseen, out):
 
 
 @jit(parallel=True)
+def vorticity_at_targets(targets, x, radius, inv_radius, slip, speed, nu, oseen, out):
+    """ω at the particles listed in targets (M,) from all others (self excluded) into out (3, M)."""
+    inv_two_nu = 0.5 / nu if oseen else 0.0
+    for m in prange(targets.shape[0]):
+        i = targets[m]
+        if oseen:
+            w0, w1, w2 = _sum_at_particle(i, x, radius, inv_radius, slip, speed, nu, inv_two_nu, True, True)
+        else:
+            w0, w1, w2 = _sum_at_particle(i, x, radius, inv_radius, slip, speed, nu, 0.0, False, True)
+        out[0, m] = w0
+        out[1, m] = w1
+        out[2, m] = w2
+
+
+@jit(parallel=True)
 def velocity_at_points(points, x, radius, inv_radius, slip, speed, nu, oseen, out):
     """Fluid velocity at field points (3, M) induced by all N spheres (no exclusion) into out (3, M)."""
     n = x.shape[1]
@@ -293,6 +308,18 @@ def induced_vorticity(x: np.ndarray, radius: np.ndarray, slip: np.ndarray, nu: f
     ws.load(x, slip)
     vorticity_at_particles(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, ws.nu, ws.oseen, ws.out)
     return ws.out.T.copy()
+
+
+def induced_vorticity_at(targets: np.ndarray, x: np.ndarray, radius: np.ndarray, slip: np.ndarray, nu: float,
+                         oseen: bool) -> np.ndarray:
+    """ω (M, 3) at the particles with indices targets (M,) from all other particles."""
+    x, slip, radius = _prepare(x, slip, radius)
+    ws = PairSumWorkspace(radius, nu, oseen)
+    ws.load(x, slip)
+    targets = np.ascontiguousarray(targets, dtype=np.int64)
+    out = np.empty((3, targets.shape[0]))
+    vorticity_at_targets(targets, ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, ws.nu, ws.oseen, out)
+    return out.T.copy()
 
 
 def field_velocity(points: np.ndarray, x: np.ndarray, radius: np.ndarray, slip: np.ndarray, nu: float,

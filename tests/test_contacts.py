@@ -1,0 +1,135 @@
+"""Soft-sphere contacts: neighbour search, Hertz law, friction cap, conservation, robustness (SPEC §6)."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import segdrop
+from segdrop.config import Case, Numerics
+from segdrop.kernels import contacts as ck
+from segdrop.kernels.contacts import HERTZ_PREFACTOR
+
+
+def brute_force_pairs(x, radius, skin):
+    n = len(x)
+    return [(i, j) for i in range(n) for j in range(i + 1, n)
+            if np.linalg.norm(x[i] - x[j]) < radius[i] + radius[j] + skin]
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 400), spread=st.sampled_from([0.3, 1.0, 100.0]),
+       polydisperse=st.booleans())
+def test_neighbour_list_equals_brute_force(seed, n, spread, polydisperse):
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-0.5, 0.5, (n, 3)) * np.array([1.0, spread, 1.0])  # spread: a tail along y
+    radius = 0.02 * (rng.uniform(0.3, 1.7, n) if polydisperse else np.ones(n))
+    skin = 0.01
+    assert [tuple(p) for p in ck.neighbour_pairs(x, radius, skin)] == brute_force_pairs(x, radius, skin)
+
+
+def forces_for(x, v, omega, radius, spring=None, twist=None, friction=0.3, dt=0.0, elasticity=1e5):
+    pairs = ck.neighbour_pairs(x, radius, 0.0)
+    spring = np.zeros((len(pairs), 3)) if spring is None else spring
+    twist = np.zeros(len(pairs)) if twist is None else twist
+    force = np.zeros_like(x)
+    torque = np.zeros_like(x)
+    out = ck.contact_forces(x, v, omega, radius, np.zeros(len(x)), pairs, spring, twist, 0.04, elasticity, 0.25,
+                            friction, True, 0.0, dt, force, torque)
+    return force, torque, pairs, spring, twist, out
+
+
+def test_pressed_pair_settles_at_hertz_overlap():
+    """Two overdamped spheres pushed together by a constant force F settle at delta = (F/K)^(2/3)."""
+    eps, elasticity = 0.04, 1e5
+    radius = np.full(2, eps / 2)
+    diameter = np.ones(2)
+    x = np.array([[0.0, 0.0, 0.0], [0.0, eps * 0.999, 0.0]])
+    push = 0.8  # held velocities: the upper one pushed down, the lower one up, each at push/2
+    held = np.array([[0.0, push / 2, 0.0], [0.0, -push / 2, 0.0]])
+    pairs = ck.neighbour_pairs(x, radius, 0.005)
+    spring = np.zeros((1, 3))
+    twist = np.zeros(1)
+    force = np.zeros((2, 3))
+    torque = np.zeros((2, 3))
+    omega = np.zeros((2, 3))
+    for _ in range(20):
+        ck.overdamped_substeps(x, held, diameter, radius, np.zeros((2, 3)), pairs, spring, twist, eps, elasticity,
+                               0.25, 0.3, True, 0.05, 0.5, 10**6, force, torque, omega)
+    overlap_hat = (2 * radius[0] - np.linalg.norm(x[1] - x[0])) / eps
+    f = push / 2 * diameter[0]  # the force that cancels each sphere's held velocity
+    expected = (f / (HERTZ_PREFACTOR * elasticity * math.sqrt(0.25))) ** (2 / 3)
+    assert overlap_hat == pytest.approx(expected, rel=1e-6)
+    assert np.linalg.norm(force[0] + force[1]) < 1e-12
+
+
+def random_contacts(rng, n=60):
+    x = rng.uniform(-0.12, 0.12, (n, 3))
+    radius = 0.02 * rng.uniform(0.8, 1.2, n)
+    return x, radius
+
+
+def test_tangential_force_is_capped_and_momentum_is_conserved(rng):
+    x, radius = random_contacts(rng)
+    v = rng.normal(size=x.shape)
+    omega = rng.normal(size=x.shape) * 50
+    force, torque, pairs, spring, twist, (count, _, _) = forces_for(x, v, omega, radius)
+    assert count > 10
+    for _ in range(30):  # let the springs load up until many slide
+        force, torque, pairs, spring, twist, _ = forces_for(x, v, omega, radius, spring, twist, dt=0.01)
+    np.testing.assert_allclose(force.sum(axis=0), 0.0, atol=1e-9 * np.abs(force).max())
+    for p, (i, j) in enumerate(pairs):
+        single_spring = spring[p:p + 1].copy()
+        single_twist = twist[p:p + 1].copy()
+        f_pair = np.zeros_like(x)
+        t_pair = np.zeros_like(x)
+        ck.contact_forces(x, v, omega, radius, np.zeros(len(x)), pairs[p:p + 1], single_spring, single_twist, 0.04,
+                          1e5, 0.25, 0.3, True, 0.0, 0.0, f_pair, t_pair)
+        d = x[j] - x[i]
+        n = d / np.linalg.norm(d)
+        normal = -f_pair[i] @ n
+        tangential = np.linalg.norm(f_pair[i] - (f_pair[i] @ n) * n)
+        if normal > 0:
+            assert tangential <= 0.3 * normal * (1 + 1e-12)
+        np.testing.assert_allclose(f_pair[i], -f_pair[j], atol=1e-15)
+
+
+def test_no_sliding_no_tangential_force():
+    eps = 0.04
+    radius = np.full(2, eps / 2)
+    x = np.array([[0.0, 0.0, 0.0], [0.0, 0.99 * eps, 0.0]])
+    v = np.array([[0.0, 0.3, 0.0], [0.0, -0.3, 0.0]])  # pure normal approach
+    force, torque, *_ = forces_for(x, v, np.zeros((2, 3)), radius, dt=0.01)
+    assert force[0, 0] == force[0, 2] == 0.0 and np.all(torque == 0.0)
+    assert force[0, 1] < 0 < force[1, 1]  # repulsive
+
+
+def test_symmetric_configuration_gains_no_spin():
+    """A vertical stack of three equal spheres falling in contact: no torque, no spin, exact symmetry."""
+    eps = 0.04
+    positions = [[0, 0, 0], [0, 0.995 * eps, 0], [0, 2 * 0.995 * eps, 0]]
+    for dynamics in ("overdamped", "inertial"):
+        case = Case(N0=3, eps=eps, dynamics=dynamics, initial={"positions": positions, "density": [0.5, 1.0, 1.5]})
+        ds = segdrop.simulate(case, 0, Numerics(t_end=0.2, output_every=0.1, dt=0.01))
+        for axis in ("x", "z"):
+            assert np.all(ds[axis].values == 0.0)
+            assert np.all(ds[f"v{axis}"].values == 0.0)
+        assert np.all(np.isfinite(ds["y"].values)) and float(ds["min_gap"].min()) > -0.02
+        if dynamics == "overdamped":  # inertial spheres bounce apart from the initial 0.5% overlap first
+            assert np.all(ds["contacts"].values >= 2)
+
+
+def test_dense_pack_relaxes_without_blow_up():
+    """phi ~ 0.3, explicit positions with 10% overlaps sprinkled in: finite, no loss, overlaps relax."""
+    rng = np.random.default_rng(5)
+    from segdrop.population import place_particles
+
+    eps = 0.1
+    positions = place_particles(np.ones(300), eps, rng)  # phi = 0.3
+    positions[1] = positions[0] + np.array([0.9 * eps, 0, 0])  # a 10% overlap
+    case = Case(N0=300, eps=eps, initial={"positions": positions.tolist()})
+    ds = segdrop.simulate(case, 0, Numerics(t_end=0.05, output_every=0.025, dt=0.005))
+    assert ds.sizes["particle"] == 300
+    assert np.all(np.isfinite(ds["y"].values))
+    assert float(ds["min_gap"].values[0]) <= -0.1 + 1e-9
+    assert float(ds["min_gap"].values[-1]) > -0.02  # overlaps pushed out below 2% of d
