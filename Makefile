@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: run test test-slow clean install
+.PHONY: run test test-slow bench clean install
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,12 @@ test: $(STAMP)
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
+
+bench: $(STAMP)
+	mkdir -p bench
+	$(BIN)/segdrop bench kernel --out bench
+	$(BIN)/segdrop bench scaling --out bench
+	$(BIN)/segdrop bench accuracy --out bench
 
 clean:
 	rm -rf runs/*/ build *.egg-info .pytest_cache

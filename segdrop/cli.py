@@ -167,6 +167,72 @@ def figures(runs_dir: Path = typer.Argument(..., help="a sweep folder holding an
     typer.echo(f"figure -> {path}")
 
 
+bench_app = typer.Typer(help="Benchmarks: they print numbers and assert nothing.", no_args_is_help=True)
+app.add_typer(bench_app, name="bench")
+
+
+def _int_list(text: str, name: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        _fail(f"{name}: expected comma-separated integers, got {text!r}")
+    if not values or any(v < 1 for v in values):
+        _fail(f"{name}: values must be >= 1, got {text!r}")
+    return values
+
+
+@bench_app.command("kernel")
+def bench_kernel_cmd(sizes: str = typer.Option("300,3000,10000", help="comma-separated N"),
+                     threads: str = typer.Option("1,2", help="comma-separated thread counts"),
+                     json_out: bool = typer.Option(False, "--json", help="print JSON records instead of a table"),
+                     out: Optional[Path] = typer.Option(None, "--out", help="also write the table to this folder")):
+    """Pair interactions per second (Oseen, Stokes) vs NumPy and the CPU's arithmetic limit."""
+    from .bench import bench_kernel, kernel_table, records_json
+
+    records = bench_kernel(tuple(_int_list(sizes, "--sizes")), tuple(_int_list(threads, "--threads")))
+    text = records_json(records) if json_out else kernel_table(records)
+    typer.echo(text)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "kernel.md").write_text(kernel_table(records) + "\n")
+
+
+@bench_app.command("accuracy")
+def bench_accuracy_cmd(seeds: int = typer.Option(5, min=2, max=100),
+                       t_end: float = typer.Option(10.0, "--t-end", min=0.1, max=100.0),
+                       quick: bool = typer.Option(False, "--quick", help="only the first three settings"),
+                       n0: int = typer.Option(300, "--n0", min=2, max=20000, help="particles (300: the thesis case)"),
+                       out: Path = typer.Option(Path("bench"), "--out", help="folder for accuracy.md/.json and pareto.png")):
+    """Run time against error for the thesis case: reference vs a ladder of cheaper settings."""
+    import json
+
+    from .bench import accuracy_table, bench_accuracy
+    from .figures import pareto_plot
+
+    result = bench_accuracy(seeds=seeds, t_end=t_end, short=min(0.5, t_end), quick=quick, n0=n0)
+    table = accuracy_table(result)
+    typer.echo(table)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "accuracy.md").write_text(table + "\n")
+    (out / "accuracy.json").write_text(json.dumps(result, indent=1))
+    pareto_plot(result, out / "pareto.png")
+
+
+@bench_app.command("scaling")
+def bench_scaling_cmd(sizes: str = typer.Option("300,1000,3000,10000,20000", help="comma-separated N"),
+                      out: Path = typer.Option(Path("bench"), "--out")):
+    """Seconds per kernel evaluation and per unit t* against N, with the fitted log-log slope."""
+    from .bench import bench_scaling, scaling_table
+    from .figures import scaling_plot
+
+    result = bench_scaling(tuple(_int_list(sizes, "--sizes")))
+    table = scaling_table(result)
+    typer.echo(table)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scaling.md").write_text(table + "\n")
+    scaling_plot(result, out / "scaling.png")
+
+
 def main():  # console-script entry point
     try:
         app()

@@ -66,3 +66,36 @@ def summary_figure(analysis: xr.Dataset, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def scaling_plot(result: dict, path: Path) -> Path:
+    plt = _pyplot()
+    n = np.array([r["n"] for r in result["rows"]])
+    s = np.array([r["seconds_per_eval"] for r in result["rows"]])
+    fig, ax = plt.subplots(figsize=(4.5, 3.5))
+    ax.loglog(n, s, "o-", label=f"Oseen pair sum, slope {result['slope']:.2f}")
+    ax.loglog(n, s[0] * (n / n[0]) ** 2, "k--", lw=0.8, label="N^2")
+    ax.set_xlabel("N")
+    ax.set_ylabel("s per evaluation")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def pareto_plot(result: dict, path: Path) -> Path:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for r in result["rows"]:
+        err = max(r["P_err_over_spread"], r["y_rms_err_over_spread"], r["G_light_err_over_spread"])
+        ax.scatter(r["wall_s"], err)
+        ax.annotate(r["setting"], (r["wall_s"], err), fontsize=7)
+    ax.axhline(1.0, color="k", lw=0.8, ls="--")
+    ax.set_xlabel("wall time per run [s]")
+    ax.set_ylabel("max error / seed-to-seed spread")
+    ax.set_yscale("log")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,316 @@
+"""Benchmarks (not tests): kernel throughput, run time against error, scaling. They print numbers.
+
+* ``kernel``: pair interactions per second of the Oseen and Stokes pair sums (segdrop Numba, a
+  vectorised NumPy implementation of the same formulas, PyStokes's RPY ``mobilityTT`` if
+  installed), median of repeats after JIT warm-up, with the relative difference from NumPy, beside
+  the arithmetic limit of this CPU (flops per pair × peak FMA rate, see `arithmetic_limit`).
+* ``accuracy``: the thesis case (N0 = 300, Re_d = 10, β = 0.5, t* = 10) — a tight reference and a
+  ladder of cheaper settings, each with wall time and errors.
+* ``scaling``: time per kernel evaluation and per unit t* against N, with the fitted log–log slope.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import statistics
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import Case, Numerics
+from .kernels import oseen as kernels
+
+# flops per pair, counted from `kernels.oseen._pair_velocity` (+ 3 accumulations); sqrt and the
+# division are counted once each although they occupy the divider for longer
+FLOPS_PER_PAIR = {"oseen": 100, "stokes": 36}
+
+
+def cpu_description() -> dict:
+    info = {"machine": platform.machine(), "cores": os.cpu_count()}
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+        for line in text.splitlines():
+            if line.startswith("model name") and "model" not in info:
+                info["model"] = line.split(":", 1)[1].strip()
+            if line.startswith("cpu MHz") and "mhz" not in info:
+                info["mhz"] = float(line.split(":", 1)[1])
+            if line.startswith("flags") and "flags" not in info:
+                flags = set(line.split(":", 1)[1].split())
+                info["flags"] = sorted(flags & {"avx2", "fma", "avx512f"})
+    except OSError:
+        pass
+    return info
+
+
+def arithmetic_limit(kernel: str, threads: int) -> tuple[float, str]:
+    """Peak pairs/s = threads × GHz × DP flops/cycle / flops per pair, and how it was derived."""
+    info = cpu_description()
+    ghz = info.get("mhz", 2500.0) / 1000.0
+    flags = info.get("flags", [])
+    # two FMA pipes; AVX-512 on Zen 4 runs as 2 x 256-bit, so 4 lanes x 2 flops x 2 pipes either way
+    flops_per_cycle = 16 if ("fma" in flags or "avx512f" in flags) else 8
+    peak = threads * ghz * 1e9 * flops_per_cycle
+    how = (f"{threads} core(s) x {ghz:.2f} GHz x {flops_per_cycle} DP flop/cycle = {peak / 1e9:.0f} GFLOP/s, "
+           f"/ {FLOPS_PER_PAIR[kernel]} flop/pair")
+    return peak / FLOPS_PER_PAIR[kernel], how
+
+
+def numpy_pair_sum(x: np.ndarray, radius: np.ndarray, slip: np.ndarray, nu: float, oseen: bool,
+                   block: int = 256) -> np.ndarray:
+    """Vectorised NumPy version of the same formulas (blocks of targets; self excluded). (N, 3)."""
+    n = x.shape[0]
+    speed = np.linalg.norm(slip, axis=1)
+    out = np.empty_like(x)
+    for start in range(0, n, block):
+        stop = min(n, start + block)
+        r = x[start:stop, None, :] - x[None, :, :]
+        r2 = np.maximum(np.einsum("ijk,ijk->ij", r, r), 1e-200)
+        inv_r = 1.0 / np.sqrt(r2)
+        h = r * inv_r[..., None]
+        inv_re = np.minimum(inv_r, 1.0 / radius[None, :])
+        q = radius[None, :] * inv_re
+        rs = np.einsum("ijk,jk->ij", h, slip)
+        if oseen:
+            r_eval = np.maximum(r2 * inv_r, radius[None, :])
+            y = np.clip((speed[None, :] + rs) * r_eval / (2 * nu), 0.0, None)
+            e = np.exp(-y)
+            one_minus = -np.expm1(-y)
+            u_r = -0.5 * q**3 * rs - 0.75 * q * (speed[None, :] - rs) * e + 1.5 * nu * q * inv_re * one_minus
+            big_a = q * (0.25 * q * q + 0.75 * e)
+            radial = u_r - big_a * rs
+        else:
+            radial = 0.75 * q * (1 - q * q) * rs
+            big_a = q * (0.75 + 0.25 * q * q)
+        pair = radial[..., None] * h + big_a[..., None] * slip[None, :, :]
+        idx = np.arange(start, stop)
+        pair[idx - start, idx] = 0.0
+        out[start:stop] = pair.sum(axis=1)
+    return out
+
+
+@dataclass
+class KernelRecord:
+    kernel: str
+    impl: str
+    n: int
+    threads: int
+    pairs_per_s: float
+    rel_err: float | None
+    seconds: float
+
+
+def _median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def bench_kernel(sizes=(300, 3000, 10000), threads=(1, 2), budget: float = 0.5) -> list[KernelRecord]:
+    import numba
+
+    rng = np.random.default_rng(0)
+    records: list[KernelRecord] = []
+    max_threads = numba.config.NUMBA_NUM_THREADS
+    try:
+        import pystokes  # noqa: F401  (optional peer; never a dependency)
+        have_pystokes = True
+    except ImportError:
+        have_pystokes = False
+    previous = numba.get_num_threads()
+    for n in sizes:
+        x = rng.uniform(-0.5, 0.5, (n, 3))
+        radius = np.full(n, 0.02)
+        slip = rng.normal(size=(n, 3))
+        nu = 1.44
+        pairs = n * (n - 1)
+        for kernel in ("oseen", "stokes"):
+            use_oseen = kernel == "oseen"
+            ws = kernels.PairSumWorkspace(radius, nu, use_oseen)
+            ws.load(x, slip)
+            fn = kernels.velocity_at_particles_oseen if use_oseen else kernels.velocity_at_particles_stokes
+
+            def run():
+                fn(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, ws.nu, ws.out)
+
+            run()
+            reference_block = min(n, 512)
+            ref = numpy_pair_sum(x, radius, slip, nu, use_oseen)[:reference_block] if n <= 3000 else None
+            for t in threads:
+                if t > max_threads:
+                    continue
+                numba.set_num_threads(t)
+                run()
+                single = _median_time(run, 1)
+                repeats = max(3, min(50, int(budget / max(single, 1e-6))))
+                seconds = _median_time(run, repeats)
+                err = None
+                if ref is not None:
+                    got = ws.out.T[:reference_block]
+                    err = float(np.max(np.abs(got - ref)) / np.max(np.abs(ref)))
+                records.append(KernelRecord(kernel, "segdrop", n, t, pairs / seconds, err, seconds))
+            numba.set_num_threads(previous)
+            if n <= 3000:
+                seconds = _median_time(lambda: numpy_pair_sum(x, radius, slip, nu, use_oseen), 3 if n <= 300 else 1)
+                records.append(KernelRecord(kernel, "numpy", n, 1, pairs / seconds, 0.0, seconds))
+            if have_pystokes and kernel == "stokes":
+                records.extend(_pystokes_record(x, radius, n))
+    return records
+
+
+def _pystokes_record(x, radius, n):
+    import pystokes
+
+    rbm = pystokes.unbounded.Rbm(radius=float(radius[0]), particles=n, viscosity=1.0)
+    forces = np.random.default_rng(1).normal(size=3 * n)
+    velocity = np.zeros(3 * n)
+    positions = np.ascontiguousarray(x.T).ravel()
+    rbm.mobilityTT(velocity, positions, forces)
+    seconds = _median_time(lambda: rbm.mobilityTT(velocity, positions, forces), 3)
+    return [KernelRecord("stokes", "pystokes", n, 1, n * (n - 1) / seconds, None, seconds)]
+
+
+def kernel_table(records: list[KernelRecord]) -> str:
+    lines = ["| kernel | impl | N | threads | M pairs/s | rel. diff. vs NumPy | peak limit M pairs/s |",
+             "|---|---|---|---|---|---|---|"]
+    for r in records:
+        limit, _ = arithmetic_limit(r.kernel, r.threads)
+        err = "–" if r.rel_err is None else f"{r.rel_err:.1e}"
+        lines.append(f"| {r.kernel} | {r.impl} | {r.n} | {r.threads} | {r.pairs_per_s / 1e6:.0f} | {err} | {limit / 1e6:.0f} |")
+    for kernel in ("oseen", "stokes"):
+        _, how = arithmetic_limit(kernel, 2)
+        lines.append(f"\n{kernel} limit: {how}")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------- accuracy
+
+
+THESIS_CASE = dict(N0=300, Re_d=10.0, beta=0.5, population="two_kinds")
+
+
+def ladder() -> list[tuple[str, dict, dict]]:
+    """(label, case overrides, numerics overrides) from cheapest to the defaults and beyond."""
+    return [
+        ("rk4 dt=0.005 (default)", {}, {}),
+        ("rk4 dt=0.01", {}, {"dt": 0.01}),
+        ("rk4 dt=0.02", {}, {"dt": 0.02}),
+        ("heun dt=0.005", {}, {"integrator": "heun"}),
+        ("dp45 tol=1e-5", {}, {"integrator": "dp45", "tol": 1e-5}),
+        ("stokes interaction", {"interaction": "stokes"}, {}),
+        ("no friction (no rotation)", {"contact": {"friction": 0.0}}, {}),
+        ("contacts off", {"contact": {"enabled": False}}, {}),
+        ("elasticity x10", {"contact": {"elasticity": 1e6}}, {}),
+        ("inertial dt=0.005", {"dynamics": "inertial"}, {}),
+    ]
+
+
+def run_case(case_overrides: dict, numerics_overrides: dict, seed: int, t_end: float, output_every: float = 0.1,
+             n0: int = 300):
+    from .runner import simulate
+
+    case = Case(**{**THESIS_CASE, "N0": n0, **case_overrides})
+    numerics = Numerics(**{"t_end": t_end, "output_every": output_every, **numerics_overrides})
+    start = time.perf_counter()
+    ds = simulate(case, seed, numerics)
+    return ds, time.perf_counter() - start
+
+
+def position_error(a, b, eps: float = 0.04) -> float:
+    """RMS position difference at the last frame, units of d̄."""
+    d2 = sum((a[k].values[-1] - b[k].values[-1]) ** 2 for k in ("x", "y", "z"))
+    return float(np.sqrt(np.mean(d2)) / eps)
+
+
+def bench_accuracy(seeds: int = 5, t_end: float = 10.0, short: float = 0.5, quick: bool = False, n0: int = 300) -> dict:
+    """Reference (dt = 0.00125, rk4) vs the ladder; errors (a) RMS position at t* = short in d̄,
+    (b) max over t* of |mean P, y_rms, G_light difference| / seed-to-seed std of the reference."""
+    from .analysis import reduce
+
+    items = ladder()[:3] if quick else ladder()
+    reference_numerics = {"dt": 0.00125}
+    rows = []
+    ref_short = [run_case({}, reference_numerics, s, short, short, n0)[0] for s in range(seeds)]
+    ref_long = [reduce(run_case({}, reference_numerics, s, t_end, n0=n0)[0]) for s in range(seeds)]
+
+    def stats(reduced):
+        return {"P": np.stack([r["P"].sel(group="all").values for r in reduced]),
+                "y_rms": np.stack([r["y_rms"].sel(group="all").values for r in reduced]),
+                "G_light": np.stack([r["G"].sel(group="light").values for r in reduced])}
+
+    ref_stats = stats(ref_long)
+    for label, case_o, num_o in items:
+        short_err = [position_error(run_case(case_o, num_o, s, short, short, n0)[0], ref_short[s]) for s in range(seeds)]
+        runs = [run_case(case_o, num_o, s, t_end, n0=n0) for s in range(seeds)]
+        wall = statistics.median(w for _, w in runs)
+        mine = stats([reduce(ds) for ds, _ in runs])
+        errors = {}
+        for name in mine:
+            spread = ref_stats[name].std(axis=0, ddof=1)[1:]
+            diff = np.abs(mine[name].mean(axis=0) - ref_stats[name].mean(axis=0))[1:]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                ratio = diff / np.where(spread > 0, spread, np.nan)
+            errors[name] = float(np.nanmax(ratio)) if np.any(np.isfinite(ratio)) else float("nan")
+        evals = statistics.median(int(ds["kernel_evaluations"].values[-1]) for ds, _ in runs)
+        overlap = max(float(ds["max_overlap"].max()) for ds, _ in runs)
+        rows.append({"setting": label, "wall_s": wall, "kernel_evaluations": evals,
+                     "rms_position_error_dbar": float(np.median(short_err)), **{f"{k}_err_over_spread": v for k, v in errors.items()},
+                     "max_overlap_dbar": overlap})
+    return {"seeds": seeds, "t_end": t_end, "short": short, "n0": n0, "reference": "rk4 dt=0.00125", "rows": rows}
+
+
+def accuracy_table(result: dict) -> str:
+    lines = [f"Thesis case N0={result.get('n0', 300)}, Re_d=10, beta=0.5, t*={result['t_end']:g}; {result['seeds']} seeds; reference "
+             f"{result['reference']}. (a) RMS position error at t*={result['short']:g} in d̄ (median over seeds); "
+             "(b) max over t* of |ensemble-mean difference| / seed-to-seed std of the reference.",
+             "", "| setting | wall s (median) | kernel evals | (a) RMS pos. err / d̄ | (b) P | (b) y_rms | (b) G_light | max overlap / d̄ |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in result["rows"]:
+        lines.append(f"| {r['setting']} | {r['wall_s']:.1f} | {r['kernel_evaluations']} | {r['rms_position_error_dbar']:.2e} | "
+                     f"{r['P_err_over_spread']:.2f} | {r['y_rms_err_over_spread']:.2f} | {r['G_light_err_over_spread']:.2f} | "
+                     f"{r['max_overlap_dbar']:.4f} |")
+    return "\n".join(lines)
+
+
+# -------------------------------------------------------------------------------------- scaling
+
+
+def bench_scaling(sizes=(300, 1000, 3000, 10000, 20000)) -> dict:
+    """Seconds per Oseen kernel evaluation vs N (2 threads), fitted slope; per-t* estimate at default dt."""
+    rng = np.random.default_rng(0)
+    rows = []
+    for n in sizes:
+        x = rng.uniform(-0.5, 0.5, (n, 3)) * (n / 300) ** (1 / 3)
+        radius = np.full(n, 0.02)
+        slip = np.tile([0.0, -1.0, 0.0], (n, 1))
+        ws = kernels.PairSumWorkspace(radius, 1.44, True)
+        ws.load(x, slip)
+
+        def run():
+            kernels.velocity_at_particles_oseen(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, ws.nu, ws.out)
+
+        run()
+        seconds = _median_time(run, max(1, min(20, int(1.0 / max(_median_time(run, 1), 1e-6)))))
+        per_t = seconds * 4 / Numerics().dt  # rk4: 4 evaluations per step
+        rows.append({"n": n, "seconds_per_eval": seconds, "seconds_per_unit_t": per_t})
+    logs = np.log([r["n"] for r in rows]), np.log([r["seconds_per_eval"] for r in rows])
+    slope = float(np.polyfit(*logs, 1)[0]) if len(rows) > 1 else math.nan
+    return {"rows": rows, "slope": slope}
+
+
+def scaling_table(result: dict) -> str:
+    lines = ["| N | s per Oseen evaluation (2 threads) | s per unit t* (rk4, dt = 0.005, kernel only) |", "|---|---|---|"]
+    for r in result["rows"]:
+        lines.append(f"| {r['n']} | {r['seconds_per_eval']:.3g} | {r['seconds_per_unit_t']:.3g} |")
+    lines.append(f"\nfitted log-log slope: {result['slope']:.2f}")
+    return "\n".join(lines)
+
+
+def records_json(records: list[KernelRecord]) -> str:
+    return json.dumps([{k: v for k, v in asdict(r).items() if k != "seconds"} for r in records], indent=1)

@@ -1,0 +1,48 @@
+"""Each bench command runs on a tiny size and prints numbers (no timing assertions)."""
+import json
+
+from typer.testing import CliRunner
+
+from segdrop.bench import numpy_pair_sum
+from segdrop.cli import app
+
+runner = CliRunner()
+
+
+def test_bench_kernel_json_records():
+    result = runner.invoke(app, ["bench", "kernel", "--sizes", "40", "--threads", "1", "--json"])
+    assert result.exit_code == 0, result.output
+    records = json.loads(result.stdout)
+    assert {r["kernel"] for r in records} == {"oseen", "stokes"}
+    assert {r["impl"] for r in records} >= {"segdrop", "numpy"}
+    for r in records:
+        assert r["pairs_per_s"] > 0 and set(r) == {"kernel", "impl", "n", "threads", "pairs_per_s", "rel_err"}
+        if r["impl"] == "segdrop":
+            assert r["rel_err"] < 1e-12
+
+
+def test_bench_accuracy_and_scaling_tiny(tmp_path):
+    result = runner.invoke(app, ["bench", "accuracy", "--seeds", "2", "--t-end", "0.2", "--quick", "--n0", "20",
+                                 "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "rk4 dt=0.005 (default)" in result.stdout
+    assert (tmp_path / "accuracy.md").is_file() and (tmp_path / "pareto.png").is_file()
+    result = runner.invoke(app, ["bench", "scaling", "--sizes", "30,60", "--out", str(tmp_path)])
+    assert result.exit_code == 0 and "fitted log-log slope" in result.stdout
+    assert (tmp_path / "scaling.png").is_file()
+
+
+def test_bench_bad_sizes():
+    result = runner.invoke(app, ["bench", "kernel", "--sizes", "a,b"])
+    assert result.exit_code == 2 and "--sizes" in result.stderr
+
+
+def test_numpy_implementation_equals_reference(rng):
+    from segdrop.kernels import reference
+
+    x = rng.uniform(-0.5, 0.5, (50, 3))
+    a = rng.uniform(0.01, 0.03, 50)
+    s = rng.normal(size=(50, 3))
+    for oseen in (True, False):
+        ref = reference.induced_velocity(x, a, s, 0.8, oseen)
+        assert abs(numpy_pair_sum(x, a, s, 0.8, oseen, block=16) - ref).max() < 1e-12 * abs(ref).max()
