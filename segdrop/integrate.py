@@ -107,6 +107,7 @@ class Frame:
     x: np.ndarray
     v: np.ndarray
     diagnostics: dict[str, float] = field(default_factory=dict)
+    state: dict[str, np.ndarray] | None = None  # everything needed to resume after this frame, bit for bit
 
 
 FrameSink = Callable[[Frame], None]
@@ -203,8 +204,14 @@ class ContactState:
         return x_new, steps, worst
 
 
-def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None = None) -> dict[str, float]:
-    """Run the scene from t* = 0 through every frame time, calling on_frame at each. Returns totals."""
+def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None = None,
+              resume: dict[str, np.ndarray] | None = None) -> dict[str, float]:
+    """Run the scene through every frame time, calling on_frame at each. Returns totals.
+
+    ``resume`` is the ``state`` of an earlier Frame: the run continues after that frame and
+    produces exactly the frames an uninterrupted run would (positions, velocities, spring
+    histories, step controller and counters are all restored).
+    """
     times = scene.numerics.frame_times() if frame_times is None else np.asarray(frame_times, dtype=float)
     hydro = scene.hydrodynamics
     pair_sum = PairSum(hydro)
@@ -212,8 +219,18 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     contact = ContactState(scene, pair_sum)
     d_bar_gap = np.empty(scene.population.size)
     started = time.perf_counter()
+    emitted = [0]
+    if resume is not None:
+        counters.steps = int(resume["steps"])
+        counters.rejected = int(resume["rejected"])
+        pair_sum.evaluations = int(resume["evaluations"])
+        contact.pairs = np.asarray(resume["pairs"], dtype=np.int64).reshape(-1, 2)
+        contact.spring = np.array(resume["spring"], dtype=float).reshape(-1, 3)
+        contact.twist = np.array(resume["twist"], dtype=float).reshape(-1)
+        contact.omega[...] = resume["omega"]
+        emitted[0] = int(resume["frame_index"]) + 1
 
-    def emit(t, x, v):
+    def emit(t, x, v, extra=None):
         if scene.population.size > 1:
             nearest_gap(x, hydro.radius, d_bar_gap)
             gap = float(d_bar_gap.min()) / scene.case.eps
@@ -232,12 +249,18 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         counters.substeps = 0
         counters.contact_steps = 0
         counters.max_overlap = 0.0
-        on_frame(Frame(t=float(t), x=x.copy(), v=v.copy(), diagnostics=diagnostics))
+        state = {"frame_index": np.int64(emitted[0]), "t": np.float64(t), "x": x.copy(), "v": v.copy(),
+                 "steps": np.int64(counters.steps), "rejected": np.int64(counters.rejected),
+                 "evaluations": np.int64(pair_sum.evaluations), "pairs": contact.pairs.copy(),
+                 "spring": contact.spring.copy(), "twist": contact.twist.copy(), "omega": contact.omega.copy()}
+        state.update({k: np.array(v_, copy=True) for k, v_ in (extra or {}).items()})
+        emitted[0] += 1
+        on_frame(Frame(t=float(t), x=x.copy(), v=v.copy(), diagnostics=diagnostics, state=state))
 
     if scene.dynamics == "overdamped":
-        _run_overdamped(scene, pair_sum, contact, counters, times, emit)
+        _run_overdamped(scene, pair_sum, contact, counters, times, emit, resume)
     else:
-        _run_inertial(scene, pair_sum, contact, counters, times, emit)
+        _run_inertial(scene, pair_sum, contact, counters, times, emit, resume)
     return {"wall_time": time.perf_counter() - started, "steps": counters.steps,
             "kernel_evaluations": pair_sum.evaluations, "rejected_steps": counters.rejected}
 
@@ -248,7 +271,7 @@ def _check_finite(x: np.ndarray, t: float):
 
 
 def _run_overdamped(scene: Scene, pair_sum: PairSum, contact: ContactState, counters: _Counters,
-                    times: np.ndarray, emit):
+                    times: np.ndarray, emit, resume=None):
     """Overdamped stepping. Steps with no pair near contact use the configured RK scheme and do no
     contact work; steps with listed pairs use Heun on the hydrodynamics with contact sub-steps
     (fluid velocity held within each Heun pass; `ContactState.substeps`)."""
@@ -287,17 +310,22 @@ def _run_overdamped(scene: Scene, pair_sum: PairSum, contact: ContactState, coun
         drift = v - v.mean(axis=0)
         return 2.0 * h * float(np.sqrt(np.max(np.sum(drift**2, axis=1))))
 
-    x = np.array(scene.positions, dtype=float)
-    t = 0.0
-    if contact.refresh(x):
-        contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
-    slip = gravity + contact.force / diameter
-    v = pair_sum(x, slip) + slip
-    frame = 0
-    if times[0] <= 0.0:
-        emit(0.0, x, v)
-        frame = 1
     h = numerics.dt
+    if resume is None:
+        x = np.array(scene.positions, dtype=float)
+        t = 0.0
+        if contact.refresh(x):
+            contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
+        slip = gravity + contact.force / diameter
+        v = pair_sum(x, slip) + slip
+        frame = 0
+        if times[0] <= 0.0:
+            emit(0.0, x, v, {"h": h})
+            frame = 1
+    else:
+        x, v, t = np.array(resume["x"]), np.array(resume["v"]), float(resume["t"])
+        h = float(resume["h"])
+        frame = int(resume["frame_index"]) + 1
     for t_next in times[frame:]:
         while t < t_next:
             if numerics.integrator == "dp45":
@@ -327,7 +355,7 @@ def _run_overdamped(scene: Scene, pair_sum: PairSum, contact: ContactState, coun
                 t = t_next if last else t + step
                 counters.steps += 1
             _check_finite(x, t)
-        emit(t, x, v)
+        emit(t, x, v, {"h": h})
 
 
 def _rk_step(velocity, x, v0, h, c, a, b, b_low, fsal):
@@ -357,7 +385,7 @@ def _rk_step(velocity, x, v0, h, c, a, b, b_low, fsal):
 
 
 def _run_inertial(scene: Scene, pair_sum: PairSum, contact: ContactState, counters: _Counters,
-                  times: np.ndarray, emit):
+                  times: np.ndarray, emit, resume=None):
     """Exponential-midpoint stepping (module doc). While pairs are near contact the fluid step is
     shortened to the contact stability limit and the contact force (Hertz + Tsuji dashpot,
     friction, twisting) enters the forcing f explicitly."""
@@ -371,16 +399,22 @@ def _run_inertial(scene: Scene, pair_sum: PairSum, contact: ContactState, counte
     added_mass = (params.St * ADDED_MASS_COEFFICIENT * case.chi * pop.diameter**2)[:, None]
     gravity = gravity_slip(pop.settling_speed)
     diameter = pop.diameter[:, None]
-    x = np.array(scene.positions, dtype=float)
-    v = np.zeros_like(x)  # released from rest in a quiescent liquid
-    u = np.zeros_like(x)
-    fluid_acceleration = np.zeros_like(x)
-    slip = gravity.copy()  # warm start: the overdamped slip
-    t = 0.0
-    frame = 0
-    if times[0] <= 0.0:
-        emit(0.0, x, v)
-        frame = 1
+    if resume is None:
+        x = np.array(scene.positions, dtype=float)
+        v = np.zeros_like(x)  # released from rest in a quiescent liquid
+        u = np.zeros_like(x)
+        fluid_acceleration = np.zeros_like(x)
+        slip = gravity.copy()  # warm start: the overdamped slip
+        t = 0.0
+        frame = 0
+        if times[0] <= 0.0:
+            emit(0.0, x, v, {"u": u, "fluid_acceleration": fluid_acceleration, "slip": slip})
+            frame = 1
+    else:
+        x, v, t = np.array(resume["x"]), np.array(resume["v"]), float(resume["t"])
+        u, fluid_acceleration = np.array(resume["u"]), np.array(resume["fluid_acceleration"])
+        slip = np.array(resume["slip"])
+        frame = int(resume["frame_index"]) + 1
     for t_next in times[frame:]:
         while t < t_next:
             n_sub = max(1, math.ceil((t_next - t) / numerics.dt - 1e-9))
@@ -433,7 +467,7 @@ def _run_inertial(scene: Scene, pair_sum: PairSum, contact: ContactState, counte
             counters.steps += 1
             t = t_next if last else t + h
             _check_finite(x, t)
-        emit(t, x, v)
+        emit(t, x, v, {"u": u, "fluid_acceleration": fluid_acceleration, "slip": slip})
 
 
 def _max_overlap(x: np.ndarray, contact: ContactState) -> float:

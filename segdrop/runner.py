@@ -24,14 +24,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
 import yaml
 
 from .cases import Job, ResolvedCase, expand, jobs as sweep_jobs
 from .config import Case, Numerics, Sweep
 from .errors import ConfigError, SegdropError, StoreError
 from .integrate import Frame, build_scene, integrate
-from .store import (TrajectoryWriter, config_hash, config_yaml, dataset_from_frames, finished_hash,
-                    partial_path, read_failure, write_failure, failure_path)
+from .store import (TrajectoryWriter, config_hash, config_yaml, dataset_from_frames, failure_path, finished_hash,
+                    open_resume, partial_path, read_failure, write_failure)
 
 
 def cpu_count() -> int:
@@ -112,24 +113,89 @@ def _atomic_write(path: Path, text: str) -> None:
 # ----------------------------------------------------------------------------- one job
 
 
+class JobLocked(SegdropError):
+    """Another live segdrop process is running this job."""
+
+
+class JobLock:
+    """``seed-<k>.lock`` created with O_EXCL holding the owner's pid: one runner per job at a time.
+
+    A second `segdrop run` on the same sweep skips jobs locked by a live process (they are reported
+    as skipped, not failed) and takes over a lock whose process is gone (a killed run).
+    """
+
+    def __init__(self, final_path: Path):
+        self.path = Path(final_path).with_name(Path(final_path).stem + ".lock")
+        self.held = False
+
+    def __enter__(self):
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                if self._owner_alive():
+                    raise JobLocked(f"{self.path.parent.name}/{self.path.stem}: running in another process") from None
+                self.path.unlink(missing_ok=True)
+                continue
+            with os.fdopen(fd, "w") as handle:
+                handle.write(f"{os.getpid()}\n")
+            self.held = True
+            return self
+        raise JobLocked(f"{self.path}: could not take the lock")
+
+    def _owner_alive(self) -> bool:
+        try:
+            pid = int(self.path.read_text().split()[0])
+        except (OSError, ValueError, IndexError):
+            return False
+        if pid == os.getpid():
+            return False
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            return True
+        return True
+
+    def __exit__(self, *exc):
+        if self.held:
+            self.path.unlink(missing_ok=True)
+        return False
+
+
 def execute_job(job: Job, path: Path, on_progress: Callable[[str, float], None] | None = None) -> Path:
     """Run one (case, seed) and write its trajectory atomically. Failure → marker file, re-raised."""
+    with JobLock(path):
+        return _execute_locked(job, path, on_progress)
+
+
+def _execute_locked(job: Job, path: Path, on_progress) -> Path:
+    if finished_hash(path) == config_hash(job.case):  # finished by another run meanwhile
+        return path
     failure_path(path).unlink(missing_ok=True)
     writer = None
     try:
         scene = build_scene(job.case, job.seed)
-        writer = TrajectoryWriter(path, job.case, job.seed, scene)
+        resumed = open_resume(path, job.case, job.seed, scene)
+        writer, state = resumed if resumed is not None else (TrajectoryWriter(path, job.case, job.seed, scene), None)
+        started = time.perf_counter()
 
         def sink(frame: Frame):
+            if frame.state is not None:
+                frame.state["wall_time"] = np.float64(writer.elapsed_before + time.perf_counter() - started)
             writer.write(frame)
             if on_progress is not None:
                 on_progress(job.key, frame.t)
 
-        totals = integrate(scene, sink)
+        totals = integrate(scene, sink, resume=state)
         return writer.finalize(totals)
     except BaseException as exc:
-        if writer is not None and not isinstance(exc, KeyboardInterrupt):
-            writer.abort()
+        if writer is not None:
+            if isinstance(exc, Exception):
+                writer.abort()
+            else:  # interrupted: keep the partial file and checkpoint for a resume
+                writer.close()
         if isinstance(exc, Exception):
             message = str(exc).splitlines()[0] if isinstance(exc, SegdropError) else f"{exc.__class__.__name__}: {exc}"
             try:
@@ -263,6 +329,9 @@ def _run_one_here(state: JobState, summary: RunSummary, progress: Progress) -> N
         execute_job(state.job, state.path, progress.update)
         summary.done.append(state)
         progress.job_done(state.job.key, True)
+    except JobLocked:
+        summary.skipped.append(state)
+        progress.job_done(state.job.key, True)
     except Exception as exc:  # one failing case never stops the others
         message = str(exc).splitlines()[0] if isinstance(exc, SegdropError) else _short_traceback(exc)
         summary.failed.append((state, message))
@@ -295,6 +364,9 @@ def _run_pool(todo: list[JobState], workers: int, threads: int, summary: RunSumm
                     try:
                         future.result()
                         summary.done.append(state)
+                        progress.job_done(state.job.key, True)
+                    except JobLocked:
+                        summary.skipped.append(state)
                         progress.job_done(state.job.key, True)
                     except Exception as exc:
                         message = str(exc).splitlines()[0] if isinstance(exc, SegdropError) else _short_traceback(exc)

@@ -92,17 +92,29 @@ def global_attrs(case: ResolvedCase, seed: int, scene: Scene) -> dict[str, Any]:
 
 
 class TrajectoryWriter:
-    """Appends frames to ``<final>.partial.nc``; `finalize` marks complete and renames atomically."""
+    """Appends frames to ``<final>.partial.nc``; `finalize` marks complete and renames atomically.
 
-    def __init__(self, final_path: Path, case: ResolvedCase, seed: int, scene: Scene):
+    After every frame the integrator's full state is checkpointed to ``<final>.checkpoint.npz``
+    (written to a temporary name and renamed), so a killed run resumes after its last checkpoint
+    (`open_resume`) and produces the same file, bit for bit, as an uninterrupted run.
+    """
+
+    def __init__(self, final_path: Path, case: ResolvedCase, seed: int, scene: Scene, resume_frames: int | None = None):
         self.final_path = Path(final_path)
         self.partial_path = partial_path(self.final_path)
+        self.checkpoint_path = checkpoint_path(self.final_path)
+        self.elapsed_before = 0.0
         self.final_path.parent.mkdir(parents=True, exist_ok=True)
+        if resume_frames is not None:
+            self.ds = netCDF4.Dataset(self.partial_path, "a")
+            self.n_frames = resume_frames
+            return
         try:
             self.partial_path.unlink(missing_ok=True)
+            self.checkpoint_path.unlink(missing_ok=True)
             self.ds = netCDF4.Dataset(self.partial_path, "w", format="NETCDF4")
         except OSError as exc:
-            raise StoreError(f"cannot write {self.partial_path}: {exc}") from None
+            raise StoreError(f"cannot write {self.partial_path}: {exc.strerror or exc}") from None
         n = scene.population.size
         self.n_frames = 0
         ds = self.ds
@@ -149,12 +161,23 @@ class TrajectoryWriter:
             ds[name][k] = frame.diagnostics.get(name, np.nan)
         self.n_frames += 1
         ds.sync()
+        if frame.state is not None:
+            self._checkpoint(frame.state)
+
+    def _checkpoint(self, state: dict) -> None:
+        tmp = self.checkpoint_path.with_name(self.checkpoint_path.name + ".tmp.npz")
+        with open(tmp, "wb") as handle:
+            np.savez(handle, **state)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, self.checkpoint_path)
 
     def finalize(self, totals: dict[str, float]) -> Path:
-        self.ds.setncattr("wall_time", float(totals["wall_time"]))
+        self.ds.setncattr("wall_time", float(totals["wall_time"]) + self.elapsed_before)
         self.ds.setncattr("complete", 1)
         self.ds.close()
         os.replace(self.partial_path, self.final_path)
+        self.checkpoint_path.unlink(missing_ok=True)
         return self.final_path
 
     def abort(self) -> None:
@@ -164,10 +187,43 @@ class TrajectoryWriter:
                 self.ds.close()
         finally:
             self.partial_path.unlink(missing_ok=True)
+            self.checkpoint_path.unlink(missing_ok=True)
+
+    def close(self) -> None:
+        """Close without finishing (interrupted): partial file and checkpoint stay for a resume."""
+        if self.ds.isopen():
+            self.ds.close()
+
+
+def open_resume(final_path: Path, case: ResolvedCase, seed: int, scene: Scene) -> tuple[TrajectoryWriter, dict] | None:
+    """(writer appending after the checkpointed frame, integrator state) for an interrupted job, or
+    None when there is nothing usable to resume (no checkpoint, another config, unreadable file)."""
+    final_path = Path(final_path)
+    partial, checkpoint = partial_path(final_path), checkpoint_path(final_path)
+    if not (partial.is_file() and checkpoint.is_file()):
+        return None
+    try:
+        with np.load(checkpoint, allow_pickle=False) as data:
+            state = {k: data[k] for k in data.files}
+        with netCDF4.Dataset(partial) as ds:
+            if str(ds.getncattr("config_hash")) != config_hash(case) or int(ds.getncattr("seed")) != int(seed):
+                return None
+            frames = int(state["frame_index"]) + 1
+            if len(ds.dimensions["time"]) < frames:
+                return None
+    except (OSError, ValueError, KeyError, RuntimeError, AttributeError):
+        return None
+    writer = TrajectoryWriter(final_path, case, seed, scene, resume_frames=frames)
+    writer.elapsed_before = float(state.get("wall_time", 0.0))
+    return writer, state
 
 
 def partial_path(final_path: Path) -> Path:
     return final_path.with_name(final_path.stem + ".partial.nc")
+
+
+def checkpoint_path(final_path: Path) -> Path:
+    return final_path.with_name(final_path.stem + ".checkpoint.npz")
 
 
 def failure_path(final_path: Path) -> Path:

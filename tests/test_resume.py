@@ -1,0 +1,127 @@
+"""Checkpoint/resume inside a case, SIGKILL safety, locks and corrupted outputs (failure safety)."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+from typer.testing import CliRunner
+
+from segdrop.cli import app
+from segdrop.integrate import build_scene, integrate
+
+from conftest import resolved
+
+runner = CliRunner()
+DATA_VARS = ("x", "y", "z", "vx", "vy", "vz", "steps", "rejected_steps", "kernel_evaluations", "solver_iterations",
+             "solver_residual", "min_gap", "contacts", "max_overlap", "substeps", "contact_steps")
+
+
+def frames_of(scene, resume=None):
+    frames = []
+    integrate(scene, frames.append, resume=resume)
+    return frames
+
+
+@pytest.mark.parametrize("dynamics,integrator", [("overdamped", "rk4"), ("overdamped", "dp45"), ("inertial", "rk4")])
+def test_resume_from_any_frame_is_bitwise_identical(dynamics, integrator):
+    from segdrop.config import Numerics
+
+    case = resolved(N0=60, eps=0.06, dynamics=dynamics, numerics=Numerics(t_end=0.3, output_every=0.05, dt=0.01,
+                                                                         integrator=integrator, tol=1e-5))
+    scene = build_scene(case, 0)
+    full = frames_of(scene)
+    assert sum(f.diagnostics["contact_steps"] for f in full) > 0  # the resume must carry spring histories
+    k = 3
+    resumed = frames_of(scene, resume=full[k].state)
+    assert len(resumed) == len(full) - k - 1
+    for a, b in zip(full[k + 1:], resumed):
+        assert a.t == b.t
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
+        assert a.diagnostics == b.diagnostics
+
+
+KILL_CONFIG = """name: kill
+case: {N0: 150, eps: 0.05, Re_d: 10, beta: 0.5, population: two_kinds}
+numerics: {t_end: 2.0, output_every: 0.02, dt: 0.005}
+seeds: 1
+"""
+
+
+def run_cli(config, runs, env=None):
+    return subprocess.run([sys.executable, "-m", "segdrop", "run", str(config), "--runs-dir", str(runs), "--jobs", "1"],
+                          capture_output=True, text=True, env=env)
+
+
+def test_sigkill_mid_case_resumes_to_the_same_file(tmp_path):
+    config = tmp_path / "kill.yaml"
+    config.write_text(KILL_CONFIG)
+    reference_runs = tmp_path / "reference"
+    assert run_cli(config, reference_runs).returncode == 0  # also warms the JIT cache
+    (reference,) = reference_runs.glob("kill/*/seed-0.nc")
+
+    runs = tmp_path / "runs"
+    process = subprocess.Popen([sys.executable, "-m", "segdrop", "run", str(config), "--runs-dir", str(runs), "--jobs", "1"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    checkpoint = None
+    while time.monotonic() < deadline and process.poll() is None:
+        found = list(runs.glob("kill/*/seed-0.checkpoint.npz"))
+        if found:
+            with np.load(found[0]) as data:
+                if int(data["frame_index"]) >= 20:
+                    checkpoint = found[0]
+                    break
+        time.sleep(0.05)
+    assert checkpoint is not None, "the run finished or never checkpointed before it could be killed"
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert not list(runs.glob("kill/*/seed-0.nc")), "a killed run must not leave a file that looks finished"
+    assert list(runs.glob("kill/*/seed-0.partial.nc"))
+    status = runner.invoke(app, ["status", str(runs)])
+    assert "partial=1" in status.stdout
+    assert run_cli(config, runs).returncode == 0
+    (resumed,) = runs.glob("kill/*/seed-0.nc")
+    with xr.open_dataset(reference) as a, xr.open_dataset(resumed) as b:
+        for name in DATA_VARS + ("time",):
+            assert np.array_equal(a[name].values, b[name].values), name
+    assert not list(runs.rglob("*.checkpoint.npz")) and not list(runs.rglob("*.lock"))
+
+
+def test_locked_job_is_skipped_and_stale_lock_taken_over(tmp_path):
+    config = tmp_path / "s.yaml"
+    config.write_text("name: s\ncase: {N0: 10}\nnumerics: {t_end: 0.1, output_every: 0.1}\nseeds: 2\n")
+    runs = tmp_path / "runs"
+    runner.invoke(app, ["plan", str(config), "--runs-dir", str(runs)])
+    from segdrop.cases import expand
+    from segdrop.config import load_sweep
+
+    case_id = expand(load_sweep(config))[0].case_id
+    folder = runs / "s" / case_id
+    folder.mkdir(parents=True)
+    (folder / "seed-0.lock").write_text(f"{os.getppid()}\n")  # a live process (pytest's parent) holds seed 0
+    (folder / "seed-1.lock").write_text("999999999\n")  # a dead one held seed 1
+    result = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", "1"])
+    assert result.exit_code == 0, result.output
+    assert "1 job(s) run, 1 already done or skipped" in result.stdout
+    assert not (folder / "seed-0.nc").exists() and (folder / "seed-1.nc").exists()
+    (folder / "seed-0.lock").unlink()
+    assert "1 job(s) run" in runner.invoke(app, ["run", str(config), "--runs-dir", str(runs)]).stdout
+
+
+def test_truncated_output_is_redone(tmp_path):
+    config = tmp_path / "s.yaml"
+    config.write_text("name: s\ncase: {N0: 10}\nnumerics: {t_end: 0.1, output_every: 0.1}\nseeds: 1\n")
+    runs = tmp_path / "runs"
+    assert runner.invoke(app, ["run", str(config), "--runs-dir", str(runs)]).exit_code == 0
+    (path,) = runs.glob("s/*/seed-0.nc")
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    assert "pending=1" in runner.invoke(app, ["status", str(runs)]).stdout
+    result = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs)])
+    assert "1 job(s) run" in result.stdout
+    assert "done=1" in runner.invoke(app, ["status", str(runs)]).stdout
