@@ -281,6 +281,12 @@ def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = Non
         except ConfigError as exc:
             line = _line_of(node, ("case", "initial"))
             raise ConfigError(f"{source}{line}: {exc}") from None
+    from .cases import expand  # every swept case must validate too (later in the flow; imported lazily)
+
+    try:
+        expand(sweep)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}{_line_of(node, ('sweep',))}: {exc}") from None
     return sweep
 
 
