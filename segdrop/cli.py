@@ -14,7 +14,7 @@ import numpy as np
 import typer
 
 from .cases import canonical_json, expand
-from .config import load_sweep
+from .config import load_sweep, one_line
 from .errors import SegdropError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -24,7 +24,7 @@ app = typer.Typer(add_completion=False, pretty_exceptions_show_locals=False, no_
 
 
 def _fail(message: str, code: int = EXIT_BAD_INPUT):
-    typer.echo(f"error: {message}", err=True)
+    typer.echo(f"error: {one_line(message)}", err=True)
     raise typer.Exit(code)
 
 

@@ -280,13 +280,13 @@ def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = Non
             sweep = sweep.model_copy(update={"case": resolve_initial(sweep.case, base_dir or Path("."))})
         except ConfigError as exc:
             line = _line_of(node, ("case", "initial"))
-            raise ConfigError(f"{source}{line}: {exc}") from None
+            raise ConfigError(one_line(f"{source}{line}: {exc}")) from None
     from .cases import expand  # every swept case must validate too (later in the flow; imported lazily)
 
     try:
         expand(sweep)
     except ConfigError as exc:
-        raise ConfigError(f"{source}{_line_of(node, ('sweep',))}: {exc}") from None
+        raise ConfigError(one_line(f"{source}{_line_of(node, ('sweep',))}: {exc}")) from None
     return sweep
 
 
@@ -362,9 +362,18 @@ def _describe(exc: ValidationError, node, source: str) -> str:
     got = ""
     if "input" in error and error["type"] not in ("extra_forbidden", "value_error") and not isinstance(error["input"], (dict, list)):
         got = f" (got {error['input']!r})"
-    field = ".".join(loc)
+    field = ".".join(_printable(part) for part in loc)
     prefix = f"{field}: " if field else ""
-    return f"{source}{_line_of(node, loc)}: {prefix}{message}{got}"
+    return one_line(f"{source}{_line_of(node, loc)}: {prefix}{message}{got}")
+
+
+def _printable(text: str) -> str:
+    return text if text.isprintable() and text.strip() == text and text else repr(text)
+
+
+def one_line(message: str) -> str:
+    """Messages stay on one line whatever the input held (newlines and control characters escaped)."""
+    return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in message)
 
 
 def _model_at(loc: tuple[str, ...]):
