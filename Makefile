@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: run test test-slow bench clean install
+.PHONY: run test test-slow bench stress clean install
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -32,6 +32,10 @@ bench: $(STAMP)
 	$(BIN)/segdrop bench kernel --out bench
 	$(BIN)/segdrop bench scaling --out bench
 	$(BIN)/segdrop bench accuracy --out bench
+
+stress: $(STAMP)
+	mkdir -p bench
+	$(BIN)/segdrop stress --full --out bench
 
 clean:
 	rm -rf runs/*/ build *.egg-info .pytest_cache

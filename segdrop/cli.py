@@ -233,6 +233,26 @@ def bench_scaling_cmd(sizes: str = typer.Option("300,1000,3000,10000,20000", hel
     scaling_plot(result, out / "scaling.png")
 
 
+@app.command()
+def stress(full: bool = typer.Option(False, "--full", help="full sizes (N0 = 300) instead of the small CI sizes"),
+           only: Optional[str] = typer.Option(None, "--only", help="comma-separated scene names"),
+           out: Optional[Path] = typer.Option(None, "--out", help="also write stress.md to this folder")):
+    """Run the stress scenes and print the table; exit 1 if any scene fails."""
+    from .stress import SCENES, run_scene, stress_table
+
+    names = {s.name for s in SCENES}
+    wanted = None if only is None else [n.strip() for n in only.split(",") if n.strip()]
+    if wanted and (unknown := sorted(set(wanted) - names)):
+        _fail(f"--only: unknown scene(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}")
+    results = [run_scene(s, full) for s in SCENES if wanted is None or s.name in wanted]
+    table = stress_table(results)
+    typer.echo(table)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "stress.md").write_text(table + "\n")
+    raise typer.Exit(EXIT_OK if all(r.passed for r in results) else EXIT_FAILED)
+
+
 def main():  # console-script entry point
     try:
         app()

@@ -146,7 +146,7 @@ class Numerics(_Model):
     integrator: Literal["rk4", "heun", "euler", "dp45"] = "rk4"
     dt: float = Field(0.005, gt=0, le=10, description="fixed time step (rk4/heun/euler; initial step for dp45)")
     tol: float = Field(1e-6, gt=0, lt=1, description="dp45: local position error per step, units of L")
-    solver: Literal["auto", "gauss_seidel", "anderson"] = "auto"
+    solver: Literal["auto", "gauss_seidel", "newton_krylov", "anderson"] = "auto"
     solver_tol: float = Field(1e-8, gt=0, lt=1, description="relative residual of the implicit fluid solve")
     solver_max_iter: int = Field(1000, ge=1, le=100_000)
     anderson_depth: int = Field(8, ge=1, le=50)

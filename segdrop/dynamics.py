@@ -17,7 +17,7 @@ where U(s) is the Oseen pair sum driven by the slips s (so u' = U(s')). For h �
 thesis's implicit system (3.2), u = W(v − u), with κ → 1; for h ≫ τ (the thesis regime) κ → 0,
 the system becomes well conditioned and s' → f: the overdamped limit, reached smoothly and
 stably for any h/τ (L-stable). `solve_slip` solves it by Gauss–Seidel (the thesis's method, Re
-lagged by one update) and/or Anderson acceleration of the Jacobi map (matrix-free, robust);
+lagged by one update) and/or matrix-free Newton–Krylov (GMRES; or Anderson acceleration);
 convergence is judged by the relative residual ‖s − b + κ⊙U(s)‖ / ‖b‖, never by the change
 between iterates; non-convergence raises SolverError.
 """
@@ -89,9 +89,10 @@ def solve_slip(pair_sum: PairSum, x: np.ndarray, rhs: np.ndarray, kappa: np.ndar
                method: str = "auto", tol: float = 1e-8, max_iter: int = 1000, depth: int = 8) -> tuple[np.ndarray, SolveReport]:
     """Solve s = rhs − κ⊙U(s) at positions x. rhs, guess: (N, 3); kappa: (N,). Returns (s, report).
 
-    ``auto`` starts with Gauss–Seidel and hands over to Anderson when the residual falls by less
-    than a factor 0.8 per sweep over the last 5 sweeps (or grows). Raises SolverError when the
-    residual does not reach ``tol`` within ``max_iter`` iterations or stalls (ill-posed system).
+    ``auto`` starts with Gauss–Seidel and hands over to Jacobian-free Newton–Krylov (GMRES) when
+    the residual falls by less than a factor 0.8 per sweep over the last 5 sweeps (or grows);
+    ``newton_krylov`` and ``anderson`` run those alone. Raises SolverError when the residual does not
+    reach ``tol`` within ``max_iter`` iterations (matrix-vector products) or stalls (ill-posed system).
     """
     scale = max(math.sqrt(kernels.serial_dot(rhs, rhs)), 1e-300)
     slip = np.array(guess, dtype=float, copy=True)
@@ -132,11 +133,121 @@ def solve_slip(pair_sum: PairSum, x: np.ndarray, rhs: np.ndarray, kappa: np.ndar
         else:
             raise SolverError(f"fluid solve: Gauss-Seidel did not reach tol={tol:g} in {max_iter} sweeps "
                               f"(residual {rel:.3g}); use solver: anderson or raise solver_max_iter")
-    slip, report = _anderson(residual_of, slip, res, rel, tol, max_iter - iterations, depth)
+    if method == "anderson":
+        slip, report = _anderson(residual_of, slip, res, rel, tol, max_iter - iterations, depth)
+    else:
+        linear_op = None
+        if not pair_sum.hydro.oseen:  # the Stokes system is linear: exact Jacobian-vector products
+            def linear_op(d):
+                return d + kappa_col * pair_sum(x, d)
+        slip, report = _newton_krylov(residual_of, slip, res, rel, tol, max_iter - iterations, linear_op)
     report.iterations += iterations
     if method == "auto" and iterations:
-        report.method = "gauss_seidel+anderson"
+        report.method = f"gauss_seidel+{report.method}"
     return slip, report
+
+
+def _gmres(matvec, rhs, tol, max_iter, restart=60):
+    """Restarted GMRES (modified Gram–Schmidt, Givens) for J d = rhs, flattened arrays; fixed-order
+    inner products (bitwise reproducible). Returns (d, matvecs, relative residual reached)."""
+    shape = rhs.shape
+    b = rhs.ravel()
+    beta0 = math.sqrt(kernels.serial_dot(b, b))
+    d = np.zeros_like(b)
+    if beta0 == 0.0:
+        return d.reshape(shape), 0, 0.0
+    matvecs = 0
+    rel = 1.0
+    r = b.copy()
+    while matvecs < max_iter:
+        beta = math.sqrt(kernels.serial_dot(r, r))
+        basis = [r / beta]
+        hess = np.zeros((restart + 1, restart))
+        cs = np.zeros(restart)
+        sn = np.zeros(restart)
+        g = np.zeros(restart + 1)
+        g[0] = beta
+        k_used = 0
+        for k in range(restart):
+            w = matvec(basis[k].reshape(shape)).ravel()
+            matvecs += 1
+            for i in range(k + 1):
+                hess[i, k] = kernels.serial_dot(w, basis[i])
+                w = w - hess[i, k] * basis[i]
+            hess[k + 1, k] = math.sqrt(kernels.serial_dot(w, w))
+            for i in range(k):
+                temp = cs[i] * hess[i, k] + sn[i] * hess[i + 1, k]
+                hess[i + 1, k] = -sn[i] * hess[i, k] + cs[i] * hess[i + 1, k]
+                hess[i, k] = temp
+            denom = math.hypot(hess[k, k], hess[k + 1, k])
+            cs[k], sn[k] = (1.0, 0.0) if denom == 0 else (hess[k, k] / denom, hess[k + 1, k] / denom)
+            hess[k, k] = cs[k] * hess[k, k] + sn[k] * hess[k + 1, k]
+            hess[k + 1, k] = 0.0
+            g[k + 1] = -sn[k] * g[k]
+            g[k] = cs[k] * g[k]
+            k_used = k + 1
+            rel = abs(g[k + 1]) / beta0
+            if rel <= tol or matvecs >= max_iter or hess[k, k] == 0.0:
+                break
+            if w.any():
+                basis.append(w / math.sqrt(kernels.serial_dot(w, w)))
+            else:
+                break
+        y = np.zeros(k_used)
+        for i in range(k_used - 1, -1, -1):
+            y[i] = (g[i] - hess[i, i + 1:k_used] @ y[i + 1:]) / hess[i, i] if hess[i, i] != 0 else 0.0
+        for i in range(k_used):
+            d = d + y[i] * basis[i]
+        if rel <= tol or matvecs >= max_iter:
+            break
+        r = b - matvec(d.reshape(shape)).ravel()
+        matvecs += 1
+    return d.reshape(shape), matvecs, rel
+
+
+def _newton_krylov(residual_of, slip, res, rel, tol, max_iter, linear_op=None) -> tuple[np.ndarray, SolveReport]:
+    """Jacobian-free Newton–Krylov on F(s) = s − b + κ⊙U(s): GMRES on J d = −F with J v from a
+    directional finite difference (exact products for the linear Stokes system), backtracking when
+    the residual does not fall. Each matrix-vector product costs one pair sum (counted)."""
+    used = 0
+    stalls = 0
+    while used < max_iter:
+        norm_s = math.sqrt(kernels.serial_dot(slip, slip))
+
+        def matvec(v):
+            if linear_op is not None:
+                return linear_op(v)
+            norm_v = math.sqrt(kernels.serial_dot(v, v))
+            if norm_v == 0.0:
+                return np.zeros_like(v)
+            h = 1.5e-8 * (1.0 + norm_s) / norm_v
+            shifted, _ = residual_of(slip + h * v)
+            return (shifted - res) / h
+
+        if linear_op is not None:  # linear system: one Newton step solves it, so ask GMRES for all of it
+            inner_tol = 0.5 * tol / max(rel, 1e-300)
+        else:  # inexact Newton: loose early, tight near the solution
+            inner_tol = max(min(0.1, rel), 0.1 * tol / max(rel, 1e-300))
+        step, matvecs, _ = _gmres(matvec, -res, inner_tol, max_iter - used)
+        used += matvecs
+        scale = 1.0
+        while True:
+            trial = np.ascontiguousarray(slip + scale * step)
+            trial_res, trial_rel = residual_of(trial)
+            used += 1
+            if (math.isfinite(trial_rel) and trial_rel < rel) or scale < 1e-3:
+                break
+            scale *= 0.5
+        if not math.isfinite(trial_rel):
+            raise SolverError(f"fluid solve: Newton-Krylov diverged to a non-finite residual after {used} products")
+        stalls = stalls + 1 if trial_rel > 0.5 * rel else 0
+        slip, res, rel = trial, trial_res, trial_rel
+        if rel <= tol:
+            return slip, SolveReport(used, rel, "newton_krylov")
+        if stalls >= 4:
+            raise SolverError(f"fluid solve: Newton-Krylov stalled at residual {rel:.3g} after {used} products; "
+                              "the implicit system (I + W) is likely ill-posed at this concentration")
+    raise SolverError(f"fluid solve: Newton-Krylov did not reach tol={tol:g} in {max_iter} products (residual {rel:.3g})")
 
 
 def _anderson(residual_of, slip, res, rel, tol, max_iter, depth) -> tuple[np.ndarray, SolveReport]:

@@ -128,7 +128,7 @@ def thesis_system(n, eps, seed):
     return scene, pair_sum, v
 
 
-@pytest.mark.parametrize("method", ["gauss_seidel", "anderson", "auto"])
+@pytest.mark.parametrize("method", ["gauss_seidel", "anderson", "newton_krylov", "auto"])
 def test_solvers_reach_the_same_solution_of_the_thesis_system(method):
     """u = W(v - u) (kappa = 1): all methods satisfy the residual and agree."""
     scene, pair_sum, v = thesis_system(100, 0.04, 0)
@@ -148,16 +148,40 @@ def test_anderson_needs_far_fewer_iterations_than_gauss_seidel():
     assert aa.iterations < gs.iterations / 2
 
 
+@pytest.mark.parametrize("phi,max_products", [(0.02, 60), (0.1, 80), (0.2, 110)])
+def test_newton_krylov_solves_dense_clouds_in_few_products(phi, max_products):
+    """SPEC §5: GMRES needs a few tens of products where Gauss-Seidel needs hundreds to thousands."""
+    n0 = 300
+    scene, pair_sum, v = thesis_system(n0, (phi / n0) ** (1 / 3), 0)
+    _, report = solve_slip(pair_sum, scene.positions, v, np.ones(n0), v, method="newton_krylov", tol=1e-8, max_iter=500)
+    assert report.iterations <= max_products
+
+
 def test_non_convergence_raises():
     scene, pair_sum, v = thesis_system(100, 0.04, 0)
     with pytest.raises(SolverError, match="did not reach"):
         solve_slip(pair_sum, scene.positions, v, np.ones(100), v, method="gauss_seidel", tol=1e-12, max_iter=3)
     with pytest.raises(SolverError):
         solve_slip(pair_sum, scene.positions, v, np.ones(100), v, method="anderson", tol=1e-14, max_iter=3)
+    with pytest.raises(SolverError, match="did not reach"):
+        solve_slip(pair_sum, scene.positions, v, np.ones(100), v, method="newton_krylov", tol=1e-14, max_iter=3)
 
 
 def test_ill_posed_system_is_detected_not_iterated_forever():
-    """kappa = 1 with W scaled far beyond the positive-definite range: the solve must stop with an error."""
-    scene, pair_sum, v = thesis_system(100, 0.04, 0)
-    with pytest.raises(SolverError):
-        solve_slip(pair_sum, scene.positions, v, np.full(100, -1.0), v, method="auto", tol=1e-10, max_iter=400)
+    """I + kappa W made exactly singular (kappa = -1/lambda for W's largest real eigenvalue lambda, the
+    loss of definiteness of dense clouds): every method stops with SolverError within its budget."""
+    n = 30
+    scene, pair_sum, v = thesis_system(n, 0.04, 0)
+    columns = []
+    for k in range(3 * n):
+        e = np.zeros(3 * n)
+        e[k] = 1.0
+        columns.append(pair_sum(scene.positions, e.reshape(n, 3)).ravel())
+    w = np.array(columns).T
+    eigenvalues = np.linalg.eigvals(w)
+    lam = max(eigenvalues[np.abs(eigenvalues.imag) < 1e-12].real)
+    kappa = np.full(n, -1.0 / lam)
+    rhs = np.random.default_rng(0).normal(size=(n, 3))
+    for method in ("auto", "newton_krylov", "anderson", "gauss_seidel"):
+        with pytest.raises(SolverError):
+            solve_slip(pair_sum, scene.positions, rhs, kappa, rhs, method=method, tol=1e-10, max_iter=400)

@@ -1,0 +1,208 @@
+"""Stress scenes: extreme parameters run briefly and checked (finite state, particle count, overlap,
+solver convergence or a clear stop, agreement with a limit where one exists).
+
+``segdrop stress`` prints the table; ``--full`` uses the full sizes (``make stress``); the test
+suite runs the small sizes (tests/test_stress.py).
+"""
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .config import Case, Numerics
+from .errors import SegdropError, SolverError
+from .population import place_particles
+
+
+@dataclass
+class SceneResult:
+    scene: str
+    passed: bool
+    min_gap: float = float("nan")
+    max_overlap: float = float("nan")
+    solver_iterations: int = 0
+    wall_time: float = 0.0
+    note: str = ""
+
+
+@dataclass
+class StressScene:
+    name: str
+    run: Callable[[bool], SceneResult]
+    tags: tuple[str, ...] = field(default_factory=tuple)
+
+
+def _simulate(case: Case, numerics: Numerics, seed: int = 0):
+    from .runner import simulate
+
+    return simulate(case, seed, numerics)
+
+
+def _basic_checks(name: str, ds, n0: int, started: float, note: str = "", extra_ok: bool = True,
+                  overlap_limit: float = 0.05) -> SceneResult:
+    """Finite state, no particle lost, overlaps below overlap_limit (d̄), plus the scene's own check."""
+    finite = all(bool(np.all(np.isfinite(ds[k].values))) for k in ("x", "y", "z", "vx", "vy", "vz"))
+    count = ds.sizes["particle"] == n0 and ds.sizes["time"] >= 2
+    overlap = float(np.nanmax(ds["max_overlap"].values)) if "max_overlap" in ds else float("nan")
+    gap = float(np.nanmin(ds["min_gap"].values[1:])) if ds.sizes["time"] > 1 else float("nan")
+    ok = finite and count and extra_ok and not (overlap > overlap_limit)
+    return SceneResult(name, ok, gap, overlap, int(np.nansum(ds["solver_iterations"].values)), time.perf_counter() - started,
+                       note if ok else (note + ("" if finite else " non-finite state") + ("" if count else " particles lost")).strip())
+
+
+def scene_stiff_inertial(full: bool) -> SceneResult:
+    """St ~ 1e-8 (Re_d = 1e-4): inertial at dt = 0.01 >> tau is stable and matches overdamped."""
+    started = time.perf_counter()
+    n0 = 300 if full else 40
+    base = dict(N0=n0, Re_d=1e-4, contact={"enabled": False})
+    numerics = Numerics(t_end=0.5, output_every=0.25, dt=0.01)
+    inertial = _simulate(Case(dynamics="inertial", **base), numerics)
+    overdamped = _simulate(Case(dynamics="overdamped", **base), Numerics(t_end=0.5, output_every=0.25, dt=0.001))
+    diff = max(float(np.abs(inertial[k].values[-1] - overdamped[k].values[-1]).max()) for k in ("x", "y", "z"))
+    st = float(inertial.attrs["param_St"])
+    return _basic_checks("stiff inertial (St=%.0e, dt=0.01)" % st, inertial, n0, started,
+                         f"max |x_inertial - x_overdamped| = {diff:.1e} L", diff < 1e-3)
+
+
+def scene_overlapping_pairs(full: bool) -> SceneResult:
+    """Explicit positions with 10% overlaps are pushed apart without blow-up."""
+    started = time.perf_counter()
+    rng = np.random.default_rng(3)
+    n_pairs = 50 if full else 10
+    eps = 0.04
+    centres = place_particles(np.full(n_pairs, 2.2), eps, rng)
+    axis = rng.normal(size=(n_pairs, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    positions = np.concatenate([centres - 0.45 * eps * axis, centres + 0.45 * eps * axis])  # 10% overlap each
+    case = Case(N0=2 * n_pairs, eps=eps, dynamics="overdamped", initial={"positions": positions.tolist()})
+    ds = _simulate(case, Numerics(t_end=0.1, output_every=0.05))
+    start_gap = float(ds["min_gap"].values[0])
+    final_gap = float(ds["min_gap"].values[-1])
+    return _basic_checks("10% initial overlaps", ds, 2 * n_pairs, started,
+                         f"min gap {start_gap:.3f} -> {final_gap:.4f} d", start_gap < -0.099 and final_gap > -0.01,
+                         overlap_limit=0.1 + 1e-9)
+
+
+def scene_dense(phi: float) -> Callable[[bool], SceneResult]:
+    def run(full: bool) -> SceneResult:
+        started = time.perf_counter()
+        n0 = 300 if full else 100
+        eps = (phi / n0) ** (1 / 3)
+        over = _simulate(Case(N0=n0, eps=eps, dynamics="overdamped"), Numerics(t_end=0.05, output_every=0.025))
+        # the thesis's implicit system u = W(v − u) (κ = 1, the hard case) on this cloud
+        from .cases import ResolvedCase
+        from .dynamics import PairSum, gravity_slip, solve_slip
+        from .integrate import build_scene
+
+        scene = build_scene(ResolvedCase(Case(N0=n0, eps=eps, interaction="stokes"), Numerics(), ()), 0)
+        pair_sum = PairSum(scene.hydrodynamics)
+        v = gravity_slip(scene.population.settling_speed)
+        iterations = 0
+        try:
+            _, report = solve_slip(pair_sum, scene.positions, v, np.ones(n0), v, method="auto", tol=1e-8, max_iter=3000)
+            iterations = report.iterations
+            note = f"kappa=1 solve converged ({report.method}, {iterations} iterations)"
+        except SolverError as exc:
+            note = f"kappa=1 solve stopped cleanly: {str(exc)[:70]}"
+        result = _basic_checks(f"dense cloud phi={phi}", over, n0, started, note)
+        result.solver_iterations = iterations
+        return result
+
+    return run
+
+
+def scene_case(label: str, n0_full: int, n0_small: int, t_end: float, **case) -> Callable[[bool], SceneResult]:
+    def run(full: bool) -> SceneResult:
+        started = time.perf_counter()
+        n0 = n0_full if full else n0_small
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ds = _simulate(Case(N0=n0, **case), Numerics(t_end=t_end, output_every=t_end / 4))
+        note = f"St={float(ds.attrs['param_St']):.2g}"
+        extra_ok = True
+        if case.get("buoyancy") == "archimedes":
+            rising = ds["settling_speed"].values < 0
+            extra_ok = bool(rising.any()) and any("rise" in str(w.message) for w in caught)
+            note += f", {int(rising.sum())} buoyant particles warned"
+        return _basic_checks(label, ds, n0, started, note, extra_ok)
+
+    return run
+
+
+def scene_tiny(n0: int) -> Callable[[bool], SceneResult]:
+    def run(full: bool) -> SceneResult:
+        started = time.perf_counter()
+        positions = [[0.0, 0.0, 0.0], [0.0, 0.06, 0.0]][:n0]
+        ds = _simulate(Case(N0=n0, initial={"positions": positions}, dynamics="overdamped"),
+                       Numerics(t_end=1.0, output_every=0.5))
+        expected = -1.0 if n0 == 1 else None
+        ok = expected is None or abs(float(ds["vy"].values[-1, 0]) - expected) < 1e-12
+        return _basic_checks(f"N0={n0}", ds, n0, started, "falls at U_n*" if n0 == 1 else "pair falls together", ok)
+
+    return run
+
+
+def scene_long_tail(full: bool) -> SceneResult:
+    """Particles spread over 1000 L: the relative geometry keeps full precision (translation test)."""
+    from .kernels.oseen import induced_velocity
+
+    started = time.perf_counter()
+    rng = np.random.default_rng(1)
+    n0 = 300 if full else 60
+    x = rng.uniform(-0.5, 0.5, (n0, 3))
+    x[: n0 // 3, 1] += np.linspace(1.0, 1000.0, n0 // 3)  # a third of them strung along a 1000 L tail
+    radius = np.full(n0, 0.02)
+    slip = np.tile([0.0, -1.0, 0.0], (n0, 1))
+    base = induced_velocity(x, radius, slip, 1.44, True)
+    shifted = induced_velocity(x + np.array([0.0, -5000.0, 0.0]), radius, slip, 1.44, True)
+    rel = float(np.max(np.abs(shifted - base)) / np.max(np.abs(base)))
+    case = Case(N0=n0, initial={"positions": x.tolist()}, dynamics="overdamped")
+    ds = _simulate(case, Numerics(t_end=0.2, output_every=0.1))
+    return _basic_checks("tail over 1000 L", ds, n0, started, f"shift by 5000 L changes u by {rel:.1e} (relative)",
+                         rel < 1e-9)
+
+
+def scene_long_run(full: bool) -> SceneResult:
+    started = time.perf_counter()
+    n0 = 300 if full else 30
+    ds = _simulate(Case(N0=n0, beta=0.5, population="two_kinds"), Numerics(t_end=50.0, output_every=1.0))
+    return _basic_checks("t*=50 long run", ds, n0, started, f"y_ave(50) = {float(ds['y'].values[-1].mean()):.1f}")
+
+
+SCENES = [
+    StressScene("stiff_inertial", scene_stiff_inertial),
+    StressScene("overlapping_pairs", scene_overlapping_pairs),
+    StressScene("dense_0.1", scene_dense(0.1)),
+    StressScene("dense_0.2", scene_dense(0.2)),
+    StressScene("dense_0.3", scene_dense(0.3)),
+    StressScene("re_d_360", scene_case("Re_d=360 (Re_p=1)", 300, 60, 0.5, Re_d=360.0)),
+    StressScene("beta_0.95", scene_case("beta=0.95", 300, 60, 0.5, beta=0.95, population="two_kinds")),
+    StressScene("alpha_0.69", scene_case("alpha=0.69", 300, 60, 0.5, alpha=0.69, population="two_kinds")),
+    StressScene("sigma_0.5", scene_case("sigma=0.5, 5 bins", 300, 60, 0.5, sigma=0.5, bins=5)),
+    StressScene("buoyant", scene_case("archimedes, buoyant light kind", 300, 60, 0.5, beta=0.8, chi=0.5,
+                                      population="two_kinds", buoyancy="archimedes")),
+    StressScene("n0_1", scene_tiny(1)),
+    StressScene("n0_2", scene_tiny(2)),
+    StressScene("long_tail", scene_long_tail),
+    StressScene("long_run", scene_long_run),
+]
+
+
+def run_scene(scene: StressScene, full: bool) -> SceneResult:
+    try:
+        return scene.run(full)
+    except SegdropError as exc:
+        return SceneResult(scene.name, False, note=f"stopped: {str(exc)[:80]}")
+
+
+def stress_table(results: list[SceneResult]) -> str:
+    lines = ["| scene | result | min gap / d | max overlap / d | solver iterations | wall s | note |",
+             "|---|---|---|---|---|---|---|"]
+    for r in results:
+        lines.append(f"| {r.scene} | {'passed' if r.passed else 'FAILED'} | {r.min_gap:.3g} | {r.max_overlap:.3g} | "
+                     f"{r.solver_iterations} | {r.wall_time:.1f} | {r.note} |")
+    return "\n".join(lines)
