@@ -1,4 +1,4 @@
-# Thesis Figs. 18-20: uniform droplet, N0 = 300, three droplet Reynolds numbers.
+# Thesis Figs. 16-20: uniform droplet, N0 = 300; Re_d = 10 for the Fig. 16 snapshots, 58/144/360 for Figs. 17-20.
 name: uniform_re
 case:
   N0: 300
@@ -9,5 +9,5 @@ numerics:
   t_end: 10
   output_every: 0.05
 sweep:
-  Re_d: [58, 144, 360]
+  Re_d: [10, 58, 144, 360]
 seeds: 5

@@ -151,12 +151,22 @@ def analyze(runs_dir: Path = typer.Argument(..., help="a sweep folder (or a runs
 
 
 @app.command()
-def figures(runs_dir: Path = typer.Argument(..., help="a sweep folder holding analysis.nc (run `segdrop analyze` first)"),
-            out: Optional[Path] = typer.Option(None, "--out", help="output folder (default: RUNS_DIR/figures)")):
-    """Summary figure (P, v_ave, y_rms, G per case and group, mean +/- s.e.) from RUNS_DIR/analysis.nc."""
+def figures(runs_dir: Path = typer.Argument(..., help="a sweep folder holding analysis.nc, or with --thesis the runs root"),
+            out: Optional[Path] = typer.Option(None, "--out", help="output folder (default: RUNS_DIR/figures; --thesis: figures)"),
+            thesis: bool = typer.Option(False, "--thesis", help="the thesis figures 15-33 and table1.md from the five thesis sweeps")):
+    """Figures from analysis.nc: a summary figure, or (--thesis) every figure of thesis Ch. 4."""
     from .analyze_runs import open_analysis
-    from .figures import summary_figure
+    from .figures import build_thesis_figures, summary_figure
 
+    if thesis:
+        if not Path(runs_dir).is_dir():
+            _fail(f"runs_dir: {runs_dir} is not a directory")
+        written, missing = build_thesis_figures(Path(runs_dir), out or Path("figures"))
+        for path in written:
+            typer.echo(f"figure -> {path}")
+        for item in missing:
+            typer.echo(f"missing: {item}", err=True)
+        raise typer.Exit(EXIT_OK if not missing else EXIT_FAILED)
     source = Path(runs_dir) / "analysis.nc"
     if not source.is_file():
         _fail(f"runs_dir: {source} not found; run `segdrop analyze {runs_dir}` first")
