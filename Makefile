@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: run test test-slow bench stress clean install
+.PHONY: run test test-slow bench stress figures clean install
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -32,6 +32,17 @@ bench: $(STAMP)
 	$(BIN)/segdrop bench kernel --out bench
 	$(BIN)/segdrop bench scaling --out bench
 	$(BIN)/segdrop bench accuracy --out bench
+
+THESIS_SWEEPS := uniform_re beta_sweep alpha_sweep sigma_sweep n0_contrast
+
+figures: $(STAMP)
+	@start=$$(date +%s); \
+	for sweep in $(THESIS_SWEEPS); do \
+	  $(BIN)/segdrop run configs/$$sweep.yaml --runs-dir runs || exit $$?; \
+	  $(BIN)/segdrop analyze runs/$$sweep || exit $$?; \
+	done; \
+	$(BIN)/segdrop figures runs --thesis --out figures || exit $$?; \
+	echo "make figures: $$(( $$(date +%s) - start )) s wall"
 
 stress: $(STAMP)
 	mkdir -p bench

@@ -8,6 +8,9 @@ case:
 numerics:
   t_end: 10
   output_every: 0.05
+  # Re_d >= 58 gives St >= 1.07e-3, so `dynamics: auto` runs the inertial model; its implicit fluid
+  # solve to a relative residual of 1e-6 (the thesis used 1e-5)
+  solver_tol: 1.0e-6
 sweep:
   Re_d: [10, 58, 144, 360]
 seeds: 5

@@ -386,15 +386,15 @@ def _rk_step(velocity, x, v0, h, c, a, b, b_low, fsal):
 
 def _run_inertial(scene: Scene, pair_sum: PairSum, contact: ContactState, counters: _Counters,
                   times: np.ndarray, emit, resume=None):
-    """Exponential-midpoint stepping (module doc). While pairs are near contact the fluid step is
-    shortened to the contact stability limit and the contact force (Hertz + Tsuji dashpot,
-    friction, twisting) enters the forcing f explicitly."""
+    """Exponential-midpoint stepping (module doc). Particles in near-contact pairs are instead
+    sub-cycled over the fluid step with the fluid velocity from the step's solve held
+    (`kernels.contacts.inertial_substeps`): the thesis's multiple time steps Δt > Δt_c."""
     pop = scene.population
     case = scene.case
     numerics = scene.numerics
     params = scene.params
     tau = relaxation_time(params.St, pop.diameter, pop.density, case.chi)[:, None]
-    # m̂ with m̂ dv/dt = F* + d*(u − v + ...): the dashpot's mass scale
+    # m̂ with m̂ dv/dt = d*(u − v) + F*: the dashpot's mass scale
     mass = (tau[:, 0] * pop.diameter).copy()
     added_mass = (params.St * ADDED_MASS_COEFFICIENT * case.chi * pop.diameter**2)[:, None]
     gravity = gravity_slip(pop.settling_speed)
@@ -416,34 +416,17 @@ def _run_inertial(scene: Scene, pair_sum: PairSum, contact: ContactState, counte
         slip = np.array(resume["slip"])
         frame = int(resume["frame_index"]) + 1
     for t_next in times[frame:]:
-        while t < t_next:
-            n_sub = max(1, math.ceil((t_next - t) / numerics.dt - 1e-9))
-            h = (t_next - t) / n_sub
+        n_sub = max(1, math.ceil((t_next - t) / numerics.dt - 1e-9))
+        h = (t_next - t) / n_sub
+        kappa = (tau / (h + tau)).ravel()
+        relax = phi1(h / tau.ravel())[:, None]
+        for _ in range(n_sub):
+            drift = v - v.mean(axis=0)
+            near = contact.refresh(x, 2.0 * h * float(np.sqrt(np.max(np.sum(drift**2, axis=1)))))
             contact_force = 0.0
-            if contact.refresh(x, 2.0 * h * float(np.max(np.abs(v - v.mean(axis=0)))) * math.sqrt(3)):
-                count, _, stiffness = contact.evaluate(x, v, mass)
-                if count:
-                    closing = float(np.max(np.linalg.norm(v[contact.pairs[:, 0]] - v[contact.pairs[:, 1]], axis=1)))
-                    # linear stability of implicit drag with an explicit spring (rate κ = 2k/(ε d)) and
-                    # explicit dashpot (γ = 2c/d): h²κ + 2h(γ − 1) < 4τ and h(γ − 1) < 2τ
-                    d_min = float(pop.diameter.min())
-                    tau_min = float(tau.min())
-                    rate = 2.0 * stiffness / (case.eps * d_min)
-                    c_n = 2.0 * contact.params.damping_ratio * math.sqrt(0.5 * float(mass.min()) * stiffness / case.eps)
-                    gamma = 2.0 * c_n / d_min
-                    limit = (-(gamma - 1.0) + math.sqrt((gamma - 1.0) ** 2 + 4.0 * rate * tau_min)) / rate
-                    if gamma > 1.0:
-                        limit = min(limit, 2.0 * tau_min / (gamma - 1.0))
-                    limit *= contact.params.substep_safety
-                    if closing > 0:
-                        limit = min(limit, 0.002 * case.eps / closing)
-                    h = min(h, limit)
-                    counters.contact_steps += 1
-                    counters.substeps += 1
+            if near:
+                contact.evaluate(x, v, mass)
                 contact_force = contact.force / diameter
-            last = h >= t_next - t - 1e-12 * max(1.0, abs(t_next))
-            kappa = (tau / (h + tau)).ravel()
-            relax = phi1(h / tau.ravel())[:, None]
             x_mid = x + 0.5 * h * v
             forcing = gravity + added_mass * fluid_acceleration + contact_force
             rhs = (h * forcing + tau * v) / (h + tau)
@@ -453,20 +436,31 @@ def _run_inertial(scene: Scene, pair_sum: PairSum, contact: ContactState, counte
             counters.solver_residual = max(counters.solver_residual, report.residual)
             u_new = pair_sum(x_mid, slip)
             v_new = u_new + slip
-            x = x + h * (v_new + (v - v_new) * relax)
+            x_new = x + h * (v_new + (v - v_new) * relax)
+            if near:
+                members = np.unique(contact.pairs)
+                x_sub, v_sub = x.copy(), v.copy()
+                held = u_new + gravity + added_mass * fluid_acceleration
+                spin = contact.fluid_spin(x_mid, slip)
+                p = contact.params
+                steps, _, worst = contact_kernels.inertial_substeps(
+                    x_sub, v_sub, held, tau[:, 0], pop.diameter, contact.radius, mass, spin, contact.pairs,
+                    contact.spring, contact.twist, case.eps, p.elasticity, p.poisson, p.friction, p.twisting,
+                    p.damping_ratio, h, p.substep_safety, p.max_substeps, contact.force, contact.torque, contact.omega)
+                if steps < 0:
+                    raise SegdropError(f"contacts: more than contact.max_substeps={p.max_substeps} sub-steps in one "
+                                       f"fluid step at t*={t:.6g}; lower contact.elasticity or numerics.dt")
+                x_new[members] = x_sub[members]
+                v_new[members] = v_sub[members]
+                counters.substeps += steps
+                counters.contact_steps += 1
+                counters.max_overlap = max(counters.max_overlap, worst)
+            x = x_new
             fluid_acceleration = (u_new - u) / h
             u, v = u_new, v_new
-            if len(contact.pairs):
-                # advance the spring histories with the sliding over this step
-                contact_kernels.contact_forces(x, v, contact.omega, contact.radius, mass, contact.pairs, contact.spring,
-                                               contact.twist, contact.eps, contact.params.elasticity,
-                                               contact.params.poisson, contact.params.friction,
-                                               contact.params.twisting, contact.params.damping_ratio, h,
-                                               contact.force, contact.torque)
-                counters.max_overlap = max(counters.max_overlap, _max_overlap(x, contact))
             counters.steps += 1
-            t = t_next if last else t + h
-            _check_finite(x, t)
+        t = t_next
+        _check_finite(x, t)
         emit(t, x, v, {"u": u, "fluid_acceleration": fluid_acceleration, "slip": slip})
 
 

@@ -353,3 +353,77 @@ def _advance_springs(x, v, omega, radius, pairs, spring, twist, friction, twisti
         if twisting:
             twist[p] += ((omega[i, 0] - omega[j, 0]) * nx + (omega[i, 1] - omega[j, 1]) * ny
                          + (omega[i, 2] - omega[j, 2]) * nz) * dt
+
+
+@jit
+def inertial_substeps(x, v, held, tau, diameter, radius, mass, fluid_spin, pairs, spring, twist, eps, elasticity,
+                      poisson, friction, twisting, damping_ratio, h, safety, max_substeps, force, torque, omega):
+    """Inertial particles in the listed pairs advanced in place over h with the fluid part held:
+    τ dv/dt = (held − v) + F/d*, v updated by the exact exponential drag relaxation over each
+    sub-step with the contact force (Hertz + dashpot + friction + twisting) frozen, then x += dt v.
+
+    held: (N, 3) = fluid velocity + gravity and added-mass forcing; tau, mass: (N,). Spin is
+    quasi-static (torque balance; the rotational relaxation time is 0.3 τ). The sub-step is
+    ``safety`` × the linear stability limit of that scheme (h²κ + 2h(γ − 1) < 4τ, h(γ − 1) < 2τ) and
+    at most the time for an approaching pair to close its gap plus 0.2% of d̄. Only particles in
+    ``pairs`` move here. Returns (sub-steps, contacts at the end, max overlap / d̄); −1 sub-steps
+    when ``max_substeps`` would be exceeded.
+    """
+    n = x.shape[0]
+    active = np.zeros(n, np.bool_)
+    for p in range(pairs.shape[0]):
+        active[pairs[p, 0]] = True
+        active[pairs[p, 1]] = True
+    members = np.nonzero(active)[0]
+    tau_min = math.inf
+    d_min = math.inf
+    m_min = math.inf
+    for i in members:
+        tau_min = min(tau_min, tau[i])
+        d_min = min(d_min, diameter[i])
+        m_min = min(m_min, mass[i])
+    elapsed = 0.0
+    steps = 0
+    worst = 0.0
+    contacts = 0
+    while elapsed < h:
+        contacts, overlap, stiffness = contact_forces(x, v, omega, radius, mass, pairs, spring, twist, eps, elasticity,
+                                                      poisson, friction, twisting, damping_ratio, 0.0, force, torque)
+        worst = max(worst, overlap)
+        for i in members:
+            for k in range(3):
+                omega[i, k] = fluid_spin[i, k] + 3.0 * torque[i, k] / (eps * diameter[i] ** 3)
+        dt = h - elapsed
+        for p in range(pairs.shape[0]):
+            i = pairs[p, 0]
+            j = pairs[p, 1]
+            dx = x[j, 0] - x[i, 0]
+            dy = x[j, 1] - x[i, 1]
+            dz = x[j, 2] - x[i, 2]
+            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if dist == 0.0:
+                continue
+            closing = ((v[i, 0] - v[j, 0]) * dx + (v[i, 1] - v[j, 1]) * dy + (v[i, 2] - v[j, 2]) * dz) / dist
+            if closing > 0.0:
+                gap = max(dist - radius[i] - radius[j], 0.0)
+                dt = min(dt, (gap + 0.002 * eps) / closing)
+        if stiffness > 0.0:
+            rate = 4.0 * stiffness / (eps * d_min)  # 2 partners, Gershgorin margin for 2 contacts
+            c_n = 2.0 * damping_ratio * math.sqrt(0.5 * m_min * stiffness / eps)
+            gamma = 4.0 * c_n / d_min
+            limit = (-(gamma - 1.0) + math.sqrt((gamma - 1.0) ** 2 + 4.0 * rate * tau_min)) / rate
+            if gamma > 1.0:
+                limit = min(limit, 2.0 * tau_min / (gamma - 1.0))
+            dt = min(dt, safety * limit)
+        if steps + 1 >= max_substeps and elapsed + dt < h:
+            return -1, contacts, worst
+        for i in members:
+            decay = math.exp(-dt / tau[i])
+            for k in range(3):
+                target = held[i, k] + force[i, k] / diameter[i]
+                v[i, k] = target + (v[i, k] - target) * decay
+                x[i, k] += dt * v[i, k]
+        _advance_springs(x, v, omega, radius, pairs, spring, twist, friction, twisting, dt)
+        elapsed += dt
+        steps += 1
+    return steps, contacts, worst
