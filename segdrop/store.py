@@ -150,6 +150,12 @@ class TrajectoryWriter:
         ds.sync()
 
     def write(self, frame: Frame) -> None:
+        try:
+            self._write(frame)
+        except OSError as exc:  # disk full, quota, vanished directory...
+            raise StoreError(f"cannot write {self.partial_path}: {exc.strerror or exc}") from None
+
+    def _write(self, frame: Frame) -> None:
         k = self.n_frames
         ds = self.ds
         ds["time"][k] = frame.t

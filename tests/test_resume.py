@@ -125,3 +125,23 @@ def test_truncated_output_is_redone(tmp_path):
     result = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs)])
     assert "1 job(s) run" in result.stdout
     assert "done=1" in runner.invoke(app, ["status", str(runs)]).stdout
+
+
+def test_failing_writer_is_a_clear_error_and_leaves_nothing_finished(tmp_path, monkeypatch):
+    """A full disk, simulated by a writer whose frame write raises ENOSPC."""
+    import errno
+
+    from segdrop import store
+
+    def full_disk(self, frame):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(store.TrajectoryWriter, "_write", full_disk)
+    config = tmp_path / "s.yaml"
+    config.write_text("name: s\ncase: {N0: 10}\nnumerics: {t_end: 0.1, output_every: 0.1}\nseeds: 1\n")
+    runs = tmp_path / "runs"
+    result = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", "1"])
+    assert result.exit_code == 1
+    assert "No space left on device" in result.stderr
+    assert not list(runs.rglob("seed-0.nc")) and not list(runs.rglob("*.partial.nc"))
+    assert list(runs.rglob("seed-0.failed.json"))
