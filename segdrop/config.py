@@ -151,6 +151,7 @@ class Numerics(_Model):
     solver_max_iter: int = Field(1000, ge=1, le=100_000)
     anderson_depth: int = Field(8, ge=1, le=50)
     st_threshold: float = Field(1e-3, gt=0, lt=1, description="dynamics auto: overdamped when St below this")
+    oseen_skip_tol: float = Field(1e-6, ge=0, lt=1, description="use the Stokes kernel when every pair's Oseen exponent is below this (0: never)")
 
     @model_validator(mode="after")
     def _frames(self):

@@ -45,16 +45,31 @@ class Hydrodynamics:
 
 
 class PairSum:
-    """Evaluates U(s) at positions x with preallocated SoA work arrays; counts evaluations."""
+    """Evaluates U(s) at positions x with preallocated SoA work arrays; counts evaluations.
 
-    def __init__(self, hydro: Hydrodynamics):
+    Oseen → Stokes skip: the Oseen exponent X = (S + r̂·s) r/(2ν) of every pair is at most
+    X_max = S_max D/ν (D the cloud's bounding-box diagonal), and the Oseen field differs from the
+    Stokes field by a relative O(X). When X_max ≤ ``oseen_skip_tol`` the cheaper Stokes kernel is
+    used for that evaluation (counted in ``stokes_skips``); 0 disables the skip.
+    """
+
+    def __init__(self, hydro: Hydrodynamics, oseen_skip_tol: float = 0.0):
         self.hydro = hydro
         self.workspace = kernels.PairSumWorkspace(hydro.radius, hydro.nu, hydro.oseen)
+        self.stokes_workspace = kernels.PairSumWorkspace(hydro.radius, hydro.nu, False) if hydro.oseen else None
+        self.oseen_skip_tol = oseen_skip_tol
         self.evaluations = 0
+        self.stokes_skips = 0
 
     def __call__(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """u (N, 3) at the particles x (N, 3) induced by slips (N, 3)."""
         self.evaluations += 1
+        if self.stokes_workspace is not None and self.oseen_skip_tol > 0.0 and len(x) > 1:
+            extent = float(np.sqrt(np.sum((x.max(axis=0) - x.min(axis=0)) ** 2)))
+            speed = float(np.sqrt(np.max(np.sum(slip**2, axis=1))))
+            if speed * extent / self.hydro.nu <= self.oseen_skip_tol:
+                self.stokes_skips += 1
+                return self.stokes_workspace.velocity(x, slip, out)
         return self.workspace.velocity(x, slip, out)
 
     def gauss_seidel(self, x: np.ndarray, slip: np.ndarray, rhs: np.ndarray, kappa: np.ndarray, sweeps: int = 1) -> np.ndarray:

@@ -214,7 +214,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     """
     times = scene.numerics.frame_times() if frame_times is None else np.asarray(frame_times, dtype=float)
     hydro = scene.hydrodynamics
-    pair_sum = PairSum(hydro)
+    pair_sum = PairSum(hydro, scene.numerics.oseen_skip_tol)
     counters = _Counters()
     contact = ContactState(scene, pair_sum)
     d_bar_gap = np.empty(scene.population.size)

@@ -185,3 +185,23 @@ def test_ill_posed_system_is_detected_not_iterated_forever():
     for method in ("auto", "newton_krylov", "anderson", "gauss_seidel"):
         with pytest.raises(SolverError):
             solve_slip(pair_sum, scene.positions, rhs, kappa, rhs, method=method, tol=1e-10, max_iter=400)
+
+
+def test_oseen_to_stokes_skip_only_below_tolerance():
+    """At Re_d = 1e-6 the Oseen exponent is < 1e-6 everywhere: the Stokes kernel is used and the
+    trajectory matches a run that never skips to ~1e-6 relative; at Re_d = 10 it never skips."""
+    def run(Re_d, tol):
+        numerics = Numerics(t_end=0.1, output_every=0.1, dt=0.01, oseen_skip_tol=tol)
+        scene = build_scene(resolved(N0=40, Re_d=Re_d, dynamics="overdamped", numerics=numerics), 0)
+        frames = []
+        totals = integrate(scene, frames.append)
+        return frames[-1].x, totals
+
+    from segdrop.dynamics import PairSum as _PairSum  # noqa: F401  (the skip lives there)
+
+    x_skip, _ = run(1e-6, 1e-6)
+    x_exact, _ = run(1e-6, 0.0)
+    assert 0 < np.max(np.abs(x_skip - x_exact)) < 1e-6 * np.max(np.abs(x_exact))
+    x_thesis, _ = run(10.0, 1e-6)
+    x_thesis_exact, _ = run(10.0, 0.0)
+    assert np.array_equal(x_thesis, x_thesis_exact)
