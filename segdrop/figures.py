@@ -402,4 +402,9 @@ def build_thesis_figures(runs_root: Path, out: Path) -> tuple[list[Path], list[s
         table = out / "table1.md"
         table.write_text("# Table 1: mean isolated fall velocity U_n* per bin\n\n" + table1_markdown(sigma) + "\n")
         written.append(table)
+    from .findings import findings_markdown
+
+    path = out / "findings.md"
+    path.write_text(findings_markdown(uniform, beta, alpha, contrast))
+    written.append(path)
     return written, missing

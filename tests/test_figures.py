@@ -32,5 +32,7 @@ def test_every_thesis_figure_builds_from_tiny_runs(tmp_path):
     assert result.exit_code == 0, result.output
     for name in FIGURES:
         assert (out / name).stat().st_size > 5000, name
+    findings = (out / "findings.md").read_text()
+    assert "## beta sweep" in findings and "## Uniform droplet" in findings and "| 0.5 |" in findings
     table = (out / "table1.md").read_text()
     assert "| 0.4 | bin5 |" in table and "2.443" in table
