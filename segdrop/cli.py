@@ -15,7 +15,7 @@ import typer
 
 from .cases import canonical_json, expand
 from .config import load_sweep, one_line
-from .errors import SegdropError
+from .errors import ConfigError, SegdropError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -63,14 +63,31 @@ def run(file: Path = typer.Argument(..., help="sweep YAML file"),
         runs_dir: Path = typer.Option(Path("runs"), "--runs-dir", help="runs directory"),
         jobs_n: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="parallel jobs (default: cores)"),
         force: bool = typer.Option(False, "--force", help="accept a changed sweep in an existing folder"),
-        rerun_failed: bool = typer.Option(False, "--rerun-failed", help="run failed jobs again")):
+        rerun_failed: bool = typer.Option(False, "--rerun-failed", help="run failed jobs again"),
+        executor: str = typer.Option("local", "--executor", help="local (process pool) or dask"),
+        scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask: address of an existing scheduler"),
+        cluster: Optional[str] = typer.Option(None, "--cluster", help="dask: 'slurm' to start a dask-jobqueue SLURMCluster"),
+        slurm_queue: Optional[str] = typer.Option(None, "--slurm-queue"),
+        slurm_cores: int = typer.Option(2, "--slurm-cores", min=1),
+        slurm_memory: str = typer.Option("4GB", "--slurm-memory"),
+        slurm_walltime: str = typer.Option("02:00:00", "--slurm-walltime"),
+        slurm_jobs: int = typer.Option(1, "--slurm-jobs", min=1, help="SLURM jobs (each one Dask worker)")):
     """Run every job of a sweep that is not finished; write NetCDF trajectories."""
     from .runner import run_sweep, sweep_dir
 
+    if executor not in ("local", "dask"):
+        _fail(f"--executor: must be 'local' or 'dask', got {executor!r}")
+    if (scheduler or cluster) and executor != "dask":
+        _fail("--scheduler/--cluster: need --executor dask")
+    if cluster not in (None, "slurm"):
+        _fail(f"--cluster: only 'slurm' is supported, got {cluster!r}")
+    slurm = {"queue": slurm_queue, "cores": slurm_cores, "memory": slurm_memory, "walltime": slurm_walltime,
+             "jobs": slurm_jobs, "processes": 1}
     try:
         sweep = load_sweep(file)
         expand(sweep)
-        summary = run_sweep(sweep, runs_dir, jobs_n, force=force, rerun_failed=rerun_failed)
+        summary = run_sweep(sweep, runs_dir, jobs_n, force=force, rerun_failed=rerun_failed, executor=executor,
+                            scheduler=scheduler, cluster=cluster, slurm=slurm)
     except SegdropError as exc:
         _fail(str(exc))
     except KeyboardInterrupt:
@@ -84,6 +101,63 @@ def run(file: Path = typer.Argument(..., help="sweep YAML file"),
         for state, message in summary.failed:
             typer.echo(f"{state.job.key:<24} {message}", err=True)
         raise typer.Exit(EXIT_FAILED)
+
+
+@app.command("run-case")
+def run_case(file: Path = typer.Argument(..., help="sweep YAML file"),
+             index: int = typer.Option(..., "--index", min=0, help="job index in `segdrop plan` order (SLURM_ARRAY_TASK_ID)"),
+             runs_dir: Path = typer.Option(Path("runs"), "--runs-dir")):
+    """Run one job of a sweep by its index (skipped if finished): the entry point of export-slurm scripts."""
+    from .cases import jobs as sweep_jobs
+    from .runner import execute_job, job_path, write_sweep_records
+    from .store import config_hash, finished_hash
+
+    try:
+        sweep = load_sweep(file)
+        all_jobs = sweep_jobs(sweep)
+        if index >= len(all_jobs):
+            _fail(f"--index: {index} is out of range, the sweep has {len(all_jobs)} jobs")
+        job = all_jobs[index]
+        path = job_path(runs_dir, sweep, job)
+        if finished_hash(path) == config_hash(job.case):
+            typer.echo(f"{job.key}: already done")
+            raise typer.Exit(EXIT_OK)
+        write_sweep_records(sweep, runs_dir)
+        execute_job(job, path)
+    except SegdropError as exc:
+        if exc.__class__.__name__ == "JobLocked":
+            typer.echo(f"{job.key}: running elsewhere, skipped")
+            raise typer.Exit(EXIT_OK)
+        if isinstance(exc, ConfigError):
+            _fail(str(exc))
+        typer.echo(f"error: {one_line(str(exc))}", err=True)
+        raise typer.Exit(EXIT_FAILED)
+    typer.echo(f"{job.key}: done -> {path}")
+
+
+@app.command("export-slurm")
+def export_slurm(file: Path = typer.Argument(..., help="sweep YAML file"),
+                 runs_dir: Path = typer.Option(Path("runs"), "--runs-dir"),
+                 output: Optional[Path] = typer.Option(None, "-o", "--output", help="script path (default: stdout)"),
+                 partition: Optional[str] = typer.Option(None, "--partition"),
+                 time_limit: str = typer.Option("02:00:00", "--time"),
+                 cpus: int = typer.Option(2, "--cpus", min=1),
+                 memory: str = typer.Option("4G", "--mem")):
+    """Write a SLURM job-array script with one task per job (`segdrop run-case ... --index k`)."""
+    from .cases import jobs as sweep_jobs
+    from .cluster import slurm_script
+
+    try:
+        sweep = load_sweep(file)
+        n = len(sweep_jobs(sweep))
+    except SegdropError as exc:
+        _fail(str(exc))
+    script = slurm_script(file.resolve(), runs_dir.resolve(), n, sweep.name, partition, time_limit, cpus, memory)
+    if output is None:
+        typer.echo(script, nl=False)
+    else:
+        output.write_text(script)
+        typer.echo(f"{n} array task(s) -> {output}")
 
 
 @app.command()

@@ -287,8 +287,10 @@ class Progress:
 
 
 def run_sweep(sweep: Sweep, runs_dir: Path, n_jobs: int | None = None, force: bool = False,
-              rerun_failed: bool = False, stream=None) -> RunSummary:
-    """Run every job that is not done. Raises ConfigError/StoreError before any work on bad setup."""
+              rerun_failed: bool = False, stream=None, executor: str = "local", scheduler: str | None = None,
+              cluster: str | None = None, slurm: dict | None = None) -> RunSummary:
+    """Run every job that is not done (local pool or Dask). Raises ConfigError/StoreError before any
+    work on bad setup (including a missing Dask extra)."""
     started = time.monotonic()
     check_sweep_dir(sweep, runs_dir, force)
     write_sweep_records(sweep, runs_dir)
@@ -304,9 +306,24 @@ def run_sweep(sweep: Sweep, runs_dir: Path, n_jobs: int | None = None, force: bo
     cores = cpu_count()
     workers = max(1, min(n_jobs or cores, len(todo) or 1))
     threads = max(1, cores // workers)
+    client = None
+    if executor == "dask" and todo:
+        from .cluster import make_client
+
+        client = make_client(workers, threads, scheduler, cluster, slurm)
     progress = Progress(len(todo), stream)
     try:
-        if workers == 1:
+        if client is not None:
+            from .cluster import run_on_dask
+
+            try:
+                run_on_dask(todo, summary, progress, client)
+            finally:
+                owned = client.cluster
+                client.close()
+                if owned is not None and scheduler is None:
+                    owned.close()
+        elif workers == 1:
             import numba
 
             previous = numba.get_num_threads()
