@@ -207,7 +207,10 @@ def table1_markdown(analysis: xr.Dataset) -> str:
     if "table1_U" not in analysis:
         return ""
     lines = ["| sigma | bin | segdrop U_n* | ± sem | thesis | difference |", "|---|---|---|---|---|---|"]
-    for case in analysis["case"].values:
+    cases = list(analysis["case"].values)
+    if "sigma" in analysis.coords:
+        cases.sort(key=lambda c: float(analysis["sigma"].sel(case=c)))
+    for case in cases:
         sigma = float(analysis["sigma"].sel(case=case)) if "sigma" in analysis.coords else float("nan")
         thesis = THESIS_TABLE1.get(round(sigma, 6))
         for k, b in enumerate(analysis["bin"].values):
