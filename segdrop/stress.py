@@ -55,17 +55,25 @@ def _basic_checks(name: str, ds, n0: int, started: float, note: str = "", extra_
 
 
 def scene_stiff_inertial(full: bool) -> SceneResult:
-    """St ~ 1e-8 (Re_d = 1e-4): inertial at dt = 0.01 >> tau is stable and matches overdamped."""
+    """St ~ 1e-9 (Re_d = 1e-4): the inertial model at dt = 0.01 (~1e7 τ) is stable and agrees with
+    the overdamped one — RMS difference below one diameter, shrinking with dt (both runs have
+    contacts, whose held-fluid-velocity sub-cycling is first order in dt)."""
     started = time.perf_counter()
     n0 = 300 if full else 40
-    base = dict(N0=n0, Re_d=1e-4, contact={"enabled": False})
-    numerics = Numerics(t_end=0.5, output_every=0.25, dt=0.01)
-    inertial = _simulate(Case(dynamics="inertial", **base), numerics)
-    overdamped = _simulate(Case(dynamics="overdamped", **base), Numerics(t_end=0.5, output_every=0.25, dt=0.001))
-    diff = max(float(np.abs(inertial[k].values[-1] - overdamped[k].values[-1]).max()) for k in ("x", "y", "z"))
-    st = float(inertial.attrs["param_St"])
-    return _basic_checks("stiff inertial (St=%.0e, dt=0.01)" % st, inertial, n0, started,
-                         f"max |x_inertial - x_overdamped| = {diff:.1e} L", diff < 1e-3)
+    base = dict(N0=n0, Re_d=1e-4)
+    rms = {}
+    for dt in (0.01, 0.005):
+        numerics = Numerics(t_end=0.5, output_every=0.25, dt=dt)
+        inertial = _simulate(Case(dynamics="inertial", **base), numerics)
+        overdamped = _simulate(Case(dynamics="overdamped", **base), numerics)
+        d2 = sum((inertial[k].values[-1] - overdamped[k].values[-1]) ** 2 for k in ("x", "y", "z"))
+        rms[dt] = float(np.sqrt(np.mean(d2))) / 0.04
+        if dt == 0.01:
+            first = inertial
+    ok = rms[0.01] < 1.0 and (rms[0.005] < 0.7 * rms[0.01] or rms[0.01] < 0.01)
+    st = float(first.attrs["param_St"])
+    return _basic_checks("stiff inertial (St=%.0e, dt=0.01)" % st, first, n0, started,
+                         f"RMS |x_inertial - x_overdamped| = {rms[0.01]:.2g} d (dt=0.01), {rms[0.005]:.2g} d (dt=0.005)", ok)
 
 
 def scene_overlapping_pairs(full: bool) -> SceneResult:
@@ -153,7 +161,7 @@ def scene_long_tail(full: bool) -> SceneResult:
     started = time.perf_counter()
     rng = np.random.default_rng(1)
     n0 = 300 if full else 60
-    x = rng.uniform(-0.5, 0.5, (n0, 3))
+    x = place_particles(np.ones(n0), 0.04, rng)
     x[: n0 // 3, 1] += np.linspace(1.0, 1000.0, n0 // 3)  # a third of them strung along a 1000 L tail
     radius = np.full(n0, 0.02)
     slip = np.tile([0.0, -1.0, 0.0], (n0, 1))
