@@ -259,26 +259,12 @@ def overdamped_substeps(x, held, diameter, radius, fluid_spin, pairs, spring, tw
                                                       twist, eps, elasticity, poisson, friction, twisting, 0.0, 0.0,
                                                       force, torque)
         worst = max(worst, overlap)
-        closing = 0.0
         for i in members:
             for k in range(3):
                 v[i, k] = held[i, k] + force[i, k] / diameter[i]
                 omega[i, k] = fluid_spin[i, k] + 3.0 * torque[i, k] / (eps * diameter[i] ** 3)
         dt = h - elapsed
-        for p in range(pairs.shape[0]):
-            # free flight until touching, then at most 0.2% of d̄ of further approach per sub-step
-            i = pairs[p, 0]
-            j = pairs[p, 1]
-            dx = x[j, 0] - x[i, 0]
-            dy = x[j, 1] - x[i, 1]
-            dz = x[j, 2] - x[i, 2]
-            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-            if dist == 0.0:
-                continue
-            closing = ((v[i, 0] - v[j, 0]) * dx + (v[i, 1] - v[j, 1]) * dy + (v[i, 2] - v[j, 2]) * dz) / dist
-            if closing > 0.0:
-                gap = max(dist - radius[i] - radius[j], 0.0)
-                dt = min(dt, (gap + 0.002 * eps) / closing)
+        dt = _approach_limit(x, v, radius, pairs, eps, dt)
         if stiffness > 0.0:
             # Gershgorin bound on the contact stiffness matrix: rate ≤ max_i 2 Σ_j k_ij/(ε d_i)
             for i in members:
@@ -321,6 +307,26 @@ def overdamped_substeps(x, held, diameter, radius, fluid_spin, pairs, spring, tw
             for k in range(3):
                 x[i, k] += h * held[i, k]
     return steps, contacts, worst
+
+
+@jit
+def _approach_limit(x, v, radius, pairs, eps, dt):
+    """dt limited so that no approaching listed pair closes more than its gap plus 0.2% of d̄:
+    free flight until touching, then small steps into contact."""
+    for p in range(pairs.shape[0]):
+        i = pairs[p, 0]
+        j = pairs[p, 1]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        dz = x[j, 2] - x[i, 2]
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if dist == 0.0:
+            continue
+        closing = ((v[i, 0] - v[j, 0]) * dx + (v[i, 1] - v[j, 1]) * dy + (v[i, 2] - v[j, 2]) * dz) / dist
+        if closing > 0.0:
+            gap = max(dist - radius[i] - radius[j], 0.0)
+            dt = min(dt, (gap + 0.002 * eps) / closing)
+    return dt
 
 
 @jit
@@ -394,19 +400,7 @@ def inertial_substeps(x, v, held, tau, diameter, radius, mass, fluid_spin, pairs
             for k in range(3):
                 omega[i, k] = fluid_spin[i, k] + 3.0 * torque[i, k] / (eps * diameter[i] ** 3)
         dt = h - elapsed
-        for p in range(pairs.shape[0]):
-            i = pairs[p, 0]
-            j = pairs[p, 1]
-            dx = x[j, 0] - x[i, 0]
-            dy = x[j, 1] - x[i, 1]
-            dz = x[j, 2] - x[i, 2]
-            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-            if dist == 0.0:
-                continue
-            closing = ((v[i, 0] - v[j, 0]) * dx + (v[i, 1] - v[j, 1]) * dy + (v[i, 2] - v[j, 2]) * dz) / dist
-            if closing > 0.0:
-                gap = max(dist - radius[i] - radius[j], 0.0)
-                dt = min(dt, (gap + 0.002 * eps) / closing)
+        dt = _approach_limit(x, v, radius, pairs, eps, dt)
         if stiffness > 0.0:
             rate = 4.0 * stiffness / (eps * d_min)  # 2 partners, Gershgorin margin for 2 contacts
             c_n = 2.0 * damping_ratio * math.sqrt(0.5 * m_min * stiffness / eps)
