@@ -7,6 +7,12 @@ that ``math.isfinite`` / NaN checks in the integrator and solver keep working (w
 """
 from __future__ import annotations
 
+import hashlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numba
 
 FASTMATH_FLAGS = frozenset({"reassoc", "contract", "arcp", "nsz", "afn"})
@@ -22,3 +28,48 @@ def jit(*args, parallel: bool = False, inline: str = "never", **kwargs):
 
 
 prange = numba.prange
+
+
+WARMUP_ENV = "SEGDROP_KERNEL_WARMUP"
+
+
+def _cache_dir() -> Path | None:
+    """Where Numba caches these kernels (NUMBA_CACHE_DIR or the package's __pycache__), if writable."""
+    base = os.environ.get("NUMBA_CACHE_DIR")
+    folder = Path(base) if base else Path(__file__).resolve().parent / "__pycache__"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return folder if os.access(folder, os.W_OK) else None
+
+
+def _source_key() -> str:
+    kernels = Path(__file__).resolve().parent
+    digest = hashlib.sha256(f"{numba.__version__} {sys.version} {sys.executable}".encode())
+    for path in sorted(kernels.glob("*.py")) + [kernels.parent / "_warmup.py"]:
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def ensure_cached() -> None:
+    """Compile every kernel once in a subprocess (file-locked, once per source version) so that
+    this and every other process load identical cached machine code (see `segdrop._warmup`)."""
+    if os.environ.get(WARMUP_ENV) or os.environ.get("NUMBA_DISABLE_JIT") == "1":
+        return
+    folder = _cache_dir()
+    if folder is None:
+        return
+    marker = folder / f"segdrop-kernels-{_source_key()}.warm"
+    if marker.exists():
+        return
+    import fcntl
+
+    with open(folder / "segdrop-kernels.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # concurrent processes wait for the one that compiles
+        if marker.exists():
+            return
+        env = dict(os.environ, **{WARMUP_ENV: "1"})
+        result = subprocess.run([sys.executable, "-m", "segdrop._warmup"], env=env, capture_output=True, text=True)
+        if result.returncode == 0:
+            marker.write_text("ok\n")
