@@ -256,25 +256,34 @@ def bench_accuracy(seeds: int = 5, t_end: float = 10.0, short: float = 0.5, quic
             diff = np.abs(mine[name].mean(axis=0) - ref_stats[name].mean(axis=0))[1:]
             with np.errstate(invalid="ignore", divide="ignore"):
                 ratio = diff / np.where(spread > 0, spread, np.nan)
-            errors[name] = float(np.nanmax(ratio)) if np.any(np.isfinite(ratio)) else float("nan")
+            finite = np.isfinite(ratio)
+            errors[name] = float(np.max(ratio[finite])) if finite.any() else float("nan")
+            errors[f"{name}_rms"] = float(np.sqrt(np.mean(ratio[finite] ** 2))) if finite.any() else float("nan")
         evals = statistics.median(int(ds["kernel_evaluations"].values[-1]) for ds, _ in runs)
         overlap = max(float(ds["max_overlap"].max()) for ds, _ in runs)
         rows.append({"setting": label, "wall_s": wall, "kernel_evaluations": evals,
                      "rms_position_error_dbar": float(np.median(short_err)), **{f"{k}_err_over_spread": v for k, v in errors.items()},
                      "max_overlap_dbar": overlap})
-    return {"seeds": seeds, "t_end": t_end, "short": short, "n0": n0, "reference": "rk4 dt=0.00125", "rows": rows}
+    noise = math.sqrt(2.0 / seeds)  # RMS of the difference of two independent seed means, in units of σ
+    return {"seeds": seeds, "t_end": t_end, "short": short, "n0": n0, "reference": "rk4 dt=0.00125",
+            "noise_floor_rms": noise, "rows": rows}
 
 
 def accuracy_table(result: dict) -> str:
+    noise = result.get("noise_floor_rms", math.sqrt(2.0 / result["seeds"]))
     lines = [f"Thesis case N0={result.get('n0', 300)}, Re_d=10, beta=0.5, t*={result['t_end']:g}; {result['seeds']} seeds; reference "
              f"{result['reference']}. (a) RMS position error at t*={result['short']:g} in d̄ (median over seeds); "
-             "(b) max over t* of |ensemble-mean difference| / seed-to-seed std of the reference.",
+             "(b) |ensemble-mean difference| / seed-to-seed std of the reference, RMS over t* (max over t* in brackets). "
+             f"Two statistically identical settings give an RMS of about {noise:.2f} once the runs decorrelate.",
              "", "| setting | wall s (median) | kernel evals | (a) RMS pos. err / d̄ | (b) P | (b) y_rms | (b) G_light | max overlap / d̄ |",
              "|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
+        cells = []
+        for name in ("P", "y_rms", "G_light"):
+            rms = r.get(f"{name}_rms_err_over_spread")
+            cells.append(f"{rms:.2f} ({r[f'{name}_err_over_spread']:.2f})" if rms is not None else f"({r[f'{name}_err_over_spread']:.2f})")
         lines.append(f"| {r['setting']} | {r['wall_s']:.1f} | {r['kernel_evaluations']} | {r['rms_position_error_dbar']:.2e} | "
-                     f"{r['P_err_over_spread']:.2f} | {r['y_rms_err_over_spread']:.2f} | {r['G_light_err_over_spread']:.2f} | "
-                     f"{r['max_overlap_dbar']:.4f} |")
+                     + " | ".join(cells) + f" | {r['max_overlap_dbar']:.4f} |")
     return "\n".join(lines)
 
 
