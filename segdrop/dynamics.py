@@ -151,10 +151,11 @@ def solve_slip(pair_sum: PairSum, x: np.ndarray, rhs: np.ndarray, kappa: np.ndar
     if method == "anderson":
         slip, report = _anderson(residual_of, slip, res, rel, tol, max_iter - iterations, depth)
     else:
-        linear_op = None
-        if not pair_sum.hydro.oseen:  # the Stokes system is linear: exact Jacobian-vector products
-            def linear_op(d):
-                return d + kappa_col * pair_sum(x, d)
+        def exact_product(d):
+            return d + kappa_col * pair_sum(x, d)
+
+        # the Stokes system is linear: exact Jacobian-vector products instead of differences
+        linear_op = None if pair_sum.hydro.oseen else exact_product
         slip, report = _newton_krylov(residual_of, slip, res, rel, tol, max_iter - iterations, linear_op)
     report.iterations += iterations
     if method == "auto" and iterations:

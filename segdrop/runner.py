@@ -220,7 +220,7 @@ def simulate(case: ResolvedCase | Case, seed: int = 0, numerics: Numerics | None
 # ----------------------------------------------------------------------------- the pool
 
 
-def _worker_init(threads: int, env_threads: str) -> None:
+def _worker_init(threads: int) -> None:
     import numba
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
@@ -365,9 +365,8 @@ def _run_pool(todo: list[JobState], workers: int, threads: int, summary: RunSumm
     context = multiprocessing.get_context("spawn")
     manager = context.Manager()
     queue = manager.Queue()
-    env_threads = str(threads)
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init,
-                                initargs=(threads, env_threads)) as pool:
+                                initargs=(threads,)) as pool:
         futures = {pool.submit(_worker_run, s.job, str(s.path), queue): s for s in todo}
         try:
             pending = set(futures)

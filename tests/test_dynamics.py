@@ -197,8 +197,6 @@ def test_oseen_to_stokes_skip_only_below_tolerance():
         totals = integrate(scene, frames.append)
         return frames[-1].x, totals
 
-    from segdrop.dynamics import PairSum as _PairSum  # noqa: F401  (the skip lives there)
-
     x_skip, _ = run(1e-6, 1e-6)
     x_exact, _ = run(1e-6, 0.0)
     assert 0 < np.max(np.abs(x_skip - x_exact)) < 1e-6 * np.max(np.abs(x_exact))
