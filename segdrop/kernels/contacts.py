@@ -102,6 +102,19 @@ def neighbour_pairs(x, radius, skin):
     return pairs
 
 
+@jit(inline="always")
+def _sliding_velocity(v, omega, radius, i, j, nx, ny, nz):
+    """Normal approach speed v_n = v_R·n and sliding velocity v_S = v_R − v_n n + (r_i Ω_i + r_j Ω_j) × n."""
+    rvx = v[i, 0] - v[j, 0]
+    rvy = v[i, 1] - v[j, 1]
+    rvz = v[i, 2] - v[j, 2]
+    vn = rvx * nx + rvy * ny + rvz * nz
+    ax = radius[i] * omega[i, 0] + radius[j] * omega[j, 0]
+    ay = radius[i] * omega[i, 1] + radius[j] * omega[j, 1]
+    az = radius[i] * omega[i, 2] + radius[j] * omega[j, 2]
+    return vn, rvx - vn * nx + (ay * nz - az * ny), rvy - vn * ny + (az * nx - ax * nz), rvz - vn * nz + (ax * ny - ay * nx)
+
+
 @jit
 def contact_forces(x, v, omega, radius, mass, pairs, spring, twist, eps, elasticity, poisson, friction,
                    twisting, damping_ratio, dt, force, torque):
@@ -144,10 +157,7 @@ def contact_forces(x, v, omega, radius, mass, pairs, spring, twist, eps, elastic
         k_normal = 1.5 * HERTZ_PREFACTOR * elasticity * root  # dF/dδ̂
         max_overlap = max(max_overlap, overlap_hat)
         max_stiffness = max(max_stiffness, k_normal)
-        rvx = v[i, 0] - v[j, 0]
-        rvy = v[i, 1] - v[j, 1]
-        rvz = v[i, 2] - v[j, 2]
-        vn = rvx * nx + rvy * ny + rvz * nz
+        vn, sx, sy, sz = _sliding_velocity(v, omega, radius, i, j, nx, ny, nz)
         if damping_ratio > 0.0 and mass[i] > 0.0 and mass[j] > 0.0:
             m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
             # dashpot on the approach velocity (v_n > 0 approaching, since n points from i to j)
@@ -157,12 +167,6 @@ def contact_forces(x, v, omega, radius, mass, pairs, spring, twist, eps, elastic
         fy = -f_normal * ny
         fz = -f_normal * nz
         if friction > 0.0:
-            ax = radius[i] * omega[i, 0] + radius[j] * omega[j, 0]
-            ay = radius[i] * omega[i, 1] + radius[j] * omega[j, 1]
-            az = radius[i] * omega[i, 2] + radius[j] * omega[j, 2]
-            sx = rvx - vn * nx + (ay * nz - az * ny)
-            sy = rvy - vn * ny + (az * nx - ax * nz)
-            sz = rvz - vn * nz + (ax * ny - ay * nx)
             xi0 = spring[p, 0] + sx * dt
             xi1 = spring[p, 1] + sy * dt
             xi2 = spring[p, 2] + sz * dt
@@ -346,16 +350,10 @@ def _advance_springs(x, v, omega, radius, pairs, spring, twist, friction, twisti
         nx = dx / dist
         ny = dy / dist
         nz = dz / dist
-        rvx = v[i, 0] - v[j, 0]
-        rvy = v[i, 1] - v[j, 1]
-        rvz = v[i, 2] - v[j, 2]
-        vn = rvx * nx + rvy * ny + rvz * nz
-        ax = radius[i] * omega[i, 0] + radius[j] * omega[j, 0]
-        ay = radius[i] * omega[i, 1] + radius[j] * omega[j, 1]
-        az = radius[i] * omega[i, 2] + radius[j] * omega[j, 2]
-        spring[p, 0] += (rvx - vn * nx + (ay * nz - az * ny)) * dt
-        spring[p, 1] += (rvy - vn * ny + (az * nx - ax * nz)) * dt
-        spring[p, 2] += (rvz - vn * nz + (ax * ny - ay * nx)) * dt
+        _, sx, sy, sz = _sliding_velocity(v, omega, radius, i, j, nx, ny, nz)
+        spring[p, 0] += sx * dt
+        spring[p, 1] += sy * dt
+        spring[p, 2] += sz * dt
         if twisting:
             twist[p] += ((omega[i, 0] - omega[j, 0]) * nx + (omega[i, 1] - omega[j, 1]) * ny
                          + (omega[i, 2] - omega[j, 2]) * nz) * dt
