@@ -163,8 +163,7 @@ def export_slurm(file: Path = typer.Argument(..., help="sweep YAML file"),
 @app.command()
 def status(runs_dir: Path = typer.Argument(Path("runs"), help="runs directory or one sweep folder in it")):
     """Show done/pending/failed jobs of every sweep folder in RUNS_DIR."""
-    from .runner import read_sweep_record
-    from .store import finished_hash, partial_path, read_failure
+    from .runner import job_status, read_sweep_record
 
     runs_dir = Path(runs_dir)
     if not runs_dir.is_dir():
@@ -182,17 +181,11 @@ def status(runs_dir: Path = typer.Argument(Path("runs"), help="runs directory or
         for case_id, resolved in record["cases"].items():
             digest = hashlib.sha256(canonical_json(resolved).encode()).hexdigest()
             for seed in record["seeds"]:
-                path = folder / case_id / f"seed-{seed}.nc"
-                if finished_hash(path) == digest:
-                    counts["done"] += 1
-                elif read_failure(path) is not None:
-                    counts["failed"] += 1
+                state, error = job_status(folder / case_id / f"seed-{seed}.nc", digest)
+                counts[state] += 1
+                if state == "failed":
                     any_failed = True
-                    typer.echo(f"  failed {case_id}/seed-{seed}: {read_failure(path)}")
-                elif partial_path(path).exists():
-                    counts["partial"] += 1
-                else:
-                    counts["pending"] += 1
+                    typer.echo(f"  failed {case_id}/seed-{seed}: {error}")
         typer.echo(f"{folder.name}: " + " ".join(f"{k}={v}" for k, v in counts.items()))
     raise typer.Exit(EXIT_FAILED if any_failed else EXIT_OK)
 

@@ -265,6 +265,13 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
             "kernel_evaluations": pair_sum.evaluations, "rejected_steps": counters.rejected}
 
 
+def _list_reach(v: np.ndarray, h: float) -> float:
+    """Extra neighbour-list reach so that no unlisted pair can touch within h: twice the largest
+    drift relative to the mean motion. v: (N, 3)."""
+    drift = v - v.mean(axis=0)
+    return 2.0 * h * float(np.sqrt(np.max(np.sum(drift**2, axis=1))))
+
+
 def _check_finite(x: np.ndarray, t: float):
     if not np.all(np.isfinite(x)):
         raise SegdropError(f"integration: non-finite particle state at t*={t:.6g}; reduce numerics.dt or numerics.tol")
@@ -305,11 +312,6 @@ def _run_overdamped(scene: Scene, pair_sum: PairSum, contact: ContactState, coun
         slip = gravity + contact.force / diameter
         return x_new, pair_sum(x_new, slip) + slip
 
-    def reach(v, h):
-        """Extra list reach so that no unlisted pair can touch within h: twice the largest drift."""
-        drift = v - v.mean(axis=0)
-        return 2.0 * h * float(np.sqrt(np.max(np.sum(drift**2, axis=1))))
-
     h = numerics.dt
     if resume is None:
         x = np.array(scene.positions, dtype=float)
@@ -334,7 +336,7 @@ def _run_overdamped(scene: Scene, pair_sum: PairSum, contact: ContactState, coun
                 n_sub = max(1, math.ceil((t_next - t) / numerics.dt - 1e-9))
                 step = (t_next - t) / n_sub
             last = step >= t_next - t - 1e-12 * max(1.0, abs(t_next))
-            if contact.refresh(x, reach(v, step)):
+            if contact.refresh(x, _list_reach(v, step)):
                 x, v = contact_step(x, step, t)
                 t = t_next if last else t + step
                 counters.steps += 1
@@ -421,8 +423,7 @@ def _run_inertial(scene: Scene, pair_sum: PairSum, contact: ContactState, counte
         kappa = (tau / (h + tau)).ravel()
         relax = phi1(h / tau.ravel())[:, None]
         for _ in range(n_sub):
-            drift = v - v.mean(axis=0)
-            near = contact.refresh(x, 2.0 * h * float(np.sqrt(np.max(np.sum(drift**2, axis=1)))))
+            near = contact.refresh(x, _list_reach(v, h))
             contact_force = 0.0
             if near:
                 contact.evaluate(x, v, mass)
@@ -462,12 +463,6 @@ def _run_inertial(scene: Scene, pair_sum: PairSum, contact: ContactState, counte
         t = t_next
         _check_finite(x, t)
         emit(t, x, v, {"u": u, "fluid_acceleration": fluid_acceleration, "slip": slip})
-
-
-def _max_overlap(x: np.ndarray, contact: ContactState) -> float:
-    i, j = contact.pairs[:, 0], contact.pairs[:, 1]
-    overlap = contact.radius[i] + contact.radius[j] - np.linalg.norm(x[j] - x[i], axis=1)
-    return float(max(overlap.max(), 0.0) / contact.eps)
 
 
 def build_scene(case, seed: int) -> Scene:

@@ -67,18 +67,24 @@ class JobState:
     error: str | None = None
 
 
+def job_status(path: Path, digest: str) -> tuple[str, str | None]:
+    """(done | failed | partial | pending, failure message) of the job whose output is path and
+    whose resolved config hashes to digest."""
+    if finished_hash(path) == digest:
+        return "done", None
+    if (error := read_failure(path)) is not None:
+        return "failed", error
+    if partial_path(path).exists():
+        return "partial", None
+    return "pending", None
+
+
 def job_states(sweep: Sweep, runs_dir: Path) -> list[JobState]:
     states = []
     for job in sweep_jobs(sweep):
         path = job_path(runs_dir, sweep, job)
-        if finished_hash(path) == config_hash(job.case):
-            states.append(JobState(job, path, "done"))
-        elif (error := read_failure(path)) is not None:
-            states.append(JobState(job, path, "failed", error))
-        elif partial_path(path).exists():
-            states.append(JobState(job, path, "partial"))
-        else:
-            states.append(JobState(job, path, "pending"))
+        status, error = job_status(path, config_hash(job.case))
+        states.append(JobState(job, path, status, error))
     return states
 
 
