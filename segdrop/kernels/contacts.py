@@ -103,6 +103,15 @@ def neighbour_pairs(x, radius, skin):
 
 
 @jit(inline="always")
+def _separation(x, i, j):
+    """x_j − x_i (3 floats) and its length, for positions x (N, 3)."""
+    dx = x[j, 0] - x[i, 0]
+    dy = x[j, 1] - x[i, 1]
+    dz = x[j, 2] - x[i, 2]
+    return dx, dy, dz, math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@jit(inline="always")
 def _sliding_velocity(v, omega, radius, i, j, nx, ny, nz):
     """Normal approach speed v_n = v_R·n and sliding velocity v_S = v_R − v_n n + (r_i Ω_i + r_j Ω_j) × n."""
     rvx = v[i, 0] - v[j, 0]
@@ -135,10 +144,7 @@ def contact_forces(x, v, omega, radius, mass, pairs, spring, twist, eps, elastic
     for p in range(pairs.shape[0]):
         i = pairs[p, 0]
         j = pairs[p, 1]
-        dx = x[j, 0] - x[i, 0]
-        dy = x[j, 1] - x[i, 1]
-        dz = x[j, 2] - x[i, 2]
-        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        dx, dy, dz, dist = _separation(x, i, j)
         overlap = radius[i] + radius[j] - dist
         if overlap <= 0.0 or dist == 0.0:
             spring[p, 0] = 0.0
@@ -276,7 +282,7 @@ def overdamped_substeps(x, held, diameter, radius, fluid_spin, pairs, spring, tw
             for p in range(pairs.shape[0]):
                 i = pairs[p, 0]
                 j = pairs[p, 1]
-                dist = math.sqrt((x[j, 0] - x[i, 0]) ** 2 + (x[j, 1] - x[i, 1]) ** 2 + (x[j, 2] - x[i, 2]) ** 2)
+                dist = _separation(x, i, j)[3]
                 overlap = radius[i] + radius[j] - dist
                 if overlap > 0.0:
                     r_hat = radius[i] * radius[j] / (radius[i] + radius[j]) / eps
@@ -320,10 +326,7 @@ def _approach_limit(x, v, radius, pairs, eps, dt):
     for p in range(pairs.shape[0]):
         i = pairs[p, 0]
         j = pairs[p, 1]
-        dx = x[j, 0] - x[i, 0]
-        dy = x[j, 1] - x[i, 1]
-        dz = x[j, 2] - x[i, 2]
-        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        dx, dy, dz, dist = _separation(x, i, j)
         if dist == 0.0:
             continue
         closing = ((v[i, 0] - v[j, 0]) * dx + (v[i, 1] - v[j, 1]) * dy + (v[i, 2] - v[j, 2]) * dz) / dist
@@ -341,10 +344,7 @@ def _advance_springs(x, v, omega, radius, pairs, spring, twist, friction, twisti
     for p in range(pairs.shape[0]):
         i = pairs[p, 0]
         j = pairs[p, 1]
-        dx = x[j, 0] - x[i, 0]
-        dy = x[j, 1] - x[i, 1]
-        dz = x[j, 2] - x[i, 2]
-        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        dx, dy, dz, dist = _separation(x, i, j)
         if dist == 0.0 or radius[i] + radius[j] - dist <= 0.0:
             continue
         nx = dx / dist
