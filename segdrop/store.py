@@ -39,6 +39,29 @@ from .integrate import DIAGNOSTICS, Frame, Scene
 
 POSITION_VARS = {"x": "x position", "y": "y position (gravity along -y)", "z": "z position"}
 VELOCITY_VARS = {"vx": "x velocity", "vy": "y velocity", "vz": "z velocity"}
+TIME_ATTRS = {"long_name": "time t*", "units": "1", "standard_name": "time", "scaling": "t / (L/U)"}
+PARTICLE_ATTRS = {"long_name": "particle index", "units": "1"}
+
+
+def frame_var_attrs(name: str) -> dict[str, str]:
+    """Attributes of a (time, particle) position or velocity variable."""
+    if name in POSITION_VARS:
+        return {"long_name": POSITION_VARS[name], "units": "1", "scaling": "length / L"}
+    return {"long_name": VELOCITY_VARS[name], "units": "1", "scaling": "velocity / U"}
+
+
+def particle_vars(pop) -> dict[str, tuple[np.ndarray, dict]]:
+    """The per-particle variables (values (N,), attributes) of a population, in file order."""
+    return {
+        "diameter": (pop.diameter, {"long_name": "particle diameter d*", "units": "1"}),
+        "density": (pop.density, {"long_name": "particle density rho*", "units": "1"}),
+        "settling_speed": (pop.settling_speed, {"long_name": "isolated settling speed U_n*", "units": "1"}),
+        "kind": (pop.kind.astype(np.int32), {"long_name": "particle kind (species index or bin number)", "units": "1",
+                                             "flag_values": np.asarray(pop.kind_values, dtype=np.int32),
+                                             "flag_meanings": " ".join(pop.kind_labels)}),
+    }
+
+
 SCALING = "dimensionless: lengths / L (droplet diameter), velocities / U (isolated nominal settling speed), time / (L/U)"
 
 
@@ -124,26 +147,17 @@ class TrajectoryWriter:
         ds.createDimension("particle", n)
         chunk = (min(16, max(1, 65536 // max(n, 1))), n)
         t = ds.createVariable("time", "f8", ("time",))
-        t.setncatts({"long_name": "time t*", "units": "1", "standard_name": "time", "scaling": "t / (L/U)"})
+        t.setncatts(TIME_ATTRS)
         p = ds.createVariable("particle", "i4", ("particle",))
-        p.setncatts({"long_name": "particle index", "units": "1"})
+        p.setncatts(PARTICLE_ATTRS)
         p[:] = np.arange(n, dtype=np.int32)
-        for name, long_name in {**POSITION_VARS, **VELOCITY_VARS}.items():
+        for name in {**POSITION_VARS, **VELOCITY_VARS}:
             var = ds.createVariable(name, "f8", ("time", "particle"), zlib=True, complevel=4, shuffle=True, chunksizes=chunk)
-            var.setncatts({"long_name": long_name, "units": "1",
-                           "scaling": "length / L" if name in POSITION_VARS else "velocity / U"})
-        pop = scene.population
-        for name, values, long_name in (("diameter", pop.diameter, "particle diameter d*"),
-                                        ("density", pop.density, "particle density rho*"),
-                                        ("settling_speed", pop.settling_speed, "isolated settling speed U_n*")):
-            var = ds.createVariable(name, "f8", ("particle",))
-            var.setncatts({"long_name": long_name, "units": "1"})
+            var.setncatts(frame_var_attrs(name))
+        for name, (values, attrs) in particle_vars(scene.population).items():
+            var = ds.createVariable(name, "i4" if name == "kind" else "f8", ("particle",))
+            var.setncatts(attrs)
             var[:] = values
-        kind = ds.createVariable("kind", "i4", ("particle",))
-        kind.setncatts({"long_name": "particle kind (species index or bin number)", "units": "1",
-                        "flag_values": np.asarray(pop.kind_values, dtype=np.int32),
-                        "flag_meanings": " ".join(pop.kind_labels)})
-        kind[:] = pop.kind
         for name, long_name in DIAGNOSTICS.items():
             var = ds.createVariable(name, "f8", ("time",))
             var.setncatts({"long_name": long_name, "units": "1"})
@@ -243,23 +257,16 @@ def dataset_from_frames(frames: list[Frame], case: ResolvedCase, seed: int, scen
     n = pop.size
     times = np.array([f.t for f in frames])
     data_vars: dict[str, Any] = {}
-    for axis, (name, long_name) in enumerate(POSITION_VARS.items()):
-        data_vars[name] = (("time", "particle"), np.stack([f.x[:, axis] for f in frames]),
-                           {"long_name": long_name, "units": "1", "scaling": "length / L"})
-    for axis, (name, long_name) in enumerate(VELOCITY_VARS.items()):
-        data_vars[name] = (("time", "particle"), np.stack([f.v[:, axis] for f in frames]),
-                           {"long_name": long_name, "units": "1", "scaling": "velocity / U"})
-    data_vars["diameter"] = ("particle", pop.diameter, {"long_name": "particle diameter d*", "units": "1"})
-    data_vars["density"] = ("particle", pop.density, {"long_name": "particle density rho*", "units": "1"})
-    data_vars["settling_speed"] = ("particle", pop.settling_speed, {"long_name": "isolated settling speed U_n*", "units": "1"})
-    data_vars["kind"] = ("particle", pop.kind.astype(np.int32),
-                         {"long_name": "particle kind (species index or bin number)", "units": "1",
-                          "flag_values": np.asarray(pop.kind_values, dtype=np.int32), "flag_meanings": " ".join(pop.kind_labels)})
+    for axis, name in enumerate(POSITION_VARS):
+        data_vars[name] = (("time", "particle"), np.stack([f.x[:, axis] for f in frames]), frame_var_attrs(name))
+    for axis, name in enumerate(VELOCITY_VARS):
+        data_vars[name] = (("time", "particle"), np.stack([f.v[:, axis] for f in frames]), frame_var_attrs(name))
+    for name, (values, attrs) in particle_vars(pop).items():
+        data_vars[name] = ("particle", values, attrs)
     for name, long_name in DIAGNOSTICS.items():
         data_vars[name] = ("time", np.array([f.diagnostics.get(name, np.nan) for f in frames], dtype=float),
                            {"long_name": long_name, "units": "1"})
-    coords = {"time": ("time", times, {"long_name": "time t*", "units": "1", "standard_name": "time", "scaling": "t / (L/U)"}),
-              "particle": ("particle", np.arange(n, dtype=np.int32), {"long_name": "particle index", "units": "1"})}
+    coords = {"time": ("time", times, TIME_ATTRS), "particle": ("particle", np.arange(n, dtype=np.int32), PARTICLE_ATTRS)}
     attrs = global_attrs(case, seed, scene)
     attrs.update(complete=1, wall_time=float(totals["wall_time"]))
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)

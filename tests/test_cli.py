@@ -139,6 +139,8 @@ def test_simulate_matches_the_file(tmp_path):
     for name in in_memory.data_vars:
         if name != "wall_time":
             np.testing.assert_array_equal(from_file[name].values, in_memory[name].values, err_msg=name)
+        for key, value in in_memory[name].attrs.items():
+            np.testing.assert_array_equal(from_file[name].attrs[key], value, err_msg=f"{name}.{key}")
     from_file.close()
 
 
