@@ -21,7 +21,7 @@ def exercise_every_kernel() -> None:
     from .config import Case, Numerics
     from .dynamics import PairSum, gravity_slip, solve_slip
     from .integrate import build_scene, integrate
-    from .kernels import oseen
+    from .kernels import oseen, oseen_convected
 
     positions = [[0.0, 0.0, 0.0], [0.0, 0.0395, 0.0], [0.03, 0.02, 0.0], [0.2, -0.1, 0.1], [-0.2, 0.1, -0.1],
                  [0.1, 0.3, 0.0]]
@@ -33,6 +33,10 @@ def exercise_every_kernel() -> None:
                 case = Case(N0=6, Re_d=10.0, dynamics=dynamics, interaction=interaction,
                             initial={"positions": positions, "density": density})
                 scenes.append(ResolvedCase(case, Numerics(t_end=0.02, output_every=0.01, dt=0.01, integrator=integrator), ()))
+    for dynamics in ("overdamped", "inertial"):  # particle-convected Oseenlets
+        case = Case(N0=6, Re_d=10.0, dynamics=dynamics, oseen_velocity="particle",
+                    initial={"positions": positions, "density": density})
+        scenes.append(ResolvedCase(case, Numerics(t_end=0.02, output_every=0.01, dt=0.01), ()))
     for resolved in scenes:
         integrate(build_scene(resolved, 0), lambda frame: None)
     scene = build_scene(scenes[0], 0)
@@ -47,6 +51,7 @@ def exercise_every_kernel() -> None:
                 pass
         oseen.induced_vorticity(scene.positions, hydro.radius, v, hydro.nu, use_oseen)
         oseen.field_velocity(np.zeros((4, 3)), scene.positions, hydro.radius, v, hydro.nu, use_oseen)
+    oseen_convected.field_velocity(np.zeros((4, 3)), scene.positions, hydro.radius, v, 2 * v, hydro.nu)
 
 
 if __name__ == "__main__":

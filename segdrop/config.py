@@ -85,6 +85,8 @@ class Case(_Model):
     buoyancy: Literal["nominal", "archimedes"] = "nominal"
     dynamics: Literal["auto", "overdamped", "inertial"] = "auto"
     interaction: Literal["oseen", "stokes"] = "oseen"
+    oseen_velocity: Literal["slip", "particle"] = Field(
+        "slip", description="what convects each Oseenlet: its slip (thesis eq. 3.1) or the particle's own velocity")
     initial: Optional[InitialState] = None
     contact: Contact = Contact()
 
@@ -114,6 +116,8 @@ class Case(_Model):
             raise ValueError("population: 'uniform' cannot have beta or alpha > 0")
         if self.bins > 1 and population != "distribution":
             raise ValueError(f"bins: bins > 1 needs a Gaussian distribution (sigma > 0), got bins={self.bins}")
+        if self.oseen_velocity == "particle" and self.interaction != "oseen":
+            raise ValueError("oseen_velocity: 'particle' convects Oseenlets and needs interaction: oseen")
         if self.N0 % self.bins:
             raise ValueError(f"bins: N0={self.N0} is not divisible by bins={self.bins} (bins must have equal counts)")
         if self.initial is not None and isinstance(self.initial.positions, list) and len(self.initial.positions) != self.N0:

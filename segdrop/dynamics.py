@@ -20,6 +20,11 @@ stably for any h/τ (L-stable). `solve_slip` solves it by Gauss–Seidel (the th
 lagged by one update) and/or matrix-free Newton–Krylov (GMRES; or Anderson acceleration);
 convergence is judged by the relative residual ‖s − b + κ⊙U(s)‖ / ‖b‖, never by the change
 between iterates; non-convergence raises SolverError.
+
+What convects each Oseenlet (``case.oseen_velocity``, SPEC §4) is one seam, `FluidVelocity`, that
+both dynamics call: ``slip`` is the explicit pair sum U(x; s); ``particle`` evaluates U(x; s, c) with
+c = u + s the particles' own velocities, a fixed point converged per evaluation (Anderson-accelerated,
+warm-started from the last converged c, judged by the residual ‖c − s − U(x; s, c)‖ / ‖c‖).
 """
 from __future__ import annotations
 
@@ -30,6 +35,7 @@ import numpy as np
 
 from .errors import SolverError
 from .kernels import oseen as kernels
+from .kernels import oseen_convected
 
 ADDED_MASS_COEFFICIENT = 0.5
 GRAVITY = np.array([0.0, -1.0, 0.0])
@@ -37,11 +43,17 @@ GRAVITY = np.array([0.0, -1.0, 0.0])
 
 @dataclass(frozen=True)
 class Hydrodynamics:
-    """What the pair sum needs: radii (N,) in units of L, ν*, Oseen or Stokes."""
+    """What the pair sum needs: radii (N,) in units of L, ν*, Oseen or Stokes, and what convects each
+    Oseenlet: ``slip`` (eq. 3.1) or ``particle`` (the particle's own velocity; full Oseen tensor)."""
 
     radius: np.ndarray
     nu: float
     oseen: bool
+    convection: str = "slip"
+
+    @property
+    def particle_convected(self) -> bool:
+        return self.oseen and self.convection == "particle"
 
 
 class PairSum:
@@ -57,23 +69,40 @@ class PairSum:
         self.hydro = hydro
         self.workspace = kernels.PairSumWorkspace(hydro.radius, hydro.nu, hydro.oseen)
         self.stokes_workspace = kernels.PairSumWorkspace(hydro.radius, hydro.nu, False) if hydro.oseen else None
+        self.convected_workspace = (oseen_convected.ConvectedWorkspace(hydro.radius, hydro.nu)
+                                    if hydro.particle_convected else None)
         self.oseen_skip_tol = oseen_skip_tol
         self.evaluations = 0
         self.stokes_skips = 0
 
-    def __call__(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """u (N, 3) at the particles x (N, 3) induced by slips (N, 3)."""
+    def __call__(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None,
+                 convection: np.ndarray | None = None) -> np.ndarray:
+        """u (N, 3) at the particles x (N, 3) induced by slips (N, 3); ``convection`` (N, 3) is the
+        velocity that convects each Oseenlet (required for the particle variant, ignored otherwise)."""
         self.evaluations += 1
+        convected = self.convected_workspace is not None
+        if convected and convection is None:
+            raise ValueError("the particle-convected pair sum needs the convection velocities")
         if self.stokes_workspace is not None and self.oseen_skip_tol > 0.0 and len(x) > 1:
             extent = float(np.sqrt(np.sum((x.max(axis=0) - x.min(axis=0)) ** 2)))
-            speed = float(np.sqrt(np.max(np.sum(slip**2, axis=1))))
+            drive = convection if convected else slip
+            speed = float(np.sqrt(np.max(np.sum(drive**2, axis=1))))
             if speed * extent / self.hydro.nu <= self.oseen_skip_tol:
                 self.stokes_skips += 1
                 return self.stokes_workspace.velocity(x, slip, out)
+        if convected:
+            return self.convected_workspace.velocity(x, slip, convection, out)
         return self.workspace.velocity(x, slip, out)
+
+    @property
+    def linear(self) -> bool:
+        """Whether U(s) is linear in s (Stokes); the Oseen fields depend on |s| through Re."""
+        return not self.hydro.oseen
 
     def gauss_seidel(self, x: np.ndarray, slip: np.ndarray, rhs: np.ndarray, kappa: np.ndarray, sweeps: int = 1) -> np.ndarray:
         """`sweeps` in-place-ordered Gauss–Seidel sweeps of s = rhs − κ⊙U(s); returns the new slip (N, 3)."""
+        if self.convected_workspace is not None:
+            raise ValueError("Gauss-Seidel sweeps exist for the slip-convected kernel only")
         ws = self.workspace
         ws.load(x, slip)
         rhs_soa = np.ascontiguousarray(rhs.T)
@@ -81,6 +110,110 @@ class PairSum:
             kernels.gauss_seidel_sweep(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, ws.nu, ws.oseen, rhs_soa, kappa)
             self.evaluations += 1
         return ws.slip.T.copy()
+
+
+class _FixedConvection:
+    """U(s) = U(x; s, c) with the convection velocities c held: linear in s (no Gauss–Seidel kernel)."""
+
+    linear = True
+    gauss_seidel = None
+
+    def __init__(self, pair_sum: PairSum, convection: np.ndarray):
+        self.pair_sum = pair_sum
+        self.hydro = pair_sum.hydro
+        self.convection = convection
+
+    def __call__(self, x, slip, out=None):
+        return self.pair_sum(x, slip, out, convection=self.convection)
+
+
+class FluidVelocity:
+    """The fluid velocity at the particles for given slips — the one call both dynamics make.
+
+    ``slip`` convection: u = U(x; s), one pair sum. ``particle`` convection: u = U(x; s, c) where the
+    Oseenlets are convected by the particles' own velocities c = u + s, so each call converges that
+    fixed point: Anderson acceleration of c ← s + U(x; s, c) from the last converged c (or from s
+    on the first call), until ‖c − s − U(x; s, c)‖ ≤ tol ‖s‖; SolverError otherwise. The warm start
+    is part of the run's state (`state`/`restore`), so a resumed run is bitwise identical.
+    """
+
+    def __init__(self, pair_sum: PairSum, tol: float = 1e-10, max_iter: int = 200, depth: int = 8):
+        self.pair_sum = pair_sum
+        self.hydro = pair_sum.hydro
+        self.convected = pair_sum.hydro.particle_convected
+        self.tol = tol
+        self.max_iter = max_iter
+        self.depth = depth
+        self.convection: np.ndarray | None = None  # last converged particle velocities (N, 3)
+        self.iterations = 0  # fixed-point iterations, total
+
+    def __call__(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """u (N, 3) at positions x (N, 3) for slips (N, 3)."""
+        if not self.convected:
+            return self.pair_sum(x, slip, out)
+        guess = slip if self.convection is None else self.convection
+        work = np.empty_like(slip)
+        scale = max(math.sqrt(kernels.serial_dot(slip, slip)), 1e-300)
+
+        def residual_of(c):
+            self.pair_sum(x, slip, work, convection=c)
+            res = c - slip - work
+            return res, math.sqrt(kernels.serial_dot(res, res)) / scale
+
+        convection = np.ascontiguousarray(guess, dtype=float)
+        res, rel = residual_of(convection)
+        if rel > self.tol:
+            try:
+                convection, report = _anderson(residual_of, convection, res, rel, self.tol, self.max_iter, self.depth)
+            except SolverError as exc:
+                raise SolverError(f"particle convection: {exc}") from None
+            self.iterations += report.iterations
+        u = work.copy()  # U(x; s, c) at the accepted c: the velocity that goes with it
+        self.convection = u + slip
+        if out is None:
+            return u
+        out[...] = u
+        return out
+
+    def vorticity_at(self, targets: np.ndarray, x: np.ndarray, slip: np.ndarray) -> np.ndarray:
+        """ω (M, 3) at the particles targets (M,), with the convection of the last evaluation."""
+        hydro = self.hydro
+        if self.convected:
+            convection = slip if self.convection is None else self.convection
+            return oseen_convected.induced_vorticity_at(targets, x, hydro.radius, slip, convection, hydro.nu)
+        return kernels.induced_vorticity_at(targets, x, hydro.radius, slip, hydro.nu, hydro.oseen)
+
+    def solve_slip(self, x: np.ndarray, rhs: np.ndarray, kappa: np.ndarray, guess: np.ndarray, method: str = "auto",
+                   tol: float = 1e-8, max_iter: int = 1000, depth: int = 8) -> tuple[np.ndarray, "SolveReport"]:
+        """The inertial slip system s = rhs − κ⊙u(s) (see `solve_slip`). Particle convection: the
+        system is linear in s for held c, so alternate an exact GMRES solve for s at fixed c with the
+        update c = s + U(x; s, c) until c changes by less than ``self.tol`` relative."""
+        if not self.convected:
+            return solve_slip(self.pair_sum, x, rhs, kappa, guess, method, tol, max_iter, depth)
+        convection = np.ascontiguousarray(guess if self.convection is None else self.convection, dtype=float)
+        slip = guess
+        total = 0
+        for _ in range(self.max_iter):
+            slip, report = solve_slip(_FixedConvection(self.pair_sum, convection), x, rhs, kappa, slip,
+                                      "newton_krylov", tol, max_iter, depth)
+            total += report.iterations + 1
+            updated = self.pair_sum(x, slip, convection=convection) + slip
+            change = updated - convection
+            rel = math.sqrt(kernels.serial_dot(change, change)) / max(math.sqrt(kernels.serial_dot(updated, updated)), 1e-300)
+            convection = updated
+            if rel <= self.tol:
+                self.convection = convection
+                return slip, SolveReport(total, report.residual, "newton_krylov+convection")
+        raise SolverError(f"particle convection: the inertial fixed point did not converge in {self.max_iter} "
+                          f"updates (relative change {rel:.3g})")
+
+    def state(self) -> dict[str, np.ndarray]:
+        """What a resumed run needs to continue bit for bit."""
+        return {} if not self.convected or self.convection is None else {"convection": self.convection.copy()}
+
+    def restore(self, state) -> None:
+        if self.convected and "convection" in state:
+            self.convection = np.array(state["convection"], dtype=float)
 
 
 def gravity_slip(settling_speed: np.ndarray) -> np.ndarray:
@@ -128,7 +261,7 @@ def solve_slip(pair_sum: PairSum, x: np.ndarray, rhs: np.ndarray, kappa: np.ndar
         return slip - res, SolveReport(0, rel, "none")
     iterations = 0
     history = [rel]
-    if method in ("auto", "gauss_seidel"):
+    if method in ("auto", "gauss_seidel") and getattr(pair_sum, "gauss_seidel", None) is not None:
         kappa_flat = kappa_col.ravel()
         while iterations < max_iter:
             slip = pair_sum.gauss_seidel(x, slip, rhs, kappa_flat)
@@ -155,7 +288,7 @@ def solve_slip(pair_sum: PairSum, x: np.ndarray, rhs: np.ndarray, kappa: np.ndar
             return d + kappa_col * pair_sum(x, d)
 
         # the Stokes system is linear: exact Jacobian-vector products instead of differences
-        linear_op = None if pair_sum.hydro.oseen else exact_product
+        linear_op = exact_product if pair_sum.linear else None
         slip, report = _newton_krylov(residual_of, slip, res, rel, tol, max_iter - iterations, linear_op)
     report.iterations += iterations
     if method == "auto" and iterations:

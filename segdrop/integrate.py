@@ -28,11 +28,10 @@ from typing import Callable
 import numpy as np
 
 from .config import Case, Numerics
-from .dynamics import (ADDED_MASS_COEFFICIENT, Hydrodynamics, PairSum, gravity_slip, phi1, relaxation_time,
-                       solve_slip)
+from .dynamics import (ADDED_MASS_COEFFICIENT, FluidVelocity, Hydrodynamics, PairSum, gravity_slip, phi1,
+                       relaxation_time)
 from .errors import SegdropError
 from .kernels import contacts as contact_kernels
-from .kernels import oseen as oseen_kernels
 from .kernels.geometry import nearest_gap
 from .params import DerivedParams, derive
 from .population import Population, initial_state
@@ -58,7 +57,7 @@ DIAGNOSTICS = {
     "steps": "time steps taken since t* = 0",
     "rejected_steps": "rejected adaptive steps since t* = 0",
     "kernel_evaluations": "O(N^2) pair-sum evaluations since t* = 0",
-    "solver_iterations": "implicit fluid-solve iterations in the last frame interval",
+    "solver_iterations": "implicit fluid-solve and particle-convection iterations in the last frame interval",
     "solver_residual": "largest relative residual of the fluid solve in the last frame interval",
     "min_gap": "smallest surface gap between two particles / d_bar (negative: overlap)",
     "contacts": "pairs in contact at the frame",
@@ -89,7 +88,7 @@ class Scene:
     @property
     def hydrodynamics(self) -> Hydrodynamics:
         return Hydrodynamics(radius=0.5 * self.case.eps * self.population.diameter, nu=self.params.nu,
-                             oseen=self.case.interaction == "oseen")
+                             oseen=self.case.interaction == "oseen", convection=self.case.oseen_velocity)
 
 
 def resolve_dynamics(case: Case, numerics: Numerics, St: float) -> str:
@@ -131,7 +130,7 @@ class ContactState:
     persist are carried over, new pairs start at zero, vanished pairs are dropped.
     """
 
-    def __init__(self, scene: "Scene", pair_sum: PairSum):
+    def __init__(self, scene: "Scene", fluid: FluidVelocity):
         case = scene.case
         self.params = case.contact
         self.enabled = case.contact.enabled and scene.population.size > 1
@@ -139,7 +138,7 @@ class ContactState:
         self.diameter = scene.population.diameter
         self.radius = 0.5 * case.eps * scene.population.diameter
         self.skin = case.contact.skin * case.eps
-        self.pair_sum = pair_sum
+        self.fluid = fluid
         n = scene.population.size
         self.pairs = np.empty((0, 2), np.int64)
         self.spring = np.zeros((0, 3))
@@ -176,9 +175,8 @@ class ContactState:
         spin = np.zeros_like(x)
         if not self.spins or not len(self.pairs):
             return spin
-        hydro = self.pair_sum.hydro
         targets = np.unique(self.pairs)  # only particles that can touch need their spin
-        spin[targets] = 0.5 * oseen_kernels.induced_vorticity_at(targets, x, hydro.radius, slip, hydro.nu, hydro.oseen)
+        spin[targets] = 0.5 * self.fluid.vorticity_at(targets, x, slip)
         self.vorticity_targets += len(targets)
         return spin
 
@@ -215,8 +213,10 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     times = scene.numerics.frame_times() if frame_times is None else np.asarray(frame_times, dtype=float)
     hydro = scene.hydrodynamics
     pair_sum = PairSum(hydro, scene.numerics.oseen_skip_tol)
+    fluid = FluidVelocity(pair_sum, scene.numerics.solver_tol, scene.numerics.solver_max_iter,
+                          scene.numerics.anderson_depth)
     counters = _Counters()
-    contact = ContactState(scene, pair_sum)
+    contact = ContactState(scene, fluid)
     d_bar_gap = np.empty(scene.population.size)
     started = time.perf_counter()
     emitted = [0]
@@ -228,6 +228,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         contact.spring = np.array(resume["spring"], dtype=float).reshape(-1, 3)
         contact.twist = np.array(resume["twist"], dtype=float).reshape(-1)
         contact.omega[...] = resume["omega"]
+        fluid.restore(resume)
         emitted[0] = int(resume["frame_index"]) + 1
 
     def emit(t, x, v, extra=None):
@@ -239,6 +240,8 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         in_contact = int(np.sum(contact.radius[contact.pairs[:, 0]] + contact.radius[contact.pairs[:, 1]]
                                 > np.linalg.norm(x[contact.pairs[:, 1]] - x[contact.pairs[:, 0]], axis=1))) \
             if len(contact.pairs) else 0
+        counters.solver_iterations += fluid.iterations  # particle convection: fixed-point iterations
+        fluid.iterations = 0
         diagnostics = {"steps": counters.steps, "rejected_steps": counters.rejected,
                        "kernel_evaluations": pair_sum.evaluations, "solver_iterations": counters.solver_iterations,
                        "solver_residual": counters.solver_residual, "min_gap": gap, "contacts": in_contact,
@@ -254,13 +257,14 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
                  "evaluations": np.int64(pair_sum.evaluations), "pairs": contact.pairs.copy(),
                  "spring": contact.spring.copy(), "twist": contact.twist.copy(), "omega": contact.omega.copy()}
         state.update({k: np.array(v_, copy=True) for k, v_ in (extra or {}).items()})
+        state.update(fluid.state())
         emitted[0] += 1
         on_frame(Frame(t=float(t), x=x.copy(), v=v.copy(), diagnostics=diagnostics, state=state))
 
     if scene.dynamics == "overdamped":
-        _run_overdamped(scene, pair_sum, contact, counters, times, emit, resume)
+        _run_overdamped(scene, fluid, contact, counters, times, emit, resume)
     else:
-        _run_inertial(scene, pair_sum, contact, counters, times, emit, resume)
+        _run_inertial(scene, fluid, contact, counters, times, emit, resume)
     return {"wall_time": time.perf_counter() - started, "steps": counters.steps,
             "kernel_evaluations": pair_sum.evaluations, "rejected_steps": counters.rejected}
 
@@ -277,7 +281,7 @@ def _check_finite(x: np.ndarray, t: float):
         raise SegdropError(f"integration: non-finite particle state at t*={t:.6g}; reduce numerics.dt or numerics.tol")
 
 
-def _run_overdamped(scene: Scene, pair_sum: PairSum, contact: ContactState, counters: _Counters,
+def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, counters: _Counters,
                     times: np.ndarray, emit, resume=None):
     """Overdamped stepping. Steps with no pair near contact use the configured RK scheme and do no
     contact work; steps with listed pairs use Heun on the hydrodynamics with contact sub-steps
@@ -289,19 +293,19 @@ def _run_overdamped(scene: Scene, pair_sum: PairSum, contact: ContactState, coun
     work = np.empty_like(gravity)
 
     def velocity(x):
-        pair_sum(x, gravity, work)
+        fluid(x, gravity, work)
         return work + gravity
 
     def contact_step(x, h, t):
         """Heun with sub-cycled contacts over h from x. Returns (x_new, v at x_new)."""
         contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
         slip0 = gravity + contact.force / diameter
-        u0 = pair_sum(x, slip0)
+        u0 = fluid(x, slip0)
         spin0 = contact.fluid_spin(x, slip0)
         spring0, twist0 = contact.spring.copy(), contact.twist.copy()
         x_pred, n1, worst1 = contact.substeps(x, u0 + gravity, spin0, h, spring0.copy(), twist0.copy(), t)
         slip1 = gravity + contact.force / diameter
-        u1 = pair_sum(x_pred, slip1)
+        u1 = fluid(x_pred, slip1)
         spin1 = contact.fluid_spin(x_pred, slip1)
         spring, twist = spring0.copy(), twist0.copy()
         x_new, n2, worst2 = contact.substeps(x, 0.5 * (u0 + u1) + gravity, 0.5 * (spin0 + spin1), h, spring, twist, t)
@@ -310,7 +314,7 @@ def _run_overdamped(scene: Scene, pair_sum: PairSum, contact: ContactState, coun
         counters.contact_steps += 1
         counters.max_overlap = max(counters.max_overlap, worst1, worst2)
         slip = gravity + contact.force / diameter
-        return x_new, pair_sum(x_new, slip) + slip
+        return x_new, fluid(x_new, slip) + slip
 
     h = numerics.dt
     if resume is None:
@@ -319,7 +323,7 @@ def _run_overdamped(scene: Scene, pair_sum: PairSum, contact: ContactState, coun
         if contact.refresh(x):
             contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
         slip = gravity + contact.force / diameter
-        v = pair_sum(x, slip) + slip
+        v = fluid(x, slip) + slip
         frame = 0
         if times[0] <= 0.0:
             emit(0.0, x, v, {"h": h})
@@ -386,7 +390,7 @@ def _rk_step(velocity, x, v0, h, c, a, b, b_low, fsal):
     return x_new, ks[-1], err
 
 
-def _run_inertial(scene: Scene, pair_sum: PairSum, contact: ContactState, counters: _Counters,
+def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactState, counters: _Counters,
                   times: np.ndarray, emit, resume=None):
     """Exponential-midpoint stepping (module doc). Particles in near-contact pairs are instead
     sub-cycled over the fluid step with the fluid velocity from the step's solve held
@@ -431,11 +435,11 @@ def _run_inertial(scene: Scene, pair_sum: PairSum, contact: ContactState, counte
             x_mid = x + 0.5 * h * v
             forcing = gravity + added_mass * fluid_acceleration + contact_force
             rhs = (h * forcing + tau * v) / (h + tau)
-            slip, report = solve_slip(pair_sum, x_mid, rhs, kappa, slip, numerics.solver, numerics.solver_tol,
-                                      numerics.solver_max_iter, numerics.anderson_depth)
+            slip, report = fluid.solve_slip(x_mid, rhs, kappa, slip, numerics.solver, numerics.solver_tol,
+                                            numerics.solver_max_iter, numerics.anderson_depth)
             counters.solver_iterations += report.iterations
             counters.solver_residual = max(counters.solver_residual, report.residual)
-            u_new = pair_sum(x_mid, slip)
+            u_new = fluid(x_mid, slip)
             v_new = u_new + slip
             x_new = x + h * (v_new + (v - v_new) * relax)
             if near:

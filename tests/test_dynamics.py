@@ -203,3 +203,36 @@ def test_oseen_to_stokes_skip_only_below_tolerance():
     x_thesis, _ = run(10.0, 1e-6)
     x_thesis_exact, _ = run(10.0, 0.0)
     assert np.array_equal(x_thesis, x_thesis_exact)
+
+
+def test_particle_convection_converges_its_fixed_point():
+    """v = s + U(x; s, c = v) holds to the solver tolerance for the velocities the integrator uses."""
+    from segdrop.dynamics import FluidVelocity
+    from segdrop.kernels import oseen_convected
+
+    scene = build_scene(resolved(N0=200, Re_d=50.0, oseen_velocity="particle", contact={"enabled": False}), 1)
+    fluid = FluidVelocity(PairSum(scene.hydrodynamics), tol=1e-10)
+    slip = gravity_slip(scene.population.settling_speed)
+    v = fluid(scene.positions, slip) + slip
+    hydro = scene.hydrodynamics
+    again = oseen_convected.induced_velocity(scene.positions, hydro.radius, slip, v, hydro.nu) + slip
+    assert np.linalg.norm(again - v) <= 1e-9 * np.linalg.norm(slip)
+    assert fluid.iterations > 1  # it really iterated: c enters the kernel
+    slip_model = PairSum(Scene(**{**scene.__dict__, "case": scene.case.model_copy(update={"oseen_velocity": "slip"})}).hydrodynamics)
+    assert np.linalg.norm(slip_model(scene.positions, slip) + slip - v) > 0.1 * np.linalg.norm(v)
+
+
+def test_particle_convection_inertial_matches_overdamped_at_the_thesis_stokes_number():
+    """Both dynamics carry the particle variant; at small St (here 9e-4) their trajectories differ by
+    the O(St) release lag, as much as the slip variant's do."""
+    numerics = Numerics(t_end=0.2, output_every=0.2, dt=0.005)
+    gaps = {}
+    for variant in ("slip", "particle"):
+        base = dict(N0=60, Re_d=10.0, oseen_velocity=variant, contact={"enabled": False})
+        over = run_scene(build_scene(resolved(numerics=numerics, dynamics="overdamped", **base), 3))[-1]
+        iner = run_scene(build_scene(resolved(numerics=numerics, dynamics="inertial", **base), 3))[-1]
+        start = build_scene(resolved(numerics=numerics, **base), 3).positions
+        travelled = np.max(np.linalg.norm(over.x - start, axis=1))
+        gaps[variant] = np.max(np.linalg.norm(over.x - iner.x, axis=1)) / travelled
+    assert gaps["particle"] < 0.02
+    assert 0.3 < gaps["particle"] / gaps["slip"] < 3.0

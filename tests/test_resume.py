@@ -26,11 +26,13 @@ def frames_of(scene, resume=None):
     return frames
 
 
-@pytest.mark.parametrize("dynamics,integrator", [("overdamped", "rk4"), ("overdamped", "dp45"), ("inertial", "rk4")])
-def test_resume_from_any_frame_is_bitwise_identical(dynamics, integrator):
+@pytest.mark.parametrize("dynamics,integrator,oseen_velocity", [
+    ("overdamped", "rk4", "slip"), ("overdamped", "dp45", "slip"), ("inertial", "rk4", "slip"),
+    ("overdamped", "rk4", "particle"), ("inertial", "rk4", "particle")])
+def test_resume_from_any_frame_is_bitwise_identical(dynamics, integrator, oseen_velocity):
     from segdrop.config import Numerics
 
-    case = resolved(N0=60, eps=0.06, dynamics=dynamics, numerics=Numerics(t_end=0.3, output_every=0.05, dt=0.01,
+    case = resolved(N0=60, eps=0.06, dynamics=dynamics, oseen_velocity=oseen_velocity, numerics=Numerics(t_end=0.3, output_every=0.05, dt=0.01,
                                                                          integrator=integrator, tol=1e-5))
     scene = build_scene(case, 0)
     full = frames_of(scene)

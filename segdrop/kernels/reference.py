@@ -76,3 +76,43 @@ def induced_vorticity(x: np.ndarray, radius: np.ndarray, slip: np.ndarray, nu: f
             mag = 1.5 * radius[j] / r**2
         out[others] += mag[:, None] * np.cross(slip[j], rhat)
     return out
+
+
+def convected_oseenlet_velocity(r_vec: np.ndarray, a: float, slip: np.ndarray, convection: np.ndarray,
+                                nu: float) -> np.ndarray:
+    """Particle-convected Oseenlet + doublet (M, 3) at offsets r_vec (M, 3), written as the tensor
+    u = 6πa [I ∇²χ − ∇∇χ]·s + (a³/4)(I − 3r̂r̂)/r³·s with χ = g(X)/(8πk) (see `oseen_convected`),
+    built from the 3 × 3 matrices with expm1 and short series near X = 0. Same close-pair rule."""
+    r_vec = np.atleast_2d(np.asarray(r_vec, dtype=float))
+    slip = np.asarray(slip, dtype=float)
+    convection = np.asarray(convection, dtype=float)
+    speed = float(np.linalg.norm(convection))
+    w = convection / speed if speed > 0 else np.zeros(3)
+    k = speed / (2.0 * nu)
+    r = np.linalg.norm(r_vec, axis=1)
+    rhat = r_vec / np.maximum(r, 1e-300)[:, None]
+    r = np.maximum(r, a)
+    big_x = k * r * (1.0 + rhat @ w)
+    big_e = np.exp(-big_x)
+    safe = np.maximum(big_x, 1e-300)
+    h = np.where(big_x > 1e-4, -np.expm1(-big_x) / safe, 1 - big_x / 2 + big_x**2 / 6 - big_x**3 / 24)
+    dh = np.where(big_x > 1e-3, (big_e - h) / safe, -0.5 + big_x / 3 - big_x**2 / 8 + big_x**3 / 30)
+    eye = np.eye(3)[None, :, :]
+    p = rhat + w[None, :]
+    outer_rr = rhat[:, :, None] * rhat[:, None, :]
+    hessian = (k * dh)[:, None, None] * p[:, :, None] * p[:, None, :] + (h / r)[:, None, None] * (eye - outer_rr)
+    hessian /= 8.0 * np.pi
+    laplacian = big_e / (4.0 * np.pi * r)
+    tensor = 6.0 * np.pi * a * (laplacian[:, None, None] * eye - hessian)
+    tensor += (a**3 / 4.0) * (eye - 3.0 * outer_rr) / r[:, None, None] ** 3
+    return tensor @ slip
+
+
+def convected_induced_velocity(x, radius, slip, convection, nu) -> np.ndarray:
+    """u_i = Σ_{j≠i} of `convected_oseenlet_velocity`; x, slip, convection (N, 3), radius (N,)."""
+    n = x.shape[0]
+    out = np.zeros((n, 3))
+    for j in range(n):
+        others = np.arange(n) != j
+        out[others] += convected_oseenlet_velocity(x[others] - x[j], radius[j], slip[j], convection[j], nu)
+    return out
