@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cases import ResolvedCase
 from .config import Case, Numerics
 from .kernels import oseen as kernels
 
@@ -208,6 +209,8 @@ def ladder() -> list[tuple[str, dict, dict]]:
         ("contacts off", {"contact": {"enabled": False}}, {}),
         ("elasticity x10", {"contact": {"elasticity": 1e6}}, {}),
         ("inertial dt=0.005", {"dynamics": "inertial"}, {}),
+        ("contacts explicit (previous default)", {"contact": {"integrator": "explicit"}}, {}),
+        ("particle-convected Oseenlets", {"oseen_velocity": "particle"}, {}),
     ]
 
 
@@ -238,27 +241,11 @@ def bench_accuracy(seeds: int = 5, t_end: float = 10.0, short: float = 0.5, quic
     rows = []
     ref_short = [run_case({}, reference_numerics, s, short, short, n0)[0] for s in range(seeds)]
     ref_long = [reduce(run_case({}, reference_numerics, s, t_end, n0=n0)[0]) for s in range(seeds)]
-
-    def stats(reduced):
-        return {"P": np.stack([r["P"].sel(group="all").values for r in reduced]),
-                "y_rms": np.stack([r["y_rms"].sel(group="all").values for r in reduced]),
-                "G_light": np.stack([r["G"].sel(group="light").values for r in reduced])}
-
-    ref_stats = stats(ref_long)
     for label, case_o, num_o in items:
         short_err = [position_error(run_case(case_o, num_o, s, short, short, n0)[0], ref_short[s]) for s in range(seeds)]
         runs = [run_case(case_o, num_o, s, t_end, n0=n0) for s in range(seeds)]
         wall = statistics.median(w for _, w in runs)
-        mine = stats([reduce(ds) for ds, _ in runs])
-        errors = {}
-        for name in mine:
-            spread = ref_stats[name].std(axis=0, ddof=1)[1:]
-            diff = np.abs(mine[name].mean(axis=0) - ref_stats[name].mean(axis=0))[1:]
-            with np.errstate(invalid="ignore", divide="ignore"):
-                ratio = diff / np.where(spread > 0, spread, np.nan)
-            finite = np.isfinite(ratio)
-            errors[name] = float(np.max(ratio[finite])) if finite.any() else float("nan")
-            errors[f"{name}_rms"] = float(np.sqrt(np.mean(ratio[finite] ** 2))) if finite.any() else float("nan")
+        errors = ensemble_difference(ref_long, [reduce(ds) for ds, _ in runs])
         evals = statistics.median(int(ds["kernel_evaluations"].values[-1]) for ds, _ in runs)
         overlap = max(float(ds["max_overlap"].max()) for ds, _ in runs)
         rows.append({"setting": label, "wall_s": wall, "kernel_evaluations": evals,
@@ -267,6 +254,107 @@ def bench_accuracy(seeds: int = 5, t_end: float = 10.0, short: float = 0.5, quic
     noise = math.sqrt(2.0 / seeds)  # RMS of the difference of two independent seed means, in units of σ
     return {"seeds": seeds, "t_end": t_end, "short": short, "n0": n0, "reference": "rk4 dt=0.00125",
             "noise_floor_rms": noise, "rows": rows}
+
+
+def pair_sum_seconds(case: Case, seed: int = 0, repeats: int = 5) -> float:
+    """Median wall time of one production pair-sum evaluation (`dynamics.FluidVelocity`) of a case's
+    initial cloud; a direct sum costs the same for any configuration of the same N."""
+    from .dynamics import FluidVelocity, PairSum, gravity_slip
+    from .integrate import build_scene
+
+    scene = build_scene(ResolvedCase(case, Numerics(), ()), seed)
+    fluid = FluidVelocity(PairSum(scene.hydrodynamics, 0.0))
+    slip = gravity_slip(scene.population.settling_speed)
+    fluid(scene.positions, slip)
+    return _median_time(lambda: fluid.pair_sum(scene.positions, slip, convection=fluid.convection), repeats)
+
+
+def ensemble_difference(reference: list, runs: list) -> dict:
+    """|ensemble-mean difference| / seed-to-seed std of the reference for P, y_rms, G_light
+    (reduced datasets, `analysis.reduce`): RMS over t* (``*_rms``) and max over t*."""
+    def stats(reduced):
+        return {"P": np.stack([r["P"].sel(group="all").values for r in reduced]),
+                "y_rms": np.stack([r["y_rms"].sel(group="all").values for r in reduced]),
+                "G_light": np.stack([r["G"].sel(group="light").values for r in reduced])}
+
+    ref_stats, mine = stats(reference), stats(runs)
+    errors = {}
+    for name in mine:
+        spread = ref_stats[name].std(axis=0, ddof=1)[1:]
+        diff = np.abs(mine[name].mean(axis=0) - ref_stats[name].mean(axis=0))[1:]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = diff / np.where(spread > 0, spread, np.nan)
+        finite = np.isfinite(ratio)
+        errors[name] = float(np.max(ratio[finite])) if finite.any() else float("nan")
+        errors[f"{name}_rms"] = float(np.sqrt(np.mean(ratio[finite] ** 2))) if finite.any() else float("nan")
+    return errors
+
+
+CONTACT_SETTINGS = (
+    ("explicit, substep_safety 0.125 (reference)", {"integrator": "explicit", "substep_safety": 0.125}),
+    ("explicit (previous default)", {"integrator": "explicit"}),
+    ("clustered (default)", {"integrator": "clustered"}),
+)
+
+
+def bench_contacts(seeds: int = 5, t_end: float = 10.0, n0_list=(300, 1000)) -> dict:
+    """Contact integrators on the thesis-parameter case (ε = 0.04, Re_d = 10, β = 0.5): wall time,
+    pair-sum time (evaluations × one evaluation), their ratio, max overlap, and the ensemble statistics
+    of each setting against the explicit sub-stepper at 4× smaller substep_safety."""
+    from .analysis import reduce
+
+    rows = []
+    for n0 in n0_list:
+        one_sum = pair_sum_seconds(Case(**{**THESIS_CASE, "N0": n0}))
+        reference = None
+        for label, contact in CONTACT_SETTINGS:
+            if n0 > 300 and contact["integrator"] == "explicit":
+                continue  # hours per run at N0 = 1000 (issue #12): measured at N0 = 300 only
+            runs = [run_case({"contact": contact}, {}, s, t_end, n0=n0) for s in range(seeds)]
+            reduced = [reduce(ds) for ds, _ in runs]
+            wall = statistics.median(w for _, w in runs)
+            evals = statistics.median(int(ds["kernel_evaluations"].values[-1]) for ds, _ in runs)
+            row = {"n0": n0, "setting": label, "wall_s": wall, "kernel_evaluations": evals,
+                   "pair_sum_s": evals * one_sum, "ratio_to_pair_sums": wall / (evals * one_sum),
+                   "max_overlap_dbar": max(float(ds["max_overlap"].max()) for ds, _ in runs),
+                   "substeps_per_contact_step": statistics.median(
+                       float(ds["substeps"].sum() / max(ds["contact_steps"].sum(), 1)) for ds, _ in runs)}
+            if reference is None and contact["integrator"] == "explicit":
+                reference = reduced
+            if reference is not None and reduced is not reference:
+                row.update({f"{k}_err_over_spread": v for k, v in ensemble_difference(reference, reduced).items()})
+            rows.append(row)
+    return {"seeds": seeds, "t_end": t_end, "noise_floor_rms": math.sqrt(2.0 / seeds), "rows": rows,
+            "machine": machine_description()}
+
+
+def contacts_table(result: dict) -> str:
+    lines = [f"Thesis parameters (ε = 0.04, Re_d = 10, β = 0.5), t* = {result['t_end']:g}, {result['seeds']} seeds, "
+             f"{result['machine']}. Pair sums = kernel evaluations × one evaluation's wall time. (b) = |ensemble-mean "
+             "difference| / seed std against the explicit reference, RMS over t* (max in brackets); two statistically "
+             f"identical settings give about {result['noise_floor_rms']:.2f}.", "",
+             "| N0 | contact integrator | wall s (median) | pair sums s | wall / pair sums | sub-steps per contact step "
+             "| max overlap / d̄ | (b) P | (b) y_rms | (b) G_light |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in result["rows"]:
+        cells = [f"{r[f'{k}_rms_err_over_spread']:.2f} ({r[f'{k}_err_over_spread']:.2f})"
+                 if f"{k}_err_over_spread" in r else "–" for k in ("P", "y_rms", "G_light")]
+        lines.append(f"| {r['n0']} | {r['setting']} | {r['wall_s']:.1f} | {r['pair_sum_s']:.1f} | "
+                     f"{r['ratio_to_pair_sums']:.2f} | {r['substeps_per_contact_step']:.0f} | "
+                     f"{r['max_overlap_dbar']:.4f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def machine_description() -> str:
+    """CPU model and core count, for benchmark tables."""
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{model}, {os.cpu_count()} cores"
 
 
 def accuracy_table(result: dict) -> str:

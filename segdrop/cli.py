@@ -295,6 +295,24 @@ def bench_accuracy_cmd(seeds: int = typer.Option(5, min=2, max=100),
     pareto_plot(result, out / "pareto.png")
 
 
+@bench_app.command("contacts")
+def bench_contacts_cmd(seeds: int = typer.Option(5, min=2, max=100, help="seeds per setting"),
+                       t_end: float = typer.Option(10.0, "--t-end", min=0.05, max=100.0, help="end time t*"),
+                       sizes: str = typer.Option("300,1000", help="comma-separated N0 (explicit settings at N0 = 300 only)"),
+                       out: Path = typer.Option(Path("bench"), "--out", help="folder for contacts.md/.json")):
+    """Contact integrators: wall time against the pair sums, overlaps, statistics against a fine reference."""
+    import json
+
+    from .bench import bench_contacts, contacts_table
+
+    result = bench_contacts(seeds=seeds, t_end=t_end, n0_list=tuple(_int_list(sizes, "--sizes")))
+    table = contacts_table(result)
+    typer.echo(table)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "contacts.md").write_text(table + "\n")
+    (out / "contacts.json").write_text(json.dumps(result, indent=1))
+
+
 @bench_app.command("scaling")
 def bench_scaling_cmd(sizes: str = typer.Option("300,1000,3000,10000,20000", help="comma-separated N"),
                       out: Path = typer.Option(Path("bench"), "--out")):

@@ -68,6 +68,10 @@ class Contact(_Model):
     skin: float = Field(0.5, gt=0, le=10, description="neighbour-list skin, units of d_bar")
     substep_safety: float = Field(0.5, gt=0, le=1, description="contact sub-step as a fraction of the stability limit")
     max_substeps: int = Field(200_000, ge=1, description="sub-steps allowed per fluid step before it is an error")
+    integrator: Literal["explicit", "clustered"] = Field(
+        "clustered", description="overdamped contact sub-stepping: one global sub-step (explicit) or per contact cluster")
+    cluster_margin: float = Field(0.1, gt=0, le=10, description="clustered: a pair joins a cluster when its gap comes "
+                                  "within this many d_bar during the fluid step")
 
 
 class Case(_Model):

@@ -31,6 +31,7 @@ from .config import Case, Numerics
 from .dynamics import (ADDED_MASS_COEFFICIENT, FluidVelocity, Hydrodynamics, PairSum, gravity_slip, phi1,
                        relaxation_time)
 from .errors import SegdropError
+from .kernels import contact_clusters as cluster_kernels
 from .kernels import contacts as contact_kernels
 from .kernels.geometry import nearest_gap
 from .params import DerivedParams, derive
@@ -148,12 +149,19 @@ class ContactState:
         self.omega = np.zeros((n, 3))
         self.spins = case.contact.friction > 0.0  # nothing can spin a particle without friction
         self.vorticity_targets = 0
+        self.cluster_substeps = 0  # clustered integrator: sub-steps summed over clusters (its work)
+        self.cluster_restarts = 0  # clustered integrator: steps redone because a pair outside every cluster touched
 
-    def refresh(self, x: np.ndarray, reach: float = 0.0) -> bool:
-        """Rebuild the pair list at x with skin + reach (L units); True when any pair is listed."""
+    def refresh(self, x: np.ndarray, v: np.ndarray | None = None, h: float = 0.0) -> bool:
+        """Rebuild the pair list: pairs within r_i + r_j + skin at x, or — given velocities v (N, 3)
+        and a step h — at any time of the straight motion x + t v, t ∈ [0, h] (swept, per pair).
+        True when any pair is listed."""
         if not self.enabled:
             return False
-        pairs = contact_kernels.neighbour_pairs(x, self.radius, self.skin + reach)
+        if v is None or h == 0.0:
+            pairs = contact_kernels.neighbour_pairs(x, self.radius, self.skin)
+        else:
+            pairs = contact_kernels.swept_neighbour_pairs(x, np.ascontiguousarray(v), self.radius, h, self.skin)
         n = x.shape[0]
         spring = np.zeros((len(pairs), 3))
         twist = np.zeros(len(pairs))
@@ -170,12 +178,26 @@ class ContactState:
             self.torque[:] = 0.0
         return bool(len(pairs))
 
-    def fluid_spin(self, x: np.ndarray, slip: np.ndarray) -> np.ndarray:
-        """ω/2 at the particles (N, 3): only at listed particles and only when friction can spin them."""
+    def spin_targets(self, x: np.ndarray, held: np.ndarray, h: float) -> np.ndarray:
+        """Particles whose spin can matter in this step: those of listed pairs (explicit integrator),
+        or of pairs that come within contact.cluster_margin during h at the held velocities (clustered:
+        no other pair can touch, `kernels.contact_clusters`)."""
+        if self.params.integrator != "clustered":
+            return np.unique(self.pairs)
+        active = np.zeros(len(self.pairs), np.bool_)
+        cluster_kernels.active_pairs(x, np.ascontiguousarray(held), self.radius, self.pairs, h,
+                                     self.params.cluster_margin * self.eps, active)
+        return np.unique(self.pairs[active])
+
+    def fluid_spin(self, x: np.ndarray, slip: np.ndarray, targets: np.ndarray | None = None) -> np.ndarray:
+        """ω/2 at the particles (N, 3): only at targets (default: every listed particle) and only when
+        friction can spin them."""
         spin = np.zeros_like(x)
         if not self.spins or not len(self.pairs):
             return spin
-        targets = np.unique(self.pairs)  # only particles that can touch need their spin
+        targets = np.unique(self.pairs) if targets is None else targets  # only particles that can touch
+        if not len(targets):
+            return spin
         spin[targets] = 0.5 * self.fluid.vorticity_at(targets, x, slip)
         self.vorticity_targets += len(targets)
         return spin
@@ -189,17 +211,38 @@ class ContactState:
 
     def substeps(self, x: np.ndarray, held: np.ndarray, spin: np.ndarray, h: float, spring: np.ndarray,
                  twist: np.ndarray, t: float) -> tuple[np.ndarray, int, float]:
-        """Overdamped contact sub-steps over h from x with the fluid velocity held (see kernels.contacts)."""
-        x_new = np.array(x, dtype=float, copy=True)
+        """Overdamped contact sub-steps over h from x with the fluid velocity held; springs updated in
+        place. ``contact.integrator``: ``explicit`` (one global sub-step, `kernels.contacts`) or
+        ``clustered`` (per contact cluster, `kernels.contact_clusters`). Returns (x_new, sub-steps, overlap)."""
+        held = np.ascontiguousarray(held)
+        spin = np.ascontiguousarray(spin)
         p = self.params
+        if p.integrator == "clustered":
+            return self._clustered_substeps(x, held, spin, h, spring, twist, t)
+        x_new = np.array(x, dtype=float, copy=True)
         steps, _, worst = contact_kernels.overdamped_substeps(
-            x_new, np.ascontiguousarray(held), self.diameter, self.radius, np.ascontiguousarray(spin), self.pairs,
+            x_new, held, self.diameter, self.radius, spin, self.pairs,
             spring, twist, self.eps, p.elasticity, p.poisson, p.friction, p.twisting, h, p.substep_safety,
             p.max_substeps, self.force, self.torque, self.omega)
+        self._check_substeps(steps, worst, t)
+        return x_new, steps, worst
+
+    def _clustered_substeps(self, x, held, spin, h, spring, twist, t):
+        p = self.params
+        x_new, most, total, overlap, restarts = cluster_kernels.clustered_substeps(
+            x, held, self.diameter, self.radius, spin, self.pairs, spring, twist, self.eps, p.elasticity, p.poisson,
+            p.friction, p.twisting, h, p.substep_safety, p.max_substeps, p.cluster_margin * self.eps, self.force,
+            self.torque, self.omega)
+        self._check_substeps(most, overlap, t)
+        self.cluster_substeps += total
+        self.cluster_restarts += restarts
+        return x_new, most, overlap
+
+    def _check_substeps(self, steps, worst, t):
+        p = self.params
         if steps < 0:
             raise SegdropError(f"contacts: more than contact.max_substeps={p.max_substeps} sub-steps in one fluid step "
                                f"at t*={t:.6g} (overlap {worst:.3g} d_bar); lower contact.elasticity or numerics.dt")
-        return x_new, steps, worst
 
 
 def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None = None,
@@ -269,13 +312,6 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
             "kernel_evaluations": pair_sum.evaluations, "rejected_steps": counters.rejected}
 
 
-def _list_reach(v: np.ndarray, h: float) -> float:
-    """Extra neighbour-list reach so that no unlisted pair can touch within h: twice the largest
-    drift relative to the mean motion. v: (N, 3)."""
-    drift = v - v.mean(axis=0)
-    return 2.0 * h * float(np.sqrt(np.max(np.sum(drift**2, axis=1))))
-
-
 def _check_finite(x: np.ndarray, t: float):
     if not np.all(np.isfinite(x)):
         raise SegdropError(f"integration: non-finite particle state at t*={t:.6g}; reduce numerics.dt or numerics.tol")
@@ -301,12 +337,13 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
         slip0 = gravity + contact.force / diameter
         u0 = fluid(x, slip0)
-        spin0 = contact.fluid_spin(x, slip0)
+        targets = contact.spin_targets(x, u0 + gravity, h) if contact.spins else None
+        spin0 = contact.fluid_spin(x, slip0, targets)
         spring0, twist0 = contact.spring.copy(), contact.twist.copy()
         x_pred, n1, worst1 = contact.substeps(x, u0 + gravity, spin0, h, spring0.copy(), twist0.copy(), t)
         slip1 = gravity + contact.force / diameter
         u1 = fluid(x_pred, slip1)
-        spin1 = contact.fluid_spin(x_pred, slip1)
+        spin1 = contact.fluid_spin(x_pred, slip1, targets)
         spring, twist = spring0.copy(), twist0.copy()
         x_new, n2, worst2 = contact.substeps(x, 0.5 * (u0 + u1) + gravity, 0.5 * (spin0 + spin1), h, spring, twist, t)
         contact.spring, contact.twist = spring, twist
@@ -340,7 +377,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
                 n_sub = max(1, math.ceil((t_next - t) / numerics.dt - 1e-9))
                 step = (t_next - t) / n_sub
             last = step >= t_next - t - 1e-12 * max(1.0, abs(t_next))
-            if contact.refresh(x, _list_reach(v, step)):
+            if contact.refresh(x, v, step):
                 x, v = contact_step(x, step, t)
                 t = t_next if last else t + step
                 counters.steps += 1
@@ -427,7 +464,7 @@ def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactState, cou
         kappa = (tau / (h + tau)).ravel()
         relax = phi1(h / tau.ravel())[:, None]
         for _ in range(n_sub):
-            near = contact.refresh(x, _list_reach(v, h))
+            near = contact.refresh(x, v, h)
             contact_force = 0.0
             if near:
                 contact.evaluate(x, v, mass)

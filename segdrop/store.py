@@ -122,19 +122,16 @@ class TrajectoryWriter:
     (`open_resume`) and produces the same file, bit for bit, as an uninterrupted run.
     """
 
-    def __init__(self, final_path: Path, case: ResolvedCase, seed: int, scene: Scene, resume_frames: int | None = None):
+    def __init__(self, final_path: Path, case: ResolvedCase, seed: int, scene: Scene, keep_checkpoint: bool = False):
         self.final_path = Path(final_path)
         self.partial_path = partial_path(self.final_path)
         self.checkpoint_path = checkpoint_path(self.final_path)
         self.elapsed_before = 0.0
         self.final_path.parent.mkdir(parents=True, exist_ok=True)
-        if resume_frames is not None:
-            self.ds = netCDF4.Dataset(self.partial_path, "a")
-            self.n_frames = resume_frames
-            return
         try:
             self.partial_path.unlink(missing_ok=True)
-            self.checkpoint_path.unlink(missing_ok=True)
+            if not keep_checkpoint:
+                self.checkpoint_path.unlink(missing_ok=True)
             self.ds = netCDF4.Dataset(self.partial_path, "w", format="NETCDF4")
         except OSError as exc:
             raise StoreError(f"cannot write {self.partial_path}: {exc.strerror or exc}") from None
@@ -161,6 +158,18 @@ class TrajectoryWriter:
         for name, long_name in DIAGNOSTICS.items():
             var = ds.createVariable(name, "f8", ("time",))
             var.setncatts({"long_name": long_name, "units": "1"})
+        ds.sync()
+
+    def copy_frames(self, source: Path, frames: int) -> None:
+        """Append the first ``frames`` frames of another trajectory file (a resumed job's old partial)."""
+        with netCDF4.Dataset(source) as old:
+            ds = self.ds
+            ds["time"][0:frames] = old["time"][0:frames]
+            for name in {**POSITION_VARS, **VELOCITY_VARS}:
+                ds[name][0:frames, :] = old[name][0:frames, :]
+            for name in DIAGNOSTICS:
+                ds[name][0:frames] = old[name][0:frames]
+        self.n_frames = frames
         ds.sync()
 
     def write(self, frame: Frame) -> None:
@@ -233,7 +242,18 @@ def open_resume(final_path: Path, case: ResolvedCase, seed: int, scene: Scene) -
                 return None
     except (OSError, ValueError, KeyError, RuntimeError, AttributeError):
         return None
-    writer = TrajectoryWriter(final_path, case, seed, scene, resume_frames=frames)
+    # The finished frames are copied into a fresh partial file rather than appended to in place: an
+    # HDF5 file killed mid-write can read back fine yet fail on the next write ("HDF error").
+    stale = partial.with_name(partial.name + ".stale")
+    os.replace(partial, stale)
+    writer = TrajectoryWriter(final_path, case, seed, scene, keep_checkpoint=True)
+    try:
+        writer.copy_frames(stale, frames)
+    except (OSError, RuntimeError, IndexError, KeyError):
+        writer.abort()  # the old frames cannot be read back: nothing usable, the job starts afresh
+        return None
+    finally:
+        stale.unlink(missing_ok=True)
     writer.elapsed_before = float(state.get("wall_time", 0.0))
     return writer, state
 

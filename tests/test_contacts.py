@@ -65,6 +65,7 @@ def test_pressed_pair_settles_at_hertz_overlap():
 
 def random_contacts(rng, n=60):
     x = rng.uniform(-0.12, 0.12, (n, 3))
+    x[-5:] += 10.0 * np.arange(1, 6)[:, None]  # a few far away: they must move straight
     radius = 0.02 * rng.uniform(0.8, 1.2, n)
     return x, radius
 
@@ -133,3 +134,97 @@ def test_dense_pack_relaxes_without_blow_up():
     assert np.all(np.isfinite(ds["y"].values))
     assert float(ds["min_gap"].values[0]) <= -0.1 + 1e-9
     assert float(ds["min_gap"].values[-1]) > -0.02  # overlaps pushed out below 2% of d
+
+
+def brute_force_swept_pairs(x, v, radius, h, skin, samples=2001):
+    """Pairs whose distance on x + t v drops below r_i + r_j + skin for t in [0, h] (dense sampling,
+    plus the exact closest approach, so the brute force does not miss a grazing minimum)."""
+    n = len(x)
+    out = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            r, d = x[j] - x[i], v[j] - v[i]
+            dd = d @ d
+            t = np.clip(-(r @ d) / dd, 0, h) if dd > 0 else 0.0
+            times = np.append(np.linspace(0, h, samples), t)
+            dist = np.linalg.norm(r[None, :] + times[:, None] * d[None, :], axis=1).min()
+            if dist < radius[i] + radius[j] + skin:
+                out.append((i, j))
+    return out
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 150), speed=st.sampled_from([0.0, 1.0, 30.0]),
+       spread=st.sampled_from([0.3, 1.0, 50.0]))
+def test_swept_neighbour_list_equals_brute_force(seed, n, speed, spread):
+    """The swept (continuous) list catches pairs that pass through each other within the step."""
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-0.5, 0.5, (n, 3)) * np.array([1.0, spread, 1.0])
+    v = rng.normal(size=(n, 3)) * speed
+    radius = 0.02 * rng.uniform(0.3, 1.7, n)
+    h, skin = 0.005, 0.01
+    assert [tuple(p) for p in ck.swept_neighbour_pairs(x, v, radius, h, skin)] == \
+        brute_force_swept_pairs(x, v, radius, h, skin)
+    assert [tuple(p) for p in ck.swept_neighbour_pairs(x, v, radius, 0.0, skin)] == brute_force_pairs(x, radius, skin)
+
+
+def test_clusters_are_the_connected_components_of_the_active_pairs():
+    from segdrop.kernels import contact_clusters as cc
+
+    pairs = np.array([[0, 1], [1, 2], [3, 4], [5, 6], [2, 7]], np.int64)
+    active = np.array([True, True, True, False, True])
+    cluster = np.empty(8, np.int64)
+    assert cc.label_clusters(8, pairs, active, cluster) == 2
+    assert cluster.tolist() == [0, 0, 0, 1, 1, -1, -1, 0]
+
+
+def dense_scene(seed, n=120, overlap=0.05):
+    """Random overlapping pack in a small box with random held velocities (overdamped sub-step input)."""
+    rng = np.random.default_rng(seed)
+    eps = 0.04
+    x = rng.uniform(-0.12, 0.12, (n, 3))
+    x[-5:] += 10.0 * np.arange(1, 6)[:, None]  # a few far away: they must move straight
+    radius = 0.5 * eps * rng.uniform(0.8, 1.2, n)
+    held = rng.normal(size=(n, 3)) * 2.0
+    return x, held, radius, eps
+
+
+def one_contact_step(name, x, held, radius, eps, pairs, h, friction, safety):
+    from segdrop.kernels import contact_clusters as cc
+
+    n = len(x)
+    diameter = 2 * radius / eps
+    xs = x.copy()
+    spring, twist = np.zeros((len(pairs), 3)), np.zeros(len(pairs))
+    force, torque, omega = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+    spin = np.zeros((n, 3))
+    if name == "explicit":
+        ck.overdamped_substeps(xs, held, diameter, radius, spin, pairs, spring, twist, eps, 1e5, 0.25, friction,
+                               True, h, safety, 10**6, force, torque, omega)
+        most = total = None
+    else:
+        xs, most, total, _, _ = cc.clustered_substeps(x, held, diameter, radius, spin, pairs, spring, twist, eps, 1e5,
+                                                      0.25, friction, True, h, safety, 10**6, 0.1 * eps, force,
+                                                      torque, omega)
+    np.testing.assert_allclose(force.sum(axis=0), 0.0, atol=1e-9 * np.abs(force).max())  # momentum
+    return xs, most, total
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.3])
+def test_clustered_sub_steps_are_as_accurate_as_the_explicit_sub_stepper(friction):
+    """One fluid step of a dense overlapping pack (5% overlaps, random held velocities): against the
+    explicit sub-stepper at 20x smaller sub-steps, the clustered integrator errs no more than the
+    explicit one at the same safety; particles in no listed pair move exactly straight."""
+    x, held, radius, eps = dense_scene(4)
+    h = 0.002
+    pairs = ck.swept_neighbour_pairs(x, held, radius, h, 0.5 * eps)
+    fine, _, _ = one_contact_step("explicit", x, held, radius, eps, pairs, h, friction, 0.025)
+    explicit, _, _ = one_contact_step("explicit", x, held, radius, eps, pairs, h, friction, 0.5)
+    clustered, most, total = one_contact_step("clustered", x, held, radius, eps, pairs, h, friction, 0.5)
+    assert most > 0 and total > most  # several clusters, each with its own sub-steps
+    unlisted = ~np.isin(np.arange(len(x)), pairs)
+    assert unlisted.any()
+    np.testing.assert_array_equal(clustered[unlisted], x[unlisted] + h * held[unlisted])
+    err_explicit = np.abs(explicit - fine).max() / eps
+    err_clustered = np.abs(clustered - fine).max() / eps
+    assert err_clustered <= 1.5 * err_explicit + 1e-3

@@ -102,6 +102,84 @@ def neighbour_pairs(x, radius, skin):
     return pairs
 
 
+@jit
+def swept_neighbour_pairs(x, v, radius, h, skin):
+    """Pairs (P, 2) int64, i < j, sorted, whose distance comes below r_i + r_j + skin at some time in
+    [0, h] when every particle moves on x + t v (v (N, 3), any common frame: only differences count).
+
+    Continuous-collision broad phase by sweep and prune: each particle's swept box (its segment
+    grown by r + skin/2) is sorted by its lower end on the axis of largest spread; overlapping boxes
+    are then tested exactly (closest approach of the linear relative motion). Costs O(N log N + box
+    overlaps) — per pair, so fast particles do not widen everyone's search as a global reach would.
+    """
+    n = x.shape[0]
+    if n < 2:
+        return np.empty((0, 2), np.int64)
+    lo = np.empty((n, 3))
+    hi = np.empty((n, 3))
+    for i in range(n):
+        grow = radius[i] + 0.5 * skin
+        for k in range(3):
+            a = x[i, k]
+            b = x[i, k] + h * v[i, k]
+            lo[i, k] = min(a, b) - grow
+            hi[i, k] = max(a, b) + grow
+    axis = 0
+    widest = -1.0
+    for k in range(3):
+        spread = hi[:, k].max() - lo[:, k].min()
+        if spread > widest:
+            widest = spread
+            axis = k
+    order = np.argsort(lo[:, axis], kind="mergesort")
+    count = 0
+    capacity = 16 * n
+    out_i = np.empty(capacity, np.int64)
+    out_j = np.empty(capacity, np.int64)
+    for a in range(n):
+        i = order[a]
+        for b in range(a + 1, n):
+            j = order[b]
+            if lo[j, axis] > hi[i, axis]:
+                break
+            if (lo[j, 0] > hi[i, 0] or lo[i, 0] > hi[j, 0] or lo[j, 1] > hi[i, 1] or lo[i, 1] > hi[j, 1]
+                    or lo[j, 2] > hi[i, 2] or lo[i, 2] > hi[j, 2]):
+                continue
+            r0 = x[j, 0] - x[i, 0]
+            r1 = x[j, 1] - x[i, 1]
+            r2 = x[j, 2] - x[i, 2]
+            d0 = v[j, 0] - v[i, 0]
+            d1 = v[j, 1] - v[i, 1]
+            d2 = v[j, 2] - v[i, 2]
+            dd = d0 * d0 + d1 * d1 + d2 * d2
+            s = 0.0
+            if dd > 0.0:
+                s = min(max(-(r0 * d0 + r1 * d1 + r2 * d2) / dd, 0.0), h)
+            c0 = r0 + s * d0
+            c1 = r1 + s * d1
+            c2 = r2 + s * d2
+            reach = radius[i] + radius[j] + skin
+            if c0 * c0 + c1 * c1 + c2 * c2 < reach * reach:
+                if count == capacity:
+                    capacity *= 2
+                    grown_i = np.empty(capacity, np.int64)
+                    grown_j = np.empty(capacity, np.int64)
+                    grown_i[:count] = out_i[:count]
+                    grown_j[:count] = out_j[:count]
+                    out_i = grown_i
+                    out_j = grown_j
+                out_i[count] = min(i, j)
+                out_j[count] = max(i, j)
+                count += 1
+    pairs = np.empty((count, 2), np.int64)
+    pair_keys = out_i[:count] * n + out_j[:count]
+    pair_order = np.argsort(pair_keys, kind="mergesort")
+    for p in range(count):
+        pairs[p, 0] = out_i[pair_order[p]]
+        pairs[p, 1] = out_j[pair_order[p]]
+    return pairs
+
+
 @jit(inline="always")
 def _separation(x, i, j):
     """x_j − x_i (3 floats) and its length, for positions x (N, 3)."""
@@ -239,7 +317,7 @@ def contact_forces(x, v, omega, radius, mass, pairs, spring, twist, eps, elastic
 
 @jit
 def overdamped_substeps(x, held, diameter, radius, fluid_spin, pairs, spring, twist, eps, elasticity, poisson,
-                        friction, twisting, h, safety, max_substeps, force, torque, omega):
+                        friction, twisting, h, safety, max_substeps, force, torque, omega, deviation=None):
     """Advance x (N, 3) in place over h with v = held + F/d*, contact forces re-evaluated each sub-step.
 
     held: (N, 3) velocity with the fluid part frozen (u + gravity slip); fluid_spin: (N, 3) = ω/2.
@@ -247,9 +325,14 @@ def overdamped_substeps(x, held, diameter, radius, fluid_spin, pairs, spring, tw
     Ω = ω/2 + 3 M*/(ε d*³). The sub-step is the smaller of ``safety`` × the forward-Euler stability limit
     (Gershgorin bound over each particle's contacts) and, for every approaching listed pair, the time to close its gap plus 0.2% of d̄
     at the current approach speed (so touching pairs cannot jump deep into overlap).
+    ``deviation`` (N,), if given, receives each particle's largest distance from its held straight path
+    x0 + t·held over the step (what contact forces moved it aside).
     Returns (sub-steps taken, contacts at the end, max overlap / d̄ seen).
     """
     n = x.shape[0]
+    start = x.copy() if deviation is not None else x[:0]
+    if deviation is not None:
+        deviation[:] = 0.0
     active = np.zeros(n, np.bool_)
     for p in range(pairs.shape[0]):
         active[pairs[p, 0]] = True
@@ -304,6 +387,12 @@ def overdamped_substeps(x, held, diameter, radius, fluid_spin, pairs, spring, tw
         _advance_springs(x, v, omega, radius, pairs, spring, twist, friction, twisting, dt)
         elapsed += dt
         steps += 1
+        if deviation is not None:
+            for i in members:
+                e0 = x[i, 0] - start[i, 0] - elapsed * held[i, 0]
+                e1 = x[i, 1] - start[i, 1] - elapsed * held[i, 1]
+                e2 = x[i, 2] - start[i, 2] - elapsed * held[i, 2]
+                deviation[i] = max(deviation[i], math.sqrt(e0 * e0 + e1 * e1 + e2 * e2))
     # forces and spins at the final positions (the caller's slips for the next fluid evaluation)
     contacts, overlap, _ = contact_forces(x, v, omega, radius, mass, pairs, spring, twist, eps, elasticity,
                                           poisson, friction, twisting, 0.0, 0.0, force, torque)
