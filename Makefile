@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: run test test-slow bench stress figures clean install
+.PHONY: run test test-slow bench stress figures validation clean install
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -43,6 +43,10 @@ figures: $(STAMP)
 	done; \
 	$(BIN)/segdrop figures runs --thesis --out figures || exit $$?; \
 	echo "make figures: $$(( $$(date +%s) - start )) s wall"
+
+validation: $(STAMP)
+	@start=$$(date +%s); $(BIN)/segdrop validation --out . || exit $$?; \
+	echo "make validation: $$(( $$(date +%s) - start )) s wall"
 
 stress: $(STAMP)
 	mkdir -p bench

@@ -9,11 +9,12 @@ from .config import load_sweep  # noqa: E402
 from .cases import expand  # noqa: E402
 
 
-def simulate(case, seed: int = 0, numerics=None):
-    """Run one case and seed in memory; returns an ``xarray.Dataset`` laid out like the files."""
+def simulate(case, seed: int = 0, numerics=None, progress: bool = False):
+    """Run one case and seed in memory; returns an ``xarray.Dataset`` laid out like the files.
+    ``progress=True``: a progress bar (t* of t_end, ETA) on stderr."""
     from .runner import simulate as _simulate
 
-    return _simulate(case, seed, numerics)
+    return _simulate(case, seed, numerics, progress)
 
 
 __all__ = ["__version__", "load_sweep", "expand", "simulate"]

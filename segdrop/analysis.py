@@ -33,7 +33,7 @@ EFFECTIVE_DIAMETER = 1.25
 DERIVATIVE_WINDOW = 0.5
 DERIVATIVE_ORDER = 3
 SERIES = ("P", "y_ave", "v_ave", "v_ave_raw", "U_d", "U_d_raw", "U_d_ratio", "y_rms", "y_spread", "G")
-ANALYSIS_VERSION = 1
+ANALYSIS_VERSION = 2
 
 
 def droplet_centre(positions: np.ndarray, radius: float = EFFECTIVE_DIAMETER / 2, tol: float = 1e-12,
@@ -135,14 +135,12 @@ def reduce(trajectory: xr.Dataset, effective_diameter: float = EFFECTIVE_DIAMETE
         with np.errstate(invalid="ignore", divide="ignore"):
             series["G"].append((yg - y_ref[:, None]).mean(axis=1) / mean_all)
     groups = list(masks)
-    data = {name: (("time", "group"), np.stack(values, axis=1), {"long_name": LONG_NAMES[name], "units": "1"})
-            for name, values in series.items()}
-    data["x_c"] = (("time", "axis"), centres, {"long_name": "droplet centre (mean-shift)", "units": "1"})
-    data["N_droplet"] = ("time", n_in, {"long_name": "particles in the droplet", "units": "1"})
-    data["mean_settling_speed"] = ("group", [float(trajectory["settling_speed"].values[m].mean()) for m in masks.values()],
-                                   {"long_name": "mean isolated settling speed U_n* of the group (Table 1)", "units": "1"})
-    data["group_size"] = ("group", [int(m.sum()) for m in masks.values()], {"long_name": "particles in the group", "units": "1"})
-    out = xr.Dataset(data, coords={"time": t, "group": groups, "axis": ["x", "y", "z"]})
+    data = {name: (("time", "group"), np.stack(values, axis=1)) for name, values in series.items()}
+    data["x_c"] = (("time", "axis"), centres)
+    data["N_droplet"] = ("time", n_in)
+    data["mean_settling_speed"] = ("group", [float(trajectory["settling_speed"].values[m].mean()) for m in masks.values()])
+    data["group_size"] = ("group", [int(m.sum()) for m in masks.values()])
+    out = annotate(xr.Dataset(data, coords={"time": t, "group": groups, "axis": ["x", "y", "z"]}))
     out.attrs.update(effective_diameter=float(effective_diameter), derivative_window=DERIVATIVE_WINDOW,
                      derivative_order=DERIVATIVE_ORDER, analysis_version=ANALYSIS_VERSION)
     return out
@@ -152,6 +150,65 @@ def _eps(trajectory: xr.Dataset) -> float:
     import yaml
 
     return float(yaml.safe_load(trajectory.attrs["config"])["case"]["eps"])
+
+
+UNITS = {"P": "percent", "G": "1"}  # everything else: lengths in L, velocities in U (dimensionless "1")
+SCALES = {"y_ave": "L", "v_ave": "U", "v_ave_raw": "U", "U_d": "U", "U_d_raw": "U", "y_rms": "L", "y_spread": "L"}
+
+
+def series_attrs(name: str, suffix: str = "") -> dict[str, str]:
+    """CF attributes of a series (``suffix`` '', '_mean' or '_sem'): long_name, units, and the unit
+    scale (L: initial droplet diameter; U: isolated settling speed of the nominal particle)."""
+    what = {"": "", "_mean": ", mean over seeds", "_sem": ", standard error over seeds"}[suffix]
+    attrs = {"long_name": f"{LONG_NAMES[name]}{what}", "units": UNITS.get(name, "1")}
+    if name in SCALES:
+        attrs["unit_scale"] = SCALES[name]
+    return attrs
+
+
+OTHER_ATTRS = {
+    "x_c": {"long_name": "droplet centre (mean-shift)", "units": "1", "unit_scale": "L"},
+    "N_droplet": {"long_name": "particles in the droplet", "units": "1"},
+    "mean_settling_speed": {"long_name": "mean isolated settling speed U_n* of the group (Table 1)", "units": "1",
+                            "unit_scale": "U"},
+    "group_size": {"long_name": "particles in the group", "units": "1"},
+    "n_seeds": {"long_name": "seeds in the ensemble", "units": "1"},
+    "table1_U": {"long_name": "mean U_n* per bin (Table 1)", "units": "1", "unit_scale": "U"},
+    "table1_U_sem": {"long_name": "standard error of table1_U over seeds", "units": "1", "unit_scale": "U"},
+    "time": {"long_name": "time t*", "units": "1", "unit_scale": "L/U", "standard_name": "time"},
+    "seed": {"long_name": "random seed", "units": "1"},
+    "group": {"long_name": "particle group: all, or a kind / bin label"},
+    "case": {"long_name": "case id (hash of the resolved case)"},
+    "axis": {"long_name": "Cartesian axis (y: up, against gravity)"},
+    "N0": {"long_name": "number of particles", "units": "1"},
+    "eps": {"long_name": "eps = d_bar / L", "units": "1"},
+    "chi": {"long_name": "chi = rho_f / rho_bar", "units": "1"},
+    "Re_d": {"long_name": "droplet Reynolds number", "units": "1"},
+    "beta": {"long_name": "density contrast beta", "units": "1"},
+    "alpha": {"long_name": "size contrast alpha", "units": "1"},
+    "sigma": {"long_name": "std. dev. of the Gaussian rho* and d*", "units": "1"},
+    "bins": {"long_name": "bins by settling speed", "units": "1"},
+    "t_end": {"long_name": "end time of the runs", "units": "1", "unit_scale": "L/U"},
+    "population": {"long_name": "population kind"},
+    "buoyancy": {"long_name": "settling law"},
+    "dynamics": {"long_name": "particle dynamics"},
+    "interaction": {"long_name": "pair interaction"},
+    "oseen_velocity": {"long_name": "what convects each Oseenlet"},
+}
+
+
+def annotate(ds: xr.Dataset) -> xr.Dataset:
+    """Set CF long_name/units on every variable and coordinate that this module knows (in place)."""
+    for name in list(ds.variables):
+        base, suffix = name, ""
+        for candidate in ("_mean", "_sem"):
+            if name.endswith(candidate) and name[: -len(candidate)] in LONG_NAMES:
+                base, suffix = name[: -len(candidate)], candidate
+        if base in LONG_NAMES:
+            ds[name].attrs.update(series_attrs(base, suffix))
+        elif name in OTHER_ATTRS:
+            ds[name].attrs.update(OTHER_ATTRS[name])
+    return ds
 
 
 LONG_NAMES = {
@@ -178,10 +235,8 @@ def ensemble(per_seed: xr.Dataset) -> xr.Dataset:
         out[f"{name}_mean"] = values.mean("seed")
         with np.errstate(invalid="ignore", divide="ignore"):
             out[f"{name}_sem"] = values.std("seed", ddof=1) / np.sqrt(n)
-        out[f"{name}_mean"].attrs = {"long_name": f"{LONG_NAMES[name]}, mean over seeds", "units": "1"}
-        out[f"{name}_sem"].attrs = {"long_name": f"{LONG_NAMES[name]}, standard error over seeds", "units": "1"}
     out["n_seeds"] = count.isel(time=0, group=0, drop=True) if "time" in count.dims else count
-    return out
+    return annotate(out)
 
 
 THESIS_TABLE1 = {0.1: [0.701, 0.859, 0.958, 1.083, 1.305], 0.2: [0.459, 0.719, 0.907, 1.156, 1.654],
@@ -198,8 +253,7 @@ def table1(analysis: xr.Dataset) -> xr.Dataset:
     mean = values.mean("seed")
     with np.errstate(invalid="ignore", divide="ignore"):
         sem = values.std("seed", ddof=1) / np.sqrt(n)
-    return xr.Dataset({"table1_U": mean.assign_attrs(long_name="mean U_n* per bin (Table 1)", units="1"),
-                       "table1_U_sem": sem.assign_attrs(long_name="standard error of table1_U over seeds", units="1")})
+    return annotate(xr.Dataset({"table1_U": mean, "table1_U_sem": sem}))
 
 
 def table1_markdown(analysis: xr.Dataset) -> str:
@@ -222,3 +276,72 @@ def table1_markdown(analysis: xr.Dataset) -> str:
             diff = f"{value - ref:+.3f}" if ref is not None else "–"
             lines.append(f"| {sigma:g} | {b} | {value:.3f} | {sem:.3f} | {ref if ref is not None else '–'} | {diff} |")
     return "\n".join(lines)
+
+
+# ------------------------------------------------------------------ cloud shape (validation measures)
+
+LINK_FACTOR = 2.0  # particles closer than this × the initial mean spacing belong to one cloud
+BREAKUP_FRACTION = 0.1  # a secondary cloud holds at least this fraction of N0
+ASPECT_EVENT = 1.5
+TORUS_AXIS_FRACTION = 0.05  # torus: under 5% of the cloud within half its RMS radius of the axis
+TAIL_EVENT_P = 99.0  # tail onset: 1% of the particles have left the droplet
+
+
+def linked_clusters(x: np.ndarray, link: float) -> np.ndarray:
+    """Label (N,) of the connected groups of particles x (N, 3) closer than ``link`` (L units)."""
+    from .kernels.contact_clusters import label_clusters
+    from .kernels.contacts import neighbour_pairs
+
+    n = len(x)
+    pairs = neighbour_pairs(np.ascontiguousarray(x, dtype=float), np.zeros(n), link)
+    label = np.empty(n, np.int64)
+    label_clusters(n, pairs, np.ones(len(pairs), np.bool_), label)
+    singles = label < 0
+    label[singles] = label.max() + 1 + np.arange(singles.sum())  # isolated particles: their own group
+    return label
+
+
+def cloud_shape(positions: np.ndarray, link: float, min_size: int) -> dict[str, np.ndarray]:
+    """Shape of the main cloud per frame. positions (T, N, 3). The main cloud is the largest group of
+    particles linked at distance ``link``; for it: ``aspect`` = horizontal RMS extent / vertical RMS
+    extent (sqrt((var x + var z)/2) / sqrt(var y)); ``axis_fraction`` = share of its particles within
+    half its horizontal RMS radius of its vertical axis (uniform ball 0.146, disc 0.125, ring → 0);
+    ``clouds`` = number of linked groups holding at least ``min_size`` particles. Each (T,)."""
+    n_time = positions.shape[0]
+    aspect = np.empty(n_time)
+    axis_fraction = np.empty(n_time)
+    clouds = np.empty(n_time, np.int64)
+    for k in range(n_time):
+        label = linked_clusters(positions[k], link)
+        sizes = np.bincount(label)
+        clouds[k] = int(np.sum(sizes >= min_size))
+        core = positions[k][label == np.argmax(sizes)]
+        centre = core.mean(axis=0)
+        d = core - centre
+        horizontal = np.sqrt(0.5 * (np.var(d[:, 0]) + np.var(d[:, 2])))
+        vertical = np.sqrt(np.var(d[:, 1]))
+        aspect[k] = horizontal / vertical if vertical > 0 else np.inf
+        rho = np.hypot(d[:, 0], d[:, 2])
+        rho_rms = np.sqrt(np.mean(rho**2))
+        axis_fraction[k] = float(np.mean(rho < 0.5 * rho_rms)) if rho_rms > 0 else 1.0
+    return {"aspect": aspect, "axis_fraction": axis_fraction, "clouds": clouds}
+
+
+def initial_spacing(n0: int) -> float:
+    """Mean particle spacing (π/(6 N0))^(1/3) of N0 particles in the unit-diameter sphere, units of L."""
+    return float((np.pi / (6.0 * n0)) ** (1.0 / 3.0))
+
+
+def fall_events(trajectory: xr.Dataset) -> dict[str, float]:
+    """Distance fallen by the droplet centre, in initial radii R0 = L/2, when each event first happens
+    (NaN if it does not within the run): ``tail`` P < 99%; ``aspect`` the main cloud's aspect ≥ 1.5;
+    ``torus`` its axis fraction < 0.05; ``breakup`` two or more clouds of ≥ 10% of N0 each."""
+    positions = np.stack([trajectory[k].values for k in ("x", "y", "z")], axis=-1)
+    n0 = positions.shape[1]
+    centres, inside = droplet_centre(positions)
+    fallen = 2.0 * (centres[0, 1] - centres[:, 1])
+    shape = cloud_shape(positions, LINK_FACTOR * initial_spacing(n0), max(2, int(np.ceil(BREAKUP_FRACTION * n0))))
+    p = 100.0 * inside.mean(axis=1)
+    hits = {"tail": p < TAIL_EVENT_P, "aspect": shape["aspect"] >= ASPECT_EVENT,
+            "torus": shape["axis_fraction"] < TORUS_AXIS_FRACTION, "breakup": shape["clouds"] >= 2}
+    return {name: float(fallen[np.argmax(hit)]) if hit.any() else float("nan") for name, hit in hits.items()}

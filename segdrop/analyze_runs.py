@@ -17,12 +17,12 @@ import numpy as np
 import xarray as xr
 import yaml
 
-from .analysis import ANALYSIS_VERSION, EFFECTIVE_DIAMETER, ensemble, reduce, table1
+from .analysis import ANALYSIS_VERSION, EFFECTIVE_DIAMETER, annotate, ensemble, reduce, table1
 from .errors import StoreError
 from .store import finished_hash, read_trajectory
 
 CASE_COORDS = ("N0", "eps", "chi", "Re_d", "beta", "alpha", "sigma", "bins")
-CASE_LABELS = ("population", "buoyancy", "dynamics", "interaction")
+CASE_LABELS = ("population", "buoyancy", "dynamics", "interaction", "oseen_velocity")
 
 
 @dataclass
@@ -91,7 +91,7 @@ def analyze(runs_dir: Path, effective_diameter: float = EFFECTIVE_DIAMETER) -> t
                             data_vars="all", coords="minimal", compat="override", combine_attrs="drop")
         case = resolved["case"]
         coords = {name: case[name] for name in CASE_COORDS}
-        coords.update({name: case[name] for name in CASE_LABELS})
+        coords.update({name: case.get(name, "slip" if name == "oseen_velocity" else "") for name in CASE_LABELS})
         coords["t_end"] = resolved["numerics"]["t_end"]
         stacked = stacked.expand_dims(case=[case_id]).assign_coords({k: ("case", [v]) for k, v in coords.items()})
         per_case.append(stacked)
@@ -102,9 +102,21 @@ def analyze(runs_dir: Path, effective_diameter: float = EFFECTIVE_DIAMETER) -> t
     binned = table1(combined)
     if binned:
         combined = combined.merge(binned)
+    annotate(combined)  # concatenation drops variable attributes: set them once, from one table
     combined.attrs.update(effective_diameter=float(effective_diameter), analysis_version=ANALYSIS_VERSION,
                           title="segdrop analysis: droplet observables per case, seed, time and group")
     return combined, stats
+
+
+def case_label(analysis: xr.Dataset, case) -> str:
+    """'N0=300, Re_d=10, beta=0.5' from the case coordinates (zero contrasts left out)."""
+    sel = analysis.sel(case=case) if "case" in analysis.dims else analysis
+    parts = [f"{k}={float(sel[k]):g}" for k in ("N0", "Re_d", "beta", "alpha", "sigma") if k in sel.coords
+             and (k in ("N0", "Re_d") or float(sel[k]) > 0)]
+    for k in ("interaction", "oseen_velocity", "dynamics"):
+        if k in sel.coords and str(sel[k].values) not in ("oseen", "slip", "auto", ""):
+            parts.append(str(sel[k].values))
+    return ", ".join(parts)
 
 
 def write_analysis(ds: xr.Dataset, path: Path) -> Path:

@@ -256,19 +256,6 @@ def bench_accuracy(seeds: int = 5, t_end: float = 10.0, short: float = 0.5, quic
             "noise_floor_rms": noise, "rows": rows}
 
 
-def pair_sum_seconds(case: Case, seed: int = 0, repeats: int = 5) -> float:
-    """Median wall time of one production pair-sum evaluation (`dynamics.FluidVelocity`) of a case's
-    initial cloud; a direct sum costs the same for any configuration of the same N."""
-    from .dynamics import FluidVelocity, PairSum, gravity_slip
-    from .integrate import build_scene
-
-    scene = build_scene(ResolvedCase(case, Numerics(), ()), seed)
-    fluid = FluidVelocity(PairSum(scene.hydrodynamics, 0.0))
-    slip = gravity_slip(scene.population.settling_speed)
-    fluid(scene.positions, slip)
-    return _median_time(lambda: fluid.pair_sum(scene.positions, slip, convection=fluid.convection), repeats)
-
-
 def ensemble_difference(reference: list, runs: list) -> dict:
     """|ensemble-mean difference| / seed-to-seed std of the reference for P, y_rms, G_light
     (reduced datasets, `analysis.reduce`): RMS over t* (``*_rms``) and max over t*."""
@@ -299,13 +286,12 @@ CONTACT_SETTINGS = (
 
 def bench_contacts(seeds: int = 5, t_end: float = 10.0, n0_list=(300, 1000)) -> dict:
     """Contact integrators on the thesis-parameter case (ε = 0.04, Re_d = 10, β = 0.5): wall time,
-    pair-sum time (evaluations × one evaluation), their ratio, max overlap, and the ensemble statistics
+    time inside the pair sums (measured in the run), their ratio, max overlap, and the ensemble statistics
     of each setting against the explicit sub-stepper at 4× smaller substep_safety."""
     from .analysis import reduce
 
     rows = []
     for n0 in n0_list:
-        one_sum = pair_sum_seconds(Case(**{**THESIS_CASE, "N0": n0}))
         reference = None
         for label, contact in CONTACT_SETTINGS:
             if n0 > 300 and contact["integrator"] == "explicit":
@@ -314,8 +300,9 @@ def bench_contacts(seeds: int = 5, t_end: float = 10.0, n0_list=(300, 1000)) -> 
             reduced = [reduce(ds) for ds, _ in runs]
             wall = statistics.median(w for _, w in runs)
             evals = statistics.median(int(ds["kernel_evaluations"].values[-1]) for ds, _ in runs)
+            pair_sums = statistics.median(float(ds.attrs["pair_sum_time"]) for ds, _ in runs)
             row = {"n0": n0, "setting": label, "wall_s": wall, "kernel_evaluations": evals,
-                   "pair_sum_s": evals * one_sum, "ratio_to_pair_sums": wall / (evals * one_sum),
+                   "pair_sum_s": pair_sums, "ratio_to_pair_sums": wall / pair_sums,
                    "max_overlap_dbar": max(float(ds["max_overlap"].max()) for ds, _ in runs),
                    "substeps_per_contact_step": statistics.median(
                        float(ds["substeps"].sum() / max(ds["contact_steps"].sum(), 1)) for ds, _ in runs)}
@@ -330,7 +317,7 @@ def bench_contacts(seeds: int = 5, t_end: float = 10.0, n0_list=(300, 1000)) -> 
 
 def contacts_table(result: dict) -> str:
     lines = [f"Thesis parameters (ε = 0.04, Re_d = 10, β = 0.5), t* = {result['t_end']:g}, {result['seeds']} seeds, "
-             f"{result['machine']}. Pair sums = kernel evaluations × one evaluation's wall time. (b) = |ensemble-mean "
+             f"{result['machine']}. Pair sums = wall time inside the pair sums of the run. (b) = |ensemble-mean "
              "difference| / seed std against the explicit reference, RMS over t* (max in brackets); two statistically "
              f"identical settings give about {result['noise_floor_rms']:.2f}.", "",
              "| N0 | contact integrator | wall s (median) | pair sums s | wall / pair sums | sub-steps per contact step "
@@ -346,15 +333,9 @@ def contacts_table(result: dict) -> str:
 
 def machine_description() -> str:
     """CPU model and core count, for benchmark tables."""
-    model = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{model}, {os.cpu_count()} cores"
+    from .store import software_versions
+
+    return f"{software_versions()['cpu_model']}, {os.cpu_count()} cores"
 
 
 def accuracy_table(result: dict) -> str:

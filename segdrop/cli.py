@@ -20,7 +20,22 @@ from .errors import ConfigError, SegdropError
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 app = typer.Typer(add_completion=False, pretty_exceptions_show_locals=False, no_args_is_help=True,
+                  rich_markup_mode=None, context_settings={"help_option_names": ["-h", "--help"]},
                   help="segdrop: Oseen-dynamics simulations of falling suspension droplets.")
+
+
+def _version(value: bool):
+    if value:
+        from . import __version__
+
+        typer.echo(f"segdrop {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", "-V", callback=_version, is_eager=True,
+                                       help="print the version and exit")):
+    """segdrop: Oseen-dynamics simulations of falling suspension droplets."""
 
 
 def _fail(message: str, code: int = EXIT_BAD_INPUT):
@@ -42,36 +57,51 @@ def validate(file: Path = typer.Argument(..., help="sweep YAML file")):
 
 @app.command()
 def plan(file: Path = typer.Argument(..., help="sweep YAML file"),
-         runs_dir: Path = typer.Option(Path("runs"), "--runs-dir", help="runs directory")):
-    """List every case x seed with its id and done/pending/failed state."""
-    from .runner import job_states
+         runs_dir: Path = typer.Option(Path("runs"), "--runs-dir", help="runs directory"),
+         estimate: bool = typer.Option(True, "--estimate/--no-estimate",
+                                       help="estimate each job's wall time (a quick kernel calibration)")):
+    """List every case x seed with its id, state, estimated cost and parameters; say whether `run` needs --force."""
+    from .estimate import human, job_seconds
+    from .runner import JOB_STATES, job_states, sweep_change
 
     try:
         sweep = load_sweep(file)
         states = job_states(sweep, runs_dir)
+        change = sweep_change(sweep, runs_dir)
     except SegdropError as exc:
         _fail(str(exc))
-    typer.echo(f"{'job':<24} {'state':<8} parameters")
+    costs = {}
+    typer.echo(f"{'job':<24} {'state':<18} {'est. wall':>10}  parameters")
     for state in states:
-        typer.echo(f"{state.job.key:<24} {state.status:<8} {state.job.case.label}")
-    counts = {s: sum(1 for x in states if x.status == s) for s in ("done", "pending", "partial", "failed")}
+        if estimate and state.job.case.case_id not in costs:
+            costs[state.job.case.case_id] = job_seconds(state.job.case)
+        cost = human(costs[state.job.case.case_id]) if estimate else "-"
+        typer.echo(f"{state.job.key:<24} {state.label:<18} {cost:>10}  {state.job.case.label}")
+    counts = {s: sum(1 for x in states if x.status == s) for s in JOB_STATES}
     typer.echo(" ".join(f"{k}={v}" for k, v in counts.items()))
+    if estimate:
+        left = sum(costs[s.job.case.case_id] for s in states if s.status not in ("done", "running"))
+        typer.echo(f"estimated wall for the jobs left: {human(left)} on one process "
+                   "(from a kernel calibration on this machine; `run` spreads jobs over the cores)")
+    if change is not None:
+        typer.echo(f"note: `segdrop run` will refuse this sweep without --force: its runs folder holds a different "
+                   f"definition ({change})")
 
 
 @app.command()
 def run(file: Path = typer.Argument(..., help="sweep YAML file"),
         runs_dir: Path = typer.Option(Path("runs"), "--runs-dir", help="runs directory"),
-        jobs_n: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="parallel jobs (default: cores)"),
+        jobs_n: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, metavar="N", help="parallel jobs (default: cores)"),
         force: bool = typer.Option(False, "--force", help="accept a changed sweep in an existing folder"),
         rerun_failed: bool = typer.Option(False, "--rerun-failed", help="run failed jobs again"),
         executor: str = typer.Option("local", "--executor", help="local (process pool) or dask"),
         scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask: address of an existing scheduler"),
         cluster: Optional[str] = typer.Option(None, "--cluster", help="dask: 'slurm' to start a dask-jobqueue SLURMCluster"),
-        slurm_queue: Optional[str] = typer.Option(None, "--slurm-queue"),
-        slurm_cores: int = typer.Option(2, "--slurm-cores", min=1),
-        slurm_memory: str = typer.Option("4GB", "--slurm-memory"),
-        slurm_walltime: str = typer.Option("02:00:00", "--slurm-walltime"),
-        slurm_jobs: int = typer.Option(1, "--slurm-jobs", min=1, help="SLURM jobs (each one Dask worker)")):
+        slurm_queue: Optional[str] = typer.Option(None, "--slurm-queue", help="slurm: partition (queue) for the worker jobs"),
+        slurm_cores: int = typer.Option(2, "--slurm-cores", min=1, metavar="N", help="slurm: cores per worker job"),
+        slurm_memory: str = typer.Option("4GB", "--slurm-memory", help="slurm: memory per worker job, e.g. 4GB"),
+        slurm_walltime: str = typer.Option("02:00:00", "--slurm-walltime", help="slurm: wall-time limit per worker job, HH:MM:SS"),
+        slurm_jobs: int = typer.Option(1, "--slurm-jobs", min=1, metavar="N", help="slurm: SLURM jobs (each one Dask worker)")):
     """Run every job of a sweep that is not finished; write NetCDF trajectories."""
     from .runner import run_sweep, sweep_dir
 
@@ -94,11 +124,16 @@ def run(file: Path = typer.Argument(..., help="sweep YAML file"),
         typer.echo("interrupted: finished jobs are kept; run again to resume", err=True)
         raise typer.Exit(EXIT_INTERRUPTED)
     root = sweep_dir(runs_dir, sweep)
-    typer.echo(f"{len(summary.done)} job(s) run, {len(summary.skipped)} already done or skipped, "
-               f"{len(summary.failed)} failed, {summary.wall_time:.1f} s -> {root}")
-    if summary.failed:
+    head, *hints = summary.lines()
+    typer.echo(f"{head}, {summary.wall_time:.1f} s -> {root}")
+    for line in hints:
+        typer.echo(line)
+    for state in summary.running:
+        typer.echo(f"{state.job.key:<24} running ({state.error})")
+    failures = summary.failed + [(s, f"{s.error} (earlier run)") for s in summary.failed_before]
+    if failures:
         typer.echo(f"{'failed job':<24} error", err=True)
-        for state, message in summary.failed:
+        for state, message in failures:
             typer.echo(f"{state.job.key:<24} {message}", err=True)
         raise typer.Exit(EXIT_FAILED)
 
@@ -106,7 +141,7 @@ def run(file: Path = typer.Argument(..., help="sweep YAML file"),
 @app.command("run-case")
 def run_case(file: Path = typer.Argument(..., help="sweep YAML file"),
              index: int = typer.Option(..., "--index", min=0, help="job index in `segdrop plan` order (SLURM_ARRAY_TASK_ID)"),
-             runs_dir: Path = typer.Option(Path("runs"), "--runs-dir")):
+             runs_dir: Path = typer.Option(Path("runs"), "--runs-dir", help="runs directory")):
     """Run one job of a sweep by its index (skipped if finished): the entry point of export-slurm scripts."""
     from .cases import jobs as sweep_jobs
     from .runner import execute_job, job_path, write_sweep_records
@@ -137,12 +172,12 @@ def run_case(file: Path = typer.Argument(..., help="sweep YAML file"),
 
 @app.command("export-slurm")
 def export_slurm(file: Path = typer.Argument(..., help="sweep YAML file"),
-                 runs_dir: Path = typer.Option(Path("runs"), "--runs-dir"),
+                 runs_dir: Path = typer.Option(Path("runs"), "--runs-dir", help="runs directory the tasks write to"),
                  output: Optional[Path] = typer.Option(None, "-o", "--output", help="script path (default: stdout)"),
-                 partition: Optional[str] = typer.Option(None, "--partition"),
-                 time_limit: str = typer.Option("02:00:00", "--time"),
-                 cpus: int = typer.Option(2, "--cpus", min=1),
-                 memory: str = typer.Option("4G", "--mem")):
+                 partition: Optional[str] = typer.Option(None, "--partition", help="SLURM partition (#SBATCH --partition)"),
+                 time_limit: str = typer.Option("02:00:00", "--time", help="wall-time limit per task, HH:MM:SS"),
+                 cpus: int = typer.Option(2, "--cpus", min=1, metavar="N", help="cores per task (Numba threads)"),
+                 memory: str = typer.Option("4G", "--mem", help="memory per task, e.g. 4G")):
     """Write a SLURM job-array script with one task per job (`segdrop run-case ... --index k`)."""
     from .cases import jobs as sweep_jobs
     from .cluster import slurm_script
@@ -163,7 +198,7 @@ def export_slurm(file: Path = typer.Argument(..., help="sweep YAML file"),
 @app.command()
 def status(runs_dir: Path = typer.Argument(Path("runs"), help="runs directory or one sweep folder in it")):
     """Show done/pending/failed jobs of every sweep folder in RUNS_DIR."""
-    from .runner import job_status, read_sweep_record
+    from .runner import JOB_STATES, job_status, read_sweep_record
 
     runs_dir = Path(runs_dir)
     if not runs_dir.is_dir():
@@ -177,7 +212,7 @@ def status(runs_dir: Path = typer.Argument(Path("runs"), help="runs directory or
             record = read_sweep_record(folder)
         except SegdropError as exc:
             _fail(str(exc))
-        counts = {"done": 0, "pending": 0, "partial": 0, "failed": 0}
+        counts = {state: 0 for state in JOB_STATES}
         for case_id, resolved in record["cases"].items():
             digest = hashlib.sha256(canonical_json(resolved).encode()).hexdigest()
             for seed in record["seeds"]:
@@ -186,6 +221,8 @@ def status(runs_dir: Path = typer.Argument(Path("runs"), help="runs directory or
                 if state == "failed":
                     any_failed = True
                     typer.echo(f"  failed {case_id}/seed-{seed}: {error}")
+                elif state == "running":
+                    typer.echo(f"  running {case_id}/seed-{seed} ({error})")
         typer.echo(f"{folder.name}: " + " ".join(f"{k}={v}" for k, v in counts.items()))
     raise typer.Exit(EXIT_FAILED if any_failed else EXIT_OK)
 
@@ -197,7 +234,7 @@ def analyze(runs_dir: Path = typer.Argument(..., help="a sweep folder (or a runs
             output: Optional[Path] = typer.Option(None, "--output", "-o", help="default: RUNS_DIR/analysis.nc")):
     """Reduce finished trajectories to P, y_ave, v_ave, U_d, y_rms, y_spread, G and Table 1; write analysis.nc."""
     from .analysis import table1_markdown
-    from .analyze_runs import analyze as run_analysis, write_analysis
+    from .analyze_runs import analyze as run_analysis, case_label, write_analysis
 
     if not Path(runs_dir).is_dir():
         _fail(f"runs_dir: {runs_dir} is not a directory")
@@ -207,11 +244,12 @@ def analyze(runs_dir: Path = typer.Argument(..., help="a sweep folder (or a runs
     except SegdropError as exc:
         _fail(str(exc))
     typer.echo(f"{stats.cases} case(s): {stats.reduced} trajectory(ies) reduced, {stats.cached} from cache -> {path}")
-    typer.echo(f"{'case':<14} {'n_seeds':>7} {'t_end':>6}  P at t_end per group (mean over seeds)")
+    typer.echo(f"{'case':<14} {'parameters':<34} {'n_seeds':>7} {'t_end':>6}  P at t_end per group (mean over seeds)")
     for case in ds["case"].values:
         final = ds["P_mean"].sel(case=case).dropna("time", how="all").isel(time=-1)
         groups = " ".join(f"{g}={float(v):.1f}%" for g, v in zip(ds["group"].values, final.values) if not np.isnan(v))
-        typer.echo(f"{case:<14} {int(ds['n_seeds'].sel(case=case)):>7} {float(ds['t_end'].sel(case=case)):>6g}  {groups}")
+        typer.echo(f"{case:<14} {case_label(ds, case):<34} {int(ds['n_seeds'].sel(case=case)):>7} "
+                   f"{float(ds['t_end'].sel(case=case)):>6g}  {groups}")
     table = table1_markdown(ds)
     if table:
         typer.echo("\nTable 1 (mean U_n* per bin):\n" + table)
@@ -275,8 +313,8 @@ def bench_kernel_cmd(sizes: str = typer.Option("300,3000,10000", help="comma-sep
 
 
 @bench_app.command("accuracy")
-def bench_accuracy_cmd(seeds: int = typer.Option(5, min=2, max=100),
-                       t_end: float = typer.Option(10.0, "--t-end", min=0.1, max=100.0),
+def bench_accuracy_cmd(seeds: int = typer.Option(5, min=2, max=100, help="seeds per setting"),
+                       t_end: float = typer.Option(10.0, "--t-end", min=0.1, max=100.0, help="end time t*"),
                        quick: bool = typer.Option(False, "--quick", help="only the first three settings"),
                        n0: int = typer.Option(300, "--n0", min=2, max=20000, help="particles (300: the thesis case)"),
                        out: Path = typer.Option(Path("bench"), "--out", help="folder for accuracy.md/.json and pareto.png")):
@@ -315,7 +353,7 @@ def bench_contacts_cmd(seeds: int = typer.Option(5, min=2, max=100, help="seeds 
 
 @bench_app.command("scaling")
 def bench_scaling_cmd(sizes: str = typer.Option("300,1000,3000,10000,20000", help="comma-separated N"),
-                      out: Path = typer.Option(Path("bench"), "--out")):
+                      out: Path = typer.Option(Path("bench"), "--out", help="folder for scaling.md and scaling.png")):
     """Seconds per kernel evaluation and per unit t* against N, with the fitted log-log slope."""
     from .bench import bench_scaling, scaling_table
     from .figures import scaling_plot
@@ -326,6 +364,61 @@ def bench_scaling_cmd(sizes: str = typer.Option("300,1000,3000,10000,20000", hel
     out.mkdir(parents=True, exist_ok=True)
     (out / "scaling.md").write_text(table + "\n")
     scaling_plot(result, out / "scaling.png")
+
+
+@app.command()
+def export(run_file: Path = typer.Argument(..., help="a trajectory file seed-<k>.nc"),
+           fmt: str = typer.Option("xyz", "--format", "-f", help="xyz (extended XYZ: OVITO, ASE) or vtu (ParaView; alias vtk)"),
+           frames: str = typer.Option("all", "--frames", help="'all', 'start:stop[:step]' or comma-separated frame indices"),
+           out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default: beside RUN_FILE, <stem>-<format>/)")):
+    """Write a trajectory's particles (size, density, kind, velocity, droplet membership) for ParaView or OVITO."""
+    from .export import FORMAT_ALIASES, export as write_export
+
+    if not run_file.is_file():
+        _fail(f"run_file: {run_file} does not exist")
+    name = FORMAT_ALIASES.get(fmt, fmt)
+    try:
+        written = write_export(run_file, fmt, out or run_file.with_name(f"{run_file.stem}-{name}"), frames)
+    except SegdropError as exc:
+        _fail(str(exc))
+    typer.echo(f"{len(written)} file(s) -> {written[0].parent}" + (f" (ParaView: open {written[-1].name})"
+                                                                     if name == "vtu" else ""))
+
+
+@app.command()
+def movie(run_file: Path = typer.Argument(..., help="a trajectory file seed-<k>.nc"),
+          out: Optional[Path] = typer.Option(None, "--out", "-o", help="droplet.mp4 or droplet.gif (default: <stem>.mp4 beside RUN_FILE)"),
+          fps: int = typer.Option(12, "--fps", min=1, max=120, help="frames per second"),
+          frames: str = typer.Option("all", "--frames", help="'all', 'start:stop[:step]' or comma-separated frame indices"),
+          width: float = typer.Option(3.0, "--width", min=0.1, max=1000.0, help="view width in L around the droplet")):
+    """Render the droplet in its co-moving frame (side and top views) to an MP4 (or GIF without ffmpeg)."""
+    from .export import Snapshot, parse_frames
+    from .figures import droplet_movie
+    from .store import read_trajectory
+
+    if not run_file.is_file():
+        _fail(f"run_file: {run_file} does not exist")
+    target = out or run_file.with_suffix(".mp4")
+    if target.suffix.lower() not in (".mp4", ".gif"):
+        _fail(f"--out: must end in .mp4 or .gif, got {target.name!r}")
+    try:
+        snap = Snapshot(read_trajectory(run_file))
+        indices = parse_frames(frames, len(snap.time))
+    except (SegdropError, OSError, ValueError) as exc:
+        _fail(str(exc))
+    path, note = droplet_movie(snap, target, fps=fps, frames=indices, progress=sys.stderr.isatty(), width_L=width)
+    if note:
+        typer.echo(note, err=True)
+    typer.echo(f"movie -> {path}")
+
+
+@app.command()
+def validation(out: Path = typer.Option(Path("."), "--out", help="folder that receives docs/validation.md and validation/*.png"),
+               smoke: bool = typer.Option(False, "--smoke", help="tiny sizes (seconds): what CI runs")):
+    """Validate against physics that does not depend on the thesis; write docs/validation.md with plots."""
+    from .validation import run_validation
+
+    typer.echo(f"wrote {run_validation(out, smoke=smoke)}")
 
 
 @app.command()

@@ -37,8 +37,8 @@ def _dask_job(job, path: str) -> str:
 
     try:
         execute_job(job, Path(path))
-    except JobLocked:
-        return "locked"
+    except JobLocked as exc:
+        return f"locked {exc.pid or ''}".strip()
     return "done"
 
 
@@ -78,7 +78,12 @@ def run_on_dask(todo, summary, progress, client) -> None:
         state = futures[future]
         try:
             outcome = future.result()
-            (summary.skipped if outcome == "locked" else summary.done).append(state)
+            if outcome.startswith("locked"):
+                pid = outcome.split()[1] if len(outcome.split()) > 1 else None
+                state.status, state.error = "running", f"pid {pid}" if pid else "another process"
+                summary.running.append(state)
+            else:
+                summary.done.append(state)
             progress.job_done(state.job.key, True)
         except Exception as exc:  # a failing case is reported; the others go on
             message = str(exc).splitlines()[0] if isinstance(exc, SegdropError) else f"{exc.__class__.__name__}: {exc}"

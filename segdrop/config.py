@@ -160,6 +160,9 @@ class Numerics(_Model):
     anderson_depth: int = Field(8, ge=1, le=50)
     st_threshold: float = Field(1e-3, gt=0, lt=1, description="dynamics auto: overdamped when St below this")
     oseen_skip_tol: float = Field(1e-6, ge=0, lt=1, description="use the Stokes kernel when every pair's Oseen exponent is below this (0: never)")
+    fluid_step: Optional[float] = Field(
+        None, gt=0, le=100, description="thesis reproduction only (not physics): coarse fluid step; the fluid velocity "
+        "used during each fluid step is the one of the configuration one fluid step earlier (zero during the first)")
 
     @model_validator(mode="after")
     def _frames(self):
@@ -177,6 +180,12 @@ class Numerics(_Model):
             raise ValueError("output_every: give output_every or output_times")
         elif self.t_end / self.output_every > 1_000_000:
             raise ValueError("output_every: more than 1e6 frames; choose a larger spacing")
+        return self
+
+    @model_validator(mode="after")
+    def _fluid_step(self):
+        if self.fluid_step is not None and self.integrator == "dp45":
+            raise ValueError("fluid_step: the coarse-fluid-step reproduction uses fixed steps (integrator rk4/heun/euler)")
         return self
 
     def frame_times(self) -> np.ndarray:
@@ -278,6 +287,11 @@ def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = Non
         raise ConfigError(f"{source}: YAML nesting too deep") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: a sweep file must be a mapping with at least 'name', got {type(data).__name__}")
+    duplicate = _first_duplicate_key(node)
+    if duplicate is not None:
+        path, first, second = duplicate
+        raise ConfigError(one_line(f"{source}:{second}: {path}: duplicate key (first given on line {first}; "
+                                   "YAML would silently keep the last)"))
     try:
         sweep = Sweep.model_validate(data)
     except ValidationError as exc:
@@ -297,6 +311,33 @@ def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = Non
     except ConfigError as exc:
         raise ConfigError(one_line(f"{source}{_line_of(node, ('sweep',))}: {exc}")) from None
     return sweep
+
+
+def _first_duplicate_key(node, path: str = "", seen_nodes: set | None = None) -> tuple[str, int, int] | None:
+    """(dotted key path, first line, repeated line) of the first key given twice in one mapping.
+    Aliased nodes are visited once (a recursive alias cannot loop)."""
+    seen_nodes = set() if seen_nodes is None else seen_nodes
+    if id(node) in seen_nodes:
+        return None
+    seen_nodes.add(id(node))
+    if isinstance(node, yaml.MappingNode):
+        seen: dict[str, int] = {}
+        for key_node, value_node in node.value:
+            key = str(getattr(key_node, "value", ""))
+            full = f"{path}.{key}" if path else key
+            line = key_node.start_mark.line + 1
+            if key in seen:
+                return full, seen[key], line
+            seen[key] = line
+            found = _first_duplicate_key(value_node, full, seen_nodes)
+            if found:
+                return found
+    elif isinstance(node, yaml.SequenceNode):
+        for index, item in enumerate(node.value):
+            found = _first_duplicate_key(item, f"{path}.{index}", seen_nodes)
+            if found:
+                return found
+    return None
 
 
 def resolve_initial(case: Case, base_dir: Path) -> Case:

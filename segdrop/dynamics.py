@@ -29,6 +29,7 @@ warm-started from the last converged c, judged by the residual ‖c − s − U(
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,12 +75,20 @@ class PairSum:
         self.oseen_skip_tol = oseen_skip_tol
         self.evaluations = 0
         self.stokes_skips = 0
+        self.seconds = 0.0  # wall time spent in pair sums (cost accounting)
 
     def __call__(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None,
                  convection: np.ndarray | None = None) -> np.ndarray:
         """u (N, 3) at the particles x (N, 3) induced by slips (N, 3); ``convection`` (N, 3) is the
         velocity that convects each Oseenlet (required for the particle variant, ignored otherwise)."""
         self.evaluations += 1
+        started = time.perf_counter()
+        try:
+            return self._evaluate(x, slip, out, convection)
+        finally:
+            self.seconds += time.perf_counter() - started
+
+    def _evaluate(self, x, slip, out, convection):
         convected = self.convected_workspace is not None
         if convected and convection is None:
             raise ValueError("the particle-convected pair sum needs the convection velocities")

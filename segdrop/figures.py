@@ -10,9 +10,15 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from .analyze_runs import case_label
+
 GROUP_COLOURS = {"all": "black", "light": "tab:blue", "small": "tab:blue", "light_small": "tab:blue",
                  "heavy": "tab:red", "large": "tab:red", "heavy_large": "tab:red"}
-PANELS = (("P_mean", "P  [% in droplet]"), ("v_ave_mean", "v_ave*"), ("y_rms_mean", "y_rms*"), ("G_mean", "G"))
+PANELS = (("P_mean", "P [%]"), ("v_ave_mean", "v_ave [U]"), ("y_rms_mean", "y_rms [L]"), ("G_mean", "G"))
+SUMMARY_CAPTION = ("P: % of the group within the 1.25 L droplet; v_ave: mean fall velocity; y_rms: vertical spread; "
+                   "G (mixing index, eq. 4.4) = mean height of the group above the droplet front / the same for all "
+                   "particles (1: mixed, > 1: the group sits higher). Lines: mean over seeds; bands: ±1 standard "
+                   "error of that mean. t* in L/U.")
 
 
 def _pyplot():
@@ -22,13 +28,6 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def case_label(analysis: xr.Dataset, case) -> str:
-    sel = analysis.sel(case=case) if "case" in analysis.dims else analysis
-    parts = [f"{k}={float(sel[k]):g}" for k in ("N0", "Re_d", "beta", "alpha", "sigma") if k in sel.coords
-             and (k in ("N0", "Re_d") or float(sel[k]) > 0)]
-    return ", ".join(parts)
 
 
 def summary_figure(analysis: xr.Dataset, path: Path) -> Path:
@@ -58,9 +57,14 @@ def summary_figure(analysis: xr.Dataset, path: Path) -> Path:
             if col == 0:
                 ax.set_title(f"{case_label(analysis, case)}  ({n_seeds} seed{'s' if n_seeds > 1 else ''})", loc="left",
                              fontsize=9)
-            if row == 0 and col == len(PANELS) - 1:
-                ax.legend(fontsize=8)
-    fig.tight_layout()
+    handles, labels = {}, []
+    for ax in axes.ravel():
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, handle)
+    fig.tight_layout(rect=(0, 0.06 if len(cases) < 3 else 0.03, 1, 0.94 if len(cases) < 3 else 0.97))
+    fig.legend(list(handles.values()), list(handles), loc="upper center", ncol=max(1, len(handles)), fontsize=9,
+               title="group", title_fontsize=9)
+    fig.text(0.01, 0.005, SUMMARY_CAPTION, fontsize=8, va="bottom", wrap=True)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -408,3 +412,129 @@ def build_thesis_figures(runs_root: Path, out: Path) -> tuple[list[Path], list[s
     path.write_text(findings_markdown(uniform, beta, alpha, contrast))
     written.append(path)
     return written, missing
+
+
+# ---------------------------------------------------------------------------------- validation
+
+VARIANT_STYLE = {"slip": ("tab:blue", "-"), "particle": ("tab:red", "--")}
+
+
+def validation_law_plot(law: dict, path: Path) -> Path:
+    """V(Re_d) of the frozen cloud for both variants, with the derived slopes and the drop law."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    slopes = {r["variant"]: r for r in law["slopes"]}
+    for variant, (grid, speeds) in law["curves"].items():
+        colour, style = VARIANT_STYLE[variant]
+        ax.plot(grid, speeds, "o", color=colour, label=f"{variant}: measured (seed mean)")
+        slope = slopes[variant]["derived"][0]
+        ax.plot(grid, speeds[0] + slope * grid, style, color=colour, label=f"{variant}: derived slope {slope:.3g}")
+    u_d = law["curves"]["slip"][1][0] - 1.0
+    ax.plot(law["curves"]["slip"][0], law["curves"]["slip"][1][0] - 5 / 32 * u_d * law["curves"]["slip"][0], ":",
+            color="k", label="drop: −(5/32) U_d Re_d")
+    ax.set_xlabel("Re_d")
+    ax.set_ylabel("mean initial fall speed V / U")
+    ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def validation_shape_plot(rows: list[dict], key: str, path: Path, title: str) -> Path:
+    """Leaked fraction and main-cloud aspect against distance fallen (R₀), one line per row (seed mean)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    cmap = plt.get_cmap("viridis")
+    for k, row in enumerate(rows):
+        shapes = row["shapes"]
+        fallen = np.mean([s["fallen"] for s in shapes], axis=0)
+        leaked = np.mean([100.0 - s["P"] for s in shapes], axis=0)
+        aspect = np.mean([s["aspect"] for s in shapes], axis=0)
+        colour, style = VARIANT_STYLE.get(row.get("variant"), (cmap(k / max(1, len(rows) - 1)), "-"))
+        if "variant" in row:
+            colour = cmap(k // 2 / max(1, (len(rows) - 1) // 2))
+        label = str(row[key]) + (f" {row['variant']}" if "variant" in row else "")
+        axes[0].plot(fallen, leaked, style, color=colour, label=label)
+        axes[1].plot(fallen, aspect, style, color=colour, label=label)
+    axes[0].set_ylabel("leaked: 100 − P (%)")
+    axes[1].set_ylabel("main cloud aspect (horizontal / vertical RMS)")
+    axes[1].axhline(1.5, color="grey", lw=0.5)
+    for ax in axes:
+        ax.set_xlabel("distance fallen / R₀")
+    axes[1].legend(fontsize=7)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+# ------------------------------------------------------------------------------------- movies
+
+MOVIE_COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink",
+                "tab:gray", "tab:olive", "tab:cyan")
+
+
+def droplet_movie(snap, out: Path, fps: int = 12, frames=None, progress: bool = True,
+                  width_L: float = 3.0) -> tuple[Path, str | None]:
+    """Render a trajectory (`export.Snapshot`) as a movie: side view (x, y) and top view (x, z) in the
+    droplet's co-moving frame, particles drawn at their size and coloured by kind/bin, t* and P in
+    the corner. ``out``: .mp4 (needs imageio-ffmpeg) or .gif. Without ffmpeg an .mp4 request is
+    written as .gif instead; the returned note says so. Returns (path written, note or None)."""
+    import imageio.v2 as imageio
+
+    out = Path(out)
+    note = None
+    if out.suffix.lower() == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            out = out.with_suffix(".gif")
+            note = f"no ffmpeg (pip install imageio-ffmpeg) -> wrote a GIF instead: {out}"
+    elif out.suffix.lower() != ".gif":
+        raise ValueError(f"movie: the output must end in .mp4 or .gif, got {out.name!r}")
+    plt = _pyplot()
+    indices = np.arange(len(snap.time)) if frames is None else frames
+    fig, (side, top) = plt.subplots(1, 2, figsize=(9, 4.8), dpi=100)
+    half = 0.5 * width_L
+    # marker area in points² for a diameter in L: axis width in points / axis width in L
+    points_per_L = fig.get_size_inches()[0] * 72 * 0.42 / width_L
+    sizes = (snap.diameter * points_per_L) ** 2
+    colours = np.array([MOVIE_COLOURS[k % len(MOVIE_COLOURS)] for k in snap.kind])
+    legend = [plt.Line2D([], [], ls="", marker="o", color=MOVIE_COLOURS[k % len(MOVIE_COLOURS)], label=label)
+              for k, label in enumerate(snap.kind_labels)] if len(snap.kind_labels) > 1 else []
+    tmp = out.with_name(out.name + ".tmp" + out.suffix)
+    timing = {"duration": 1000.0 / fps, "loop": 0} if out.suffix == ".gif" else {"fps": fps, "macro_block_size": 1}
+    writer = imageio.get_writer(tmp, **timing)
+    bar = None
+    if progress:
+        from rich.progress import Progress as RichProgress
+
+        bar = RichProgress(transient=True)
+        task = bar.add_task(f"rendering {out.name}", total=len(indices))
+        bar.start()
+    try:
+        for k in indices:
+            rel = snap.positions[k] - snap.centres[k]
+            for ax, (a, b), title in ((side, (0, 1), "side view (x, y)"), (top, (0, 2), "top view (x, z)")):
+                ax.clear()
+                ax.scatter(rel[:, a], rel[:, b], s=sizes, c=colours, linewidths=0, alpha=0.8)
+                circle = plt.Circle((0, 0), 0.625, fill=False, color="grey", lw=0.6, ls="--")
+                ax.add_patch(circle)
+                ax.set_xlim(-half, half)
+                ax.set_ylim(-half, half)
+                ax.set_aspect("equal")
+                ax.set_title(title, fontsize=9)
+                ax.set_xlabel("x − x_c [L]")
+                ax.set_ylabel(("y − y_c" if b == 1 else "z − z_c") + " [L]")
+            side.text(0.02, 0.97, f"t* = {snap.time[k]:.2f}\nP = {snap.P[k]:.0f}%", transform=side.transAxes,
+                      va="top", fontsize=9, family="monospace", bbox=dict(facecolor="white", alpha=0.8, lw=0))
+            if legend:
+                top.legend(handles=legend, loc="upper right", fontsize=8)
+            fig.canvas.draw()
+            image = np.asarray(fig.canvas.buffer_rgba())[..., :3]
+            writer.append_data(image)
+            if bar is not None:
+                bar.advance(task)
+    finally:
+        writer.close()
+        plt.close(fig)
+        if bar is not None:
+            bar.stop()
+    tmp.replace(out)
+    return out, note

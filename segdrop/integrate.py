@@ -267,6 +267,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         counters.steps = int(resume["steps"])
         counters.rejected = int(resume["rejected"])
         pair_sum.evaluations = int(resume["evaluations"])
+        pair_sum.seconds = float(resume.get("pair_sum_time", 0.0))
         contact.pairs = np.asarray(resume["pairs"], dtype=np.int64).reshape(-1, 2)
         contact.spring = np.array(resume["spring"], dtype=float).reshape(-1, 3)
         contact.twist = np.array(resume["twist"], dtype=float).reshape(-1)
@@ -297,19 +298,25 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         counters.max_overlap = 0.0
         state = {"frame_index": np.int64(emitted[0]), "t": np.float64(t), "x": x.copy(), "v": v.copy(),
                  "steps": np.int64(counters.steps), "rejected": np.int64(counters.rejected),
-                 "evaluations": np.int64(pair_sum.evaluations), "pairs": contact.pairs.copy(),
+                 "evaluations": np.int64(pair_sum.evaluations), "pair_sum_time": np.float64(pair_sum.seconds),
+                 "pairs": contact.pairs.copy(),
                  "spring": contact.spring.copy(), "twist": contact.twist.copy(), "omega": contact.omega.copy()}
         state.update({k: np.array(v_, copy=True) for k, v_ in (extra or {}).items()})
         state.update(fluid.state())
         emitted[0] += 1
         on_frame(Frame(t=float(t), x=x.copy(), v=v.copy(), diagnostics=diagnostics, state=state))
 
-    if scene.dynamics == "overdamped":
+    if scene.numerics.fluid_step is not None:
+        if scene.dynamics != "overdamped":
+            raise SegdropError("numerics.fluid_step: the coarse-fluid-step reproduction exists for overdamped dynamics only")
+        _run_lagged_fluid(scene, fluid, contact, counters, times, emit, resume)
+    elif scene.dynamics == "overdamped":
         _run_overdamped(scene, fluid, contact, counters, times, emit, resume)
     else:
         _run_inertial(scene, fluid, contact, counters, times, emit, resume)
     return {"wall_time": time.perf_counter() - started, "steps": counters.steps,
-            "kernel_evaluations": pair_sum.evaluations, "rejected_steps": counters.rejected}
+            "kernel_evaluations": pair_sum.evaluations, "rejected_steps": counters.rejected,
+            "pair_sum_time": pair_sum.seconds}
 
 
 def _check_finite(x: np.ndarray, t: float):
@@ -399,6 +406,67 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
                 counters.steps += 1
             _check_finite(x, t)
         emit(t, x, v, {"h": h})
+
+
+def _run_lagged_fluid(scene: Scene, fluid: FluidVelocity, contact: ContactState, counters: _Counters,
+                      times: np.ndarray, emit, resume=None):
+    """Thesis-reproduction hypothesis (``numerics.fluid_step`` = Δt_f; not physics): the thesis's
+    multiple-time-step algorithm with a coarse fluid step, particles released with the fluid at rest.
+    During fluid step k (t ∈ [kΔt_f, (k+1)Δt_f)) every particle feels the fluid velocity of the
+    configuration at the start of step k − 1 (zero during the first step), held; the particles
+    themselves move on the fine steps ``dt`` with v = u_held + slip and contact sub-steps (fluid
+    rotation is not lagged: no spin). Overdamped only."""
+    gravity = gravity_slip(scene.population.settling_speed)
+    diameter = scene.population.diameter[:, None]
+    numerics = scene.numerics
+    interval = numerics.fluid_step
+    no_spin = np.zeros_like(gravity)
+    if resume is None:
+        x = np.array(scene.positions, dtype=float)
+        t = 0.0
+        if contact.refresh(x):
+            contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
+        slip = gravity + contact.force / diameter
+        u_held = np.zeros_like(x)  # released into a quiescent liquid
+        u_next = fluid(x, slip).copy()  # what the first fluid step computes, felt from the second on
+        boundary = interval
+        v = u_held + slip
+        frame = 0
+        if times[0] <= 0.0:
+            emit(0.0, x, v, {"u_held": u_held, "u_next": u_next, "boundary": boundary})
+            frame = 1
+    else:
+        x, v, t = np.array(resume["x"]), np.array(resume["v"]), float(resume["t"])
+        u_held, u_next = np.array(resume["u_held"]), np.array(resume["u_next"])
+        boundary = float(resume["boundary"])
+        frame = int(resume["frame_index"]) + 1
+    for t_next in times[frame:]:
+        while t < t_next - 1e-12 * max(1.0, abs(t_next)):
+            if t >= boundary - 1e-12 * max(1.0, boundary):  # a new fluid step: the lagged field takes over
+                slip = gravity + contact.force / diameter
+                u_held, u_next = u_next, fluid(x, slip).copy()
+                boundary += interval
+            end = min(t_next, boundary)
+            n_sub = max(1, math.ceil((end - t) / numerics.dt - 1e-9))
+            step = (end - t) / n_sub
+            held = u_held + gravity
+            if contact.refresh(x, v, step):
+                contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
+                spring, twist = contact.spring.copy(), contact.twist.copy()
+                x, n_steps, worst = contact.substeps(x, held, no_spin, step, spring, twist, t)
+                contact.spring, contact.twist = spring, twist
+                counters.substeps += n_steps
+                counters.contact_steps += 1
+                counters.max_overlap = max(counters.max_overlap, worst)
+            else:
+                contact.force[:] = 0.0
+                x = x + step * held
+            v = u_held + gravity + contact.force / diameter
+            t = end if n_sub == 1 else t + step
+            counters.steps += 1
+            _check_finite(x, t)
+        t = t_next
+        emit(t, x, v, {"u_held": u_held, "u_next": u_next, "boundary": boundary})
 
 
 def _rk_step(velocity, x, v0, h, c, a, b, b_low, fsal):

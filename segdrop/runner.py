@@ -63,15 +63,25 @@ def sweep_record(sweep: Sweep, cases: list[ResolvedCase]) -> str:
 class JobState:
     job: Job
     path: Path
-    status: str  # done | pending | failed | partial
-    error: str | None = None
+    status: str  # done | pending | failed | partial | running
+    error: str | None = None  # failure message, or "pid N" for a running job
+
+    @property
+    def label(self) -> str:
+        return f"running ({self.error})" if self.status == "running" else self.status
+
+
+JOB_STATES = ("done", "running", "partial", "pending", "failed")
 
 
 def job_status(path: Path, digest: str) -> tuple[str, str | None]:
-    """(done | failed | partial | pending, failure message) of the job whose output is path and
-    whose resolved config hashes to digest."""
+    """(state, detail) of the job whose output is path and whose resolved config hashes to digest:
+    done; running ("pid N": a live process holds its lock); failed (the message); partial (an
+    interrupted run that the next `run` resumes); pending."""
     if finished_hash(path) == digest:
         return "done", None
+    if (pid := lock_owner(lock_path(path))) is not None:
+        return "running", f"pid {pid}"
     if (error := read_failure(path)) is not None:
         return "failed", error
     if partial_path(path).exists():
@@ -88,13 +98,37 @@ def job_states(sweep: Sweep, runs_dir: Path) -> list[JobState]:
     return states
 
 
+def sweep_change(sweep: Sweep, runs_dir: Path) -> str | None:
+    """What differs between the sweep and the definition recorded in its runs folder (None: same or
+    nothing recorded), e.g. "seeds [0, 1] -> [0, 1, 2]; 2 case(s) added"."""
+    record_path = sweep_dir(runs_dir, sweep) / "sweep.yaml"
+    if not record_path.is_file():
+        return None
+    new_text = sweep_record(sweep, expand(sweep))
+    if record_path.read_text() == new_text:
+        return None
+    try:
+        old = yaml.safe_load(record_path.read_text()) or {}
+    except yaml.YAMLError:
+        return "the recorded sweep.yaml is unreadable"
+    new = yaml.safe_load(new_text)
+    changes = []
+    if old.get("seeds") != new["seeds"]:
+        changes.append(f"seeds {old.get('seeds')} -> {new['seeds']}")
+    old_cases, new_cases = set(old.get("cases") or {}), set(new["cases"])
+    if new_cases - old_cases:
+        changes.append(f"{len(new_cases - old_cases)} case(s) added")
+    if old_cases - new_cases:
+        changes.append(f"{len(old_cases - new_cases)} case(s) no longer in the sweep")
+    return "; ".join(changes) or "the recorded definition differs"
+
+
 def check_sweep_dir(sweep: Sweep, runs_dir: Path, force: bool) -> None:
     """Refuse a runs folder that holds a different sweep definition, unless force."""
-    record_path = sweep_dir(runs_dir, sweep) / "sweep.yaml"
-    if record_path.is_file() and not force:
-        if record_path.read_text() != sweep_record(sweep, expand(sweep)):
-            raise ConfigError(f"{record_path.parent}: holds a different configuration of sweep {sweep.name!r}; "
-                              "use --force to accept the new one (finished identical cases are kept)")
+    change = sweep_change(sweep, runs_dir)
+    if change is not None and not force:
+        raise ConfigError(f"{sweep_dir(runs_dir, sweep)}: holds a different configuration of sweep {sweep.name!r} "
+                          f"({change}); use --force to accept the new one (finished identical cases are kept)")
 
 
 def write_sweep_records(sweep: Sweep, runs_dir: Path) -> None:
@@ -122,6 +156,31 @@ def _atomic_write(path: Path, text: str) -> None:
 class JobLocked(SegdropError):
     """Another live segdrop process is running this job."""
 
+    def __init__(self, message: str, pid: int | None = None):
+        super().__init__(message)
+        self.pid = pid
+
+
+def lock_path(final_path: Path) -> Path:
+    return Path(final_path).with_name(Path(final_path).stem + ".lock")
+
+
+def lock_owner(path: Path) -> int | None:
+    """pid of the live process (not this one) that holds the lock file, or None."""
+    try:
+        pid = int(Path(path).read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+    if pid == os.getpid():
+        return None
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return None
+    except PermissionError:
+        return pid
+    return pid
+
 
 class JobLock:
     """``seed-<k>.lock`` created with O_EXCL holding the owner's pid: one runner per job at a time.
@@ -131,7 +190,7 @@ class JobLock:
     """
 
     def __init__(self, final_path: Path):
-        self.path = Path(final_path).with_name(Path(final_path).stem + ".lock")
+        self.path = lock_path(final_path)
         self.held = False
 
     def __enter__(self):
@@ -139,8 +198,9 @@ class JobLock:
             try:
                 fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
             except FileExistsError:
-                if self._owner_alive():
-                    raise JobLocked(f"{self.path.parent.name}/{self.path.stem}: running in another process") from None
+                if (pid := lock_owner(self.path)) is not None:
+                    raise JobLocked(f"{self.path.parent.name}/{self.path.stem}: running in another process (pid {pid})",
+                                    pid) from None
                 self.path.unlink(missing_ok=True)
                 continue
             with os.fdopen(fd, "w") as handle:
@@ -149,29 +209,17 @@ class JobLock:
             return self
         raise JobLocked(f"{self.path}: could not take the lock")
 
-    def _owner_alive(self) -> bool:
-        try:
-            pid = int(self.path.read_text().split()[0])
-        except (OSError, ValueError, IndexError):
-            return False
-        if pid == os.getpid():
-            return False
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return False
-        except PermissionError:
-            return True
-        return True
-
     def __exit__(self, *exc):
         if self.held:
             self.path.unlink(missing_ok=True)
         return False
 
 
-def execute_job(job: Job, path: Path, on_progress: Callable[[str, float], None] | None = None) -> Path:
-    """Run one (case, seed) and write its trajectory atomically. Failure → marker file, re-raised."""
+def execute_job(job: Job, path: Path, on_progress: Callable[..., None] | None = None) -> Path:
+    """Run one (case, seed) and write its trajectory atomically. Failure → marker file, re-raised.
+
+    ``on_progress(key, t, note=None)`` is called after every frame (t*), and once with a note when
+    the job resumes an interrupted run."""
     with JobLock(path):
         return _execute_locked(job, path, on_progress)
 
@@ -185,6 +233,8 @@ def _execute_locked(job: Job, path: Path, on_progress) -> Path:
         scene = build_scene(job.case, job.seed)
         resumed = open_resume(path, job.case, job.seed, scene)
         writer, state = resumed if resumed is not None else (TrajectoryWriter(path, job.case, job.seed, scene), None)
+        if state is not None and on_progress is not None:
+            on_progress(job.key, float(state["t"]), f"resumed from t* = {float(state['t']):.4g}")
         started = time.perf_counter()
 
         def sink(frame: Frame):
@@ -211,15 +261,28 @@ def _execute_locked(job: Job, path: Path, on_progress) -> Path:
         raise
 
 
-def simulate(case: ResolvedCase | Case, seed: int = 0, numerics: Numerics | None = None):
-    """Run one case and seed in memory → xarray.Dataset with the trajectory-file layout."""
+def simulate(case: ResolvedCase | Case, seed: int = 0, numerics: Numerics | None = None, progress: bool = False):
+    """Run one case and seed in memory → xarray.Dataset with the trajectory-file layout.
+
+    ``progress=True`` shows a rich progress bar (t* of t_end, elapsed, ETA) on stderr."""
     if isinstance(case, Case):
         case = ResolvedCase(case=case, numerics=numerics or Numerics(), swept=())
     elif numerics is not None:
         case = ResolvedCase(case=case.case, numerics=numerics, swept=case.swept)
     scene = build_scene(case, seed)
     frames: list[Frame] = []
-    totals = integrate(scene, frames.append)
+    bar = Progress({f"seed {seed}": case.numerics.t_end}, force_bar=True) if progress else None
+
+    def sink(frame: Frame) -> None:
+        frames.append(frame)
+        if bar is not None:
+            bar.update(f"seed {seed}", frame.t)
+
+    try:
+        totals = integrate(scene, sink)
+    finally:
+        if bar is not None:
+            bar.close()
     return dataset_from_frames(frames, case, seed, scene, totals)
 
 
@@ -233,9 +296,9 @@ def _worker_init(threads: int) -> None:
 
 
 def _worker_run(job: Job, path: str, queue) -> str:
-    def progress(key, t):
+    def progress(key, t, note=None):
         if queue is not None:
-            queue.put((key, t))
+            queue.put((key, t, note))
 
     execute_job(job, Path(path), progress)
     return path
@@ -243,46 +306,106 @@ def _worker_run(job: Job, path: str, queue) -> str:
 
 @dataclass
 class RunSummary:
-    done: list[JobState] = field(default_factory=list)
-    skipped: list[JobState] = field(default_factory=list)
-    failed: list[tuple[JobState, str]] = field(default_factory=list)
+    """Every job lands in exactly one list."""
+
+    done: list[JobState] = field(default_factory=list)  # run now
+    finished_before: list[JobState] = field(default_factory=list)  # already done
+    running: list[JobState] = field(default_factory=list)  # held by another live process
+    failed: list[tuple[JobState, str]] = field(default_factory=list)  # failed now
+    failed_before: list[JobState] = field(default_factory=list)  # failed earlier, not rerun
     wall_time: float = 0.0
+
+    def lines(self) -> list[str]:
+        """The one-line account of a run, and hints."""
+        parts = [f"{len(self.done)} job(s) run", f"{len(self.finished_before)} already done"]
+        if self.running:
+            pids = sorted({s.error for s in self.running if s.error})
+            parts.append(f"{len(self.running)} running in another process ({', '.join(pids)})")
+        parts.append(f"{len(self.failed)} failed")
+        if self.failed_before:
+            parts.append(f"{len(self.failed_before)} failed earlier and not rerun")
+        out = [", ".join(parts)]
+        if self.failed_before:
+            out.append("hint: `segdrop run --rerun-failed` runs the failed jobs again")
+        return out
+
+    @property
+    def skipped(self) -> list[JobState]:
+        return self.finished_before + self.running + self.failed_before
+
+    def locked(self, state: JobState, error: JobLocked) -> None:
+        state.status, state.error = "running", f"pid {error.pid}" if error.pid else "another process"
+        self.running.append(state)
 
 
 class Progress:
-    """Rich progress bar on a TTY; plain periodic log lines otherwise."""
+    """Progress of a sweep: on a TTY a rich bar per running job (% of its t_end, ETA) under an overall
+    bar (jobs, counting running jobs by their fraction done); otherwise a log line every 10 s with
+    the same numbers. Notes (e.g. "resumed from t* = …") are printed as they come."""
 
-    def __init__(self, total: int, stream=None):
-        self.total = total
+    def __init__(self, t_ends: dict[str, float], stream=None, force_bar: bool = False):
+        self.t_ends = dict(t_ends)
+        self.total = len(self.t_ends)
         self.finished = 0
         self.stream = stream or sys.stderr
         self.running: dict[str, float] = {}
         self.started = time.monotonic()
         self.last_log = 0.0
         self.bar = None
-        if self.stream.isatty() and total:
-            from rich.progress import BarColumn, Progress as RichProgress, TextColumn, TimeRemainingColumn
+        self.tasks: dict[str, int] = {}
+        if (force_bar or getattr(self.stream, "isatty", lambda: False)()) and self.total:
+            from rich.console import Console
+            from rich.progress import (BarColumn, Progress as RichProgress, TaskProgressColumn, TextColumn,
+                                       TimeElapsedColumn, TimeRemainingColumn)
 
-            self.bar = RichProgress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total} jobs"),
-                                    TimeRemainingColumn(), transient=False)
-            self.task = self.bar.add_task("running", total=total)
+            self.bar = RichProgress(TextColumn("{task.description:<28}"), BarColumn(), TaskProgressColumn(),
+                                    TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                                    console=Console(file=self.stream), transient=False)
+            self.overall = (self.bar.add_task(f"sweep ({self.total} jobs)", total=float(self.total))
+                            if self.total > 1 else None)
             self.bar.start()
 
-    def update(self, key: str, t: float) -> None:
+    def fraction(self) -> float:
+        """Jobs done, counting each running job by its fraction of t_end."""
+        return self.finished + sum(min(1.0, t / self.t_ends.get(k, 1.0)) for k, t in self.running.items())
+
+    def update(self, key: str, t: float, note: str | None = None) -> None:
         self.running[key] = t
+        if note:
+            self._print(f"{key}: {note}")
         now = time.monotonic()
-        text = ", ".join(f"{k} t*={v:.2f}" for k, v in list(self.running.items())[:3])
+        t_end = self.t_ends.get(key, 1.0)
         if self.bar is not None:
-            self.bar.update(self.task, description=text[:80])
+            if key not in self.tasks:
+                self.tasks[key] = self.bar.add_task(key, total=t_end)
+            self.bar.update(self.tasks[key], completed=min(t, t_end))
+            if self.overall is not None:
+                self.bar.update(self.overall, completed=self.fraction())
         elif now - self.last_log > 10.0:
             self.last_log = now
-            print(f"[{now - self.started:7.1f}s] {self.finished}/{self.total} jobs done; running: {text}", file=self.stream)
+            done = self.fraction()
+            elapsed = now - self.started
+            eta = f", ETA {elapsed * (self.total - done) / done:.0f} s" if done > 0 else ""
+            jobs = ", ".join(f"{k} {100 * v / self.t_ends.get(k, 1.0):.0f}%" for k, v in list(self.running.items())[:3])
+            print(f"[{elapsed:7.1f}s] {100 * done / max(self.total, 1):.0f}% of {self.total} jobs{eta}; running: {jobs}",
+                  file=self.stream)
+
+    def _print(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.console.print(text)
+        else:
+            print(text, file=self.stream)
 
     def job_done(self, key: str, ok: bool) -> None:
         self.running.pop(key, None)
         self.finished += 1
         if self.bar is not None:
-            self.bar.update(self.task, completed=self.finished)
+            if key in self.tasks:
+                self.bar.remove_task(self.tasks.pop(key))
+            if self.overall is not None:
+                self.bar.update(self.overall, completed=self.fraction())
+            if not ok:
+                self.bar.console.print(f"{key} FAILED")
         else:
             state = "done" if ok else "FAILED"
             print(f"[{time.monotonic() - self.started:7.1f}s] {self.finished}/{self.total} {key} {state}", file=self.stream)
@@ -303,10 +426,12 @@ def run_sweep(sweep: Sweep, runs_dir: Path, n_jobs: int | None = None, force: bo
     summary = RunSummary()
     todo: list[JobState] = []
     for state in job_states(sweep, runs_dir):
-        if state.status == "done" or (state.status == "failed" and not rerun_failed):
-            summary.skipped.append(state)
-            if state.status == "failed":
-                summary.failed.append((state, state.error or "failed"))
+        if state.status == "done":
+            summary.finished_before.append(state)
+        elif state.status == "running":
+            summary.running.append(state)
+        elif state.status == "failed" and not rerun_failed:
+            summary.failed_before.append(state)
         else:
             todo.append(state)
     cores = cpu_count()
@@ -317,7 +442,7 @@ def run_sweep(sweep: Sweep, runs_dir: Path, n_jobs: int | None = None, force: bo
         from .cluster import make_client
 
         client = make_client(workers, threads, scheduler, cluster, slurm)
-    progress = Progress(len(todo), stream)
+    progress = Progress({s.job.key: s.job.case.numerics.t_end for s in todo}, stream)
     try:
         if client is not None:
             from .cluster import run_on_dask
@@ -352,8 +477,8 @@ def _run_one_here(state: JobState, summary: RunSummary, progress: Progress) -> N
         execute_job(state.job, state.path, progress.update)
         summary.done.append(state)
         progress.job_done(state.job.key, True)
-    except JobLocked:
-        summary.skipped.append(state)
+    except JobLocked as exc:
+        summary.locked(state, exc)
         progress.job_done(state.job.key, True)
     except Exception as exc:  # one failing case never stops the others
         message = str(exc).splitlines()[0] if isinstance(exc, SegdropError) else _short_traceback(exc)
@@ -379,16 +504,15 @@ def _run_pool(todo: list[JobState], workers: int, threads: int, summary: RunSumm
             while pending:
                 finished, pending = cf.wait(pending, timeout=0.5, return_when=cf.FIRST_COMPLETED)
                 while not queue.empty():
-                    key, t = queue.get_nowait()
-                    progress.update(key, t)
+                    progress.update(*queue.get_nowait())
                 for future in finished:
                     state = futures[future]
                     try:
                         future.result()
                         summary.done.append(state)
                         progress.job_done(state.job.key, True)
-                    except JobLocked:
-                        summary.skipped.append(state)
+                    except JobLocked as exc:
+                        summary.locked(state, exc)
                         progress.job_done(state.job.key, True)
                     except Exception as exc:
                         message = str(exc).splitlines()[0] if isinstance(exc, SegdropError) else _short_traceback(exc)

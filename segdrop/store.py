@@ -15,7 +15,8 @@ droplet diameter L, velocities in units of U, time in L/U)::
     (particle)        diameter (d*), density (ρ*), settling_speed (U_n*), kind (int32, flag_values/flag_meanings)
     (time)            steps, rejected_steps, kernel_evaluations, solver_iterations, solver_residual, min_gap
     global attrs      Conventions, title, source, history, segdrop_version, git_commit, config (resolved
-                      YAML), config_hash, case_id, seed, dynamics, derived parameters, wall_time, complete
+                      YAML), config_hash, case_id, seed, dynamics, derived parameters, wall_time, pair_sum_time (seconds in
+                      pair sums, whole run), complete
 """
 from __future__ import annotations
 
@@ -79,6 +80,33 @@ def git_commit() -> str:
         return "unknown"
 
 
+@functools.lru_cache(maxsize=1)
+def software_versions() -> dict[str, str]:
+    """Versions of everything that can change the bits of a result, and the CPU model (the fast-math
+    kernels vectorise differently per instruction set)."""
+    import platform
+    import sys
+
+    import llvmlite
+    import numba
+    import numpy
+
+    versions = {"version_python": platform.python_version(), "version_numpy": numpy.__version__,
+                "version_numba": numba.__version__, "version_llvmlite": llvmlite.__version__,
+                "version_netcdf4": netCDF4.__version__, "version_segdrop": __version__}
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    versions["cpu_model"] = model
+    versions["python_implementation"] = f"{platform.python_implementation()} {sys.version.split()[0]}"
+    return versions
+
+
 def resolved_config(case: ResolvedCase, seed: int) -> dict[str, Any]:
     return {**case.resolved, "seed": int(seed)}
 
@@ -103,6 +131,7 @@ def global_attrs(case: ResolvedCase, seed: int, scene: Scene) -> dict[str, Any]:
         "history": f"{_dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds')} created by segdrop {__version__}",
         "segdrop_version": __version__,
         "git_commit": git_commit(),
+        **software_versions(),
         "config": config_yaml(resolved_config(case, seed)),
         "config_hash": config_hash(case),
         "case_id": case.case_id,
@@ -203,6 +232,7 @@ class TrajectoryWriter:
 
     def finalize(self, totals: dict[str, float]) -> Path:
         self.ds.setncattr("wall_time", float(totals["wall_time"]) + self.elapsed_before)
+        self.ds.setncattr("pair_sum_time", float(totals.get("pair_sum_time", 0.0)))
         self.ds.setncattr("complete", 1)
         self.ds.close()
         os.replace(self.partial_path, self.final_path)
@@ -288,7 +318,7 @@ def dataset_from_frames(frames: list[Frame], case: ResolvedCase, seed: int, scen
                            {"long_name": long_name, "units": "1"})
     coords = {"time": ("time", times, TIME_ATTRS), "particle": ("particle", np.arange(n, dtype=np.int32), PARTICLE_ATTRS)}
     attrs = global_attrs(case, seed, scene)
-    attrs.update(complete=1, wall_time=float(totals["wall_time"]))
+    attrs.update(complete=1, wall_time=float(totals["wall_time"]), pair_sum_time=float(totals.get("pair_sum_time", 0.0)))
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
 

@@ -160,3 +160,40 @@ def test_table1_mean_and_sem(rng):
     out = table1(ds)
     np.testing.assert_allclose(out["table1_U"].values, values.mean(axis=1))
     np.testing.assert_allclose(out["table1_U_sem"].values, values.std(axis=1, ddof=1) / 2)
+
+
+def test_cloud_shape_of_synthetic_ball_disc_ring_and_two_clouds(rng):
+    from segdrop.analysis import cloud_shape
+
+    n = 2000
+    ball = rng.normal(size=(n, 3))
+    ball *= (rng.uniform(size=(n, 1)) ** (1 / 3)) * 0.5 / np.linalg.norm(ball, axis=1, keepdims=True)
+    flat = ball * np.array([1.0, 0.5, 1.0])  # squashed vertically by 2: aspect 2
+    angle = rng.uniform(0, 2 * np.pi, n)
+    ring = np.stack([0.5 * np.cos(angle), 0.02 * rng.normal(size=n), 0.5 * np.sin(angle)], axis=1)
+    ring[:, [0, 2]] += 0.02 * rng.normal(size=(n, 2))
+    two = np.concatenate([ball[: n // 2], ball[n // 2:] + np.array([3.0, 0.0, 0.0])])
+    shape = cloud_shape(np.stack([ball, flat, ring, two]), link=0.2, min_size=200)
+    np.testing.assert_allclose(shape["aspect"][:2], [1.0, 2.0], rtol=0.06)
+    assert abs(shape["axis_fraction"][0] - 0.146) < 0.025  # uniform ball: 1 - 0.9^1.5
+    assert shape["axis_fraction"][2] < 0.01  # ring: the axis is empty
+    assert shape["clouds"].tolist() == [1, 1, 1, 2]
+
+
+def test_fall_events_of_a_rigid_falling_ball_that_then_splits(rng):
+    """A ball translating rigidly: no tail, no flattening, no torus; then split in two: break-up at the
+    distance fallen when the halves separate (initial radii)."""
+    from segdrop.analysis import fall_events
+
+    n = 400
+    ball = rng.normal(size=(n, 3))
+    ball *= (rng.uniform(size=(n, 1)) ** (1 / 3)) * 0.5 / np.linalg.norm(ball, axis=1, keepdims=True)
+    t = np.arange(6.0)
+    frames = np.repeat(ball[None], len(t), axis=0) - np.array([0.0, 1.0, 0.0]) * t[:, None, None]
+    frames[4:, : n // 2, 0] -= 3.0  # from t = 4 the halves lie 3 L apart
+    events = fall_events(make_trajectory(frames, t=t))
+    assert np.isnan(events["aspect"]) and np.isnan(events["torus"])
+    assert events["breakup"] == pytest.approx(8.0)  # fallen 4 L = 8 R0 at t = 4
+    assert events["tail"] == pytest.approx(8.0)  # the droplet sphere keeps one half only
+    events = fall_events(make_trajectory(frames[:4], t=t[:4]))
+    assert all(np.isnan(v) for v in events.values())  # rigid ball: nothing happens

@@ -77,8 +77,8 @@ def test_run_skip_status_plan_and_round_trip(tmp_path):
     again = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs)])
     assert again.exit_code == 0 and "0 job(s) run, 4 already done" in again.stdout
     assert [f.stat().st_mtime_ns for f in files] == mtimes
-    assert "done=4 pending=0" in runner.invoke(app, ["status", str(runs)]).stdout
-    assert "done=4 pending=0" in runner.invoke(app, ["plan", str(config), "--runs-dir", str(runs)]).stdout
+    assert "done=4 running=0 partial=0 pending=0" in runner.invoke(app, ["status", str(runs)]).stdout
+    assert "done=4 running=0 partial=0 pending=0" in runner.invoke(app, ["plan", str(config), "--runs-dir", str(runs)]).stdout
 
     ds = xr.open_dataset(files[0])
     for name in ("x", "y", "z", "vx", "vy", "vz", "diameter", "density", "settling_speed", "kind", "time"):
@@ -202,3 +202,114 @@ def test_analyze_bad_input(tmp_path):
     assert result.exit_code == 2 and result.stderr.startswith("error: ")
     result = runner.invoke(app, ["analyze", str(tmp_path)])
     assert result.exit_code == 2 and "no finished trajectories" in result.stderr
+
+
+def _all_commands():
+    import typer as _typer
+
+    def walk(cmd, path):
+        if hasattr(cmd, "commands"):
+            for name, sub in cmd.commands.items():
+                yield from walk(sub, path + [name])
+        else:
+            yield path, cmd
+
+    yield from walk(_typer.main.get_command(app), [])
+
+
+def test_every_option_has_help_and_flags_show_no_metavar():
+    missing = [(" ".join(path), p.opts) for path, cmd in _all_commands() for p in cmd.params
+               if p.param_type_name == "option" and not p.help]
+    assert not missing
+    for path, _ in _all_commands():
+        text = runner.invoke(app, path + ["-h"]).stdout
+        assert "<bool>" not in text and "Usage:" in text, path
+
+
+def test_version_and_unknown_option_suggestion():
+    result = runner.invoke(app, ["--version"])
+    assert result.exit_code == 0 and result.stdout.startswith("segdrop ")
+    result = runner.invoke(app, ["run", "x.yaml", "--forc"])
+    assert result.exit_code == 2 and "--force" in result.output
+
+
+def test_rerun_of_a_failed_sweep_counts_each_job_once_and_hints(tmp_path):
+    text = """name: onlyfail
+case: {N0: 12, population: uniform, dynamics: inertial}
+numerics: {t_end: 0.1, output_every: 0.1, dt: 0.01, solver: gauss_seidel, solver_max_iter: 1, solver_tol: 1.0e-14}
+seeds: 1
+"""
+    config = write(tmp_path, text)
+    runs = tmp_path / "runs"
+    assert runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", "1"]).exit_code == 1
+    again = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", "1"])
+    assert again.exit_code == 1
+    assert "0 job(s) run, 0 already done, 0 failed, 1 failed earlier and not rerun" in again.stdout
+    assert "--rerun-failed" in again.stdout
+    assert "(earlier run)" in again.stderr
+
+
+def test_plan_says_when_run_needs_force_and_estimates_cost(tmp_path):
+    runs = tmp_path / "runs"
+    runner.invoke(app, ["run", str(write(tmp_path, SMALL)), "--runs-dir", str(runs)])
+    same = runner.invoke(app, ["plan", str(write(tmp_path, SMALL)), "--runs-dir", str(runs)])
+    assert "--force" not in same.stdout and "est. wall" in same.stdout and "estimated wall" in same.stdout
+    changed = runner.invoke(app, ["plan", str(write(tmp_path, SMALL.replace("seeds: 2", "seeds: 3"), "c.yaml")),
+                                  "--runs-dir", str(runs)])
+    assert changed.exit_code == 0
+    assert "will refuse this sweep without --force" in changed.stdout and "seeds [0, 1] -> [0, 1, 2]" in changed.stdout
+
+
+def test_cost_estimate_scales_with_the_work():
+    from segdrop.estimate import job_seconds
+
+    base = expand(parse_sweep(SMALL))[0]
+    longer = base.__class__(case=base.case, numerics=base.numerics.model_copy(update={"t_end": 2.0}), swept=())
+    bigger = base.__class__(case=base.case.model_copy(update={"N0": 400}), numerics=base.numerics, swept=())
+    particle = base.__class__(case=base.case.model_copy(update={"oseen_velocity": "particle"}), numerics=base.numerics,
+                              swept=())
+    assert job_seconds(longer) == pytest.approx(10 * job_seconds(base), rel=1e-9)
+    assert job_seconds(bigger) > 5 * job_seconds(base)
+    assert job_seconds(particle) > 2 * job_seconds(base)
+
+
+def test_trajectory_records_software_versions_and_cpu(tmp_path):
+    import llvmlite
+    import numba
+
+    import segdrop
+
+    ds = segdrop.simulate(expand(parse_sweep(SMALL))[0], 0)
+    assert ds.attrs["version_numba"] == numba.__version__ and ds.attrs["version_llvmlite"] == llvmlite.__version__
+    for key in ("version_python", "version_numpy", "version_netcdf4", "version_segdrop", "cpu_model"):
+        assert ds.attrs[key]
+    assert ds.attrs["pair_sum_time"] > 0
+
+
+def test_analysis_variables_all_carry_cf_attributes(tmp_path):
+    runs = tmp_path / "runs"
+    runner.invoke(app, ["run", str(write(tmp_path, SMALL)), "--runs-dir", str(runs)])
+    result = runner.invoke(app, ["analyze", str(runs / "small")])
+    assert result.exit_code == 0 and "Re_d=58" in result.stdout  # parameters, not only hashes
+    ds = xr.open_dataset(runs / "small" / "analysis.nc")
+    for name in list(ds.data_vars) + [c for c in ds.coords if c not in ("case",)]:
+        assert ds[name].attrs.get("long_name"), name
+        if ds[name].dtype.kind in "fi" and name not in ("group", "axis"):
+            assert "units" in ds[name].attrs, name
+    assert ds["P"].attrs["units"] == "percent" and ds["P_mean"].attrs["units"] == "percent"
+    assert ds["G"].attrs["units"] == "1" and ds["y_rms"].attrs["unit_scale"] == "L"
+    ds.close()
+
+
+def test_progress_shows_percent_eta_and_resume_note():
+    import io
+
+    from segdrop.runner import Progress
+
+    stream = io.StringIO()
+    progress = Progress({"a/seed-0": 2.0, "b/seed-0": 1.0}, stream)
+    progress.last_log = -1e9
+    progress.update("a/seed-0", 1.0, "resumed from t* = 1")
+    text = stream.getvalue()
+    assert "a/seed-0: resumed from t* = 1" in text and "a/seed-0 50%" in text and "25% of 2 jobs" in text
+    assert "ETA" in text

@@ -19,3 +19,16 @@ def test_measured_slope_equals_derived(N0, oseen_velocity):
     else:  # the cloud-scale (macro) inertia: the drop law's size, ⟨|v|⟩ ≈ U_d times the slip one
         speed = np.array([r["stokes_speed"] for r in results]).mean()
         assert measured.mean() == pytest.approx(theory.slip_cloud_speed_slope(N0) * speed, rel=0.03)
+
+
+def test_validation_smoke_writes_the_report_and_plots(tmp_path):
+    """`make validation` at tiny sizes: every case runs, the report has every section, plots exist."""
+    from segdrop.validation import run_validation
+
+    doc = run_validation(tmp_path, smoke=True)
+    text = doc.read_text()
+    for heading in ("## Verdicts", "## (a)", "## (b) Stokes clouds", "## (c)", "## (d, e)", "### Segregation"):
+        assert heading in text
+    assert "hypothesis: fluid step 0.35, lagged" in text and "hypothesis: t* scaled with U_d" in text
+    for name in ("law", "clouds", "regimes"):
+        assert (tmp_path / "validation" / f"{name}.png").stat().st_size > 1000

@@ -128,3 +128,16 @@ def test_readme_documents_every_config_field():
     for model in (Sweep, Case, Numerics, InitialState):
         for field in model.model_fields:
             assert f"`{field}`" in readme, f"README config reference misses {model.__name__}.{field}"
+
+
+def test_duplicate_keys_are_an_error_naming_both_lines(tmp_path):
+    from segdrop.config import parse_sweep
+    from segdrop.errors import ConfigError
+
+    text = "name: dup\ncase:\n  N0: 200\n  eps: 0.04\n  N0: 300\n"
+    with pytest.raises(ConfigError) as info:
+        parse_sweep(text, source="dup.yaml")
+    assert str(info.value) == ("dup.yaml:5: case.N0: duplicate key (first given on line 3; YAML would silently keep "
+                               "the last)")
+    with pytest.raises(ConfigError, match="sweep.Re_d: duplicate key"):
+        parse_sweep("name: d\nsweep: {Re_d: [1], Re_d: [2]}\n")

@@ -108,7 +108,11 @@ def test_locked_job_is_skipped_and_stale_lock_taken_over(tmp_path):
     (folder / "seed-1.lock").write_text("999999999\n")  # a dead one held seed 1
     result = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", "1"])
     assert result.exit_code == 0, result.output
-    assert "1 job(s) run, 1 already done or skipped" in result.stdout
+    assert "1 job(s) run, 0 already done, 1 running in another process (pid " in result.stdout
+    status = runner.invoke(app, ["status", str(runs)])
+    assert "running=1" in status.stdout and f"running {case_id}/seed-0 (pid {os.getppid()})" in status.stdout
+    plan = runner.invoke(app, ["plan", str(config), "--runs-dir", str(runs)])
+    assert f"running (pid {os.getppid()})" in plan.stdout
     assert not (folder / "seed-0.nc").exists() and (folder / "seed-1.nc").exists()
     (folder / "seed-0.lock").unlink()
     assert "1 job(s) run" in runner.invoke(app, ["run", str(config), "--runs-dir", str(runs)]).stdout

@@ -1,0 +1,76 @@
+"""Cost estimates of jobs before they run (`segdrop plan`): a quick calibration, not a promise.
+
+wall ≈ fluid steps × pair sums per step × seconds per pair sum × overhead, where the seconds per
+pair sum are measured here once per (N, kernel) on a random cloud (N capped at 4000, then scaled by
+N², the cost of the direct sum), pair sums per step are those of the integrator (rk4: 4; heun: 2;
+euler: 1; inertial: 4, counting its solve), the particle-convected variant costs ≈ 6 pair sums per
+evaluation (its fixed point, measured: docs/decisions.md), and the overhead of contacts and I/O is
+1.9× with contacts (the thesis case measured 1.86×, `segdrop bench contacts`) and 1.2× without.
+"""
+from __future__ import annotations
+
+import functools
+import time
+
+import numpy as np
+
+from .cases import ResolvedCase
+from .params import derive
+
+CALIBRATION_CAP = 4000
+PAIR_SUMS_PER_STEP = {"rk4": 4.0, "heun": 2.0, "euler": 1.0, "dp45": 6.0}
+PARTICLE_CONVECTION_FACTOR = 6.0
+
+
+@functools.lru_cache(maxsize=64)
+def seconds_per_pair_sum(n: int, kernel: str) -> float:
+    """Measured wall time of one pair sum of n particles ('oseen', 'stokes' or 'particle')."""
+    from .kernels import oseen, oseen_convected
+
+    m = min(n, CALIBRATION_CAP)
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-0.5, 0.5, (m, 3))
+    radius = np.full(m, 0.02)
+    slip = np.tile([0.0, -1.0, 0.0], (m, 1))
+    if kernel == "particle":
+        ws = oseen_convected.ConvectedWorkspace(radius, 1.44)
+        run = functools.partial(ws.velocity, x, slip, 10.0 * slip)
+    else:
+        ws = oseen.PairSumWorkspace(radius, 1.44, kernel == "oseen")
+        run = functools.partial(ws.velocity, x, slip)
+    run()
+    best = np.inf
+    for _ in range(3):
+        start = time.perf_counter()
+        run()
+        best = min(best, time.perf_counter() - start)
+    return float(best * (n / m) ** 2)
+
+
+def job_seconds(case: ResolvedCase) -> float:
+    """Estimated wall time (s) of one job of a resolved case."""
+    c, numerics = case.case, case.numerics
+    if c.N0 < 2:
+        return 0.0
+    params = derive(c.N0, c.eps, c.chi, c.Re_d)
+    dynamics = c.dynamics if c.dynamics != "auto" else ("overdamped" if params.St < numerics.st_threshold else "inertial")
+    per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
+    if numerics.fluid_step is not None:
+        steps, per_step = numerics.t_end / numerics.fluid_step, 1.0
+    else:
+        steps = numerics.t_end / numerics.dt
+    kernel = "stokes" if c.interaction == "stokes" else "oseen"
+    seconds = seconds_per_pair_sum(c.N0, kernel)
+    if c.interaction == "oseen" and c.oseen_velocity == "particle":
+        seconds = seconds_per_pair_sum(c.N0, "particle") * PARTICLE_CONVECTION_FACTOR
+    overhead = 1.9 if c.contact.enabled else 1.2
+    return float(steps * per_step * seconds * overhead)
+
+
+def human(seconds: float) -> str:
+    """'42 s', '3.5 min', '2.1 h'."""
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"

@@ -1,0 +1,138 @@
+"""Trajectory files → particle files for ParaView and OVITO (writers only; no physics, no plotting).
+
+Formats, each through the maintained writer the visualisation tools read (not hand-formatted text):
+
+* ``xyz``  — one extended-XYZ file with every selected frame (ASE's writer; OVITO, ASE, VMD);
+* ``vtu``  — one VTU file per frame, ``<stem>_<k>.vtu`` (meshio), and ``<stem>.vtu.series``, ParaView's
+  JSON file-series index that gives each file its time t* (open that one in ParaView). XDMF is not
+  offered: meshio's XDMF time series holds one fixed geometry, and the particles move.
+
+Per particle: position (units of L), velocity (units of U), ``diameter`` and ``radius`` (units of L,
+so that the glyphs have the particles' real size), ``density`` ρ*, ``kind`` (0, 1, …: see the
+trajectory's ``kind`` flag_meanings), ``in_droplet`` (1 inside the 1.25 L effective droplet, the
+mean-shift centre of `segdrop.analysis`). Per frame: time t*, P (% in the droplet), droplet centre.
+"""
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+import yaml
+
+from .analysis import droplet_centre
+from .errors import SegdropError
+from .store import read_trajectory
+
+FORMATS = ("xyz", "vtu")
+FORMAT_ALIASES = {"vtk": "vtu", "extxyz": "xyz"}
+
+
+def parse_frames(spec: str | None, n_frames: int) -> np.ndarray:
+    """Frame indices from 'all', 'start:stop[:step]' (Python slice) or '0,5,-1'. Raises SegdropError."""
+    if spec is None or spec.strip() in ("", "all"):
+        return np.arange(n_frames)
+    text = spec.strip()
+    try:
+        if ":" in text:
+            if not re.fullmatch(r"-?\d*:-?\d*(:-?\d*)?", text):
+                raise ValueError
+            parts = [int(p) if p else None for p in text.split(":")]
+            indices = np.arange(n_frames)[slice(*parts)]
+        else:
+            indices = np.array([int(p) for p in text.split(",")])
+            if np.any(indices >= n_frames) or np.any(indices < -n_frames):
+                raise SegdropError(f"--frames: index out of range for {n_frames} frames in {spec!r}")
+            indices = np.where(indices < 0, indices + n_frames, indices)
+    except ValueError:
+        raise SegdropError(f"--frames: expected 'all', 'start:stop[:step]' or comma-separated indices, got {spec!r}") from None
+    if len(indices) == 0:
+        raise SegdropError(f"--frames: {spec!r} selects no frame of {n_frames}")
+    return indices
+
+
+class Snapshot:
+    """What every writer needs of one trajectory, loaded once: positions (T, N, 3), velocities,
+    per-particle columns, droplet membership (T, N) and centre (T, 3)."""
+
+    def __init__(self, trajectory: xr.Dataset):
+        self.time = trajectory["time"].values
+        self.positions = np.stack([trajectory[k].values for k in ("x", "y", "z")], axis=-1)
+        self.velocities = np.stack([trajectory[k].values for k in ("vx", "vy", "vz")], axis=-1)
+        eps = float(yaml.safe_load(trajectory.attrs["config"])["case"]["eps"])
+        self.diameter = trajectory["diameter"].values * eps  # units of L
+        self.density = trajectory["density"].values
+        self.kind = trajectory["kind"].values.astype(np.int32)
+        self.kind_labels = str(trajectory["kind"].attrs.get("flag_meanings", "all")).split()
+        self.centres, self.inside = droplet_centre(self.positions)
+        self.attrs = dict(trajectory.attrs)
+
+    @property
+    def P(self) -> np.ndarray:
+        return 100.0 * self.inside.mean(axis=1)
+
+    def point_data(self, k: int) -> dict[str, np.ndarray]:
+        return {"velocity": self.velocities[k], "diameter": self.diameter, "radius": 0.5 * self.diameter,
+                "density": self.density, "kind": self.kind, "in_droplet": self.inside[k].astype(np.int32)}
+
+
+def export(path: Path, fmt: str, out_dir: Path, frames: str | None = None) -> list[Path]:
+    """Write the selected frames of a trajectory file in one format; returns the files written."""
+    fmt = FORMAT_ALIASES.get(fmt, fmt)
+    if fmt not in FORMATS:
+        raise SegdropError(f"--format: must be one of {', '.join(FORMATS)} (or vtk, extxyz), got {fmt!r}")
+    try:
+        trajectory = read_trajectory(path)
+    except (OSError, ValueError) as exc:
+        raise SegdropError(f"{path}: cannot read trajectory ({exc.__class__.__name__})") from None
+    snap = Snapshot(trajectory)
+    indices = parse_frames(frames, len(snap.time))
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stem = Path(path).stem
+    writer = {"xyz": _write_xyz, "vtu": _write_vtu}[fmt]
+    return writer(snap, indices, out_dir, stem)
+
+
+def _write_xyz(snap: Snapshot, indices, out_dir: Path, stem: str) -> list[Path]:
+    from ase import Atoms
+    from ase.io import write
+
+    images = []
+    for k in indices:
+        atoms = Atoms(symbols=["X"] * len(snap.diameter), positions=snap.positions[k], pbc=False)
+        for name, values in snap.point_data(k).items():
+            atoms.new_array(name, np.ascontiguousarray(values))
+        atoms.info.update(time=float(snap.time[k]), P=float(snap.P[k]), frame=int(k),
+                          droplet_centre=snap.centres[k].tolist(), kinds=" ".join(snap.kind_labels))
+        images.append(atoms)
+    target = out_dir / f"{stem}.extxyz"
+    _atomic(target, lambda tmp: write(tmp, images, format="extxyz"))
+    return [target]
+
+
+def _write_vtu(snap: Snapshot, indices, out_dir: Path, stem: str) -> list[Path]:
+    import meshio
+
+    written = []
+    cells = [("vertex", np.arange(len(snap.diameter)).reshape(-1, 1))]
+    width = max(4, len(str(int(indices.max()))))
+    for k in indices:
+        mesh = meshio.Mesh(snap.positions[k], cells, point_data=snap.point_data(k),
+                           field_data={"time": np.array([snap.time[k]]), "P": np.array([snap.P[k]])})
+        target = out_dir / f"{stem}_{int(k):0{width}d}.vtu"
+        _atomic(target, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
+        written.append(target)
+    series = out_dir / f"{stem}.vtu.series"
+    record = {"file-series-version": "1.0",
+              "files": [{"name": p.name, "time": float(snap.time[k])} for p, k in zip(written, indices)]}
+    _atomic(series, lambda tmp: Path(tmp).write_text(json.dumps(record, indent=1)))
+    return written + [series]
+
+
+def _atomic(target: Path, write) -> None:
+    tmp = target.with_name(target.name + ".tmp" + target.suffix)
+    write(str(tmp))
+    tmp.replace(target)
