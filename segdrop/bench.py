@@ -359,8 +359,31 @@ def accuracy_table(result: dict) -> str:
 # -------------------------------------------------------------------------------------- scaling
 
 
-def bench_scaling(sizes=(300, 1000, 3000, 10000, 20000)) -> dict:
-    """Seconds per Oseen kernel evaluation vs N (2 threads), fitted slope; per-t* estimate at default dt."""
+END_TO_END_EPS = {300: 0.04, 1000: 0.04, 3000: 0.03, 10000: 0.02}  # thesis φ at 300, dilute enough beyond
+
+
+def end_to_end_rate(n0: int, steps: int = 20, eps: float | None = None, progress: bool = False) -> dict:
+    """Whole-step cost with contacts on: the thesis-parameter case (Re_d = 10, β = 0.5) at N0 with ε
+    (default END_TO_END_EPS), ``steps`` fluid steps of the default dt in memory; wall and pair-sum
+    seconds per unit t*, and the run's largest overlap."""
+    eps = eps if eps is not None else END_TO_END_EPS.get(n0, 0.04 * (300 / n0) ** (1 / 3))
+    dt = Numerics().dt
+    case = Case(**{**THESIS_CASE, "N0": n0, "eps": eps})
+    start = time.perf_counter()
+    from .runner import simulate
+
+    span = steps * dt
+    ds = simulate(case, 0, Numerics(t_end=span, output_every=min(span, 0.05)), progress=progress)
+    wall = time.perf_counter() - start
+    return {"eps": eps, "wall_per_unit_t": wall / span, "pair_sums_per_unit_t": float(ds.attrs["pair_sum_time"]) / span,
+            "contact_steps": int(ds["contact_steps"].sum()), "steps": steps, "wall": wall,
+            "pair_sum_wall": float(ds.attrs["pair_sum_time"]), "max_overlap_dbar": float(ds["max_overlap"].max()),
+            "kernel_evaluations": int(ds["kernel_evaluations"].values[-1])}
+
+
+def bench_scaling(sizes=(300, 1000, 3000, 10000, 20000), end_to_end_max: int = 10000) -> dict:
+    """Seconds per Oseen kernel evaluation vs N (2 threads), fitted slope; per-t* estimate at default dt;
+    and, up to ``end_to_end_max``, the measured whole-step cost per unit t* with contacts on."""
     rng = np.random.default_rng(0)
     rows = []
     for n in sizes:
@@ -376,16 +399,24 @@ def bench_scaling(sizes=(300, 1000, 3000, 10000, 20000)) -> dict:
         run()
         seconds = _median_time(run, max(1, min(20, int(1.0 / max(_median_time(run, 1), 1e-6)))))
         per_t = seconds * 4 / Numerics().dt  # rk4: 4 evaluations per step
-        rows.append({"n": n, "seconds_per_eval": seconds, "seconds_per_unit_t": per_t})
+        row = {"n": n, "seconds_per_eval": seconds, "seconds_per_unit_t": per_t}
+        if n <= end_to_end_max:
+            row.update({f"end_to_end_{k}": v for k, v in end_to_end_rate(n).items()})
+        rows.append(row)
     logs = np.log([r["n"] for r in rows]), np.log([r["seconds_per_eval"] for r in rows])
     slope = float(np.polyfit(*logs, 1)[0]) if len(rows) > 1 else math.nan
     return {"rows": rows, "slope": slope}
 
 
 def scaling_table(result: dict) -> str:
-    lines = ["| N | s per Oseen evaluation (2 threads) | s per unit t* (rk4, dt = 0.005, kernel only) |", "|---|---|---|"]
+    lines = ["| N | s per Oseen evaluation (2 threads) | s per unit t* (rk4, dt = 0.005, kernel only) | "
+             "end to end, contacts on: ε | s per unit t* | of which pair sums | contact steps / steps |",
+             "|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
-        lines.append(f"| {r['n']} | {r['seconds_per_eval']:.3g} | {r['seconds_per_unit_t']:.3g} |")
+        e2e = (f"{r['end_to_end_eps']:g} | {r['end_to_end_wall_per_unit_t']:.3g} | "
+               f"{r['end_to_end_pair_sums_per_unit_t']:.3g} | {r['end_to_end_contact_steps']}/{r['end_to_end_steps']}"
+               if "end_to_end_eps" in r else "– | – | – | –")
+        lines.append(f"| {r['n']} | {r['seconds_per_eval']:.3g} | {r['seconds_per_unit_t']:.3g} | {e2e} |")
     lines.append(f"\nfitted log-log slope: {result['slope']:.2f}")
     return "\n".join(lines)
 

@@ -14,7 +14,7 @@ import numpy as np
 import typer
 
 from .cases import canonical_json, expand
-from .config import load_sweep, one_line
+from .config import Numerics, load_sweep, one_line
 from .errors import ConfigError, SegdropError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -349,6 +349,21 @@ def bench_contacts_cmd(seeds: int = typer.Option(5, min=2, max=100, help="seeds 
     out.mkdir(parents=True, exist_ok=True)
     (out / "contacts.md").write_text(table + "\n")
     (out / "contacts.json").write_text(json.dumps(result, indent=1))
+
+
+@bench_app.command("large")
+def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, help="particles"),
+                    eps: float = typer.Option(0.02, "--eps", min=1e-4, max=0.2, help="ε = d̄/L"),
+                    t_end: float = typer.Option(1.0, "--t-end", min=0.005, max=100.0, help="end time t* (default dt 0.005)")):
+    """One large droplet (thesis parameters, contacts on) end to end: wall, pair sums, overlaps."""
+    import json
+
+    from .bench import end_to_end_rate, machine_description
+
+    steps = max(1, round(t_end / Numerics().dt))
+    result = end_to_end_rate(n0, steps, eps, progress=True)
+    result.update(n0=n0, t_end=steps * Numerics().dt, machine=machine_description())
+    typer.echo(json.dumps(result, indent=1))
 
 
 @bench_app.command("scaling")

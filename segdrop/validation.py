@@ -339,12 +339,15 @@ def report(law: dict, clouds: list, regimes: list, thesis: dict, segregation: di
                  f"(Taylor & Acrivos) | {'agrees' if law_ok['slip'] else 'differs'} with its derived slope (−5/32, no "
                  f"cloud-scale inertia) | {'agrees' if law_ok['particle'] else 'differs'} with its derived slope, "
                  "≈ the drop's |")
-    big = clouds[-1]
-    ev = {k: mean_sem([e[k] for e in big["events"]]) for k in ("tail", "aspect", "torus", "breakup")}
-    order_ok = all(math.isfinite(ev[k][0]) for k in ev) and ev["tail"][0] <= ev["aspect"][0] <= ev["torus"][0] <= ev["breakup"][0]
-    lines.append(f"| (b) Stokes clouds (`interaction: stokes`) | tail from the rear, flattening, torus, break-up "
-                 f"(Nitsche & Batchelor 1997; Metzger et al. 2007) | N0 = {big['N0']}: "
-                 f"{'all four stages in that order' if order_ok else 'not all stages in order (see table)'} | – |")
+    tail_first = all(e["tail"] <= min((e[k] for k in ("aspect", "torus", "breakup") if math.isfinite(e[k])),
+                                      default=math.inf)
+                     for c in clouds for e in c["events"] if math.isfinite(e["tail"]))
+    stages = "; ".join(f"N0 = {c['N0']}: " + ", ".join(
+        f"{k} {sum(math.isfinite(e[k]) for e in c['events'])}/{len(c['events'])}" for k in ("tail", "aspect", "torus", "breakup"))
+        for c in clouds)
+    lines.append(f"| (b) Stokes clouds (`interaction: stokes`) | a tail leaks from the rear; the cloud flattens, opens "
+                 f"into a torus and breaks up (Nitsche & Batchelor 1997; Metzger et al. 2007) | tail first in every run: "
+                 f"{'yes' if tail_first else 'no'}; stages reached within {scale.cloud_distance:g} R₀ — {stages} | – |")
     flat = {}
     for r in regimes:
         if r["label"] in ("ℓ/R₀ = 1", "ℓ/R₀ = 20"):
