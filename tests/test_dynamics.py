@@ -236,3 +236,23 @@ def test_particle_convection_inertial_matches_overdamped_at_the_thesis_stokes_nu
         gaps[variant] = np.max(np.linalg.norm(over.x - iner.x, axis=1)) / travelled
     assert gaps["particle"] < 0.02
     assert 0.3 < gaps["particle"] / gaps["slip"] < 3.0
+
+
+def test_lagged_coarse_fluid_step_reproduction_option():
+    """numerics.fluid_step (thesis reproduction, not physics): zero fluid velocity during the first
+    fluid step, then the field of the configuration one fluid step earlier, held."""
+    from segdrop.dynamics import FluidVelocity
+
+    numerics = Numerics(t_end=0.25, output_times=[0.05, 0.1, 0.15, 0.25], dt=0.025, fluid_step=0.1)
+    scene = build_scene(resolved(N0=40, numerics=numerics, dynamics="overdamped", contact={"enabled": False}), 0)
+    frames = run_scene(scene)
+    gravity = gravity_slip(scene.population.settling_speed)
+    first = {round(f.t, 6): f for f in frames}
+    np.testing.assert_array_equal(first[0.05].v, gravity)  # released into a quiescent liquid
+    np.testing.assert_allclose(first[0.05].x, scene.positions + 0.05 * gravity, atol=1e-15)
+    u0 = FluidVelocity(PairSum(scene.hydrodynamics))(scene.positions, gravity)
+    np.testing.assert_allclose(first[0.15].v, u0 + gravity, rtol=1e-12)  # the field of t = 0, one step late
+    resumed = []
+    integrate(scene, resumed.append, resume=frames[2].state)
+    for a, b in zip(frames[3:], resumed):
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
