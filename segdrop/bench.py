@@ -26,8 +26,9 @@ from .config import Case, Numerics
 from .kernels import oseen as kernels
 
 # flops per pair, counted from `kernels.oseen._pair_velocity` (+ 3 accumulations); sqrt and the
-# division are counted once each although they occupy the divider for longer
-FLOPS_PER_PAIR = {"oseen": 100, "stokes": 36}
+# division are counted once each although they occupy the divider for longer; the particle-convected
+# kernel (`kernels.oseen_convected`) adds the degree-18 series of dh/dX and the wake-tensor terms
+FLOPS_PER_PAIR = {"oseen": 100, "stokes": 36, "particle": 165}
 
 
 def cpu_description() -> dict:
@@ -131,18 +132,32 @@ def bench_kernel(sizes=(300, 3000, 10000), threads=(1, 2), budget: float = 0.5) 
         slip = rng.normal(size=(n, 3))
         nu = 1.44
         pairs = n * (n - 1)
-        for kernel in ("oseen", "stokes"):
+        for kernel in ("oseen", "stokes", "particle"):
             use_oseen = kernel == "oseen"
-            ws = kernels.PairSumWorkspace(radius, nu, use_oseen)
-            ws.load(x, slip)
-            fn = kernels.velocity_at_particles_oseen if use_oseen else kernels.velocity_at_particles_stokes
-
-            def run():
-                fn(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, ws.nu, ws.out)
-
-            run()
             reference_block = min(n, 512)
-            ref = numpy_pair_sum(x, radius, slip, nu, use_oseen)[:reference_block] if n <= 3000 else None
+            if kernel == "particle":  # Oseen tensor convected by the particle velocity (here 10 × a slip)
+                from .kernels import oseen_convected, reference as numpy_reference
+
+                ws = oseen_convected.ConvectedWorkspace(radius, nu)
+                convection = 10.0 * rng.normal(size=(n, 3))
+                ws.load(x, slip, convection)
+
+                def run():
+                    oseen_convected.velocity_at_particles(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.direction, ws.k,
+                                                          ws.out)
+
+                ref = (numpy_reference.convected_induced_velocity(x, radius, slip, convection, nu)[:reference_block]
+                       if n <= 3000 else None)
+            else:
+                ws = kernels.PairSumWorkspace(radius, nu, use_oseen)
+                ws.load(x, slip)
+                fn = kernels.velocity_at_particles_oseen if use_oseen else kernels.velocity_at_particles_stokes
+
+                def run():
+                    fn(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, ws.nu, ws.out)
+
+                ref = numpy_pair_sum(x, radius, slip, nu, use_oseen)[:reference_block] if n <= 3000 else None
+            run()
             for t in threads:
                 if t > max_threads:
                     continue
@@ -157,7 +172,7 @@ def bench_kernel(sizes=(300, 3000, 10000), threads=(1, 2), budget: float = 0.5) 
                     err = float(np.max(np.abs(got - ref)) / np.max(np.abs(ref)))
                 records.append(KernelRecord(kernel, "segdrop", n, t, pairs / seconds, err, seconds))
             numba.set_num_threads(previous)
-            if n <= 3000:
+            if n <= 3000 and kernel != "particle":
                 seconds = _median_time(lambda: numpy_pair_sum(x, radius, slip, nu, use_oseen), 3 if n <= 300 else 1)
                 records.append(KernelRecord(kernel, "numpy", n, 1, pairs / seconds, 0.0, seconds))
             if have_pystokes and kernel == "stokes":
@@ -184,7 +199,7 @@ def kernel_table(records: list[KernelRecord]) -> str:
         limit, _ = arithmetic_limit(r.kernel, r.threads)
         err = "–" if r.rel_err is None else f"{r.rel_err:.1e}"
         lines.append(f"| {r.kernel} | {r.impl} | {r.n} | {r.threads} | {r.pairs_per_s / 1e6:.0f} | {err} | {limit / 1e6:.0f} |")
-    for kernel in ("oseen", "stokes"):
+    for kernel in ("oseen", "stokes", "particle"):
         _, how = arithmetic_limit(kernel, 2)
         lines.append(f"\n{kernel} limit: {how}")
     return "\n".join(lines)
@@ -362,18 +377,19 @@ def accuracy_table(result: dict) -> str:
 END_TO_END_EPS = {300: 0.04, 1000: 0.04, 3000: 0.03, 10000: 0.02}  # thesis φ at 300, dilute enough beyond
 
 
-def end_to_end_rate(n0: int, steps: int = 20, eps: float | None = None, progress: bool = False) -> dict:
+def end_to_end_rate(n0: int, steps: int = 20, eps: float | None = None, progress: bool = False,
+                    dt: float | None = None) -> dict:
     """Whole-step cost with contacts on: the thesis-parameter case (Re_d = 10, β = 0.5) at N0 with ε
     (default END_TO_END_EPS), ``steps`` fluid steps of the default dt in memory; wall and pair-sum
     seconds per unit t*, and the run's largest overlap."""
     eps = eps if eps is not None else END_TO_END_EPS.get(n0, 0.04 * (300 / n0) ** (1 / 3))
-    dt = Numerics().dt
+    dt = dt or Numerics().dt
     case = Case(**{**THESIS_CASE, "N0": n0, "eps": eps})
     start = time.perf_counter()
     from .runner import simulate
 
     span = steps * dt
-    ds = simulate(case, 0, Numerics(t_end=span, output_every=min(span, 0.05)), progress=progress)
+    ds = simulate(case, 0, Numerics(t_end=span, output_every=min(span, 0.05), dt=dt), progress=progress)
     wall = time.perf_counter() - start
     return {"eps": eps, "wall_per_unit_t": wall / span, "pair_sums_per_unit_t": float(ds.attrs["pair_sum_time"]) / span,
             "contact_steps": int(ds["contact_steps"].sum()), "steps": steps, "wall": wall,
@@ -386,6 +402,8 @@ def bench_scaling(sizes=(300, 1000, 3000, 10000, 20000), end_to_end_max: int = 1
     and, up to ``end_to_end_max``, the measured whole-step cost per unit t* with contacts on."""
     rng = np.random.default_rng(0)
     rows = []
+    if any(n <= end_to_end_max for n in sizes):
+        end_to_end_rate(min(sizes), steps=2)  # one-time costs (imports, cached-kernel loading) out of the timings
     for n in sizes:
         x = rng.uniform(-0.5, 0.5, (n, 3)) * (n / 300) ** (1 / 3)
         radius = np.full(n, 0.02)

@@ -354,15 +354,20 @@ def bench_contacts_cmd(seeds: int = typer.Option(5, min=2, max=100, help="seeds 
 @bench_app.command("large")
 def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, help="particles"),
                     eps: float = typer.Option(0.02, "--eps", min=1e-4, max=0.2, help="ε = d̄/L"),
-                    t_end: float = typer.Option(1.0, "--t-end", min=0.005, max=100.0, help="end time t* (default dt 0.005)")):
+                    t_end: float = typer.Option(1.0, "--t-end", min=1e-6, max=100.0, help="end time t*"),
+                    dt: Optional[float] = typer.Option(None, "--dt", min=1e-7, max=1.0,
+                                                       help="fluid step (default: 0.005 × 14.4/U_d,HR, the thesis case's "
+                                                            "resolution of L/U_d, at most 0.005)")):
     """One large droplet (thesis parameters, contacts on) end to end: wall, pair sums, overlaps."""
     import json
 
     from .bench import end_to_end_rate, machine_description
+    from .params import DROPLET_SPEEDUP
 
-    steps = max(1, round(t_end / Numerics().dt))
-    result = end_to_end_rate(n0, steps, eps, progress=True)
-    result.update(n0=n0, t_end=steps * Numerics().dt, machine=machine_description())
+    dt = dt or min(0.005, 0.005 * 14.4 / (DROPLET_SPEEDUP * n0 * eps))
+    steps = max(1, round(t_end / dt))
+    result = end_to_end_rate(n0, steps, eps, progress=True, dt=dt)
+    result.update(n0=n0, t_end=steps * dt, dt=dt, machine=machine_description())
     typer.echo(json.dumps(result, indent=1))
 
 

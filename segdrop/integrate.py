@@ -124,6 +124,14 @@ class _Counters:
         self.max_overlap = 0.0
 
 
+def _reindexed(array: np.ndarray, index: np.ndarray, size: int) -> np.ndarray:
+    """Per-pair history (P_old, ...) moved to a new list of ``size`` pairs (index: old → new, −1 dropped)."""
+    out = np.zeros((size,) + array.shape[1:])
+    kept = index >= 0
+    out[index[kept]] = array[kept]
+    return out
+
+
 class ContactState:
     """Neighbour pairs and per-pair spring histories carried across fluid steps; forces at a state.
 
@@ -155,28 +163,50 @@ class ContactState:
     def refresh(self, x: np.ndarray, v: np.ndarray | None = None, h: float = 0.0) -> bool:
         """Rebuild the pair list: pairs within r_i + r_j + skin at x, or — given velocities v (N, 3)
         and a step h — at any time of the straight motion x + t v, t ∈ [0, h] (swept, per pair).
-        True when any pair is listed."""
+        Springs of pairs that persist are carried over. True when any pair is listed."""
         if not self.enabled:
             return False
         if v is None or h == 0.0:
             pairs = contact_kernels.neighbour_pairs(x, self.radius, self.skin)
         else:
             pairs = contact_kernels.swept_neighbour_pairs(x, np.ascontiguousarray(v), self.radius, h, self.skin)
-        n = x.shape[0]
-        spring = np.zeros((len(pairs), 3))
-        twist = np.zeros(len(pairs))
-        if len(self.pairs) and len(pairs):
-            old = self.pairs[:, 0] * n + self.pairs[:, 1]
-            new = pairs[:, 0] * n + pairs[:, 1]
-            where = np.minimum(np.searchsorted(old, new), len(old) - 1)
-            same = old[where] == new
-            spring[same] = self.spring[where[same]]
-            twist[same] = self.twist[where[same]]
-        self.pairs, self.spring, self.twist = pairs, spring, twist
+        self._adopt(pairs)
         if not len(pairs):
             self.force[:] = 0.0
             self.torque[:] = 0.0
         return bool(len(pairs))
+
+    def cover(self, x: np.ndarray, held: np.ndarray, h: float, *histories: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Add to the list every pair that comes within reach on the straight motion x + t·held over h
+        (a later pass of the same step may move particles differently from the velocities the list was
+        built with; no pair may pass through another unseen). Returns the spring/twist arrays given in
+        ``histories`` re-indexed to the extended list (new pairs start at zero)."""
+        extra = contact_kernels.swept_neighbour_pairs(x, np.ascontiguousarray(held), self.radius, h, self.skin)
+        n = x.shape[0]
+        keys = np.union1d(self.pairs[:, 0] * n + self.pairs[:, 1], extra[:, 0] * n + extra[:, 1])
+        if len(keys) == len(self.pairs):
+            return histories
+        union = np.stack([keys // n, keys % n], axis=1).astype(np.int64)
+        index = self._adopt(union)
+        return tuple(_reindexed(array, index, len(union)) for array in histories)
+
+    def _adopt(self, pairs: np.ndarray) -> np.ndarray:
+        """Make ``pairs`` (sorted) the list, carrying springs of persisting pairs. Returns, per old pair,
+        its index in the new list (−1: dropped)."""
+        n = len(self.force)
+        spring = np.zeros((len(pairs), 3))
+        twist = np.zeros(len(pairs))
+        index = -np.ones(len(self.pairs), np.int64)
+        if len(self.pairs) and len(pairs):
+            old = self.pairs[:, 0] * n + self.pairs[:, 1]
+            new = pairs[:, 0] * n + pairs[:, 1]
+            where = np.minimum(np.searchsorted(new, old), len(new) - 1)
+            kept = new[where] == old
+            index[kept] = where[kept]
+            spring[where[kept]] = self.spring[kept]
+            twist[where[kept]] = self.twist[kept]
+        self.pairs, self.spring, self.twist = pairs, spring, twist
+        return index
 
     def spin_targets(self, x: np.ndarray, held: np.ndarray, h: float) -> np.ndarray:
         """Particles whose spin can matter in this step: those of listed pairs (explicit integrator),
@@ -344,15 +374,21 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
         slip0 = gravity + contact.force / diameter
         u0 = fluid(x, slip0)
-        targets = contact.spin_targets(x, u0 + gravity, h) if contact.spins else None
-        spin0 = contact.fluid_spin(x, slip0, targets)
-        spring0, twist0 = contact.spring.copy(), contact.twist.copy()
+        spring0, twist0 = contact.cover(x, u0 + gravity, h, contact.spring, contact.twist)
+        targets0 = contact.spin_targets(x, u0 + gravity, h) if contact.spins else None
+        spin0 = contact.fluid_spin(x, slip0, targets0)
         x_pred, n1, worst1 = contact.substeps(x, u0 + gravity, spin0, h, spring0.copy(), twist0.copy(), t)
         slip1 = gravity + contact.force / diameter
         u1 = fluid(x_pred, slip1)
+        held = 0.5 * (u0 + u1) + gravity
+        spring0, twist0 = contact.cover(x, held, h, spring0, twist0)
+        targets = contact.spin_targets(x, held, h) if contact.spins else None
         spin1 = contact.fluid_spin(x_pred, slip1, targets)
+        if contact.spins and not np.array_equal(targets, targets0):  # the corrector touches other particles
+            spin0 = contact.fluid_spin(x, slip0, targets)
+        spin = 0.5 * (spin0 + spin1)
         spring, twist = spring0.copy(), twist0.copy()
-        x_new, n2, worst2 = contact.substeps(x, 0.5 * (u0 + u1) + gravity, 0.5 * (spin0 + spin1), h, spring, twist, t)
+        x_new, n2, worst2 = contact.substeps(x, held, spin, h, spring, twist, t)
         contact.spring, contact.twist = spring, twist
         counters.substeps += n1 + n2
         counters.contact_steps += 1

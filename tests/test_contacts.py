@@ -228,3 +228,26 @@ def test_clustered_sub_steps_are_as_accurate_as_the_explicit_sub_stepper(frictio
     err_explicit = np.abs(explicit - fine).max() / eps
     err_clustered = np.abs(clustered - fine).max() / eps
     assert err_clustered <= 1.5 * err_explicit + 1e-3
+
+
+def test_cover_adds_pairs_that_a_later_pass_would_cross_and_keeps_springs():
+    """ContactState.cover: a pass moving particles differently from the list's velocities extends the
+    list by its swept pairs; springs of listed pairs follow them to their new index."""
+    from segdrop.cases import ResolvedCase
+    from segdrop.dynamics import FluidVelocity, PairSum
+    from segdrop.integrate import ContactState, build_scene
+
+    positions = [[0.0, 0.0, 0.0], [0.0, 0.0399, 0.0], [1.0, 0.0, 0.0], [1.0, 0.5, 0.0]]
+    scene = build_scene(ResolvedCase(Case(N0=4, initial={"positions": positions}), Numerics(), ()), 0)
+    contact = ContactState(scene, FluidVelocity(PairSum(scene.hydrodynamics)))
+    x = scene.positions
+    assert contact.refresh(x, np.zeros_like(x), 0.01) and contact.pairs.tolist() == [[0, 1]]
+    contact.spring[0] = [1.0, 2.0, 3.0]
+    held = np.zeros_like(x)
+    held[3, 1] = -60.0  # particle 3 sweeps down through particle 2 within h = 0.01
+    spring, twist = contact.cover(x, held, 0.01, contact.spring.copy(), contact.twist.copy())
+    assert contact.pairs.tolist() == [[0, 1], [2, 3]]
+    np.testing.assert_array_equal(spring, [[1.0, 2.0, 3.0], [0.0, 0.0, 0.0]])
+    assert twist.shape == (2,)
+    same = contact.cover(x, np.zeros_like(x), 0.01, spring, twist)  # nothing new: arrays unchanged
+    assert same[0] is spring and same[1] is twist

@@ -95,7 +95,7 @@ def label_clusters(n, pairs, active, cluster):
 @jit(parallel=True)
 def clustered_overdamped_substeps(x, held, diameter, radius, fluid_spin, pairs, active, spring, twist, eps, elasticity,
                                   poisson, friction, twisting, h, safety, max_substeps, force, torque, omega, cluster,
-                                  n_clusters, cluster_steps, cluster_worst, deviation):
+                                  n_clusters, cluster_steps, cluster_worst, deviation, redo):
     """Advance x (N, 3) over h: clusters by the explicit sub-stepper, everyone else straight.
 
     pairs (P, 2), active (P,) bool, cluster (N,) int from `label_clusters`. Per-cluster sub-steps
@@ -103,6 +103,8 @@ def clustered_overdamped_substeps(x, held, diameter, radius, fluid_spin, pairs, 
     Inactive pairs' springs are reset (they are not in contact during the step). force, torque, omega
     (N, 3) hold the final contact forces/torques and spins as the explicit sub-stepper leaves them;
     deviation (N,) each particle's largest distance from its held path (0 outside clusters).
+    Only clusters with ``redo`` (n_clusters,) set are advanced; the others keep what x, spring, force …
+    already hold (a restart redoes only the clusters that changed).
     """
     n = x.shape[0]
     # CSR layout: members and active pairs of each cluster, in index order
@@ -147,6 +149,8 @@ def clustered_overdamped_substeps(x, held, diameter, radius, fluid_spin, pairs, 
                 omega[i, k] = fluid_spin[i, k]
             deviation[i] = 0.0
     for c in prange(n_clusters):
+        if not redo[c]:
+            continue
         m0 = member_start[c]
         m = member_start[c + 1] - m0
         p0 = pair_start[c]
@@ -228,22 +232,43 @@ def clustered_substeps(x, held, diameter, radius, fluid_spin, pairs, spring, twi
     active_pairs(x, held, radius, pairs, h, margin, active)
     cluster = np.empty(n, np.int64)
     spring0, twist0 = spring.copy(), twist.copy()
+    x_new = np.array(x, dtype=float, copy=True)
+    deviation = np.zeros(n)
+    n_clusters = label_clusters(n, pairs, active, cluster)
+    redo = np.ones(n_clusters, np.bool_)
+    steps = np.zeros(n_clusters, np.int64)
+    worst = np.zeros(n_clusters)
     restarts = 0
     while True:
-        n_clusters = label_clusters(n, pairs, active, cluster)
-        x_new = np.array(x, dtype=float, copy=True)
-        steps = np.zeros(n_clusters, np.int64)
-        worst = np.zeros(n_clusters)
-        deviation = np.zeros(n)
-        spring[...] = spring0
-        twist[...] = twist0
+        clusters_run = redo.copy()
         clustered_overdamped_substeps(x_new, held, diameter, radius, fluid_spin, pairs, active, spring, twist, eps,
                                       elasticity, poisson, friction, twisting, h, safety, max_substeps, force, torque,
-                                      omega, cluster, n_clusters, steps, worst, deviation)
+                                      omega, cluster, n_clusters, steps, worst, deviation, clusters_run)
         overlap = float(worst.max()) if n_clusters else 0.0
         if n_clusters and steps.min() < 0:
             return x_new, -1, int(steps[steps > 0].sum()), overlap, restarts
+        was_active = active.copy()
         if not missed_contacts(x, held, radius, pairs, active, h, deviation):
             most = int(steps.max()) if n_clusters else 0
             return x_new, most, int(steps.sum()), overlap, restarts
         restarts += 1
+        # only the clusters that the newly active pairs touch are redone; the others keep their result
+        old_cluster, old_steps, old_worst = cluster.copy(), steps, worst
+        n_clusters = label_clusters(n, pairs, active, cluster)
+        fresh = pairs[active & ~was_active]
+        redo = np.zeros(n_clusters, np.bool_)
+        redo[cluster[fresh[:, 0]]] = True
+        steps = np.zeros(n_clusters, np.int64)
+        worst = np.zeros(n_clusters)
+        members = cluster >= 0
+        first = np.full(n_clusters, -1, np.int64)  # a member of each cluster, to find its old label
+        first[cluster[members][::-1]] = np.nonzero(members)[0][::-1]
+        clean = ~redo
+        if clean.any():
+            steps[clean] = old_steps[old_cluster[first[clean]]]
+            worst[clean] = old_worst[old_cluster[first[clean]]]
+        reset = ~members | redo[np.maximum(cluster, 0)]
+        x_new[reset] = x[reset]  # the kernel moves free particles again and re-integrates dirty clusters
+        dirty_pairs = redo[np.maximum(cluster[pairs[:, 0]], 0)] & (cluster[pairs[:, 0]] >= 0)
+        spring[dirty_pairs] = spring0[dirty_pairs]
+        twist[dirty_pairs] = twist0[dirty_pairs]
