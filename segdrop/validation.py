@@ -442,13 +442,20 @@ def run_validation(root: Path, smoke: bool = False) -> Path:
     from .bench import machine_description
     from .figures import validation_law_plot, validation_shape_plot
 
+    import sys
+
     scale = SMOKE if smoke else FULL
     started = time.perf_counter()
-    law = law_results(scale)
-    clouds = cloud_results(scale)
-    regimes = regime_results(scale)
-    thesis = thesis_results(scale)
-    segregation = segregation_results(scale)
+
+    def stage(name, compute):
+        print(f"[{time.perf_counter() - started:7.0f} s] validation: {name} …", file=sys.stderr, flush=True)
+        return compute(scale)
+
+    law = stage("(a) O(Re_d) law", law_results)
+    clouds = stage("(b) Stokes clouds", cloud_results)
+    regimes = stage("(c) Pignatel et al. regimes", regime_results)
+    thesis = stage("(d, e) thesis statements and hypotheses", thesis_results)
+    segregation = stage("segregation", segregation_results)
     pictures = Path(root) / "validation"
     pictures.mkdir(parents=True, exist_ok=True)
     validation_law_plot(law, pictures / "law.png")

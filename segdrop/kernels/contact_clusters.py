@@ -27,26 +27,13 @@ import math
 import numpy as np
 
 from ._jit import jit, prange
-from .contacts import overdamped_substeps
+from .contacts import closest_approach_squared, overdamped_substeps
 
 
 @jit(inline="always")
 def _held_gap(x, held, radius, i, j, h):
     """Smallest surface gap of pair (i, j) during [0, h] on the held straight paths x + t·held."""
-    r0 = x[j, 0] - x[i, 0]
-    r1 = x[j, 1] - x[i, 1]
-    r2 = x[j, 2] - x[i, 2]
-    d0 = held[j, 0] - held[i, 0]
-    d1 = held[j, 1] - held[i, 1]
-    d2 = held[j, 2] - held[i, 2]
-    dd = d0 * d0 + d1 * d1 + d2 * d2
-    t = 0.0
-    if dd > 0.0:
-        t = min(max(-(r0 * d0 + r1 * d1 + r2 * d2) / dd, 0.0), h)
-    c0 = r0 + t * d0
-    c1 = r1 + t * d1
-    c2 = r2 + t * d2
-    return math.sqrt(c0 * c0 + c1 * c1 + c2 * c2) - radius[i] - radius[j]
+    return math.sqrt(closest_approach_squared(x, held, i, j, h)) - radius[i] - radius[j]
 
 
 @jit

@@ -63,9 +63,8 @@ def neighbour_pairs(x, radius, skin):
     order = np.argsort(keys, kind="mergesort")
     sorted_keys = keys[order]
     count = 0
-    capacity = 16 * n
-    out_i = np.empty(capacity, np.int64)
-    out_j = np.empty(capacity, np.int64)
+    out_i = np.empty(16 * n, np.int64)
+    out_j = np.empty(16 * n, np.int64)
     for i in range(n):
         for d2 in range(-1, 2):
             for d1 in range(-1, 2):
@@ -82,14 +81,7 @@ def neighbour_pairs(x, radius, skin):
                         dz = x[j, 2] - x[i, 2]
                         reach = radius[i] + radius[j] + skin
                         if dx * dx + dy * dy + dz * dz < reach * reach:
-                            if count == capacity:
-                                capacity *= 2
-                                grown_i = np.empty(capacity, np.int64)
-                                grown_j = np.empty(capacity, np.int64)
-                                grown_i[:count] = out_i[:count]
-                                grown_j[:count] = out_j[:count]
-                                out_i = grown_i
-                                out_j = grown_j
+                            out_i, out_j = _room_for_one(out_i, out_j, count)
                             out_i[count] = i
                             out_j[count] = j
                             count += 1
@@ -100,6 +92,37 @@ def neighbour_pairs(x, radius, skin):
         pairs[p, 0] = out_i[pair_order[p]]
         pairs[p, 1] = out_j[pair_order[p]]
     return pairs
+
+
+@jit(inline="always")
+def _room_for_one(out_i, out_j, count):
+    """The pair buffers (int64), doubled when full so that index ``count`` can be written."""
+    if count < out_i.shape[0]:
+        return out_i, out_j
+    grown_i = np.empty(2 * out_i.shape[0], np.int64)
+    grown_j = np.empty(2 * out_j.shape[0], np.int64)
+    grown_i[:count] = out_i[:count]
+    grown_j[:count] = out_j[:count]
+    return grown_i, grown_j
+
+
+@jit(inline="always")
+def closest_approach_squared(x, v, i, j, h):
+    """Smallest |x_j − x_i + t (v_j − v_i)|² for t ∈ [0, h] (straight relative motion); x, v (N, 3)."""
+    r0 = x[j, 0] - x[i, 0]
+    r1 = x[j, 1] - x[i, 1]
+    r2 = x[j, 2] - x[i, 2]
+    d0 = v[j, 0] - v[i, 0]
+    d1 = v[j, 1] - v[i, 1]
+    d2 = v[j, 2] - v[i, 2]
+    dd = d0 * d0 + d1 * d1 + d2 * d2
+    s = 0.0
+    if dd > 0.0:
+        s = min(max(-(r0 * d0 + r1 * d1 + r2 * d2) / dd, 0.0), h)
+    c0 = r0 + s * d0
+    c1 = r1 + s * d1
+    c2 = r2 + s * d2
+    return c0 * c0 + c1 * c1 + c2 * c2
 
 
 @jit
@@ -133,9 +156,8 @@ def swept_neighbour_pairs(x, v, radius, h, skin):
             axis = k
     order = np.argsort(lo[:, axis], kind="mergesort")
     count = 0
-    capacity = 16 * n
-    out_i = np.empty(capacity, np.int64)
-    out_j = np.empty(capacity, np.int64)
+    out_i = np.empty(16 * n, np.int64)
+    out_j = np.empty(16 * n, np.int64)
     for a in range(n):
         i = order[a]
         for b in range(a + 1, n):
@@ -145,29 +167,9 @@ def swept_neighbour_pairs(x, v, radius, h, skin):
             if (lo[j, 0] > hi[i, 0] or lo[i, 0] > hi[j, 0] or lo[j, 1] > hi[i, 1] or lo[i, 1] > hi[j, 1]
                     or lo[j, 2] > hi[i, 2] or lo[i, 2] > hi[j, 2]):
                 continue
-            r0 = x[j, 0] - x[i, 0]
-            r1 = x[j, 1] - x[i, 1]
-            r2 = x[j, 2] - x[i, 2]
-            d0 = v[j, 0] - v[i, 0]
-            d1 = v[j, 1] - v[i, 1]
-            d2 = v[j, 2] - v[i, 2]
-            dd = d0 * d0 + d1 * d1 + d2 * d2
-            s = 0.0
-            if dd > 0.0:
-                s = min(max(-(r0 * d0 + r1 * d1 + r2 * d2) / dd, 0.0), h)
-            c0 = r0 + s * d0
-            c1 = r1 + s * d1
-            c2 = r2 + s * d2
             reach = radius[i] + radius[j] + skin
-            if c0 * c0 + c1 * c1 + c2 * c2 < reach * reach:
-                if count == capacity:
-                    capacity *= 2
-                    grown_i = np.empty(capacity, np.int64)
-                    grown_j = np.empty(capacity, np.int64)
-                    grown_i[:count] = out_i[:count]
-                    grown_j[:count] = out_j[:count]
-                    out_i = grown_i
-                    out_j = grown_j
+            if closest_approach_squared(x, v, i, j, h) < reach * reach:
+                out_i, out_j = _room_for_one(out_i, out_j, count)
                 out_i[count] = min(i, j)
                 out_j[count] = max(i, j)
                 count += 1
