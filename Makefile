@@ -32,6 +32,7 @@ bench: $(STAMP)
 	$(BIN)/segdrop bench kernel --out bench
 	$(BIN)/segdrop bench scaling --out bench
 	$(BIN)/segdrop bench accuracy --out bench
+	$(BIN)/segdrop bench contacts --out bench
 
 THESIS_SWEEPS := uniform_re beta_sweep alpha_sweep sigma_sweep n0_contrast
 

@@ -63,7 +63,8 @@ DIAGNOSTICS = {
     "min_gap": "smallest surface gap between two particles / d_bar (negative: overlap)",
     "contacts": "pairs in contact at the frame",
     "max_overlap": "largest contact overlap / d_bar in the last frame interval",
-    "substeps": "contact sub-steps in the last frame interval",
+    "substeps": "contact sub-steps in the last frame interval (clustered: of the busiest cluster per pass)",
+    "cluster_substeps": "contact sub-steps summed over clusters in the last frame interval (the clustered integrator's work)",
     "contact_steps": "fluid steps in the last frame interval that had pairs near contact",
 }
 
@@ -157,8 +158,7 @@ class ContactState:
         self.omega = np.zeros((n, 3))
         self.spins = case.contact.friction > 0.0  # nothing can spin a particle without friction
         self.vorticity_targets = 0
-        self.cluster_substeps = 0  # clustered integrator: sub-steps summed over clusters (its work)
-        self.cluster_restarts = 0  # clustered integrator: steps redone because a pair outside every cluster touched
+        self.cluster_substeps = 0  # clustered integrator: sub-steps summed over clusters since the last frame
 
     def refresh(self, x: np.ndarray, v: np.ndarray | None = None, h: float = 0.0) -> bool:
         """Rebuild the pair list: pairs within r_i + r_j + skin at x, or — given velocities v (N, 3)
@@ -259,13 +259,12 @@ class ContactState:
 
     def _clustered_substeps(self, x, held, spin, h, spring, twist, t):
         p = self.params
-        x_new, most, total, overlap, restarts = cluster_kernels.clustered_substeps(
+        x_new, most, total, overlap, _ = cluster_kernels.clustered_substeps(
             x, held, self.diameter, self.radius, spin, self.pairs, spring, twist, self.eps, p.elasticity, p.poisson,
             p.friction, p.twisting, h, p.substep_safety, p.max_substeps, p.cluster_margin * self.eps, self.force,
             self.torque, self.omega)
         self._check_substeps(most, overlap, t)
         self.cluster_substeps += total
-        self.cluster_restarts += restarts
         return x_new, most, overlap
 
     def _check_substeps(self, steps, worst, t):
@@ -320,10 +319,12 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
                        "kernel_evaluations": pair_sum.evaluations, "solver_iterations": counters.solver_iterations,
                        "solver_residual": counters.solver_residual, "min_gap": gap, "contacts": in_contact,
                        "max_overlap": counters.max_overlap, "substeps": counters.substeps,
+                       "cluster_substeps": contact.cluster_substeps,
                        "contact_steps": counters.contact_steps}
         counters.solver_iterations = 0
         counters.solver_residual = 0.0
         counters.substeps = 0
+        contact.cluster_substeps = 0
         counters.contact_steps = 0
         counters.max_overlap = 0.0
         state = {"frame_index": np.int64(emitted[0]), "t": np.float64(t), "x": x.copy(), "v": v.copy(),

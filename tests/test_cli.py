@@ -260,17 +260,20 @@ def test_plan_says_when_run_needs_force_and_estimates_cost(tmp_path):
     assert "will refuse this sweep without --force" in changed.stdout and "seeds [0, 1] -> [0, 1, 2]" in changed.stdout
 
 
-def test_cost_estimate_scales_with_the_work():
-    from segdrop.estimate import job_seconds
+def test_cost_estimate_follows_its_model(monkeypatch):
+    """The estimate's arithmetic, with the kernel calibration replaced by a fixed N² law (no timing)."""
+    from segdrop import estimate
 
-    base = expand(parse_sweep(SMALL))[0]
+    monkeypatch.setattr(estimate, "seconds_per_pair_sum", lambda n, kernel: {"oseen": 1e-9, "stokes": 4e-10,
+                                                                            "particle": 2e-9}[kernel] * n * n)
+    base = expand(parse_sweep(SMALL))[0]  # N0 = 12, overdamped rk4, t_end 0.2, dt 0.01, contacts on
+    assert estimate.job_seconds(base) == pytest.approx(20 * 4 * 1e-9 * 144 * 1.9)
     longer = base.__class__(case=base.case, numerics=base.numerics.model_copy(update={"t_end": 2.0}), swept=())
-    bigger = base.__class__(case=base.case.model_copy(update={"N0": 400}), numerics=base.numerics, swept=())
-    particle = base.__class__(case=base.case.model_copy(update={"oseen_velocity": "particle"}), numerics=base.numerics,
-                              swept=())
-    assert job_seconds(longer) == pytest.approx(10 * job_seconds(base), rel=1e-9)
-    assert job_seconds(bigger) > 5 * job_seconds(base)
-    assert job_seconds(particle) > 2 * job_seconds(base)
+    assert estimate.job_seconds(longer) == pytest.approx(10 * estimate.job_seconds(base))
+    particle = base.__class__(case=base.case.model_copy(update={"oseen_velocity": "particle"}),
+                              numerics=base.numerics, swept=())
+    assert estimate.job_seconds(particle) == pytest.approx(2 * 6 * estimate.job_seconds(base))
+    assert estimate.human(42) == "42 s" and estimate.human(600) == "10.0 min" and estimate.human(7200) == "2.0 h"
 
 
 def test_trajectory_records_software_versions_and_cpu(tmp_path):
