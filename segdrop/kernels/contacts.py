@@ -85,9 +85,14 @@ def neighbour_pairs(x, radius, skin):
                             out_i[count] = i
                             out_j[count] = j
                             count += 1
+    return _sorted_pairs(out_i, out_j, count, n)
+
+
+@jit(inline="always")
+def _sorted_pairs(out_i, out_j, count, n):
+    """The first ``count`` (i, j) of the buffers as a (count, 2) int64 array sorted by (i, j)."""
     pairs = np.empty((count, 2), np.int64)
-    pair_keys = out_i[:count] * n + out_j[:count]
-    pair_order = np.argsort(pair_keys, kind="mergesort")
+    pair_order = np.argsort(out_i[:count] * n + out_j[:count], kind="mergesort")
     for p in range(count):
         pairs[p, 0] = out_i[pair_order[p]]
         pairs[p, 1] = out_j[pair_order[p]]
@@ -173,13 +178,7 @@ def swept_neighbour_pairs(x, v, radius, h, skin):
                 out_i[count] = min(i, j)
                 out_j[count] = max(i, j)
                 count += 1
-    pairs = np.empty((count, 2), np.int64)
-    pair_keys = out_i[:count] * n + out_j[:count]
-    pair_order = np.argsort(pair_keys, kind="mergesort")
-    for p in range(count):
-        pairs[p, 0] = out_i[pair_order[p]]
-        pairs[p, 1] = out_j[pair_order[p]]
-    return pairs
+    return _sorted_pairs(out_i, out_j, count, n)
 
 
 @jit(inline="always")

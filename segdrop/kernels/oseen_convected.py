@@ -73,15 +73,17 @@ def _m_of(x, e, one_minus_e):
 
 
 @jit(inline="always")
-def _pair_velocity_convected(rx, ry, rz, a, inv_a, sx, sy, sz, wx, wy, wz, k):
-    """Velocity at offset r from a sphere (radius a, slip s) convected along unit w with k = |c|/2ν."""
+def _guarded_direction(rx, ry, rz, a, inv_a):
+    """r̂ (3 floats), 1/r_eval and r_eval = max(r, a) for the offset r: the close-pair guard."""
     r2 = max(rx * rx + ry * ry + rz * rz, TINY_SQUARED_DISTANCE)
     inv_r = 1.0 / math.sqrt(r2)
-    hx = rx * inv_r
-    hy = ry * inv_r
-    hz = rz * inv_r
-    inv_r_eval = min(inv_r, inv_a)
-    r_eval = max(r2 * inv_r, a)
+    return rx * inv_r, ry * inv_r, rz * inv_r, min(inv_r, inv_a), max(r2 * inv_r, a)
+
+
+@jit(inline="always")
+def _pair_velocity_convected(rx, ry, rz, a, inv_a, sx, sy, sz, wx, wy, wz, k):
+    """Velocity at offset r from a sphere (radius a, slip s) convected along unit w with k = |c|/2ν."""
+    hx, hy, hz, inv_r_eval, r_eval = _guarded_direction(rx, ry, rz, a, inv_a)
     q = a * inv_r_eval
     x = k * r_eval * (1.0 + hx * wx + hy * wy + hz * wz)
     e, one_minus_e = exp_neg_and_one_minus(x)
@@ -101,13 +103,7 @@ def _pair_velocity_convected(rx, ry, rz, a, inv_a, sx, sy, sz, wx, wy, wz, k):
 @jit(inline="always")
 def _pair_vorticity_convected(rx, ry, rz, a, inv_a, sx, sy, sz, wx, wy, wz, k):
     """Vorticity at offset r from a convected sphere (see module doc)."""
-    r2 = max(rx * rx + ry * ry + rz * rz, TINY_SQUARED_DISTANCE)
-    inv_r = 1.0 / math.sqrt(r2)
-    hx = rx * inv_r
-    hy = ry * inv_r
-    hz = rz * inv_r
-    inv_r_eval = min(inv_r, inv_a)
-    r_eval = max(r2 * inv_r, a)
+    hx, hy, hz, inv_r_eval, r_eval = _guarded_direction(rx, ry, rz, a, inv_a)
     kr = k * r_eval
     e, _ = exp_neg_and_one_minus(kr * (1.0 + hx * wx + hy * wy + hz * wz))
     coef = 1.5 * a * inv_r_eval * inv_r_eval * e
