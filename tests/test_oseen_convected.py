@@ -134,3 +134,23 @@ def test_vorticity_equals_curl_of_velocity(rng):
     np.testing.assert_allclose(omega, curl, rtol=1e-6, atol=1e-8 * np.abs(curl).max())
     aligned = oseen_convected.induced_vorticity_at(np.arange(n), x, a, s, s, nu)
     np.testing.assert_allclose(aligned, oseen.induced_vorticity(x, a, s, nu, True), rtol=1e-11, atol=1e-14)
+
+
+@pytest.mark.parametrize("angle", [0.0, np.pi / 2, np.pi / 3])
+def test_first_order_term_averages_to_the_uniform_stream(angle):
+    """Correction to SPEC §4's shorthand: to O(k) the Oseenlet adds a degree-0 field (not uniform near
+    the source) whose direction average is −(3ak/16)[6s − 2ĉ(ĉ·s)] — the SPEC's −k f/(8πμ) only when
+    the force is along the convection; for f ⟂ c it is 3/2 of that. This average is what a cloud sums."""
+    n = 20000
+    i = np.arange(n) + 0.5
+    polar = np.arccos(1 - 2 * i / n)
+    azimuth = np.pi * (1 + 5**0.5) * i
+    points = np.stack([np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth), np.cos(polar)], axis=1)
+    a, nu = 0.01, 1.0
+    s = np.array([np.sin(angle), 0.0, np.cos(angle)])  # force direction at `angle` to the convection (z)
+    w = np.array([0.0, 0.0, 1.0])
+    k = 1e-4
+    oseen_part = field(points, a, s, 2 * nu * k * w, nu) - field(points, a, s, np.zeros(3), nu)
+    average = oseen_part.mean(axis=0) / k
+    expected = -(3 * a / 16) * (6 * s - 2 * w * (w @ s))
+    np.testing.assert_allclose(average, expected, atol=2e-3 * np.abs(expected).max())
