@@ -109,7 +109,7 @@ def reduce(trajectory: xr.Dataset, effective_diameter: float = EFFECTIVE_DIAMETE
     t = trajectory["time"].values
     positions = np.stack([trajectory[k].values for k in ("x", "y", "z")], axis=-1)
     y = positions[..., 1]
-    eps = _eps(trajectory)
+    eps = eps_of(trajectory)
     centres, inside = droplet_centre(positions, effective_diameter / 2)
     masks = group_masks(trajectory)
     y_ref = y.min(axis=1)
@@ -146,7 +146,8 @@ def reduce(trajectory: xr.Dataset, effective_diameter: float = EFFECTIVE_DIAMETE
     return out
 
 
-def _eps(trajectory: xr.Dataset) -> float:
+def eps_of(trajectory: xr.Dataset) -> float:
+    """ε = d̄/L of a trajectory, from its stored resolved config."""
     import yaml
 
     return float(yaml.safe_load(trajectory.attrs["config"])["case"]["eps"])
@@ -332,16 +333,22 @@ def initial_spacing(n0: int) -> float:
     return float((np.pi / (6.0 * n0)) ** (1.0 / 3.0))
 
 
-def fall_events(trajectory: xr.Dataset) -> dict[str, float]:
-    """Distance fallen by the droplet centre, in initial radii R0 = L/2, when each event first happens
-    (NaN if it does not within the run): ``tail`` P < 99%; ``aspect`` the main cloud's aspect ≥ 1.5;
-    ``torus`` its axis fraction < 0.05; ``breakup`` two or more clouds of ≥ 10% of N0 each."""
+def fall_series(trajectory: xr.Dataset) -> dict[str, np.ndarray]:
+    """Per frame (T,): ``fallen`` = distance fallen by the droplet centre in initial radii R0 = L/2,
+    ``P`` (% in the droplet), and the main cloud's `cloud_shape` (linked at LINK_FACTOR × the initial
+    spacing; a secondary cloud holds ≥ BREAKUP_FRACTION of N0)."""
     positions = np.stack([trajectory[k].values for k in ("x", "y", "z")], axis=-1)
     n0 = positions.shape[1]
     centres, inside = droplet_centre(positions)
-    fallen = 2.0 * (centres[0, 1] - centres[:, 1])
     shape = cloud_shape(positions, LINK_FACTOR * initial_spacing(n0), max(2, int(np.ceil(BREAKUP_FRACTION * n0))))
-    p = 100.0 * inside.mean(axis=1)
-    hits = {"tail": p < TAIL_EVENT_P, "aspect": shape["aspect"] >= ASPECT_EVENT,
-            "torus": shape["axis_fraction"] < TORUS_AXIS_FRACTION, "breakup": shape["clouds"] >= 2}
+    return {"fallen": 2.0 * (centres[0, 1] - centres[:, 1]), "P": 100.0 * inside.mean(axis=1), **shape}
+
+
+def fall_events(series: dict[str, np.ndarray]) -> dict[str, float]:
+    """Distance fallen (R0) when each event first happens in a `fall_series` (NaN if it does not
+    within the run): ``tail`` P < 99%; ``aspect`` the main cloud's aspect ≥ 1.5; ``torus`` its axis
+    fraction < 0.05; ``breakup`` two or more clouds of ≥ 10% of N0 each."""
+    hits = {"tail": series["P"] < TAIL_EVENT_P, "aspect": series["aspect"] >= ASPECT_EVENT,
+            "torus": series["axis_fraction"] < TORUS_AXIS_FRACTION, "breakup": series["clouds"] >= 2}
+    fallen = series["fallen"]
     return {name: float(fallen[np.argmax(hit)]) if hit.any() else float("nan") for name, hit in hits.items()}

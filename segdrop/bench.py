@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .cases import ResolvedCase
 from .config import Case, Numerics
 from .kernels import oseen as kernels
 
@@ -32,12 +31,14 @@ FLOPS_PER_PAIR = {"oseen": 100, "stokes": 36, "particle": 165}
 
 
 def cpu_description() -> dict:
-    info = {"machine": platform.machine(), "cores": os.cpu_count()}
+    """Machine, cores, CPU model (as the trajectories record it), clock and the vector flags that set
+    the arithmetic limit."""
+    from .store import software_versions
+
+    info = {"machine": platform.machine(), "cores": os.cpu_count(), "model": software_versions()["cpu_model"]}
     try:
         text = Path("/proc/cpuinfo").read_text()
         for line in text.splitlines():
-            if line.startswith("model name") and "model" not in info:
-                info["model"] = line.split(":", 1)[1].strip()
             if line.startswith("cpu MHz") and "mhz" not in info:
                 info["mhz"] = float(line.split(":", 1)[1])
             if line.startswith("flags") and "flags" not in info:
@@ -348,9 +349,8 @@ def contacts_table(result: dict) -> str:
 
 def machine_description() -> str:
     """CPU model and core count, for benchmark tables."""
-    from .store import software_versions
-
-    return f"{software_versions()['cpu_model']}, {os.cpu_count()} cores"
+    info = cpu_description()
+    return f"{info['model']}, {info['cores']} cores"
 
 
 def accuracy_table(result: dict) -> str:

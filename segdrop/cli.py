@@ -14,7 +14,7 @@ import numpy as np
 import typer
 
 from .cases import canonical_json, expand
-from .config import Numerics, load_sweep, one_line
+from .config import load_sweep, one_line
 from .errors import ConfigError, SegdropError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -362,9 +362,9 @@ def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, hel
     import json
 
     from .bench import end_to_end_rate, machine_description
-    from .params import DROPLET_SPEEDUP
+    from .params import resolving_dt
 
-    dt = dt or min(0.005, 0.005 * 14.4 / (DROPLET_SPEEDUP * n0 * eps))
+    dt = dt or resolving_dt(n0, eps)
     steps = max(1, round(t_end / dt))
     result = end_to_end_rate(n0, steps, eps, progress=True, dt=dt)
     result.update(n0=n0, t_end=steps * dt, dt=dt, machine=machine_description())

@@ -38,8 +38,8 @@ def _dask_job(job, path: str) -> str:
     try:
         execute_job(job, Path(path))
     except JobLocked as exc:
-        return f"locked {exc.pid or ''}".strip()
-    return "done"
+        return "locked", exc.pid
+    return "done", None
 
 
 def make_client(workers: int, threads: int, scheduler: str | None = None, cluster: str | None = None,
@@ -77,11 +77,9 @@ def run_on_dask(todo, summary, progress, client) -> None:
     for future in as_completed(futures):
         state = futures[future]
         try:
-            outcome = future.result()
-            if outcome.startswith("locked"):
-                pid = outcome.split()[1] if len(outcome.split()) > 1 else None
-                state.status, state.error = "running", f"pid {pid}" if pid else "another process"
-                summary.running.append(state)
+            outcome, pid = future.result()
+            if outcome == "locked":
+                summary.locked(state, pid)
             else:
                 summary.done.append(state)
             progress.job_done(state.job.key, True)

@@ -24,7 +24,7 @@ between iterates; non-convergence raises SolverError.
 What convects each Oseenlet (``case.oseen_velocity``, SPEC §4) is one seam, `FluidVelocity`, that
 both dynamics call: ``slip`` is the explicit pair sum U(x; s); ``particle`` evaluates U(x; s, c) with
 c = u + s the particles' own velocities, a fixed point converged per evaluation (Anderson-accelerated,
-warm-started from the last converged c, judged by the residual ‖c − s − U(x; s, c)‖ / ‖c‖).
+warm-started from the last converged c, judged by the residual ‖c − s − U(x; s, c)‖ / ‖s‖).
 """
 from __future__ import annotations
 
@@ -129,7 +129,6 @@ class _FixedConvection:
 
     def __init__(self, pair_sum: PairSum, convection: np.ndarray):
         self.pair_sum = pair_sum
-        self.hydro = pair_sum.hydro
         self.convection = convection
 
     def __call__(self, x, slip, out=None):

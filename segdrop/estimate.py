@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from .cases import ResolvedCase
+from .integrate import resolve_dynamics
 from .params import derive
 
 CALIBRATION_CAP = 4000
@@ -52,8 +53,7 @@ def job_seconds(case: ResolvedCase) -> float:
     c, numerics = case.case, case.numerics
     if c.N0 < 2:
         return 0.0
-    params = derive(c.N0, c.eps, c.chi, c.Re_d)
-    dynamics = c.dynamics if c.dynamics != "auto" else ("overdamped" if params.St < numerics.st_threshold else "inertial")
+    dynamics = resolve_dynamics(c, numerics, derive(c.N0, c.eps, c.chi, c.Re_d).St)
     per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
     if numerics.fluid_step is not None:
         steps, per_step = numerics.t_end / numerics.fluid_step, 1.0

@@ -20,9 +20,8 @@ from pathlib import Path
 
 import numpy as np
 import xarray as xr
-import yaml
 
-from .analysis import droplet_centre
+from .analysis import droplet_centre, eps_of
 from .errors import SegdropError
 from .store import read_trajectory
 
@@ -61,8 +60,7 @@ class Snapshot:
         self.time = trajectory["time"].values
         self.positions = np.stack([trajectory[k].values for k in ("x", "y", "z")], axis=-1)
         self.velocities = np.stack([trajectory[k].values for k in ("vx", "vy", "vz")], axis=-1)
-        eps = float(yaml.safe_load(trajectory.attrs["config"])["case"]["eps"])
-        self.diameter = trajectory["diameter"].values * eps  # units of L
+        self.diameter = trajectory["diameter"].values * eps_of(trajectory)  # units of L
         self.density = trajectory["density"].values
         self.kind = trajectory["kind"].values.astype(np.int32)
         self.kind_labels = str(trajectory["kind"].attrs.get("flag_meanings", "all")).split()

@@ -57,7 +57,7 @@ def summary_figure(analysis: xr.Dataset, path: Path) -> Path:
             if col == 0:
                 ax.set_title(f"{case_label(analysis, case)}  ({n_seeds} seed{'s' if n_seeds > 1 else ''})", loc="left",
                              fontsize=9)
-    handles, labels = {}, []
+    handles = {}
     for ax in axes.ravel():
         for handle, label in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(label, handle)

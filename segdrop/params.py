@@ -34,6 +34,21 @@ class DerivedParams:
         return asdict(self)
 
 
+THESIS_DT = 0.005  # the default fluid step, which resolves the thesis case's droplet time L/U_d
+THESIS_U_D_HR = 14.4  # the thesis case's U_d,HR = (6/5) × 300 × 0.04
+
+
+def resolving_dt(N0: int, eps: float) -> float:
+    """The fluid step that resolves a droplet as the default resolves the thesis case:
+    0.005 × 14.4 / U_d,HR, at most 0.005 (U_d,HR = (6/5) N0 ε)."""
+    return droplet_resolving_dt(DROPLET_SPEEDUP * N0 * eps)
+
+
+def droplet_resolving_dt(U_d: float) -> float:
+    """`resolving_dt` for a droplet speed U_d (units of U)."""
+    return min(THESIS_DT, THESIS_DT * THESIS_U_D_HR / U_d)
+
+
 def particle_reynolds(N0: int, Re_d: float) -> float:
     """Re_p = 5 Re_d / (6 N0), from Re_d = L U_d,HR / ν with U_d,HR = (6/5) N0 ε U."""
     return Re_d / (DROPLET_SPEEDUP * N0)

@@ -333,8 +333,9 @@ class RunSummary:
     def skipped(self) -> list[JobState]:
         return self.finished_before + self.running + self.failed_before
 
-    def locked(self, state: JobState, error: JobLocked) -> None:
-        state.status, state.error = "running", f"pid {error.pid}" if error.pid else "another process"
+    def locked(self, state: JobState, pid: int | None) -> None:
+        """The job turned out to be held by another live process (pid, if known)."""
+        state.status, state.error = "running", f"pid {pid}" if pid else "another process"
         self.running.append(state)
 
 
@@ -478,7 +479,7 @@ def _run_one_here(state: JobState, summary: RunSummary, progress: Progress) -> N
         summary.done.append(state)
         progress.job_done(state.job.key, True)
     except JobLocked as exc:
-        summary.locked(state, exc)
+        summary.locked(state, exc.pid)
         progress.job_done(state.job.key, True)
     except Exception as exc:  # one failing case never stops the others
         message = str(exc).splitlines()[0] if isinstance(exc, SegdropError) else _short_traceback(exc)
@@ -512,7 +513,7 @@ def _run_pool(todo: list[JobState], workers: int, threads: int, summary: RunSumm
                         summary.done.append(state)
                         progress.job_done(state.job.key, True)
                     except JobLocked as exc:
-                        summary.locked(state, exc)
+                        summary.locked(state, exc.pid)
                         progress.job_done(state.job.key, True)
                     except Exception as exc:
                         message = str(exc).splitlines()[0] if isinstance(exc, SegdropError) else _short_traceback(exc)

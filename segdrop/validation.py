@@ -19,7 +19,7 @@ from .cases import ResolvedCase
 from .config import Case, Numerics
 from .dynamics import FluidVelocity, PairSum, gravity_slip
 from .integrate import build_scene
-from .params import DROPLET_SPEEDUP
+from .params import DROPLET_SPEEDUP, droplet_resolving_dt
 
 
 def frozen_fall_velocities(case: Case, seed: int, tol: float = 1e-13) -> np.ndarray:
@@ -99,7 +99,7 @@ def fall_numerics(n0: int, eps: float, distance_r0: float, frames: int, slow: fl
     t_end from the distance, dt = 0.005 × 14.4/U_d (the thesis case's resolution of L/U_d)."""
     u_d = DROPLET_SPEEDUP * n0 * eps / slow
     t_end = 0.5 * distance_r0 / u_d
-    dt = min(0.005, 0.005 * 14.4 / u_d)
+    dt = droplet_resolving_dt(u_d)
     return Numerics(t_end=t_end, output_every=t_end / frames, dt=dt)
 
 
@@ -134,16 +134,6 @@ def at_time(t: np.ndarray, values: np.ndarray, when: float) -> float:
     return float(np.interp(when, t, values))
 
 
-def shape_series(ds: xr.Dataset) -> dict[str, np.ndarray]:
-    """Distance fallen (R₀) and the main cloud's shape per frame (`analysis.cloud_shape`)."""
-    positions = np.stack([ds[k].values for k in ("x", "y", "z")], axis=-1)
-    n0 = positions.shape[1]
-    centres, inside = analysis.droplet_centre(positions)
-    shape = analysis.cloud_shape(positions, analysis.LINK_FACTOR * analysis.initial_spacing(n0),
-                                 max(2, int(math.ceil(analysis.BREAKUP_FRACTION * n0))))
-    return {"fallen": 2.0 * (centres[0, 1] - centres[:, 1]), "P": 100.0 * inside.mean(axis=1), **shape}
-
-
 # ------------------------------------------------------------------------------ the thesis's statements
 
 def thesis_metrics(ensemble: Ensemble, time_scale: float = 1.0) -> dict[str, float]:
@@ -157,7 +147,7 @@ def thesis_metrics(ensemble: Ensemble, time_scale: float = 1.0) -> dict[str, flo
     window = t <= 1.4 * time_scale + 1e-12
     peak = int(np.argmax(np.where(window, v_ave, -np.inf)))
     late = (t >= 0.5 * time_scale) & (t <= 5.0 * time_scale)
-    aspect = np.mean([at_time(t, shape_series(ds)["aspect"], 1.0 * time_scale) for ds in ensemble.runs])
+    aspect = np.mean([at_time(t, analysis.fall_series(ds)["aspect"], 1.0 * time_scale) for ds in ensemble.runs])
     return {"v_ave_peak_t": float(t[peak] / time_scale), "v_ave_peak_gain": float(v_ave[peak] / v_ave[0]),
             "P_0.7": at_time(t, p, 0.7 * time_scale), "P_1": at_time(t, p, 1.0 * time_scale),
             "P_3": at_time(t, p, 3.0 * time_scale), "ratio_0.05": at_time(t, ratio, 0.05 * time_scale),
@@ -244,8 +234,9 @@ def cloud_results(scale: Scale) -> list[dict]:
         case = Case(N0=n0, eps=eps, interaction="stokes")
         ens = Ensemble(f"stokes N0={n0}", case, fall_numerics(n0, eps, scale.cloud_distance, scale.frames),
                        scale.seeds).run()
-        rows.append({"N0": n0, "eps": eps, "ensemble": ens, "events": [analysis.fall_events(ds) for ds in ens.runs],
-                     "shapes": [shape_series(ds) for ds in ens.runs]})
+        shapes = [analysis.fall_series(ds) for ds in ens.runs]
+        rows.append({"N0": n0, "eps": eps, "ensemble": ens, "events": [analysis.fall_events(s) for s in shapes],
+                     "shapes": shapes})
     return rows
 
 
@@ -261,9 +252,9 @@ def regime_results(scale: Scale) -> list[dict]:
             slow = 1.0 + theory.DROP_DRAG_SLOPE * re_d if variant == "particle" else 1.0
             ens = Ensemble(f"{label} {variant}", case,
                            fall_numerics(n0, eps, scale.regime_distance, scale.frames, slow), scale.seeds).run()
+            shapes = [analysis.fall_series(ds) for ds in ens.runs]
             rows.append({"label": label, "Re_d": re_d, "ratio": length_ratio(case), "variant": variant,
-                         "ensemble": ens, "events": [analysis.fall_events(ds) for ds in ens.runs],
-                         "shapes": [shape_series(ds) for ds in ens.runs]})
+                         "ensemble": ens, "events": [analysis.fall_events(s) for s in shapes], "shapes": shapes})
     return rows
 
 

@@ -183,7 +183,7 @@ def test_cloud_shape_of_synthetic_ball_disc_ring_and_two_clouds(rng):
 def test_fall_events_of_a_rigid_falling_ball_that_then_splits(rng):
     """A ball translating rigidly: no tail, no flattening, no torus; then split in two: break-up at the
     distance fallen when the halves separate (initial radii)."""
-    from segdrop.analysis import fall_events
+    from segdrop.analysis import fall_events, fall_series
 
     n = 400
     ball = rng.normal(size=(n, 3))
@@ -191,9 +191,9 @@ def test_fall_events_of_a_rigid_falling_ball_that_then_splits(rng):
     t = np.arange(6.0)
     frames = np.repeat(ball[None], len(t), axis=0) - np.array([0.0, 1.0, 0.0]) * t[:, None, None]
     frames[4:, : n // 2, 0] -= 3.0  # from t = 4 the halves lie 3 L apart
-    events = fall_events(make_trajectory(frames, t=t))
+    events = fall_events(fall_series(make_trajectory(frames, t=t)))
     assert np.isnan(events["aspect"]) and np.isnan(events["torus"])
     assert events["breakup"] == pytest.approx(8.0)  # fallen 4 L = 8 R0 at t = 4
     assert events["tail"] == pytest.approx(8.0)  # the droplet sphere keeps one half only
-    events = fall_events(make_trajectory(frames[:4], t=t[:4]))
+    events = fall_events(fall_series(make_trajectory(frames[:4], t=t[:4])))
     assert all(np.isnan(v) for v in events.values())  # rigid ball: nothing happens
