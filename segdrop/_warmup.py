@@ -52,6 +52,27 @@ def exercise_every_kernel() -> None:
         oseen.induced_vorticity(scene.positions, hydro.radius, v, hydro.nu, use_oseen)
         oseen.field_velocity(np.zeros((4, 3)), scene.positions, hydro.radius, v, hydro.nu, use_oseen)
     oseen_convected.field_velocity(np.zeros((4, 3)), scene.positions, hydro.radius, v, 2 * v, hydro.nu)
+    exercise_treecode()
+
+
+def exercise_treecode() -> None:
+    """Every treecode kernel (velocity, vorticity, exact check) for the three fields, with proxies."""
+    import numpy as np
+
+    from .kernels import tree
+
+    rng = np.random.default_rng(0)
+    n = 400
+    x = rng.normal(size=(n, 3))
+    radius = np.full(n, 0.01)
+    slip = np.zeros((n, 3))
+    slip[:, 1] = -1.0 - 0.1 * rng.random(n)
+    convection = slip + rng.normal(size=(n, 3))
+    for kernel in (tree.STOKES, tree.OSEEN_SLIP, tree.OSEEN_PARTICLE):
+        code = tree.Treecode(radius, 2.0, kernel, theta=0.8, degree=2, leaf_size=16)
+        code.velocity(x, slip, convection)
+        code.vorticity_at(np.arange(8), x, slip, convection)
+        tree.exact_velocity_at(np.arange(8), x, radius, slip, convection, 2.0, kernel)
 
 
 if __name__ == "__main__":

@@ -441,3 +441,133 @@ def scaling_table(result: dict) -> str:
 
 def records_json(records: list[KernelRecord]) -> str:
     return json.dumps([{k: v for k, v in asdict(r).items() if k != "seconds"} for r in records], indent=1)
+
+
+# ----------------------------------------------------------------------------------------------
+# treecode (`segdrop bench tree`)
+
+TREE_KERNELS = {"oseen": 1, "stokes": 0, "oseen_particle": 2}  # kernels.tree.OSEEN_SLIP, STOKES, OSEEN_PARTICLE
+TREE_TAIL_LENGTH = 1000.0  # droplet diameters behind the droplet that its tail reaches
+TREE_TAIL_SHARE = 0.1  # fraction of the particles in the tail
+TREE_RE_D = 10.0  # thesis Reynolds number: ν* = 1.2 N ε / Re_d
+
+
+def tree_cloud(n: int, eps: float = 0.005, cloud: str = "compact", sigma: float = 0.0, seed: int = 0):
+    """A random droplet for the treecode benchmark: N spheres (mean diameter ε, lognormal with σ)
+    uniform in a sphere of diameter 1 (``compact``) or with TREE_TAIL_SHARE of them strung out
+    behind it up to TREE_TAIL_LENGTH diameters (``tail``, density falling along it); overdamped
+    gravity slips −(d/d̄)² e_y; convection (the particle variant) = slip + the droplet's velocity
+    U_d = 1.2 N ε with a Hill's-vortex-like circulation inside. Returns x, radius, slip, convection
+    (N, 3 / N,) and ν* (thesis Re_d = 10)."""
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(n, 3))
+    x *= 0.5 * rng.random((n, 1)) ** (1 / 3) / np.linalg.norm(x, axis=1, keepdims=True)
+    if cloud == "tail":
+        tail = rng.random(n) < TREE_TAIL_SHARE
+        along = TREE_TAIL_LENGTH * rng.random(tail.sum()) ** 2
+        x[tail, 1] = 0.5 + along  # behind a droplet falling along −y
+        x[tail, 0] *= 0.2 + 0.01 * np.sqrt(along)
+        x[tail, 2] *= 0.2 + 0.01 * np.sqrt(along)
+    elif cloud != "compact":
+        raise ValueError(f"cloud must be compact or tail, not {cloud!r}")
+    scale = np.exp(sigma * rng.normal(size=n)) if sigma > 0 else np.ones(n)
+    radius = 0.5 * eps * scale
+    slip = np.zeros((n, 3))
+    slip[:, 1] = -(scale**2)
+    u_d = 1.2 * n * eps
+    r2 = np.sum(x**2, axis=1)
+    inside = r2 < 0.25
+    flow = np.zeros((n, 3))
+    flow[:, 1] = -u_d
+    flow[inside, 1] -= 0.5 * u_d * (1.0 - 8.0 * r2[inside] + 4.0 * (x[inside, 0] ** 2 + x[inside, 2] ** 2))
+    flow[inside, 0] += 2.0 * u_d * x[inside, 0] * x[inside, 1]
+    flow[inside, 2] += 2.0 * u_d * x[inside, 2] * x[inside, 1]
+    return x, radius, slip, slip + flow, 1.2 * n * eps / TREE_RE_D
+
+
+def bench_tree(sizes=(10_000, 30_000, 100_000), tols=(1e-3, 1e-4, 1e-5, 1e-6), kernels_=("oseen",),
+               clouds=("compact",), sigmas=(0.0,), targets: int = 2000, direct_max: int = 30_000,
+               eps: float = 0.005, progress=None) -> list[dict]:
+    """One record per (kernel, cloud, σ, N, tree_tol): treecode seconds per evaluation (median of
+    repeats after a warm-up call), the direct sum's seconds (measured up to ``direct_max``, above it
+    extrapolated from the timed exact sum at the check targets: marked ``direct_measured``), the
+    relative RMS error against the direct sum at ``targets`` random particles, and the tree's size."""
+    from .kernels import tree
+
+    records = []
+    for kernel_name in kernels_:
+        kernel = TREE_KERNELS[kernel_name]
+        for cloud in clouds:
+            for sigma in sigmas:
+                for n in sizes:
+                    x, radius, slip, convection, nu = tree_cloud(n, eps, cloud, sigma)
+                    check = np.random.default_rng(1).choice(n, size=min(n, targets), replace=False)
+                    start = time.perf_counter()
+                    exact = tree.exact_velocity_at(check, x, radius, slip, convection, nu, kernel)
+                    exact_seconds = time.perf_counter() - start
+                    if n <= direct_max:
+                        direct = _direct_sum(kernel, radius, nu)
+                        direct(x, slip, convection)
+                        direct_seconds = _median_time(lambda: direct(x, slip, convection), 2 if n > 10_000 else 5)
+                        measured = True
+                    else:
+                        direct_seconds = exact_seconds * n / len(check)
+                        measured = False
+                    for tol in tols:
+                        code = tree.Treecode.for_tolerance(radius, nu, kernel, tol)
+                        u = code.velocity(x, slip, convection)
+                        seconds = _median_time(lambda: code.velocity(x, slip, convection), 3 if n <= 100_000 else 1)
+                        err = float(np.sqrt(np.sum((u[check] - exact) ** 2) / np.sum(exact**2)))
+                        record = {"kernel": kernel_name, "n": n, "tree_tol": tol, "seconds": seconds,
+                                  "direct_seconds": direct_seconds, "rms_rel_err": err, "cloud": cloud, "sigma": sigma,
+                                  "eps": eps, "nu": nu, "direct_measured": measured, "targets": int(len(check)),
+                                  "theta": code.theta, "degree": code.degree, **code.stats}
+                        records.append(record)
+                        if progress is not None:
+                            progress(record)
+    return records
+
+
+def _direct_sum(kernel: int, radius: np.ndarray, nu: float):
+    """The production direct sum for one field as a function (x, slip, convection) → u."""
+    from .kernels import oseen_convected
+
+    if kernel == 2:
+        ws = oseen_convected.ConvectedWorkspace(radius, nu)
+        return lambda x, slip, convection: ws.velocity(x, slip, convection)
+    ws = kernels.PairSumWorkspace(radius, nu, kernel == 1)
+    return lambda x, slip, convection: ws.velocity(x, slip)
+
+
+def tree_fit(records: list[dict], lo: int = 10_000, hi: int = 1_000_000) -> dict:
+    """Fitted log–log slope of tree seconds against N in [lo, hi] per (kernel, cloud, σ, tree_tol),
+    and the crossover N where the tree beats direct (the smallest measured N with seconds < direct)."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in records:
+        groups.setdefault((r["kernel"], r["cloud"], r["sigma"], r["tree_tol"]), []).append(r)
+    out = []
+    for key, rows in groups.items():
+        rows = sorted(rows, key=lambda r: r["n"])
+        span = [r for r in rows if lo <= r["n"] <= hi]
+        slope = (float(np.polyfit(np.log([r["n"] for r in span]), np.log([r["seconds"] for r in span]), 1)[0])
+                 if len(span) > 1 else math.nan)
+        faster = [r["n"] for r in rows if r["seconds"] < r["direct_seconds"]]
+        out.append({"kernel": key[0], "cloud": key[1], "sigma": key[2], "tree_tol": key[3], "slope": slope,
+                    "crossover_n": faster[0] if faster else None})
+    return {"fits": out}
+
+
+def tree_table(records: list[dict]) -> str:
+    lines = ["| field | cloud | σ | N | tree_tol | θ, degree | tree s | direct s | speed-up | RMS rel. error | proxies |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in records:
+        direct = f"{r['direct_seconds']:.3g}" + ("" if r["direct_measured"] else " (extrap.)")
+        lines.append(f"| {r['kernel']} | {r['cloud']} | {r['sigma']:g} | {r['n']} | {r['tree_tol']:g} | "
+                     f"{r['theta']:g}, {r['degree']} | {r['seconds']:.3g} | {direct} | "
+                     f"{r['direct_seconds'] / r['seconds']:.1f}x | {r['rms_rel_err']:.2e} | {r['proxies']} |")
+    fits = tree_fit(records)["fits"]
+    for f in fits:
+        if not math.isnan(f["slope"]):
+            lines.append(f"\n{f['kernel']}, {f['cloud']}, σ = {f['sigma']:g}, tree_tol {f['tree_tol']:g}: fitted slope "
+                         f"{f['slope']:.2f}; tree faster than direct from N = {f['crossover_n']}")
+    return "\n".join(lines)

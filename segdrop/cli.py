@@ -371,6 +371,64 @@ def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, hel
     typer.echo(json.dumps(result, indent=1))
 
 
+@bench_app.command("tree")
+def bench_tree_cmd(sizes: str = typer.Option("10000,30000,100000", help="comma-separated N"),
+                   tols: str = typer.Option("1e-3,1e-4,1e-5,1e-6", help="comma-separated tree_tol values"),
+                   fields: str = typer.Option("oseen", "--fields", help="comma-separated: oseen, stokes, oseen_particle"),
+                   clouds: str = typer.Option("compact", help="comma-separated: compact, tail (10% of the particles "
+                                              "strung out to 1000 diameters)"),
+                   sigmas: str = typer.Option("0", help="comma-separated lognormal size spreads σ"),
+                   eps: float = typer.Option(0.005, min=1e-5, max=0.2, help="ε = d̄/L of the random cloud"),
+                   targets: int = typer.Option(2000, min=10, help="random particles at which the error is measured"),
+                   direct_max: int = typer.Option(30000, "--direct-max", min=1,
+                                                  help="largest N whose direct sum is timed (above: extrapolated)"),
+                   as_json: bool = typer.Option(False, "--json", help="print one JSON record per measurement"),
+                   out: Path = typer.Option(Path("bench"), "--out", help="folder for tree.md, tree.json and figures")):
+    """Treecode against the direct sum: seconds, error and speed-up per N and tree_tol; Pareto and scaling plots."""
+    import json
+
+    from .bench import bench_tree, machine_description, tree_fit, tree_table
+    from .figures import tree_plots
+
+    try:
+        tol_values = [float(v) for v in tols.split(",") if v.strip()]
+        sigma_values = [float(v) for v in sigmas.split(",") if v.strip()]
+    except ValueError:
+        _fail(f"--tols/--sigmas: expected comma-separated numbers, got {tols!r} / {sigmas!r}")
+    if not tol_values or any(not 1e-12 <= t <= 1e-2 for t in tol_values):
+        _fail(f"--tols: values must lie in [1e-12, 1e-2], got {tols!r}")
+    if any(not 0 <= s_ <= 2 for s_ in sigma_values):
+        _fail(f"--sigmas: values must lie in [0, 2], got {sigmas!r}")
+    field_list = [f.strip() for f in fields.split(",") if f.strip()]
+    cloud_list = [c.strip() for c in clouds.split(",") if c.strip()]
+    for name in field_list:
+        if name not in ("oseen", "stokes", "oseen_particle"):
+            _fail(f"--fields: unknown field {name!r} (oseen, stokes, oseen_particle)")
+    for name in cloud_list:
+        if name not in ("compact", "tail"):
+            _fail(f"--clouds: unknown cloud {name!r} (compact, tail)")
+
+    def report(record):
+        if as_json:
+            typer.echo(json.dumps({k: record[k] for k in ("kernel", "n", "tree_tol", "seconds", "direct_seconds",
+                                                          "rms_rel_err", "cloud", "sigma", "direct_measured")}))
+        else:
+            typer.echo(f"{record['kernel']} {record['cloud']} σ={record['sigma']:g} N={record['n']} "
+                       f"tol={record['tree_tol']:g}: {record['seconds']:.3g} s (direct {record['direct_seconds']:.3g} s), "
+                       f"error {record['rms_rel_err']:.2e}", err=True)
+
+    records = bench_tree(tuple(_int_list(sizes, "--sizes")), tuple(tol_values), tuple(field_list), tuple(cloud_list),
+                         tuple(sigma_values), targets, direct_max, eps, progress=report)
+    out.mkdir(parents=True, exist_ok=True)
+    table = tree_table(records)
+    (out / "tree.md").write_text(f"Machine: {machine_description()}\n\n{table}\n")
+    (out / "tree.json").write_text(json.dumps({"machine": machine_description(), "records": records,
+                                               **tree_fit(records)}, indent=1))
+    tree_plots(records, out)
+    if not as_json:
+        typer.echo(table)
+
+
 @bench_app.command("scaling")
 def bench_scaling_cmd(sizes: str = typer.Option("300,1000,3000,10000,20000", help="comma-separated N"),
                       out: Path = typer.Option(Path("bench"), "--out", help="folder for scaling.md and scaling.png")):

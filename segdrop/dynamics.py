@@ -36,7 +36,7 @@ import numpy as np
 
 from .errors import SolverError
 from .kernels import oseen as kernels
-from .kernels import oseen_convected
+from .kernels import oseen_convected, tree
 
 ADDED_MASS_COEFFICIENT = 0.5
 GRAVITY = np.array([0.0, -1.0, 0.0])
@@ -57,8 +57,91 @@ class Hydrodynamics:
         return self.oseen and self.convection == "particle"
 
 
+TREE_CROSSOVER = 8000  # `pair_sum: auto` sums with the treecode from this many particles (`segdrop bench tree`)
+TREE_CHECK_TARGETS = 64  # particles at which every treecode evaluation is checked against the direct sum
+TREE_CHECK_FACTOR = 100.0  # a sampled error above this × tree_tol stops the run (SolverError)
+
+
+def resolve_summation(pair_sum: str, n: int) -> str:
+    """``auto`` → ``tree`` from TREE_CROSSOVER particles on, else ``direct``; others unchanged."""
+    if pair_sum != "auto":
+        return pair_sum
+    return "tree" if n >= TREE_CROSSOVER else "direct"
+
+
+class DirectSummation:
+    """The O(N²) sums of `kernels.oseen` / `kernels.oseen_convected` (exact; thread-count independent)."""
+
+    name = "direct"
+
+    def __init__(self, hydro: Hydrodynamics):
+        self.hydro = hydro
+        self.oseen = kernels.PairSumWorkspace(hydro.radius, hydro.nu, True) if hydro.oseen else None
+        self.stokes = kernels.PairSumWorkspace(hydro.radius, hydro.nu, False)
+        self.convected = oseen_convected.ConvectedWorkspace(hydro.radius, hydro.nu) if hydro.particle_convected else None
+
+    def take_error(self) -> float:
+        return 0.0
+
+    def velocity(self, kernel: int, x, slip, convection, out):
+        if kernel == tree.OSEEN_PARTICLE:
+            return self.convected.velocity(x, slip, convection, out)
+        return (self.oseen if kernel == tree.OSEEN_SLIP else self.stokes).velocity(x, slip, out)
+
+    def vorticity_at(self, kernel: int, targets, x, slip, convection):
+        hydro = self.hydro
+        if kernel == tree.OSEEN_PARTICLE:
+            return oseen_convected.induced_vorticity_at(targets, x, hydro.radius, slip, convection, hydro.nu)
+        return kernels.induced_vorticity_at(targets, x, hydro.radius, slip, hydro.nu, kernel == tree.OSEEN_SLIP)
+
+
+class TreeSummation:
+    """The barycentric Lagrange treecode (`kernels.tree`) at relative RMS error ``tree_tol``.
+
+    Every evaluation is checked: the direct sum at TREE_CHECK_TARGETS fixed particles gives the
+    sampled relative RMS error (``last_error``, ``max_error``); above TREE_CHECK_FACTOR × tree_tol
+    the run stops with SolverError instead of continuing on a wrong field.
+    """
+
+    name = "tree"
+
+    def __init__(self, hydro: Hydrodynamics, tree_tol: float):
+        self.hydro = hydro
+        self.tree_tol = tree_tol
+        self.codes = {kernel: tree.Treecode.for_tolerance(hydro.radius, hydro.nu, kernel, tree_tol)
+                      for kernel in (tree.STOKES, tree.OSEEN_SLIP, tree.OSEEN_PARTICLE)}
+        n = hydro.radius.shape[0]
+        self.check = np.random.default_rng(n).choice(n, size=min(n, TREE_CHECK_TARGETS), replace=False)
+        self.last_error = 0.0
+        self.max_error = 0.0
+        self.interval_error = 0.0  # largest sampled error since the last `take_error`
+
+    def take_error(self) -> float:
+        """The largest sampled error since the previous call (a frame interval's diagnostic)."""
+        error, self.interval_error = self.interval_error, 0.0
+        return error
+
+    def velocity(self, kernel: int, x, slip, convection, out):
+        u = self.codes[kernel].velocity(x, slip, convection, out)
+        exact = tree.exact_velocity_at(self.check, x, self.hydro.radius, slip, convection, self.hydro.nu, kernel)
+        error = float(np.sqrt(np.sum((u[self.check] - exact) ** 2) / max(np.sum(exact**2), 1e-300)))
+        self.last_error = error
+        self.max_error = max(self.max_error, error)
+        self.interval_error = max(self.interval_error, error)
+        if not error <= TREE_CHECK_FACTOR * self.tree_tol:
+            raise SolverError(f"treecode: sampled relative error {error:.3g} at {self.check.size} particles exceeds "
+                              f"{TREE_CHECK_FACTOR:g} x numerics.tree_tol={self.tree_tol:g}; use numerics.pair_sum: direct")
+        return u
+
+    def vorticity_at(self, kernel: int, targets, x, slip, convection):
+        return self.codes[kernel].vorticity_at(targets, x, slip, convection)
+
+
 class PairSum:
-    """Evaluates U(s) at positions x with preallocated SoA work arrays; counts evaluations.
+    """Evaluates U(s) at positions x; counts evaluations and their wall time.
+
+    *What* is summed (Stokes, slip-convected or particle-convected Oseen) is chosen per evaluation
+    here; *how* it is summed is the ``summation`` object (`DirectSummation` or `TreeSummation`).
 
     Oseen → Stokes skip: the Oseen exponent X = (S + r̂·s) r/(2ν) of every pair is at most
     X_max = S_max D/ν (D the cloud's bounding-box diagonal), and the Oseen field differs from the
@@ -66,12 +149,16 @@ class PairSum:
     used for that evaluation (counted in ``stokes_skips``); 0 disables the skip.
     """
 
-    def __init__(self, hydro: Hydrodynamics, oseen_skip_tol: float = 0.0):
+    def __init__(self, hydro: Hydrodynamics, oseen_skip_tol: float = 0.0, summation: str = "direct",
+                 tree_tol: float = 1e-5):
         self.hydro = hydro
-        self.workspace = kernels.PairSumWorkspace(hydro.radius, hydro.nu, hydro.oseen)
-        self.stokes_workspace = kernels.PairSumWorkspace(hydro.radius, hydro.nu, False) if hydro.oseen else None
-        self.convected_workspace = (oseen_convected.ConvectedWorkspace(hydro.radius, hydro.nu)
-                                    if hydro.particle_convected else None)
+        if summation == "tree":
+            self.summation = TreeSummation(hydro, tree_tol)
+            self.gauss_seidel = None  # Gauss–Seidel sweeps are sequential direct sums: the solver uses Krylov
+        elif summation == "direct":
+            self.summation = DirectSummation(hydro)
+        else:
+            raise ValueError(f"summation must be direct or tree, not {summation!r}")
         self.oseen_skip_tol = oseen_skip_tol
         self.evaluations = 0
         self.stokes_skips = 0
@@ -84,24 +171,38 @@ class PairSum:
         self.evaluations += 1
         started = time.perf_counter()
         try:
-            return self._evaluate(x, slip, out, convection)
+            kernel = self._kernel(x, slip, convection)
+            return self.summation.velocity(kernel, x, slip, convection, out)
         finally:
             self.seconds += time.perf_counter() - started
 
-    def _evaluate(self, x, slip, out, convection):
-        convected = self.convected_workspace is not None
+    def take_error(self) -> float:
+        """The treecode's largest sampled relative error since the previous call (0 for direct sums)."""
+        return self.summation.take_error()
+
+    def _kernel(self, x, slip, convection) -> int:
+        """Which field this evaluation sums (tree.STOKES, OSEEN_SLIP, OSEEN_PARTICLE)."""
+        if not self.hydro.oseen:
+            return tree.STOKES
+        convected = self.hydro.particle_convected
         if convected and convection is None:
             raise ValueError("the particle-convected pair sum needs the convection velocities")
-        if self.stokes_workspace is not None and self.oseen_skip_tol > 0.0 and len(x) > 1:
+        if self.oseen_skip_tol > 0.0 and len(x) > 1:
             extent = float(np.sqrt(np.sum((x.max(axis=0) - x.min(axis=0)) ** 2)))
             drive = convection if convected else slip
             speed = float(np.sqrt(np.max(np.sum(drive**2, axis=1))))
             if speed * extent / self.hydro.nu <= self.oseen_skip_tol:
                 self.stokes_skips += 1
-                return self.stokes_workspace.velocity(x, slip, out)
-        if convected:
-            return self.convected_workspace.velocity(x, slip, convection, out)
-        return self.workspace.velocity(x, slip, out)
+                return tree.STOKES
+        return tree.OSEEN_PARTICLE if convected else tree.OSEEN_SLIP
+
+    def vorticity_at(self, targets: np.ndarray, x: np.ndarray, slip: np.ndarray,
+                     convection: np.ndarray | None = None) -> np.ndarray:
+        """ω (M, 3) at the particles targets (M,) from all others (no Oseen → Stokes skip)."""
+        hydro = self.hydro
+        kernel = tree.STOKES if not hydro.oseen else (tree.OSEEN_PARTICLE if hydro.particle_convected
+                                                      else tree.OSEEN_SLIP)
+        return self.summation.vorticity_at(kernel, targets, x, slip, convection)
 
     @property
     def linear(self) -> bool:
@@ -110,9 +211,9 @@ class PairSum:
 
     def gauss_seidel(self, x: np.ndarray, slip: np.ndarray, rhs: np.ndarray, kappa: np.ndarray, sweeps: int = 1) -> np.ndarray:
         """`sweeps` in-place-ordered Gauss–Seidel sweeps of s = rhs − κ⊙U(s); returns the new slip (N, 3)."""
-        if self.convected_workspace is not None:
+        if self.hydro.particle_convected:
             raise ValueError("Gauss-Seidel sweeps exist for the slip-convected kernel only")
-        ws = self.workspace
+        ws = kernels.PairSumWorkspace(self.hydro.radius, self.hydro.nu, self.hydro.oseen)
         ws.load(x, slip)
         rhs_soa = np.ascontiguousarray(rhs.T)
         for _ in range(sweeps):
@@ -185,11 +286,10 @@ class FluidVelocity:
 
     def vorticity_at(self, targets: np.ndarray, x: np.ndarray, slip: np.ndarray) -> np.ndarray:
         """ω (M, 3) at the particles targets (M,), with the convection of the last evaluation."""
-        hydro = self.hydro
+        convection = None
         if self.convected:
             convection = slip if self.convection is None else self.convection
-            return oseen_convected.induced_vorticity_at(targets, x, hydro.radius, slip, convection, hydro.nu)
-        return kernels.induced_vorticity_at(targets, x, hydro.radius, slip, hydro.nu, hydro.oseen)
+        return self.pair_sum.vorticity_at(targets, x, slip, convection)
 
     def solve_slip(self, x: np.ndarray, rhs: np.ndarray, kappa: np.ndarray, guess: np.ndarray, method: str = "auto",
                    tol: float = 1e-8, max_iter: int = 1000, depth: int = 8) -> tuple[np.ndarray, "SolveReport"]:

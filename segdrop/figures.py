@@ -88,6 +88,52 @@ def scaling_plot(result: dict, path: Path) -> Path:
     return path
 
 
+def tree_plots(records: list[dict], folder: Path) -> list[Path]:
+    """`segdrop bench tree` figures: error against time for each tree_tol (Pareto, one line per
+    field, cloud and σ at the largest N) and seconds per evaluation against N (tree per tree_tol,
+    direct; dashed N log N and N² guides)."""
+    plt = _pyplot()
+    groups: dict[tuple, list[dict]] = {}
+    for r in records:
+        groups.setdefault((r["kernel"], r["cloud"], r["sigma"]), []).append(r)
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for (kernel, cloud, sigma), rows in groups.items():
+        n_max = max(r["n"] for r in rows)
+        top = sorted((r for r in rows if r["n"] == n_max), key=lambda r: r["tree_tol"])
+        ax.loglog([r["seconds"] for r in top], [r["rms_rel_err"] for r in top], "o-",
+                  label=f"{kernel}, {cloud}, σ = {sigma:g} (N = {n_max})")
+        for r in top:
+            ax.annotate(f"{r['tree_tol']:g}", (r["seconds"], r["rms_rel_err"]), fontsize=6)
+    ax.set_xlabel("s per evaluation (treecode)")
+    ax.set_ylabel("relative RMS error against direct")
+    ax.legend(fontsize=7)
+    ax.set_title("labels: tree_tol", fontsize=8)
+    fig.tight_layout()
+    pareto = folder / "tree_pareto.png"
+    fig.savefig(pareto, dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for (kernel, cloud, sigma), rows in groups.items():
+        for tol in sorted({r["tree_tol"] for r in rows}):
+            line = sorted((r for r in rows if r["tree_tol"] == tol), key=lambda r: r["n"])
+            ax.loglog([r["n"] for r in line], [r["seconds"] for r in line], "o-", lw=1,
+                      label=f"tree {kernel}, {cloud}, σ = {sigma:g}, tol {tol:g}")
+        direct = sorted({r["n"]: r for r in rows}.values(), key=lambda r: r["n"])
+        ax.loglog([r["n"] for r in direct], [r["direct_seconds"] for r in direct], "ks--", lw=1, ms=3,
+                  label=f"direct {kernel} (open: extrapolated)")
+    n = np.array(sorted({r["n"] for r in records}), dtype=float)
+    ax.loglog(n, n * np.log(n) / (n[-1] * np.log(n[-1])) * max(r["seconds"] for r in records), ":", color="0.5",
+              label="N log N")
+    ax.set_xlabel("N")
+    ax.set_ylabel("s per evaluation")
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    scaling = folder / "tree_scaling.png"
+    fig.savefig(scaling, dpi=110)
+    plt.close(fig)
+    return [pareto, scaling]
+
+
 def pareto_plot(result: dict, path: Path) -> Path:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 4))

@@ -29,7 +29,7 @@ import numpy as np
 
 from .config import Case, Numerics
 from .dynamics import (ADDED_MASS_COEFFICIENT, FluidVelocity, Hydrodynamics, PairSum, gravity_slip, phi1,
-                       relaxation_time)
+                       relaxation_time, resolve_summation)
 from .errors import SegdropError
 from .kernels import contact_clusters as cluster_kernels
 from .kernels import contacts as contact_kernels
@@ -57,7 +57,7 @@ INTEGRATOR_ORDER = {"euler": 1, "heun": 2, "rk4": 4, "dp45": 5}
 DIAGNOSTICS = {
     "steps": "time steps taken since t* = 0",
     "rejected_steps": "rejected adaptive steps since t* = 0",
-    "kernel_evaluations": "O(N^2) pair-sum evaluations since t* = 0",
+    "kernel_evaluations": "pair-sum evaluations since t* = 0",
     "solver_iterations": "implicit fluid-solve and particle-convection iterations in the last frame interval",
     "solver_residual": "largest relative residual of the fluid solve in the last frame interval",
     "min_gap": "smallest surface gap between two particles / d_bar (negative: overlap)",
@@ -66,6 +66,7 @@ DIAGNOSTICS = {
     "substeps": "contact sub-steps in the last frame interval (clustered: of the busiest cluster per pass)",
     "cluster_substeps": "contact sub-steps summed over clusters in the last frame interval (the clustered integrator's work)",
     "contact_steps": "fluid steps in the last frame interval that had pairs near contact",
+    "tree_error": "treecode: largest sampled relative RMS error of the velocity in the last frame interval (0: direct)",
 }
 
 
@@ -86,6 +87,11 @@ class Scene:
     @property
     def dynamics(self) -> str:
         return resolve_dynamics(self.case, self.numerics, self.params.St)
+
+    @property
+    def summation(self) -> str:
+        """How the pair sums are summed (``numerics.pair_sum`` with ``auto`` resolved for this N)."""
+        return resolve_summation(self.numerics.pair_sum, self.population.size)
 
     @property
     def hydrodynamics(self) -> Hydrodynamics:
@@ -284,7 +290,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     """
     times = scene.numerics.frame_times() if frame_times is None else np.asarray(frame_times, dtype=float)
     hydro = scene.hydrodynamics
-    pair_sum = PairSum(hydro, scene.numerics.oseen_skip_tol)
+    pair_sum = PairSum(hydro, scene.numerics.oseen_skip_tol, scene.summation, scene.numerics.tree_tol)
     fluid = FluidVelocity(pair_sum, scene.numerics.solver_tol, scene.numerics.solver_max_iter,
                           scene.numerics.anderson_depth)
     counters = _Counters()
@@ -320,7 +326,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
                        "solver_residual": counters.solver_residual, "min_gap": gap, "contacts": in_contact,
                        "max_overlap": counters.max_overlap, "substeps": counters.substeps,
                        "cluster_substeps": contact.cluster_substeps,
-                       "contact_steps": counters.contact_steps}
+                       "contact_steps": counters.contact_steps, "tree_error": pair_sum.take_error()}
         counters.solver_iterations = 0
         counters.solver_residual = 0.0
         counters.substeps = 0
@@ -347,7 +353,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         _run_inertial(scene, fluid, contact, counters, times, emit, resume)
     return {"wall_time": time.perf_counter() - started, "steps": counters.steps,
             "kernel_evaluations": pair_sum.evaluations, "rejected_steps": counters.rejected,
-            "pair_sum_time": pair_sum.seconds}
+            "pair_sum_time": pair_sum.seconds, "pair_sum": pair_sum.summation.name}
 
 
 def _check_finite(x: np.ndarray, t: float):

@@ -137,6 +137,7 @@ def global_attrs(case: ResolvedCase, seed: int, scene: Scene) -> dict[str, Any]:
         "case_id": case.case_id,
         "seed": int(seed),
         "dynamics": scene.dynamics,
+        "pair_sum": scene.summation,
         "scaling": SCALING,
         "kind_labels": " ".join(scene.population.kind_labels),
         **{f"param_{k}": float(v) for k, v in params.items()},

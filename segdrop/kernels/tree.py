@@ -1,0 +1,1156 @@
+"""Barycentric Lagrange treecode for the pair sums (how they are summed; `kernels.oseen` and
+`kernels.oseen_convected` say what is summed).
+
+Why this scheme. The Oseenlet of sphere j depends non-linearly on a *source parameter* w_j — its
+slip s_j (``oseen_velocity: slip``, the screening length ν/|s_j|) or its convection velocity c_j
+(``particle``) — so no multipole expansion exists. The barycentric Lagrange treecode (Wang, Krasny
+& Tlupova 2020) needs only that the field is smooth in the source's coordinates; here a source's
+coordinates are its position y_j *and* its parameter w_j, and the kernel is interpolated in both:
+
+    Σ_{j∈C} a_j G(x − y_j; w_j) ≈ Σ_k G(x − ŷ_k; ŵ_k) Q_k,   Q_k = Σ_{j∈C} L_k(y_j, w_j) a_j,
+
+with L_k the tensor-product barycentric Lagrange polynomials on Chebyshev points of the cluster's
+box in (y, w). A box dimension in which every source has the *same* value (every parameter
+dimension of a one-kind overdamped droplet: all slips are −U* e_y bit for bit) gets one point —
+exact, no interpolation error and no cost. The parameter enters as
+
+* slip Oseen: G = F(r; s) per unit radius (Oseenlet without doublet), charge a_j, w_j = s_j;
+* particle-convected Oseen: G = T(r; c) · (a_j s_j), the Oseen tensor per unit radius, w_j = c_j;
+* Stokes: no parameter (G linear in a_j s_j).
+
+The finite-size potential doublet (a³/4)(I − 3r̂r̂)/r³ · s is parameter-free in every variant and is
+interpolated on the position grid only, charge a_j³ s_j.
+
+Tree. A binary tree over the sources, split at the midpoint of the box's widest dimension, which
+is either a position dimension or — when the parameter spread would exceed the interpolation
+criterion at the farthest distance in the system — a parameter dimension (so sources with an
+unusual slip, e.g. those pushed by a contact, are split off into their own small clusters instead
+of widening every box they share). Midpoint splits separate outliers in a few levels and give the
+adaptive refinement a droplet with a long tail needs.
+
+Acceptance (multipole acceptance criterion) for a target x and cluster C with centre c, radius r_C
+(half-diagonal of its position box): r_C ≤ θ |x − c|, |x − c| − r_C larger than every source radius
+in C (the close-pair guard never applies to a far cluster), and fewer proxy evaluations than
+sources; otherwise the children are visited, and a leaf (or a cluster no larger than its proxy
+set) is summed directly with the exact pair kernels of `kernels.oseen` / `kernels.oseen_convected`.
+The parameter criterion is ½ Δw_d κ(R_max) ≤ θ for every parameter dimension d, enforced when the
+tree is built (κ is increasing in R, so it then holds at every distance), with the sensitivity
+
+    κ(R) = (R/ν) / (1 + sqrt(|w|_max R / ν))
+
+of the Oseen exponent X = (|w| r + r·w)/(2ν) to a change of w: R/ν where X is small, and
+sqrt(R/(ν|w|)) across the wake of width sqrt(νR/|w|) where it is not.
+
+Determinism: the tree depends on the positions and parameters only; every output element is
+written by one thread that visits clusters and sources in a fixed order, so the result is bitwise
+reproducible and independent of the thread count.
+
+Array conventions: SoA ``(3, N)`` float64 for positions, slips, convection, outputs; ``(N,)`` for
+radii. Lengths in L, velocities in U.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import jit, prange
+from .oseen import TINY_SQUARED_DISTANCE, _pair_velocity, _pair_vorticity, exp_neg_and_one_minus
+from .oseen_convected import _m_of, _pair_velocity_convected, _pair_vorticity_convected
+
+STOKES = 0
+OSEEN_SLIP = 1
+OSEEN_PARTICLE = 2
+
+PP = 0  # direct: the sources of S at every target of T
+PC = 1  # the proxies of S at every target of T
+CP = 2  # the sources of S at T's target grid, interpolated to T's targets
+CC = 3  # the proxies of S at T's target grid
+
+MAX_DEPTH = 60  # midpoint splits of a 10^6 spread between tail and core need ~20 levels beyond log2 N
+CHAIN_SIZE = MAX_DEPTH + 2
+
+
+# ----------------------------------------------------------------------------------------------
+# the tree
+
+
+@jit
+def parameter_sensitivity(distance, w_max, nu):
+    """κ(R): how strongly the Oseen exponent responds to a change of the source parameter at distance R."""
+    if nu <= 0.0:
+        return 0.0
+    return (distance / nu) / (1.0 + math.sqrt(max(w_max, 0.0) * distance / nu))
+
+
+@jit
+def build_tree(pos, param, use_param, leaf_size, sensitivity, weight, split_spread):
+    """Binary midpoint tree over N sources.
+
+    pos, param: (3, N). A parameter dimension whose `parameter_spread` (with ``sensitivity`` κ(R_max)
+    and ``weight``) exceeds ``split_spread`` is split before any position dimension.
+    Returns (perm (N,), lo, hi, left, right, depth (M,), box_min, box_max, w_min, w_max (3, M)) for M
+    nodes; node 0 is the root, children have larger numbers than their parent, left[n] = −1 marks a
+    leaf; the sources of node n are perm[lo[n]:hi[n]].
+    """
+    n = pos.shape[1]
+    max_nodes = max(2 * n, 1)
+    perm = np.arange(n)
+    lo = np.empty(max_nodes, np.int64)
+    hi = np.empty(max_nodes, np.int64)
+    left = np.full(max_nodes, -1, np.int64)
+    right = np.full(max_nodes, -1, np.int64)
+    depth = np.zeros(max_nodes, np.int64)
+    box_min = np.zeros((3, max_nodes))
+    box_max = np.zeros((3, max_nodes))
+    w_min = np.zeros((3, max_nodes))
+    w_max = np.zeros((3, max_nodes))
+    stack = np.empty(2 * MAX_DEPTH + 8, np.int64)
+    lo[0] = 0
+    hi[0] = n
+    count = 1
+    stack[0] = 0
+    top = 1
+    while top > 0:
+        top -= 1
+        node = stack[top]
+        a = lo[node]
+        b = hi[node]
+        for d in range(3):
+            box_min[d, node] = np.inf
+            box_max[d, node] = -np.inf
+            w_min[d, node] = np.inf
+            w_max[d, node] = -np.inf
+        for t in range(a, b):
+            j = perm[t]
+            for d in range(3):
+                v = pos[d, j]
+                box_min[d, node] = min(box_min[d, node], v)
+                box_max[d, node] = max(box_max[d, node], v)
+                u = param[d, j]
+                w_min[d, node] = min(w_min[d, node], u)
+                w_max[d, node] = max(w_max[d, node], u)
+        if b - a <= leaf_size or depth[node] >= MAX_DEPTH:
+            continue
+        split_dim = -1
+        split_param = False
+        widest = 0.0
+        for d in range(3):
+            extent = box_max[d, node] - box_min[d, node]
+            if extent > widest:
+                widest = extent
+                split_dim = d
+        if use_param:
+            worst = split_spread
+            for d in range(3):
+                ratio = parameter_spread(w_min, w_max, node, d, sensitivity, weight)
+                if ratio > worst and w_max[d, node] > w_min[d, node]:
+                    worst = ratio
+                    split_dim = d
+                    split_param = True
+        if split_dim < 0:
+            continue  # every source at one point with one parameter: a leaf of coincident sources
+        if split_param:
+            mid = 0.5 * (w_min[split_dim, node] + w_max[split_dim, node])
+        else:
+            mid = 0.5 * (box_min[split_dim, node] + box_max[split_dim, node])
+        i = a
+        k = b - 1
+        while i <= k:  # partition perm[a:b] into values < mid, then ≥ mid
+            v = param[split_dim, perm[i]] if split_param else pos[split_dim, perm[i]]
+            if v < mid:
+                i += 1
+            else:
+                tmp = perm[i]
+                perm[i] = perm[k]
+                perm[k] = tmp
+                k -= 1
+        if i == a or i == b:  # the extent is at the last ulp: no split possible
+            continue
+        left[node] = count
+        right[node] = count + 1
+        lo[count] = a
+        hi[count] = i
+        lo[count + 1] = i
+        hi[count + 1] = b
+        depth[count] = depth[node] + 1
+        depth[count + 1] = depth[node] + 1
+        stack[top] = count + 1
+        stack[top + 1] = count
+        top += 2
+        count += 2
+    return (perm, lo[:count].copy(), hi[:count].copy(), left[:count].copy(), right[:count].copy(),
+            depth[:count].copy(), box_min[:, :count].copy(), box_max[:, :count].copy(), w_min[:, :count].copy(),
+            w_max[:, :count].copy())
+
+
+@jit
+def node_geometry(perm, lo, hi, left, right, box_min, box_max, radius):
+    """Centre (3, M), radius (half-diagonal of the position box, M), largest source radius (M) and
+    parent (M, −1 at the root) of every node."""
+    m = lo.shape[0]
+    centre = np.empty((3, m))
+    node_radius = np.empty(m)
+    biggest = np.zeros(m)
+    parent = np.full(m, -1, np.int64)
+    for node in range(m):
+        r2 = 0.0
+        for d in range(3):
+            centre[d, node] = 0.5 * (box_min[d, node] + box_max[d, node])
+            r2 += (0.5 * (box_max[d, node] - box_min[d, node])) ** 2
+        node_radius[node] = math.sqrt(r2)
+        for t in range(lo[node], hi[node]):
+            biggest[node] = max(biggest[node], radius[perm[t]])
+        if left[node] >= 0:
+            parent[left[node]] = node
+            parent[right[node]] = node
+    return centre, node_radius, biggest, parent
+
+
+# ----------------------------------------------------------------------------------------------
+# barycentric Lagrange interpolation on Chebyshev points of the second kind
+
+
+@jit(inline="always")
+def _points_in_dim(lo, hi, degree):
+    """Number of interpolation points in one box dimension: 1 when the box is flat in it."""
+    return 1 if hi <= lo else degree + 1
+
+
+@jit
+def _chebyshev_point(lo, hi, count, i):
+    """Chebyshev point (second kind) i of `count` on [lo, hi]; the midpoint when count = 1."""
+    if count == 1:
+        return 0.5 * (lo + hi)
+    return 0.5 * (lo + hi) + 0.5 * (hi - lo) * math.cos(math.pi * i / (count - 1))
+
+
+@jit(inline="always")
+def _weights_at(value, points, count, out):
+    """Barycentric Lagrange weights L_i(value), i < count, on the Chebyshev points `points` of one
+    box dimension (out[0] = 1 for a flat dimension); a value on a point gets weight 1 there."""
+    if count == 1:
+        out[0] = 1.0
+        return
+    total = 0.0
+    exact = -1
+    for i in range(count):
+        diff = value - points[i]
+        if diff == 0.0:
+            exact = i
+        weight = (0.5 if (i == 0 or i == count - 1) else 1.0) * (1.0 if i % 2 == 0 else -1.0) / (diff if diff != 0.0 else 1.0)
+        out[i] = weight
+        total += weight
+    if exact >= 0:
+        for i in range(count):
+            out[i] = 0.0
+        out[exact] = 1.0
+        return
+    inv = 1.0 / total
+    for i in range(count):
+        out[i] *= inv
+
+
+@jit(inline="always")
+def _box_points(lows, highs, counts, points):
+    """Chebyshev points of every dimension of a box into points (D, width)."""
+    for d in range(lows.shape[0]):
+        for i in range(counts[d]):
+            points[d, i] = _chebyshev_point(lows[d], highs[d], counts[d], i)
+
+
+# ----------------------------------------------------------------------------------------------
+# proxies (source side) and target grids
+
+
+PARAM_POINTS_MAX = 5  # most interpolation points in one parameter dimension; wider boxes are split
+
+
+@jit
+def parameter_spread(w_min, w_max, node, d, sensitivity, weight):
+    """Estimated relative interpolation difficulty of parameter dimension d in a node's box: the
+    parameter enters only the Oseen part beyond the Stokeslet (the linear part is carried exactly by
+    the charges), a fraction ``weight`` ≈ min(1, |w|_max R_max/ν) of the field, which changes across
+    the half-width h by a relative ≈ h (κ + 1/|w|_min) — κ from the exponent, 1/|w|_min from its
+    |w| dependence. Infinite when the box holds w = 0 (the field is not smooth in w there)."""
+    w_lo = w_min[d, node]
+    w_hi = w_max[d, node]
+    if w_hi <= w_lo:
+        return 0.0
+    nearest2 = 0.0  # |w|_min over the box: distance of the box from w = 0
+    for dim in range(3):
+        v = min(max(0.0, w_min[dim, node]), w_max[dim, node])
+        nearest2 += v * v
+    if nearest2 == 0.0:
+        return np.inf
+    return 0.5 * (w_hi - w_lo) * (sensitivity + 1.0 / math.sqrt(nearest2)) * weight
+
+
+@jit
+def _param_points(w_min, w_max, node, d, sensitivity, weight, tol):
+    """Interpolation points in parameter dimension d: 1 (the midpoint) when its spread s ≤ tol, else
+    the fewest n with sⁿ ≤ tol, at most PARAM_POINTS_MAX (the tree splits boxes with
+    s > tol^(1/PARAM_POINTS_MAX))."""
+    spread = parameter_spread(w_min, w_max, node, d, sensitivity, weight)
+    if spread <= tol:
+        return 1
+    if spread >= 1.0:
+        return PARAM_POINTS_MAX
+    return min(PARAM_POINTS_MAX, int(math.ceil(math.log(tol) / math.log(spread))))
+
+
+@jit
+def proxy_layout(lo, hi, box_min, box_max, w_min, w_max, degree, use_param, sensitivity, weight, tol):
+    """Proxy count (position × parameter grid) of every node and offsets (M + 1,); a node gets
+    proxies only if it has more sources than proxies (otherwise it is always summed directly)."""
+    m = lo.shape[0]
+    count = np.zeros(m, np.int64)
+    offset = np.zeros(m + 1, np.int64)
+    for node in range(m):
+        size = 1
+        for d in range(3):
+            size *= _points_in_dim(box_min[d, node], box_max[d, node], degree)
+            if use_param:
+                size *= _param_points(w_min, w_max, node, d, sensitivity, weight, tol)
+        if size < hi[node] - lo[node]:
+            count[node] = size
+        offset[node + 1] = offset[node] + count[node]
+    return count, offset
+
+
+@jit(parallel=True)
+def proxy_charges(pos, param, radius, slip, use_param, kernel, nu, perm, lo, hi, box_min, box_max, w_min, w_max,
+                  degree, sensitivity, weight, tol, count, offset, used, proxy_pos, proxy_dir, proxy_scalar,
+                  proxy_strength, proxy_charge, proxy_doublet):
+    """Proxy points and charges of every node that has proxies (one thread per node, sources in
+    tree order, so the sums are deterministic).
+
+    Only nodes marked ``used`` (M,) are filled (the traversal knows which proxy sets it evaluates).
+    Grid index k = ((((i0 n1 + i1) n2 + i2) n3 + j0) n4 + j1) n5 + j2 over position (i) and
+    parameter (j) points. Outputs (3, F) unless noted: proxy_pos; proxy_dir = the parameter w (slip
+    Oseen) or its unit vector ŵ (particle Oseen); proxy_scalar (F,) = |w| (slip) or k = |w|/2ν
+    (particle); proxy_strength (F,) = Σ L a (slip Oseen: the strength of the Oseen part beyond the
+    Stokeslet); proxy_charge = Σ L a s (the Stokeslet, or the particle Oseen tensor's force);
+    proxy_doublet = Σ L a³ s. The parameter-free parts are carried on the full grid so that one pass
+    over the proxies evaluates everything.
+    """
+    m = lo.shape[0]
+    width = max(degree + 1, PARAM_POINTS_MAX)
+    for node in prange(m):
+        if count[node] == 0 or not used[node]:
+            continue
+        counts = np.empty(6, np.int64)
+        lows = np.empty(6)
+        highs = np.empty(6)
+        for d in range(3):
+            lows[d] = box_min[d, node]
+            highs[d] = box_max[d, node]
+            counts[d] = _points_in_dim(lows[d], highs[d], degree)
+            lows[3 + d] = w_min[d, node]
+            highs[3 + d] = w_max[d, node]
+            counts[3 + d] = _param_points(w_min, w_max, node, d, sensitivity, weight, tol) if use_param else 1
+        points = np.empty((6, width))
+        _box_points(lows, highs, counts, points)
+        nw = counts[3] * counts[4] * counts[5]
+        base = offset[node]
+        for i0 in range(counts[0]):
+            for i1 in range(counts[1]):
+                for i2 in range(counts[2]):
+                    for kw in range(nw):
+                        f = base + ((i0 * counts[1] + i1) * counts[2] + i2) * nw + kw
+                        proxy_pos[0, f] = points[0, i0]
+                        proxy_pos[1, f] = points[1, i1]
+                        proxy_pos[2, f] = points[2, i2]
+                        w0 = points[3, kw // (counts[4] * counts[5])]
+                        w1 = points[4, (kw // counts[5]) % counts[4]]
+                        w2 = points[5, kw % counts[5]]
+                        speed = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+                        if kernel == OSEEN_PARTICLE:
+                            scale = 1.0 / speed if speed > 0.0 else 0.0
+                            proxy_dir[0, f] = w0 * scale
+                            proxy_dir[1, f] = w1 * scale
+                            proxy_dir[2, f] = w2 * scale
+                            proxy_scalar[f] = speed * 0.5 / nu
+                        else:
+                            proxy_dir[0, f] = w0
+                            proxy_dir[1, f] = w1
+                            proxy_dir[2, f] = w2
+                            proxy_scalar[f] = speed
+                        proxy_strength[f] = 0.0
+                        for d in range(3):
+                            proxy_charge[d, f] = 0.0
+                            proxy_doublet[d, f] = 0.0
+        weights = np.empty((6, width))
+        param_weight = np.empty(nw)
+        for t in range(lo[node], hi[node]):
+            j = perm[t]
+            for d in range(3):
+                _weights_at(pos[d, j], points[d], counts[d], weights[d])
+                _weights_at(param[d, j], points[3 + d], counts[3 + d], weights[3 + d])
+            for kw in range(nw):
+                param_weight[kw] = (weights[3, kw // (counts[4] * counts[5])] * weights[4, (kw // counts[5]) % counts[4]]
+                                    * weights[5, kw % counts[5]])
+            a = radius[j]
+            a3 = a * a * a
+            s0 = slip[0, j]
+            s1 = slip[1, j]
+            s2 = slip[2, j]
+            c0 = a * s0
+            c1 = a * s1
+            c2 = a * s2
+            d0 = a3 * s0
+            d1 = a3 * s1
+            d2 = a3 * s2
+            for i0 in range(counts[0]):
+                l0 = weights[0, i0]
+                for i1 in range(counts[1]):
+                    l01 = l0 * weights[1, i1]
+                    for i2 in range(counts[2]):
+                        lpos = l01 * weights[2, i2]
+                        first = base + ((i0 * counts[1] + i1) * counts[2] + i2) * nw
+                        for kw in range(nw):
+                            f = first + kw
+                            lw = lpos * param_weight[kw]
+                            proxy_strength[f] += lw * a
+                            proxy_charge[0, f] += lw * c0
+                            proxy_charge[1, f] += lw * c1
+                            proxy_charge[2, f] += lw * c2
+                            proxy_doublet[0, f] += lw * d0
+                            proxy_doublet[1, f] += lw * d1
+                            proxy_doublet[2, f] += lw * d2
+
+
+@jit
+def target_grid_layout(lo, hi, box_min, box_max, degree):
+    """Target interpolation grid of every node (Chebyshev in its position box, 1 point in a flat
+    dimension); only nodes with more targets than grid points get one. Returns (count, offset (M + 1,))."""
+    m = lo.shape[0]
+    count = np.zeros(m, np.int64)
+    offset = np.zeros(m + 1, np.int64)
+    for node in range(m):
+        size = 1
+        for d in range(3):
+            size *= _points_in_dim(box_min[d, node], box_max[d, node], degree)
+        if size < hi[node] - lo[node]:
+            count[node] = size
+        offset[node + 1] = offset[node] + count[node]
+    return count, offset
+
+
+# ----------------------------------------------------------------------------------------------
+# far-field kernels (no close-pair guard: a far cluster is farther than any of its sources' radii)
+
+
+@jit(inline="always")
+def _far_velocity(rx, ry, rz, f, kernel, proxy_dir, proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, nu,
+                  inv_two_nu):
+    """Velocity at offset r from proxy f (3 floats). ``kernel`` must be a literal at the call site
+    (each specialisation vectorises; a run-time switch inside the loop measured 3x slower).
+
+    slip Oseen: the Stokeslet (3/4)(Q + r̂ r̂·Q)/r of Q = Σ L a s plus q = Σ L a times the Oseenlet's
+    part beyond the Stokeslet at the proxy slip w (S = |w|, E = exp(−(S r + r·w)/2ν)):
+        [(3/2)ν(1 − E)/r² − (3/4)(S E + r̂·w)/r] r̂ − (3/4)((1 − E)/r) w
+    (only this O(S r/ν) part depends on the parameter, so its interpolation error is that small);
+    particle Oseen: the Oseen tensor of `kernels.oseen_convected` per unit radius on q = Σ L a s;
+    Stokes: (3/4)(q + r̂ r̂·q)/r; all plus the doublet (d − 3 r̂ r̂·d)/(4r³), d = Σ L a³ s.
+    """
+    r2 = max(rx * rx + ry * ry + rz * rz, TINY_SQUARED_DISTANCE)
+    inv_r = 1.0 / math.sqrt(r2)
+    r = r2 * inv_r
+    hx = rx * inv_r
+    hy = ry * inv_r
+    hz = rz * inv_r
+    dx = proxy_doublet[0, f]
+    dy = proxy_doublet[1, f]
+    dz = proxy_doublet[2, f]
+    inv_r3 = inv_r * inv_r * inv_r
+    rd = 3.0 * (hx * dx + hy * dy + hz * dz)
+    ux = 0.25 * inv_r3 * (dx - rd * hx)
+    uy = 0.25 * inv_r3 * (dy - rd * hy)
+    uz = 0.25 * inv_r3 * (dz - rd * hz)
+    qx = proxy_charge[0, f]
+    qy = proxy_charge[1, f]
+    qz = proxy_charge[2, f]
+    rq = hx * qx + hy * qy + hz * qz
+    if kernel == OSEEN_SLIP:  # Stokeslet of Σ L a s + q × (Oseenlet − Stokeslet)(w)
+        q = proxy_strength[f]
+        wx = proxy_dir[0, f]
+        wy = proxy_dir[1, f]
+        wz = proxy_dir[2, f]
+        speed = proxy_scalar[f]
+        rw = rx * wx + ry * wy + rz * wz
+        e, one_minus_e = exp_neg_and_one_minus((speed * r + rw) * inv_two_nu)
+        radial = q * inv_r * (1.5 * nu * one_minus_e * inv_r - 0.75 * (speed * e + rw * inv_r)) + 0.75 * inv_r * rq
+        iso = 0.75 * inv_r
+        wq = q * one_minus_e
+        return (ux + radial * hx + iso * (qx - wq * wx), uy + radial * hy + iso * (qy - wq * wy),
+                uz + radial * hz + iso * (qz - wq * wz))
+    if kernel == OSEEN_PARTICLE:
+        wx = proxy_dir[0, f]
+        wy = proxy_dir[1, f]
+        wz = proxy_dir[2, f]
+        k = proxy_scalar[f]
+        x = k * (r + rx * wx + ry * wy + rz * wz)
+        e, one_minus_e = exp_neg_and_one_minus(x)
+        m = _m_of(x, e, one_minus_e)
+        h = e - x * m
+        px = hx + wx
+        py = hy + wy
+        pz = hz + wz
+        wake = -0.75 * k * m * (px * qx + py * qy + pz * qz)
+        iso = inv_r * (1.5 * e - 0.75 * h)
+        radial = 0.75 * inv_r * h * rq
+        return (ux + iso * qx + radial * hx + wake * px, uy + iso * qy + radial * hy + wake * py,
+                uz + iso * qz + radial * hz + wake * pz)
+    return ux + 0.75 * inv_r * (qx + rq * hx), uy + 0.75 * inv_r * (qy + rq * hy), uz + 0.75 * inv_r * (qz + rq * hz)
+
+
+@jit(inline="always")
+def _far_vorticity(rx, ry, rz, f, kernel, proxy_dir, proxy_scalar, proxy_strength, proxy_charge, nu, inv_two_nu):
+    """Vorticity at offset r from proxy f (the doublet is irrotational): Stokes (3/2r²) Q × r̂;
+    slip: that plus q (3/4r²)[(2 + S r/ν) E − 2] (w × r̂); particle: (3/2)(E/r²) Q × [r̂(1 + kr) + kr ŵ]."""
+    r2 = max(rx * rx + ry * ry + rz * rz, TINY_SQUARED_DISTANCE)
+    inv_r = 1.0 / math.sqrt(r2)
+    r = r2 * inv_r
+    hx = rx * inv_r
+    hy = ry * inv_r
+    hz = rz * inv_r
+    if kernel == OSEEN_SLIP:
+        wx = proxy_dir[0, f]
+        wy = proxy_dir[1, f]
+        wz = proxy_dir[2, f]
+        speed = proxy_scalar[f]
+        e, one_minus_e = exp_neg_and_one_minus((speed * r + rx * wx + ry * wy + rz * wz) * inv_two_nu)
+        coef = proxy_strength[f] * 0.75 * inv_r * inv_r * (2.0 * speed * r * inv_two_nu * e - 2.0 * one_minus_e)
+        stokes = 1.5 * inv_r * inv_r
+        qx = proxy_charge[0, f]
+        qy = proxy_charge[1, f]
+        qz = proxy_charge[2, f]
+        return (coef * (wy * hz - wz * hy) + stokes * (qy * hz - qz * hy),
+                coef * (wz * hx - wx * hz) + stokes * (qz * hx - qx * hz),
+                coef * (wx * hy - wy * hx) + stokes * (qx * hy - qy * hx))
+    qx = proxy_charge[0, f]
+    qy = proxy_charge[1, f]
+    qz = proxy_charge[2, f]
+    if kernel == OSEEN_PARTICLE:
+        wx = proxy_dir[0, f]
+        wy = proxy_dir[1, f]
+        wz = proxy_dir[2, f]
+        kr = proxy_scalar[f] * r
+        e, _ = exp_neg_and_one_minus(kr * (1.0 + hx * wx + hy * wy + hz * wz))
+        coef = 1.5 * inv_r * inv_r * e
+        bx = hx * (1.0 + kr) + kr * wx
+        by = hy * (1.0 + kr) + kr * wy
+        bz = hz * (1.0 + kr) + kr * wz
+        return coef * (qy * bz - qz * by), coef * (qz * bx - qx * bz), coef * (qx * by - qy * bx)
+    coef = 1.5 * inv_r * inv_r
+    return coef * (qy * hz - qz * hy), coef * (qz * hx - qx * hz), coef * (qx * hy - qy * hx)
+
+
+@jit(inline="always")
+def _exact(rx, ry, rz, t, kernel, vorticity, radius, inv_radius, slip, direction, speed, k, nu, inv_two_nu):
+    """The exact pair field (with its close-pair guard) of source t at offset r (3 floats), from
+    `kernels.oseen` / `kernels.oseen_convected` — the same functions the direct sum uses."""
+    if kernel == OSEEN_PARTICLE:
+        if vorticity:
+            return _pair_vorticity_convected(rx, ry, rz, radius[t], inv_radius[t], slip[0, t], slip[1, t], slip[2, t],
+                                             direction[0, t], direction[1, t], direction[2, t], k[t])
+        return _pair_velocity_convected(rx, ry, rz, radius[t], inv_radius[t], slip[0, t], slip[1, t], slip[2, t],
+                                        direction[0, t], direction[1, t], direction[2, t], k[t])
+    if vorticity:
+        return _pair_vorticity(rx, ry, rz, radius[t], inv_radius[t], slip[0, t], slip[1, t], slip[2, t], speed[t], nu,
+                               inv_two_nu, kernel == OSEEN_SLIP)
+    return _pair_velocity(rx, ry, rz, radius[t], inv_radius[t], slip[0, t], slip[1, t], slip[2, t], speed[t], nu,
+                          inv_two_nu, kernel == OSEEN_SLIP)
+
+
+# ----------------------------------------------------------------------------------------------
+# inner loops: two targets per pass (each source or proxy loaded once for both), kernel literal
+
+
+@jit(inline="always")
+def _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, kernel, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
+               proxy_doublet, nu, inv_two_nu):
+    a0 = 0.0
+    a1 = 0.0
+    a2 = 0.0
+    b0 = 0.0
+    b1 = 0.0
+    b2 = 0.0
+    for f in range(f0, f1):
+        yx = proxy_pos[0, f]
+        yy = proxy_pos[1, f]
+        yz = proxy_pos[2, f]
+        w0, w1, w2 = _far_velocity(p1x - yx, p1y - yy, p1z - yz, f, kernel, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
+                                   proxy_doublet, nu, inv_two_nu)
+        v0, v1, v2 = _far_velocity(p2x - yx, p2y - yy, p2z - yz, f, kernel, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
+                                   proxy_doublet, nu, inv_two_nu)
+        a0 += w0
+        a1 += w1
+        a2 += w2
+        b0 += v0
+        b1 += v1
+        b2 += v2
+    return a0, a1, a2, b0, b1, b2
+
+
+@jit(inline="always")
+def _far_sum2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, kernel, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
+              proxy_doublet, nu, inv_two_nu):
+    """Velocity of the proxies f ∈ [f0, f1) at two points (6 floats)."""
+    if kernel == OSEEN_SLIP:
+        return _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, OSEEN_SLIP, proxy_pos, proxy_dir, proxy_scalar,
+                          proxy_strength, proxy_charge, proxy_doublet, nu, inv_two_nu)
+    if kernel == OSEEN_PARTICLE:
+        return _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, OSEEN_PARTICLE, proxy_pos, proxy_dir, proxy_scalar,
+                          proxy_strength, proxy_charge, proxy_doublet, nu, inv_two_nu)
+    return _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, STOKES, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
+                      proxy_doublet, nu, inv_two_nu)
+
+
+@jit(inline="always")
+def _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, pos, radius, inv_radius, slip, direction,
+                  speed, k, nu, inv_two_nu):
+    a0 = 0.0
+    a1 = 0.0
+    a2 = 0.0
+    b0 = 0.0
+    b1 = 0.0
+    b2 = 0.0
+    for t in range(a, b):
+        yx = pos[0, t]
+        yy = pos[1, t]
+        yz = pos[2, t]
+        w0, w1, w2 = _exact(p1x - yx, p1y - yy, p1z - yz, t, kernel, False, radius, inv_radius, slip, direction, speed,
+                            k, nu, inv_two_nu)
+        v0, v1, v2 = _exact(p2x - yx, p2y - yy, p2z - yz, t, kernel, False, radius, inv_radius, slip, direction, speed,
+                            k, nu, inv_two_nu)
+        m1 = 0.0 if t == self1 else 1.0  # masked, not branched: the loop stays vectorisable
+        m2 = 0.0 if t == self2 else 1.0
+        a0 += m1 * w0
+        a1 += m1 * w1
+        a2 += m1 * w2
+        b0 += m2 * v0
+        b1 += m2 * v1
+        b2 += m2 * v2
+    return a0, a1, a2, b0, b1, b2
+
+
+@jit(inline="always")
+def _direct_sum2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, pos, radius, inv_radius, slip, direction,
+                 speed, k, nu, inv_two_nu):
+    """Exact velocity of the sources t ∈ [a, b) (tree order) at two points, skipping t == self (6 floats)."""
+    if kernel == OSEEN_SLIP:
+        return _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, OSEEN_SLIP, pos, radius, inv_radius,
+                             slip, direction, speed, k, nu, inv_two_nu)
+    if kernel == OSEEN_PARTICLE:
+        return _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, OSEEN_PARTICLE, pos, radius,
+                             inv_radius, slip, direction, speed, k, nu, inv_two_nu)
+    return _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, STOKES, pos, radius, inv_radius, slip,
+                         direction, speed, k, nu, inv_two_nu)
+
+
+# ----------------------------------------------------------------------------------------------
+# the dual tree traversal (all particles as targets)
+
+
+@jit
+def dual_traversal(lo, hi, left, right, centre, node_radius, biggest, proxy_count, grid_count, theta):
+    """Interaction lists of the dual tree traversal (targets = sources = the particles).
+
+    A pair of clusters (T, S) is well separated when r_T + r_S ≤ θ R (R the distance of their
+    centres) and R − r_T − r_S exceeds every source radius in S; it then gets the cheapest of PP,
+    PC, CP, CC available (cost in kernel evaluations: n_T n_S, n_T P_S, G_T n_S, G_T P_S with P the
+    proxy and G the target-grid count). Otherwise the larger non-leaf cluster is split; two leaves
+    interact directly. Returns, grouped by target node in traversal order, (start (M + 1,),
+    source (E,), kind (E,)).
+    """
+    m = lo.shape[0]
+    targets_list = []
+    sources_list = []
+    kinds_list = []
+    stack_t = [0]
+    stack_s = [0]
+    while len(stack_t) > 0:
+        t = stack_t.pop()
+        src = stack_s.pop()
+        dx = centre[0, t] - centre[0, src]
+        dy = centre[1, t] - centre[1, src]
+        dz = centre[2, t] - centre[2, src]
+        distance = math.sqrt(dx * dx + dy * dy + dz * dz)
+        gap = distance - node_radius[t] - node_radius[src]
+        n_t = hi[t] - lo[t]
+        n_s = hi[src] - lo[src]
+        if node_radius[t] + node_radius[src] <= theta * distance and gap > biggest[src]:
+            kind = PP
+            cost = n_t * n_s
+            if proxy_count[src] > 0 and n_t * proxy_count[src] < cost:
+                kind = PC
+                cost = n_t * proxy_count[src]
+            if grid_count[t] > 0 and grid_count[t] * n_s < cost:
+                kind = CP
+                cost = grid_count[t] * n_s
+            if grid_count[t] > 0 and proxy_count[src] > 0 and grid_count[t] * proxy_count[src] < cost:
+                kind = CC
+            targets_list.append(t)
+            sources_list.append(src)
+            kinds_list.append(kind)
+            continue
+        t_leaf = left[t] < 0
+        s_leaf = left[src] < 0
+        if t_leaf and s_leaf:
+            targets_list.append(t)
+            sources_list.append(src)
+            kinds_list.append(PP)
+            continue
+        if s_leaf or (not t_leaf and node_radius[t] >= node_radius[src]):
+            stack_t.append(right[t])
+            stack_s.append(src)
+            stack_t.append(left[t])
+            stack_s.append(src)
+        else:
+            stack_t.append(t)
+            stack_s.append(right[src])
+            stack_t.append(t)
+            stack_s.append(left[src])
+    e = len(targets_list)
+    start = np.zeros(m + 1, np.int64)
+    for i in range(e):
+        start[targets_list[i] + 1] += 1
+    for node in range(m):
+        start[node + 1] += start[node]
+    fill = start[:m].copy()
+    source = np.empty(e, np.int64)
+    kind = np.empty(e, np.int64)
+    for i in range(e):  # stable counting sort by target node: traversal order within each node
+        t = targets_list[i]
+        source[fill[t]] = sources_list[i]
+        kind[fill[t]] = kinds_list[i]
+        fill[t] += 1
+    return start, source, kind
+
+
+@jit(parallel=True)
+def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, lo, hi, box_min, box_max, degree,
+                 grid_count, grid_offset, start, source, kind, proxy_count, proxy_offset, proxy_pos, proxy_dir,
+                 proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, local):
+    """φ_T (3, G): the velocity on every node's target grid from its CP and CC interactions (one
+    thread per node, interactions in list order; two grid points per pass)."""
+    m = lo.shape[0]
+    inv_two_nu = 0.5 / nu
+    for node in prange(m):
+        g = grid_count[node]
+        if g == 0:
+            continue
+        go = grid_offset[node]
+        counts = np.empty(3, np.int64)
+        for d in range(3):
+            counts[d] = _points_in_dim(box_min[d, node], box_max[d, node], degree)
+        grid = np.empty((3, g))
+        q = 0
+        for i0 in range(counts[0]):
+            for i1 in range(counts[1]):
+                for i2 in range(counts[2]):
+                    grid[0, q] = _chebyshev_point(box_min[0, node], box_max[0, node], counts[0], i0)
+                    grid[1, q] = _chebyshev_point(box_min[1, node], box_max[1, node], counts[1], i1)
+                    grid[2, q] = _chebyshev_point(box_min[2, node], box_max[2, node], counts[2], i2)
+                    q += 1
+        for q in range(g):
+            for d in range(3):
+                local[d, go + q] = 0.0
+        for e in range(start[node], start[node + 1]):
+            kd = kind[e]
+            if kd != CP and kd != CC:
+                continue
+            src = source[e]
+            for pair in range((g + 1) // 2):
+                q1 = 2 * pair
+                q2 = min(q1 + 1, g - 1)
+                if kd == CC:
+                    fo = proxy_offset[src]
+                    a0, a1, a2, b0, b1, b2 = _far_sum2(grid[0, q1], grid[1, q1], grid[2, q1], grid[0, q2], grid[1, q2],
+                                                       grid[2, q2], fo, fo + proxy_count[src], kernel, proxy_pos,
+                                                       proxy_dir, proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, nu,
+                                                       inv_two_nu)
+                else:
+                    a0, a1, a2, b0, b1, b2 = _direct_sum2(grid[0, q1], grid[1, q1], grid[2, q1], -1, grid[0, q2],
+                                                          grid[1, q2], grid[2, q2], -1, lo[src], hi[src], kernel, pos,
+                                                          radius, inv_radius, slip, direction, speed, k, nu,
+                                                          inv_two_nu)
+                local[0, go + q1] += a0
+                local[1, go + q1] += a1
+                local[2, go + q1] += a2
+                if q2 != q1:
+                    local[0, go + q2] += b0
+                    local[1, go + q2] += b1
+                    local[2, go + q2] += b2
+
+
+@jit(inline="always")
+def _interpolate_local(px, py, pz, node, box_min, box_max, degree, grid_offset, local, points, weights, counts):
+    """Σ_k L_k(p) φ_node[k]: the node's target-grid field interpolated to p (3 floats)."""
+    for d in range(3):
+        counts[d] = _points_in_dim(box_min[d, node], box_max[d, node], degree)
+        for q in range(counts[d]):
+            points[q] = _chebyshev_point(box_min[d, node], box_max[d, node], counts[d], q)
+        _weights_at(px if d == 0 else (py if d == 1 else pz), points, counts[d], weights[d])
+    go = grid_offset[node]
+    q = 0
+    u0 = 0.0
+    u1 = 0.0
+    u2 = 0.0
+    for i0 in range(counts[0]):
+        for i1 in range(counts[1]):
+            l01 = weights[0, i0] * weights[1, i1]
+            for i2 in range(counts[2]):
+                w = l01 * weights[2, i2]
+                u0 += w * local[0, go + q]
+                u1 += w * local[1, go + q]
+                u2 += w * local[2, go + q]
+                q += 1
+    return u0, u1, u2
+
+
+@jit(parallel=True)
+def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, lo, hi, parent, leaves, box_min,
+                  box_max, degree, grid_offset, local, has_local, start, source, kind, proxy_count, proxy_offset,
+                  proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, out):
+    """Velocity at every source (tree order) into out (3, N): for each target the interactions of
+    its ancestors, root first, in list order — PP and PC evaluated at the target (two targets of a
+    leaf per pass), CP/CC interpolated from the node's target grid. One thread per leaf, fixed
+    order: bitwise independent of the thread count."""
+    inv_two_nu = 0.5 / nu
+    for index in prange(leaves.shape[0]):
+        leaf = leaves[index]
+        chain = np.empty(CHAIN_SIZE, np.int64)
+        depth = 0
+        node = leaf
+        while node >= 0:
+            chain[depth] = node
+            depth += 1
+            node = parent[node]
+        weights = np.empty((3, degree + 1))
+        points = np.empty(degree + 1)
+        counts = np.empty(3, np.int64)
+        count = hi[leaf] - lo[leaf]
+        for pair in range((count + 1) // 2):
+            i1 = lo[leaf] + 2 * pair
+            i2 = min(i1 + 1, hi[leaf] - 1)
+            p1x = pos[0, i1]
+            p1y = pos[1, i1]
+            p1z = pos[2, i1]
+            p2x = pos[0, i2]
+            p2y = pos[1, i2]
+            p2z = pos[2, i2]
+            a0 = 0.0
+            a1 = 0.0
+            a2 = 0.0
+            b0 = 0.0
+            b1 = 0.0
+            b2 = 0.0
+            for level in range(depth - 1, -1, -1):
+                node = chain[level]
+                for e in range(start[node], start[node + 1]):
+                    kd = kind[e]
+                    src = source[e]
+                    if kd == PP:
+                        w0, w1, w2, v0, v1, v2 = _direct_sum2(p1x, p1y, p1z, i1, p2x, p2y, p2z, i2, lo[src], hi[src],
+                                                              kernel, pos, radius, inv_radius, slip, direction, speed,
+                                                              k, nu, inv_two_nu)
+                    elif kd == PC:
+                        fo = proxy_offset[src]
+                        w0, w1, w2, v0, v1, v2 = _far_sum2(p1x, p1y, p1z, p2x, p2y, p2z, fo, fo + proxy_count[src],
+                                                           kernel, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
+                                                           proxy_doublet, nu, inv_two_nu)
+                    else:
+                        continue
+                    a0 += w0
+                    a1 += w1
+                    a2 += w2
+                    b0 += v0
+                    b1 += v1
+                    b2 += v2
+                if has_local[node]:
+                    w0, w1, w2 = _interpolate_local(p1x, p1y, p1z, node, box_min, box_max, degree, grid_offset, local,
+                                                    points, weights, counts)
+                    v0, v1, v2 = _interpolate_local(p2x, p2y, p2z, node, box_min, box_max, degree, grid_offset, local,
+                                                    points, weights, counts)
+                    a0 += w0
+                    a1 += w1
+                    a2 += w2
+                    b0 += v0
+                    b1 += v1
+                    b2 += v2
+            out[0, i1] = a0
+            out[1, i1] = a1
+            out[2, i1] = a2
+            out[0, i2] = b0
+            out[1, i2] = b1
+            out[2, i2] = b2
+
+
+# ----------------------------------------------------------------------------------------------
+# particle–cluster traversal (a few targets, e.g. the vorticity where rotation needs it)
+
+
+@jit(parallel=True)
+def vorticity_at_targets(targets, target_self, pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, theta,
+                         lo, hi, left, right, centre, node_radius, biggest, proxy_count, proxy_offset, proxy_pos,
+                         proxy_dir, proxy_scalar, proxy_strength, proxy_charge, out):
+    """Vorticity at the points targets (3, M) into out (3, M) by a particle–cluster traversal (a
+    cluster is far when r_C ≤ θ |x − c| and |x − c| − r_C exceeds its largest source radius).
+    target_self (M,): the tree-order index of the source that is the target itself (excluded)."""
+    inv_two_nu = 0.5 / nu
+    for m in prange(targets.shape[1]):
+        px = targets[0, m]
+        py = targets[1, m]
+        pz = targets[2, m]
+        me = target_self[m]
+        stack = np.empty(2 * MAX_DEPTH + 8, np.int64)
+        stack[0] = 0
+        top = 1
+        u0 = 0.0
+        u1 = 0.0
+        u2 = 0.0
+        while top > 0:
+            top -= 1
+            node = stack[top]
+            dx = px - centre[0, node]
+            dy = py - centre[1, node]
+            dz = pz - centre[2, node]
+            distance = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if (proxy_count[node] > 0 and node_radius[node] <= theta * distance
+                    and distance - node_radius[node] > biggest[node]):
+                for f in range(proxy_offset[node], proxy_offset[node] + proxy_count[node]):
+                    w0, w1, w2 = _far_vorticity(px - proxy_pos[0, f], py - proxy_pos[1, f], pz - proxy_pos[2, f], f,
+                                                kernel, proxy_dir, proxy_scalar, proxy_strength, proxy_charge, nu,
+                                                inv_two_nu)
+                    u0 += w0
+                    u1 += w1
+                    u2 += w2
+            elif left[node] < 0 or proxy_count[node] == 0:
+                for t in range(lo[node], hi[node]):
+                    w0, w1, w2 = _exact(px - pos[0, t], py - pos[1, t], pz - pos[2, t], t, kernel, True, radius,
+                                        inv_radius, slip, direction, speed, k, nu, inv_two_nu)
+                    mask = 0.0 if t == me else 1.0
+                    u0 += mask * w0
+                    u1 += mask * w1
+                    u2 += mask * w2
+            else:
+                stack[top] = right[node]
+                stack[top + 1] = left[node]
+                top += 2
+        out[0, m] = u0
+        out[1, m] = u1
+        out[2, m] = u2
+
+
+@jit(inline="always")
+def _exact_loop(px, py, pz, me, kernel, pos, radius, inv_radius, slip, direction, speed, k, nu, inv_two_nu):
+    u0 = 0.0
+    u1 = 0.0
+    u2 = 0.0
+    for t in range(pos.shape[1]):
+        w0, w1, w2 = _exact(px - pos[0, t], py - pos[1, t], pz - pos[2, t], t, kernel, False, radius, inv_radius, slip,
+                            direction, speed, k, nu, inv_two_nu)
+        mask = 0.0 if t == me else 1.0
+        u0 += mask * w0
+        u1 += mask * w1
+        u2 += mask * w2
+    return u0, u1, u2
+
+
+@jit(parallel=True)
+def exact_at_particles(targets, pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, out):
+    """The direct sum Σ_{j≠i} at the particles i = targets (M,) into out (3, M) (the reference the
+    treecode is checked against; arrays as `evaluate_dual`, in any order)."""
+    inv_two_nu = 0.5 / nu
+    for m in prange(targets.shape[0]):
+        i = targets[m]
+        if kernel == OSEEN_SLIP:
+            u0, u1, u2 = _exact_loop(pos[0, i], pos[1, i], pos[2, i], i, OSEEN_SLIP, pos, radius, inv_radius, slip,
+                                     direction, speed, k, nu, inv_two_nu)
+        elif kernel == OSEEN_PARTICLE:
+            u0, u1, u2 = _exact_loop(pos[0, i], pos[1, i], pos[2, i], i, OSEEN_PARTICLE, pos, radius, inv_radius, slip,
+                                     direction, speed, k, nu, inv_two_nu)
+        else:
+            u0, u1, u2 = _exact_loop(pos[0, i], pos[1, i], pos[2, i], i, STOKES, pos, radius, inv_radius, slip,
+                                     direction, speed, k, nu, inv_two_nu)
+        out[0, m] = u0
+        out[1, m] = u1
+        out[2, m] = u2
+
+
+def _source_arrays(x, radius, slip, convection, nu, kernel):
+    """SoA source arrays (pos, radius, 1/radius, slip, unit convection, |slip|, k) in the given order."""
+    pos = np.ascontiguousarray(np.asarray(x, dtype=np.float64).T)
+    slip_soa = np.ascontiguousarray(np.asarray(slip, dtype=np.float64).T)
+    radius = np.ascontiguousarray(radius, dtype=np.float64).reshape(-1)
+    n = pos.shape[1]
+    if kernel == OSEEN_PARTICLE:
+        c = np.ascontiguousarray(np.asarray(convection, dtype=np.float64).T)
+        speed_c = np.sqrt(np.sum(c**2, axis=0))
+        direction = np.ascontiguousarray(c / np.where(speed_c > 0, speed_c, 1.0))
+        k = speed_c * (0.5 / nu)
+    else:
+        direction = np.zeros((3, n))
+        k = np.zeros(n)
+    return pos, radius, 1.0 / radius, slip_soa, direction, np.sqrt(np.sum(slip_soa**2, axis=0)), k
+
+
+def exact_velocity_at(targets, x, radius, slip, convection, nu: float, kernel: int) -> np.ndarray:
+    """Direct-sum velocity (M, 3) at the particles targets (M,) from all others; x, slip,
+    convection (N, 3) (convection only for the particle kernel), radius (N,), nu = ν*."""
+    nu = float(nu) if kernel != STOKES else 1.0
+    arrays = _source_arrays(x, radius, slip, convection, nu, kernel)
+    targets = np.ascontiguousarray(targets, dtype=np.int64)
+    out = np.empty((3, targets.shape[0]))
+    exact_at_particles(targets, *arrays, nu, int(kernel), out)
+    return np.ascontiguousarray(out.T)
+
+
+# ----------------------------------------------------------------------------------------------
+# Python interface
+
+KERNEL_NAMES = {STOKES: "stokes", OSEEN_SLIP: "oseen", OSEEN_PARTICLE: "oseen_particle"}
+
+# tree_tol → (θ, position degree): the first row whose tolerance the requested one reaches. Chosen by
+# measurement (tests/test_tree.py's clouds: compact, a 50-diameter tail, σ = 0.4, pushed slips; each
+# field): the relative RMS error of every setting stays below its tolerance; the tail sets the rows.
+TOLERANCE_SETTINGS = ((1e-3, 0.75, 3), (1e-4, 0.65, 3), (1e-5, 0.6, 4), (1e-6, 0.5, 5), (1e-7, 0.5, 6),
+                      (1e-8, 0.4, 7), (0.0, 0.4, 8))
+LEAF_SIZE = 32  # sources per leaf (measured: 16–64 change the time by < 10%)
+
+
+def settings_for_tolerance(tol: float) -> tuple[float, int]:
+    """(θ, degree) for a requested relative RMS error `tol`."""
+    for bound, theta, degree in TOLERANCE_SETTINGS:
+        if tol >= bound:
+            return theta, degree
+    return TOLERANCE_SETTINGS[-1][1], TOLERANCE_SETTINGS[-1][2]
+
+
+class Treecode:
+    """Treecode pair sums over one set of spheres (radii fixed); the tree is rebuilt on every call
+    (positions and parameters change every evaluation; building costs a few % of the sum).
+
+    radius (N,) in L; nu = ν*; kernel STOKES, OSEEN_SLIP or OSEEN_PARTICLE; theta: acceptance ratio;
+    degree: Chebyshev degree per position dimension (parameter dimensions get what `tol` needs); leaf_size: most
+    sources in a leaf. After each call `stats` holds the node, proxy and interaction counts.
+    """
+
+    def __init__(self, radius, nu: float, kernel: int, theta: float = 0.7, degree: int = 4,
+                 leaf_size: int = LEAF_SIZE, tol: float = 1e-5):
+        self.radius = np.ascontiguousarray(radius, dtype=np.float64).reshape(-1)
+        self.nu = float(nu) if kernel != STOKES else 1.0
+        self.kernel = int(kernel)
+        self.theta = float(theta)
+        self.degree = int(degree)
+        self.leaf_size = int(leaf_size)
+        self.tol = float(tol)
+        self.stats: dict[str, int] = {}
+
+    @classmethod
+    def for_tolerance(cls, radius, nu: float, kernel: int, tol: float) -> "Treecode":
+        theta, degree = settings_for_tolerance(tol)
+        return cls(radius, nu, kernel, theta=theta, degree=degree, tol=tol)
+
+    def _build(self, x, slip, convection, degree=None):
+        """Tree, proxies and tree-ordered source arrays for positions, slips, convection (N, 3)."""
+        degree = self.degree if degree is None else degree
+        pos = np.ascontiguousarray(np.asarray(x, dtype=np.float64).T)
+        slip_soa = np.ascontiguousarray(np.asarray(slip, dtype=np.float64).T)
+        n = pos.shape[1]
+        if self.kernel == OSEEN_PARTICLE:
+            if convection is None:
+                raise ValueError("the particle-convected treecode needs the convection velocities")
+            param = np.ascontiguousarray(np.asarray(convection, dtype=np.float64).T)
+        elif self.kernel == OSEEN_SLIP:
+            param = slip_soa
+        else:
+            param = np.zeros((3, n))
+        use_param = self.kernel != STOKES
+        extent = float(np.sqrt(np.sum((pos.max(axis=1) - pos.min(axis=1)) ** 2))) if n else 0.0
+        w_max = float(np.sqrt(np.max(np.sum(param**2, axis=0)))) if n else 0.0
+        sensitivity = parameter_sensitivity(extent, w_max, self.nu) if use_param else 0.0
+        weight = min(1.0, w_max * extent / self.nu)  # the Oseen part's share of the field
+        split_spread = self.tol ** (1.0 / PARAM_POINTS_MAX)
+        perm, lo, hi, left, right, _, bmin, bmax, wmin, wmax = build_tree(pos, param, use_param, self.leaf_size,
+                                                                          sensitivity, weight, split_spread)
+        proxy_count, proxy_offset = proxy_layout(lo, hi, bmin, bmax, wmin, wmax, degree, use_param, sensitivity,
+                                                 weight, self.tol)
+        f = int(proxy_offset[-1])
+        proxies = dict(pos=np.empty((3, f)), dir=np.empty((3, f)), scalar=np.empty(f), strength=np.empty(f),
+                       charge=np.empty((3, f)), doublet=np.empty((3, f)))
+
+        def fill_proxies(used):
+            """Proxy points and charges of the nodes marked used (M,) bool."""
+            proxy_charges(pos, param, self.radius, slip_soa, use_param, self.kernel, self.nu, perm, lo, hi, bmin, bmax,
+                          wmin, wmax, degree, sensitivity, weight, self.tol, proxy_count, proxy_offset, used,
+                          proxies["pos"], proxies["dir"], proxies["scalar"], proxies["strength"], proxies["charge"],
+                          proxies["doublet"])
+
+        centre, node_radius, biggest, parent = node_geometry(perm, lo, hi, left, right, bmin, bmax, self.radius)
+        ordered = _source_arrays(pos[:, perm].T, self.radius[perm], slip_soa[:, perm].T,
+                                 None if convection is None else param[:, perm].T, self.nu, self.kernel)
+        src = dict(zip(("pos", "radius", "inv_radius", "slip", "direction", "speed", "k"), ordered))
+        inverse = np.empty(n, np.int64)
+        inverse[perm] = np.arange(n)
+        self.stats = dict(nodes=int(lo.shape[0]), proxies=f)
+        return dict(src=src, inverse=inverse, lo=lo, hi=hi, left=left, right=right, parent=parent, bmin=bmin,
+                    bmax=bmax, centre=centre, node_radius=node_radius, biggest=biggest, proxy_count=proxy_count,
+                    proxy_offset=proxy_offset, proxies=proxies, fill_proxies=fill_proxies)
+
+    def velocity(self, x, slip, convection=None, out=None) -> np.ndarray:
+        """u (N, 3) at the particles x (N, 3) from all others, driven by slip (N, 3) (and, for the
+        particle kernel, convected by convection (N, 3))."""
+        b = self._build(x, slip, convection)
+        s, p = b["src"], b["proxies"]
+        n = s["pos"].shape[1]
+        lo, hi = b["lo"], b["hi"]
+        grid_count, grid_offset = target_grid_layout(lo, hi, b["bmin"], b["bmax"], self.degree)
+        start, source, kind = dual_traversal(lo, hi, b["left"], b["right"], b["centre"], b["node_radius"],
+                                             b["biggest"], b["proxy_count"], grid_count, self.theta)
+        owner = np.repeat(np.arange(lo.shape[0]), np.diff(start))
+        has_local = np.zeros(lo.shape[0], np.bool_)
+        has_local[owner[(kind == CP) | (kind == CC)]] = True
+        used = np.zeros(lo.shape[0], np.bool_)  # proxies only where the traversal evaluates them
+        used[source[(kind == PC) | (kind == CC)]] = True
+        b["fill_proxies"](used)
+        local = np.zeros((3, int(grid_offset[-1])))
+        args = (s["pos"], s["radius"], s["inv_radius"], s["slip"], s["direction"], s["speed"], s["k"], self.nu,
+                self.kernel)
+        proxy_args = (b["proxy_count"], b["proxy_offset"], p["pos"], p["dir"], p["scalar"], p["strength"], p["charge"],
+                      p["doublet"])
+        local_fields(*args, lo, hi, b["bmin"], b["bmax"], self.degree, grid_count, grid_offset, start, source, kind,
+                     *proxy_args, local)
+        result = np.empty((3, n))
+        evaluate_dual(*args, lo, hi, b["parent"], np.flatnonzero(b["left"] < 0), b["bmin"], b["bmax"], self.degree,
+                      grid_offset, local, has_local, start, source, kind, *proxy_args, result)
+        counts = np.bincount(kind, minlength=4)
+        self.stats.update(pp=int(counts[PP]), pc=int(counts[PC]), cp=int(counts[CP]), cc=int(counts[CC]))
+        u = result[:, b["inverse"]].T
+        if out is None:
+            return np.ascontiguousarray(u)
+        out[...] = u
+        return out
+
+    def vorticity_at(self, targets, x, slip, convection=None) -> np.ndarray:
+        """ω (M, 3) at the particles with indices targets (M,) from all other particles.
+
+        The vorticity at a particle is a near-field quantity (1/r² and cancelling far contributions),
+        so the particle–cluster traversal uses θ/2 and degree + 1 (measured: the velocity's settings
+        give 100x its error for ω, these give less than the velocity's)."""
+        theta = 0.5 * self.theta
+        b = self._build(x, slip, convection, degree=self.degree + 1)
+        b["fill_proxies"](b["proxy_count"] > 0)
+        s, p = b["src"], b["proxies"]
+        targets = np.ascontiguousarray(targets, dtype=np.int64)
+        target_self = np.ascontiguousarray(b["inverse"][targets])
+        points = np.ascontiguousarray(s["pos"][:, target_self])
+        out = np.empty((3, targets.shape[0]))
+        vorticity_at_targets(points, target_self, s["pos"], s["radius"], s["inv_radius"], s["slip"], s["direction"],
+                             s["speed"], s["k"], self.nu, self.kernel, theta, b["lo"], b["hi"], b["left"],
+                             b["right"], b["centre"], b["node_radius"], b["biggest"], b["proxy_count"],
+                             b["proxy_offset"], p["pos"], p["dir"], p["scalar"], p["strength"], p["charge"], out)
+        return np.ascontiguousarray(out.T)
