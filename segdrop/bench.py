@@ -488,13 +488,14 @@ def tree_cloud(n: int, eps: float = 0.005, cloud: str = "compact", sigma: float 
 def bench_tree(sizes=(10_000, 30_000, 100_000), tols=(1e-3, 1e-4, 1e-5, 1e-6), kernels_=("oseen",),
                clouds=("compact",), sigmas=(0.0,), targets: int = 2000, direct_max: int = 30_000,
                eps: float = 0.005, progress=None) -> list[dict]:
-    """One record per (kernel, cloud, σ, N, tree_tol): treecode seconds per evaluation (median of
-    repeats after a warm-up call), the direct sum's seconds (measured up to ``direct_max``, above it
+    """One record per (kernel, cloud, σ, N, tree_tol): treecode seconds per evaluation (median of 3
+    below N = 10^5, one evaluation above; kernels compiled beforehand), the direct sum's seconds (measured up to ``direct_max``, above it
     extrapolated from the timed exact sum at the check targets: marked ``direct_measured``), the
     relative RMS error against the direct sum at ``targets`` random particles, and the tree's size."""
     from .kernels import tree
 
     records = []
+    warmed = set()
     for kernel_name in kernels_:
         kernel = TREE_KERNELS[kernel_name]
         for cloud in clouds:
@@ -515,8 +516,17 @@ def bench_tree(sizes=(10_000, 30_000, 100_000), tols=(1e-3, 1e-4, 1e-5, 1e-6), k
                         measured = False
                     for tol in tols:
                         code = tree.Treecode.for_tolerance(radius, nu, kernel, tol)
-                        u = code.velocity(x, slip, convection)
-                        seconds = _median_time(lambda: code.velocity(x, slip, convection), 3 if n <= 100_000 else 1)
+                        if kernel not in warmed:  # compile once (cached code loads in the first call)
+                            tree.Treecode.for_tolerance(radius[:2000], nu, kernel, tol).velocity(
+                                x[:2000], slip[:2000], convection[:2000])
+                            warmed.add(kernel)
+                        repeats = 3 if n < 100_000 else 1
+                        times = []
+                        for _ in range(repeats):
+                            start = time.perf_counter()
+                            u = code.velocity(x, slip, convection)
+                            times.append(time.perf_counter() - start)
+                        seconds = statistics.median(times)
                         err = float(np.sqrt(np.sum((u[check] - exact) ** 2) / np.sum(exact**2)))
                         record = {"kernel": kernel_name, "n": n, "tree_tol": tol, "seconds": seconds,
                                   "direct_seconds": direct_seconds, "rms_rel_err": err, "cloud": cloud, "sigma": sigma,
@@ -571,3 +581,56 @@ def tree_table(records: list[dict]) -> str:
             lines.append(f"\n{f['kernel']}, {f['cloud']}, σ = {f['sigma']:g}, tree_tol {f['tree_tol']:g}: fitted slope "
                          f"{f['slope']:.2f}; tree faster than direct from N = {f['crossover_n']}")
     return "\n".join(lines)
+
+
+def bench_tree_ensemble(n0: int = 3000, seeds: int = 4, t_end: float = 0.5, tree_tol: float = 1e-5,
+                        progress=None) -> dict:
+    """The thesis-parameter droplet (Re_d = 10, β = 0.5) at N0 with the thesis case's volume fraction
+    (ε = 0.04 (300/N0)^(1/3)) and its resolution of L/U_d (`params.resolving_dt`), run with the
+    direct sum and with the treecode for every seed: the ensemble statistics (P, y_rms, G_light) of the
+    tree runs against the direct runs in units of the direct runs' seed-to-seed spread (noise floor
+    sqrt(2/seeds)), wall and pair-sum seconds, the largest sampled tree error; and whether seed 0 with
+    the tree is bitwise identical run to run and with 1 thread instead of all."""
+    import numba
+
+    from .analysis import reduce
+    from .params import resolving_dt
+    from .runner import simulate
+
+    eps = 0.04 * (300 / n0) ** (1 / 3)
+    dt = resolving_dt(n0, eps)
+    case = Case(**{**THESIS_CASE, "N0": n0, "eps": eps})
+    runs = {}
+    for method in ("direct", "tree"):
+        numerics = Numerics(t_end=t_end, output_every=min(0.05, t_end), dt=dt, pair_sum=method, tree_tol=tree_tol)
+        runs[method] = []
+        for seed in range(seeds):
+            start = time.perf_counter()
+            ds = simulate(case, seed, numerics)
+            runs[method].append((ds, time.perf_counter() - start))
+            if progress is not None:
+                progress(f"{method} seed {seed}: {runs[method][-1][1]:.1f} s")
+    tree_numerics = Numerics(t_end=t_end, output_every=min(0.05, t_end), dt=dt, pair_sum="tree", tree_tol=tree_tol)
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        single = simulate(case, 0, tree_numerics)
+    finally:
+        numba.set_num_threads(threads)
+    again = simulate(case, 0, tree_numerics)
+    first = runs["tree"][0][0]
+
+    def same(a, b):
+        return all(np.array_equal(a[k].values, b[k].values) for k in ("x", "y", "z", "vx", "vy", "vz"))
+
+    errors = ensemble_difference([reduce(ds) for ds, _ in runs["direct"]], [reduce(ds) for ds, _ in runs["tree"]])
+    summary = {method: {"wall_s": statistics.median(w for _, w in rows),
+                        "pair_sum_s": statistics.median(float(ds.attrs["pair_sum_time"]) for ds, _ in rows),
+                        "kernel_evaluations": statistics.median(int(ds["kernel_evaluations"].values[-1])
+                                                                for ds, _ in rows)}
+               for method, rows in runs.items()}
+    return {"n0": n0, "eps": eps, "dt": dt, "t_end": t_end, "seeds": seeds, "tree_tol": tree_tol,
+            "noise_floor_rms": math.sqrt(2.0 / seeds), "tree_vs_direct_over_spread": errors, **summary,
+            "max_tree_error": max(float(ds["tree_error"].max()) for ds, _ in runs["tree"]),
+            "bitwise_run_to_run": same(first, again), "bitwise_1_thread_vs_all": same(first, single),
+            "threads": threads, "machine": machine_description()}

@@ -429,6 +429,23 @@ def bench_tree_cmd(sizes: str = typer.Option("10000,30000,100000", help="comma-s
         typer.echo(table)
 
 
+@bench_app.command("tree-ensemble")
+def bench_tree_ensemble_cmd(n0: int = typer.Option(3000, "--n0", min=10, max=100000, help="particles"),
+                            seeds: int = typer.Option(4, min=2, max=100, help="seeds per method"),
+                            t_end: float = typer.Option(0.5, "--t-end", min=1e-3, max=100.0, help="end time t*"),
+                            tree_tol: float = typer.Option(1e-5, "--tree-tol", min=1e-12, max=1e-2, help="treecode tolerance"),
+                            out: Path = typer.Option(Path("bench"), "--out", help="folder for tree_ensemble.json")):
+    """Ensemble statistics of a droplet with the treecode against the direct sum, and its bitwise reproducibility."""
+    import json
+
+    from .bench import bench_tree_ensemble
+
+    result = bench_tree_ensemble(n0, seeds, t_end, tree_tol, progress=lambda line: typer.echo(line, err=True))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "tree_ensemble.json").write_text(json.dumps(result, indent=1))
+    typer.echo(json.dumps(result, indent=1))
+
+
 @bench_app.command("scaling")
 def bench_scaling_cmd(sizes: str = typer.Option("300,1000,3000,10000,20000", help="comma-separated N"),
                       out: Path = typer.Option(Path("bench"), "--out", help="folder for scaling.md and scaling.png")):
@@ -465,25 +482,31 @@ def export(run_file: Path = typer.Argument(..., help="a trajectory file seed-<k>
 
 @app.command()
 def movie(run_file: Path = typer.Argument(..., help="a trajectory file seed-<k>.nc"),
-          out: Optional[Path] = typer.Option(None, "--out", "-o", help="droplet.mp4 or droplet.gif (default: <stem>.mp4 beside RUN_FILE)"),
+          out: Optional[Path] = typer.Option(None, "--out", "-o", help="droplet.mp4 or droplet.gif (default: <stem>.mp4 beside "
+                                             "RUN_FILE); droplet.png: the selected frames side by side as one still"),
           fps: int = typer.Option(12, "--fps", min=1, max=120, help="frames per second"),
           frames: str = typer.Option("all", "--frames", help="'all', 'start:stop[:step]' or comma-separated frame indices"),
           width: float = typer.Option(3.0, "--width", min=0.1, max=1000.0, help="view width in L around the droplet")):
-    """Render the droplet in its co-moving frame (side and top views) to an MP4 (or GIF without ffmpeg)."""
+    """Render the droplet in its co-moving frame (side and top views) to an MP4 (or GIF without ffmpeg), or a PNG still."""
     from .export import Snapshot, parse_frames
-    from .figures import droplet_movie
+    from .figures import droplet_movie, droplet_still
     from .store import read_trajectory
 
     if not run_file.is_file():
         _fail(f"run_file: {run_file} does not exist")
     target = out or run_file.with_suffix(".mp4")
-    if target.suffix.lower() not in (".mp4", ".gif"):
-        _fail(f"--out: must end in .mp4 or .gif, got {target.name!r}")
+    if target.suffix.lower() not in (".mp4", ".gif", ".png"):
+        _fail(f"--out: must end in .mp4, .gif or .png, got {target.name!r}")
     try:
         snap = Snapshot(read_trajectory(run_file))
         indices = parse_frames(frames, len(snap.time))
     except (SegdropError, OSError, ValueError) as exc:
         _fail(str(exc))
+    if target.suffix.lower() == ".png":
+        if len(indices) > 8:
+            _fail(f"--frames: a still shows at most 8 frames, got {len(indices)} (e.g. --frames 0,5,10)")
+        typer.echo(f"still -> {droplet_still(snap, target, indices, width_L=width)}")
+        return
     path, note = droplet_movie(snap, target, fps=fps, frames=indices, progress=sys.stderr.isatty(), width_L=width)
     if note:
         typer.echo(note, err=True)

@@ -584,3 +584,32 @@ def droplet_movie(snap, out: Path, fps: int = 12, frames=None, progress: bool = 
             bar.stop()
     tmp.replace(out)
     return out, note
+
+
+def droplet_still(snap, out: Path, frames, width_L: float = 3.0) -> Path:
+    """Side views (x, y) in the droplet's co-moving frame at the given frame indices, side by side,
+    as one PNG: particles at their size (at least a visible dot: large droplets hold tiny spheres),
+    coloured by kind, t* and P in each panel."""
+    plt = _pyplot()
+    frames = list(frames)
+    fig, axes = plt.subplots(1, len(frames), figsize=(3.2 * len(frames), 3.6), dpi=110, squeeze=False)
+    half = 0.5 * width_L
+    points_per_L = 3.2 * 72 * 0.8 / width_L
+    sizes = np.maximum((snap.diameter * points_per_L) ** 2, 0.02)
+    colours = np.array([MOVIE_COLOURS[k % len(MOVIE_COLOURS)] for k in snap.kind])
+    for ax, k in zip(axes[0], frames):
+        rel = snap.positions[k] - snap.centres[k]
+        ax.scatter(rel[:, 0], rel[:, 1], s=sizes, c=colours, linewidths=0, alpha=0.5, rasterized=True)
+        ax.add_patch(plt.Circle((0, 0), 0.625, fill=False, color="grey", lw=0.6, ls="--"))
+        ax.set_xlim(-half, half)
+        ax.set_ylim(-half, half)
+        ax.set_aspect("equal")
+        ax.set_title(f"t* = {snap.time[k]:.2f}, P = {snap.P[k]:.1f}%", fontsize=9)
+        ax.set_xlabel("x − x_c [L]")
+    axes[0, 0].set_ylabel("y − y_c [L]")
+    if len(snap.kind_labels) > 1:
+        axes[0, -1].legend(handles=[plt.Line2D([], [], ls="", marker="o", color=MOVIE_COLOURS[k % len(MOVIE_COLOURS)],
+                                               label=label) for k, label in enumerate(snap.kind_labels)],
+                           loc="upper right", fontsize=7)
+    fig.suptitle(f"{len(snap.diameter)} particles, droplet frame (dashed: 1.25 x initial radius)", fontsize=9)
+    return _save(fig, Path(out))

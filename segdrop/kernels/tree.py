@@ -84,11 +84,11 @@ def parameter_sensitivity(distance, w_max, nu):
 
 
 @jit
-def build_tree(pos, param, use_param, leaf_size, sensitivity, weight, split_spread):
+def build_tree(pos, param, use_param, leaf_size, sensitivity, reach, split_spread):
     """Binary midpoint tree over N sources.
 
     pos, param: (3, N). A parameter dimension whose `parameter_spread` (with ``sensitivity`` κ(R_max)
-    and ``weight``) exceeds ``split_spread`` is split before any position dimension.
+    and ``reach``) exceeds ``split_spread`` is split before any position dimension.
     Returns (perm (N,), lo, hi, left, right, depth (M,), box_min, box_max, w_min, w_max (3, M)) for M
     nodes; node 0 is the root, children have larger numbers than their parent, left[n] = −1 marks a
     leaf; the sources of node n are perm[lo[n]:hi[n]].
@@ -143,7 +143,7 @@ def build_tree(pos, param, use_param, leaf_size, sensitivity, weight, split_spre
         if use_param:
             worst = split_spread
             for d in range(3):
-                ratio = parameter_spread(w_min, w_max, node, d, sensitivity, weight)
+                ratio = parameter_spread(w_min, w_max, node, d, sensitivity, reach)
                 if ratio > worst and w_max[d, node] > w_min[d, node]:
                     worst = ratio
                     split_dim = d
@@ -267,31 +267,40 @@ PARAM_POINTS_MAX = 5  # most interpolation points in one parameter dimension; wi
 
 
 @jit
-def parameter_spread(w_min, w_max, node, d, sensitivity, weight):
-    """Estimated relative interpolation difficulty of parameter dimension d in a node's box: the
+def parameter_spread(w_min, w_max, node, d, sensitivity, reach):
+    """Estimated relative interpolation difficulty of parameter dimension d in a node's box. The
     parameter enters only the Oseen part beyond the Stokeslet (the linear part is carried exactly by
-    the charges), a fraction ``weight`` ≈ min(1, |w|_max R_max/ν) of the field, which changes across
-    the half-width h by a relative ≈ h (κ + 1/|w|_min) — κ from the exponent, 1/|w|_min from its
-    |w| dependence. Infinite when the box holds w = 0 (the field is not smooth in w there)."""
+    the charges); for the box's sources that part is a fraction min(1, |w|_max R_max/ν) of their
+    field (``reach`` = R_max/ν: slow sources are nearly Stokeslets), and it changes across the
+    half-width h by a relative ≈ h (κ + (1 − ŵ_d²)/|w|_min) — κ from the exponent, the second term
+    from the curvature of |w| across w (ŵ the direction of the box centre: no curvature along w, so
+    slips that differ only in magnitude cost nothing extra). Infinite when the box holds w = 0 (the
+    field is not smooth in w there)."""
     w_lo = w_min[d, node]
     w_hi = w_max[d, node]
     if w_hi <= w_lo:
         return 0.0
     nearest2 = 0.0  # |w|_min over the box: distance of the box from w = 0
+    farthest2 = 0.0  # |w|_max over the box: its corner farthest from w = 0
+    centre2 = 0.0
     for dim in range(3):
         v = min(max(0.0, w_min[dim, node]), w_max[dim, node])
         nearest2 += v * v
+        farthest2 += max(w_min[dim, node] ** 2, w_max[dim, node] ** 2)
+        centre2 += (0.5 * (w_min[dim, node] + w_max[dim, node])) ** 2
     if nearest2 == 0.0:
         return np.inf
-    return 0.5 * (w_hi - w_lo) * (sensitivity + 1.0 / math.sqrt(nearest2)) * weight
+    across = 1.0 - (0.5 * (w_lo + w_hi)) ** 2 / centre2
+    weight = min(1.0, math.sqrt(farthest2) * reach)
+    return 0.5 * (w_hi - w_lo) * (sensitivity + across / math.sqrt(nearest2)) * weight
 
 
 @jit
-def _param_points(w_min, w_max, node, d, sensitivity, weight, tol):
+def _param_points(w_min, w_max, node, d, sensitivity, reach, tol):
     """Interpolation points in parameter dimension d: 1 (the midpoint) when its spread s ≤ tol, else
     the fewest n with sⁿ ≤ tol, at most PARAM_POINTS_MAX (the tree splits boxes with
     s > tol^(1/PARAM_POINTS_MAX))."""
-    spread = parameter_spread(w_min, w_max, node, d, sensitivity, weight)
+    spread = parameter_spread(w_min, w_max, node, d, sensitivity, reach)
     if spread <= tol:
         return 1
     if spread >= 1.0:
@@ -300,7 +309,7 @@ def _param_points(w_min, w_max, node, d, sensitivity, weight, tol):
 
 
 @jit
-def proxy_layout(lo, hi, box_min, box_max, w_min, w_max, degree, use_param, sensitivity, weight, tol):
+def proxy_layout(lo, hi, box_min, box_max, w_min, w_max, degree, use_param, sensitivity, reach, tol, split_spread):
     """Proxy count (position × parameter grid) of every node and offsets (M + 1,); a node gets
     proxies only if it has more sources than proxies (otherwise it is always summed directly)."""
     m = lo.shape[0]
@@ -308,11 +317,14 @@ def proxy_layout(lo, hi, box_min, box_max, w_min, w_max, degree, use_param, sens
     offset = np.zeros(m + 1, np.int64)
     for node in range(m):
         size = 1
+        smooth = True
         for d in range(3):
             size *= _points_in_dim(box_min[d, node], box_max[d, node], degree)
             if use_param:
-                size *= _param_points(w_min, w_max, node, d, sensitivity, weight, tol)
-        if size < hi[node] - lo[node]:
+                size *= _param_points(w_min, w_max, node, d, sensitivity, reach, tol)
+                # a box too wide in a parameter for PARAM_POINTS_MAX points gets no proxies (its children do)
+                smooth = smooth and parameter_spread(w_min, w_max, node, d, sensitivity, reach) <= split_spread
+        if size < hi[node] - lo[node] and smooth:
             count[node] = size
         offset[node + 1] = offset[node] + count[node]
     return count, offset
@@ -320,7 +332,7 @@ def proxy_layout(lo, hi, box_min, box_max, w_min, w_max, degree, use_param, sens
 
 @jit(parallel=True)
 def proxy_charges(pos, param, radius, slip, use_param, kernel, nu, perm, lo, hi, box_min, box_max, w_min, w_max,
-                  degree, sensitivity, weight, tol, count, offset, used, proxy_pos, proxy_dir, proxy_scalar,
+                  degree, sensitivity, reach, tol, count, offset, used, proxy_pos, proxy_dir, proxy_scalar,
                   proxy_strength, proxy_charge, proxy_doublet):
     """Proxy points and charges of every node that has proxies (one thread per node, sources in
     tree order, so the sums are deterministic).
@@ -348,7 +360,7 @@ def proxy_charges(pos, param, radius, slip, use_param, kernel, nu, perm, lo, hi,
             counts[d] = _points_in_dim(lows[d], highs[d], degree)
             lows[3 + d] = w_min[d, node]
             highs[3 + d] = w_max[d, node]
-            counts[3 + d] = _param_points(w_min, w_max, node, d, sensitivity, weight, tol) if use_param else 1
+            counts[3 + d] = _param_points(w_min, w_max, node, d, sensitivity, reach, tol) if use_param else 1
         points = np.empty((6, width))
         _box_points(lows, highs, counts, points)
         nw = counts[3] * counts[4] * counts[5]
@@ -1135,12 +1147,12 @@ class Treecode:
         extent = float(np.sqrt(np.sum((pos.max(axis=1) - pos.min(axis=1)) ** 2))) if n else 0.0
         w_max = float(np.sqrt(np.max(np.sum(param**2, axis=0)))) if n else 0.0
         sensitivity = parameter_sensitivity(extent, w_max, self.nu) if use_param else 0.0
-        weight = min(1.0, w_max * extent / self.nu)  # the Oseen part's share of the field
+        reach = extent / self.nu  # R_max/ν: |w| R_max/ν is a source's Oseen exponent across the system
         split_spread = self.tol ** (1.0 / PARAM_POINTS_MAX)
         perm, lo, hi, left, right, _, bmin, bmax, wmin, wmax = build_tree(pos, param, use_param, self.leaf_size,
-                                                                          sensitivity, weight, split_spread)
+                                                                          sensitivity, reach, split_spread)
         proxy_count, proxy_offset = proxy_layout(lo, hi, bmin, bmax, wmin, wmax, degree, use_param, sensitivity,
-                                                 weight, self.tol)
+                                                 reach, self.tol, split_spread)
         f = int(proxy_offset[-1])
         proxies = dict(pos=np.empty((3, f)), dir=np.empty((3, f)), scalar=np.empty(f), strength=np.empty(f),
                        charge=np.empty((3, f)), doublet=np.empty((3, f)))
@@ -1148,7 +1160,7 @@ class Treecode:
         def fill_proxies(used):
             """Proxy points and charges of the nodes marked used (M,) bool."""
             proxy_charges(pos, param, self.radius, slip_soa, use_param, self.kernel, self.nu, perm, lo, hi, bmin, bmax,
-                          wmin, wmax, degree, sensitivity, weight, self.tol, proxy_count, proxy_offset, used,
+                          wmin, wmax, degree, sensitivity, reach, self.tol, proxy_count, proxy_offset, used,
                           proxies["pos"], proxies["dir"], proxies["scalar"], proxies["strength"], proxies["charge"],
                           proxies["doublet"])
 
