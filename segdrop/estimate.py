@@ -6,6 +6,10 @@ N², the cost of the direct sum), pair sums per step are those of the integrator
 euler: 1; inertial: 4, counting its solve), the particle-convected variant costs ≈ 6 pair sums per
 evaluation (its fixed point, measured: docs/decisions.md), and the overhead of contacts and I/O is
 1.9× with contacts (the thesis case measured 1.86×, `segdrop bench contacts`) and 1.2× without.
+With the treecode (``numerics.pair_sum``: tree, or auto from `dynamics.TREE_CROSSOVER` particles) a
+pair sum costs as many direct pairs per particle as `segdrop bench tree` measured for its tree_tol
+on a compact one-kind cloud (TREE_PAIRS_PER_TARGET at N = 10^5, growing as N^0.2), at most 1.5 N
+(the tree's direct pairs run slower than the direct sum's).
 """
 from __future__ import annotations
 
@@ -15,12 +19,16 @@ import time
 import numpy as np
 
 from .cases import ResolvedCase
+from .dynamics import resolve_summation
 from .integrate import resolve_dynamics
 from .params import derive
 
 CALIBRATION_CAP = 4000
 PAIR_SUMS_PER_STEP = {"rk4": 4.0, "heun": 2.0, "euler": 1.0, "dp45": 6.0}
 PARTICLE_CONVECTION_FACTOR = 6.0
+# direct-pair equivalents per particle of one treecode evaluation at N = 10^5 (`segdrop bench tree`,
+# compact one-kind cloud, Xeon): tree seconds / (N × direct seconds per pair)
+TREE_PAIRS_PER_TARGET = ((1e-3, 8400.0), (1e-4, 12700.0), (1e-5, 24000.0), (1e-6, 45000.0), (0.0, 90000.0))
 
 
 @functools.lru_cache(maxsize=64)
@@ -48,6 +56,12 @@ def seconds_per_pair_sum(n: int, kernel: str) -> float:
     return float(best * (n / m) ** 2)
 
 
+def tree_pairs_per_target(n: int, tol: float) -> float:
+    """Direct-pair equivalents per particle of one treecode evaluation (see the module doc)."""
+    per_target = next(value for bound, value in TREE_PAIRS_PER_TARGET if tol >= bound)
+    return float(min(per_target * (n / 1e5) ** 0.2, 1.5 * n))
+
+
 def job_seconds(case: ResolvedCase) -> float:
     """Estimated wall time (s) of one job of a resolved case."""
     c, numerics = case.case, case.numerics
@@ -63,6 +77,8 @@ def job_seconds(case: ResolvedCase) -> float:
     seconds = seconds_per_pair_sum(c.N0, kernel)
     if c.interaction == "oseen" and c.oseen_velocity == "particle":
         seconds = seconds_per_pair_sum(c.N0, "particle") * PARTICLE_CONVECTION_FACTOR
+    if resolve_summation(numerics.pair_sum, c.N0) == "tree":
+        seconds *= tree_pairs_per_target(c.N0, numerics.tree_tol) / c.N0
     overhead = 1.9 if c.contact.enabled else 1.2
     return float(steps * per_step * seconds * overhead)
 

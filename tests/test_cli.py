@@ -273,6 +273,11 @@ def test_cost_estimate_follows_its_model(monkeypatch):
     particle = base.__class__(case=base.case.model_copy(update={"oseen_velocity": "particle"}),
                               numerics=base.numerics, swept=())
     assert estimate.job_seconds(particle) == pytest.approx(2 * 6 * estimate.job_seconds(base))
+    big = base.__class__(case=base.case.model_copy(update={"N0": 100_000}),
+                         numerics=base.numerics.model_copy(update={"tree_tol": 1e-4}), swept=())
+    direct = big.__class__(case=big.case, numerics=big.numerics.model_copy(update={"pair_sum": "direct"}), swept=())
+    assert estimate.job_seconds(big) == pytest.approx(estimate.job_seconds(direct) * 12700.0 / 100_000)  # auto: tree
+    assert estimate.tree_pairs_per_target(100, 1e-5) == 150.0  # never above 1.5 N
     assert estimate.human(42) == "42 s" and estimate.human(600) == "10.0 min" and estimate.human(7200) == "2.0 h"
 
 

@@ -84,3 +84,14 @@ def test_movie_falls_back_to_gif_without_ffmpeg_and_says_so(trajectory, tmp_path
         frames = imageio.mimread(path)
         assert len(frames) == 4 and frames[0].shape[2] >= 3
         assert np.std(frames[0]) > 0  # not a blank picture
+
+
+def test_movie_writes_a_still_of_the_chosen_frames(trajectory, tmp_path):
+    import imageio.v2 as imageio
+
+    result = runner.invoke(app, ["movie", str(trajectory), "-o", str(tmp_path / "d.png"), "--frames", "0,3,6"])
+    assert result.exit_code == 0, result.output
+    image = imageio.imread(tmp_path / "d.png")
+    assert image.shape[1] > 2 * image.shape[0] and np.std(image) > 0  # three panels side by side, not blank
+    many = runner.invoke(app, ["movie", str(trajectory), "-o", str(tmp_path / "e.png"), "--frames", "all"])
+    assert many.exit_code == 2 and "at most 8 frames" in many.output and not (tmp_path / "e.png").exists()

@@ -84,11 +84,12 @@ def parameter_sensitivity(distance, w_max, nu):
 
 
 @jit
-def build_tree(pos, param, use_param, leaf_size, sensitivity, reach, split_spread):
+def build_tree(pos, param, use_param, leaf_size, sensitivity, reach, tol):
     """Binary midpoint tree over N sources.
 
-    pos, param: (3, N). A parameter dimension whose `parameter_spread` (with ``sensitivity`` κ(R_max)
-    and ``reach``) exceeds ``split_spread`` is split before any position dimension.
+    pos, param: (3, N). A parameter dimension that PARAM_POINTS_MAX points cannot interpolate to
+    ``tol`` (`parameter_error`, with ``sensitivity`` κ(R_max) and ``reach``) is split before any
+    position dimension.
     Returns (perm (N,), lo, hi, left, right, depth (M,), box_min, box_max, w_min, w_max (3, M)) for M
     nodes; node 0 is the root, children have larger numbers than their parent, left[n] = −1 marks a
     leaf; the sources of node n are perm[lo[n]:hi[n]].
@@ -141,9 +142,9 @@ def build_tree(pos, param, use_param, leaf_size, sensitivity, reach, split_sprea
                 widest = extent
                 split_dim = d
         if use_param:
-            worst = split_spread
+            worst = tol
             for d in range(3):
-                ratio = parameter_spread(w_min, w_max, node, d, sensitivity, reach)
+                ratio = parameter_error(w_min, w_max, node, d, sensitivity, reach, PARAM_POINTS_MAX)
                 if ratio > worst and w_max[d, node] > w_min[d, node]:
                     worst = ratio
                     split_dim = d
@@ -263,23 +264,24 @@ def _box_points(lows, highs, counts, points):
 # proxies (source side) and target grids
 
 
+PARAM_TOL_SHARE = 0.25
 PARAM_POINTS_MAX = 5  # most interpolation points in one parameter dimension; wider boxes are split
 
 
 @jit
-def parameter_spread(w_min, w_max, node, d, sensitivity, reach):
-    """Estimated relative interpolation difficulty of parameter dimension d in a node's box. The
-    parameter enters only the Oseen part beyond the Stokeslet (the linear part is carried exactly by
+def parameter_difficulty(w_min, w_max, node, d, sensitivity, reach):
+    """(q, weight) of parameter dimension d in a node's box: n interpolation points leave a relative
+    error ≈ weight × qⁿ of the field (`parameter_error`). The parameter enters only the Oseen part beyond the Stokeslet (the linear part is carried exactly by
     the charges); for the box's sources that part is a fraction min(1, |w|_max R_max/ν) of their
     field (``reach`` = R_max/ν: slow sources are nearly Stokeslets), and it changes across the
-    half-width h by a relative ≈ h (κ + (1 − ŵ_d²)/|w|_min) — κ from the exponent, the second term
+    half-width h by a relative q ≈ h (κ + (1 − ŵ_d²)/|w|_min) — κ from the exponent, the second term
     from the curvature of |w| across w (ŵ the direction of the box centre: no curvature along w, so
     slips that differ only in magnitude cost nothing extra). Infinite when the box holds w = 0 (the
     field is not smooth in w there)."""
     w_lo = w_min[d, node]
     w_hi = w_max[d, node]
     if w_hi <= w_lo:
-        return 0.0
+        return 0.0, 0.0
     nearest2 = 0.0  # |w|_min over the box: distance of the box from w = 0
     farthest2 = 0.0  # |w|_max over the box: its corner farthest from w = 0
     centre2 = 0.0
@@ -289,27 +291,35 @@ def parameter_spread(w_min, w_max, node, d, sensitivity, reach):
         farthest2 += max(w_min[dim, node] ** 2, w_max[dim, node] ** 2)
         centre2 += (0.5 * (w_min[dim, node] + w_max[dim, node])) ** 2
     if nearest2 == 0.0:
-        return np.inf
+        return np.inf, 1.0
     across = 1.0 - (0.5 * (w_lo + w_hi)) ** 2 / centre2
     weight = min(1.0, math.sqrt(farthest2) * reach)
-    return 0.5 * (w_hi - w_lo) * (sensitivity + across / math.sqrt(nearest2)) * weight
+    return 0.5 * (w_hi - w_lo) * (sensitivity + across / math.sqrt(nearest2)), weight
+
+
+@jit
+def parameter_error(w_min, w_max, node, d, sensitivity, reach, points):
+    """Estimated relative error weight × q^points of interpolating dimension d with `points` points."""
+    q, weight = parameter_difficulty(w_min, w_max, node, d, sensitivity, reach)
+    if q == 0.0:
+        return 0.0
+    return weight * q**points
 
 
 @jit
 def _param_points(w_min, w_max, node, d, sensitivity, reach, tol):
-    """Interpolation points in parameter dimension d: 1 (the midpoint) when its spread s ≤ tol, else
-    the fewest n with sⁿ ≤ tol, at most PARAM_POINTS_MAX (the tree splits boxes with
-    s > tol^(1/PARAM_POINTS_MAX))."""
-    spread = parameter_spread(w_min, w_max, node, d, sensitivity, reach)
-    if spread <= tol:
+    """Interpolation points in parameter dimension d: the fewest n with weight × qⁿ ≤ tol (1: the
+    midpoint), at most PARAM_POINTS_MAX (the tree splits boxes that need more)."""
+    q, weight = parameter_difficulty(w_min, w_max, node, d, sensitivity, reach)
+    if q == 0.0 or weight * q <= tol:
         return 1
-    if spread >= 1.0:
+    if q >= 1.0:
         return PARAM_POINTS_MAX
-    return min(PARAM_POINTS_MAX, int(math.ceil(math.log(tol) / math.log(spread))))
+    return min(PARAM_POINTS_MAX, int(math.ceil(math.log(tol / weight) / math.log(q))))
 
 
 @jit
-def proxy_layout(lo, hi, box_min, box_max, w_min, w_max, degree, use_param, sensitivity, reach, tol, split_spread):
+def proxy_layout(lo, hi, box_min, box_max, w_min, w_max, degree, use_param, sensitivity, reach, tol):
     """Proxy count (position × parameter grid) of every node and offsets (M + 1,); a node gets
     proxies only if it has more sources than proxies (otherwise it is always summed directly)."""
     m = lo.shape[0]
@@ -323,7 +333,7 @@ def proxy_layout(lo, hi, box_min, box_max, w_min, w_max, degree, use_param, sens
             if use_param:
                 size *= _param_points(w_min, w_max, node, d, sensitivity, reach, tol)
                 # a box too wide in a parameter for PARAM_POINTS_MAX points gets no proxies (its children do)
-                smooth = smooth and parameter_spread(w_min, w_max, node, d, sensitivity, reach) <= split_spread
+                smooth = smooth and parameter_error(w_min, w_max, node, d, sensitivity, reach, PARAM_POINTS_MAX) <= tol
         if size < hi[node] - lo[node] and smooth:
             count[node] = size
         offset[node + 1] = offset[node] + count[node]
@@ -1122,6 +1132,10 @@ class Treecode:
         self.degree = int(degree)
         self.leaf_size = int(leaf_size)
         self.tol = float(tol)
+        # the parameter interpolation's share of the error budget (its estimate, `parameter_error`, is
+        # rougher than the position interpolation's: measured 1.2x tol at σ = 0.4, N = 10^5 with the
+        # whole budget)
+        self.param_tol = PARAM_TOL_SHARE * self.tol
         self.stats: dict[str, int] = {}
 
     @classmethod
@@ -1148,11 +1162,10 @@ class Treecode:
         w_max = float(np.sqrt(np.max(np.sum(param**2, axis=0)))) if n else 0.0
         sensitivity = parameter_sensitivity(extent, w_max, self.nu) if use_param else 0.0
         reach = extent / self.nu  # R_max/ν: |w| R_max/ν is a source's Oseen exponent across the system
-        split_spread = self.tol ** (1.0 / PARAM_POINTS_MAX)
         perm, lo, hi, left, right, _, bmin, bmax, wmin, wmax = build_tree(pos, param, use_param, self.leaf_size,
-                                                                          sensitivity, reach, split_spread)
+                                                                          sensitivity, reach, self.param_tol)
         proxy_count, proxy_offset = proxy_layout(lo, hi, bmin, bmax, wmin, wmax, degree, use_param, sensitivity,
-                                                 reach, self.tol, split_spread)
+                                                 reach, self.param_tol)
         f = int(proxy_offset[-1])
         proxies = dict(pos=np.empty((3, f)), dir=np.empty((3, f)), scalar=np.empty(f), strength=np.empty(f),
                        charge=np.empty((3, f)), doublet=np.empty((3, f)))
@@ -1160,7 +1173,7 @@ class Treecode:
         def fill_proxies(used):
             """Proxy points and charges of the nodes marked used (M,) bool."""
             proxy_charges(pos, param, self.radius, slip_soa, use_param, self.kernel, self.nu, perm, lo, hi, bmin, bmax,
-                          wmin, wmax, degree, sensitivity, reach, self.tol, proxy_count, proxy_offset, used,
+                          wmin, wmax, degree, sensitivity, reach, self.param_tol, proxy_count, proxy_offset, used,
                           proxies["pos"], proxies["dir"], proxies["scalar"], proxies["strength"], proxies["charge"],
                           proxies["doublet"])
 
