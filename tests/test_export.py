@@ -93,5 +93,5 @@ def test_movie_writes_a_still_of_the_chosen_frames(trajectory, tmp_path):
     assert result.exit_code == 0, result.output
     image = imageio.imread(tmp_path / "d.png")
     assert image.shape[1] > 2 * image.shape[0] and np.std(image) > 0  # three panels side by side, not blank
-    many = runner.invoke(app, ["movie", str(trajectory), "-o", str(tmp_path / "e.png"), "--frames", "all"])
+    many = runner.invoke(app, ["movie", str(trajectory), "-o", str(tmp_path / "e.png"), "--frames", "0,1,2,3,4,5,6,0,1"])
     assert many.exit_code == 2 and "at most 8 frames" in many.output and not (tmp_path / "e.png").exists()
