@@ -162,7 +162,7 @@ class Numerics(_Model):
     oseen_skip_tol: float = Field(1e-6, ge=0, lt=1, description="use the Stokes kernel when every pair's Oseen exponent is below this (0: never)")
     pair_sum: Literal["auto", "direct", "tree"] = Field(
         "auto", description="how the pair sums are summed: direct O(N^2), the treecode O(N log N), or auto "
-        "(the treecode from 8000 particles on)")
+        "(the treecode from 20000 particles on)")
     tree_tol: float = Field(1e-5, ge=1e-12, le=1e-2, description="treecode: target relative RMS error of the induced "
                             "velocity (each evaluation is checked against the direct sum at 64 particles)")
     fluid_step: Optional[float] = Field(

@@ -57,7 +57,8 @@ class Hydrodynamics:
         return self.oseen and self.convection == "particle"
 
 
-TREE_CROSSOVER = 8000  # `pair_sum: auto` sums with the treecode from this many particles (`segdrop bench tree`)
+TREE_CROSSOVER = 20_000  # `pair_sum: auto` sums with the treecode from this many particles: where it beats the
+# direct sum at the default tree_tol = 1e-5 for one kind and for σ = 0.4 (`segdrop bench tree`, docs/performance.md)
 TREE_CHECK_TARGETS = 64  # particles at which every treecode evaluation is checked against the direct sum
 TREE_CHECK_FACTOR = 100.0  # a sampled error above this × tree_tol stops the run (SolverError)
 

@@ -94,6 +94,15 @@ class Scene:
         return resolve_summation(self.numerics.pair_sum, self.population.size)
 
     @property
+    def solver_tol(self) -> float:
+        """Tolerance of the implicit fluid solve and of the particle-convection fixed point: the
+        configured solver_tol, but not below tree_tol with the treecode — the approximate field is
+        only that accurate and changes by that much when the tree changes, so a tighter residual
+        could not be reached reliably."""
+        tol = self.numerics.solver_tol
+        return max(tol, self.numerics.tree_tol) if self.summation == "tree" else tol
+
+    @property
     def hydrodynamics(self) -> Hydrodynamics:
         return Hydrodynamics(radius=0.5 * self.case.eps * self.population.diameter, nu=self.params.nu,
                              oseen=self.case.interaction == "oseen", convection=self.case.oseen_velocity)
@@ -291,7 +300,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     times = scene.numerics.frame_times() if frame_times is None else np.asarray(frame_times, dtype=float)
     hydro = scene.hydrodynamics
     pair_sum = PairSum(hydro, scene.numerics.oseen_skip_tol, scene.summation, scene.numerics.tree_tol)
-    fluid = FluidVelocity(pair_sum, scene.numerics.solver_tol, scene.numerics.solver_max_iter,
+    fluid = FluidVelocity(pair_sum, scene.solver_tol, scene.numerics.solver_max_iter,
                           scene.numerics.anderson_depth)
     counters = _Counters()
     contact = ContactState(scene, fluid)
@@ -583,7 +592,7 @@ def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactState, cou
             x_mid = x + 0.5 * h * v
             forcing = gravity + added_mass * fluid_acceleration + contact_force
             rhs = (h * forcing + tau * v) / (h + tau)
-            slip, report = fluid.solve_slip(x_mid, rhs, kappa, slip, numerics.solver, numerics.solver_tol,
+            slip, report = fluid.solve_slip(x_mid, rhs, kappa, slip, numerics.solver, scene.solver_tol,
                                             numerics.solver_max_iter, numerics.anderson_depth)
             counters.solver_iterations += report.iterations
             counters.solver_residual = max(counters.solver_residual, report.residual)

@@ -46,3 +46,28 @@ def test_numpy_implementation_equals_reference(rng):
     for oseen in (True, False):
         ref = reference.induced_velocity(x, a, s, 0.8, oseen)
         assert abs(numpy_pair_sum(x, a, s, 0.8, oseen, block=16) - ref).max() < 1e-12 * abs(ref).max()
+
+
+def test_bench_tree_json_records_and_files(tmp_path):
+    result = runner.invoke(app, ["bench", "tree", "--sizes", "1500,3000", "--tols", "1e-3,1e-5", "--fields",
+                                 "oseen,stokes", "--clouds", "compact,tail", "--targets", "200", "--json",
+                                 "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    records = [json.loads(line) for line in result.stdout.splitlines() if line.startswith("{")]
+    assert len(records) == 2 * 2 * 2 * 2
+    for r in records:
+        assert set(r) >= {"kernel", "n", "tree_tol", "seconds", "direct_seconds", "rms_rel_err"}
+        assert r["seconds"] > 0 and r["direct_seconds"] > 0 and r["rms_rel_err"] <= r["tree_tol"]
+    for name in ("tree.md", "tree.json", "tree_pareto.png", "tree_scaling.png"):
+        assert (tmp_path / name).is_file()
+    bad = runner.invoke(app, ["bench", "tree", "--tols", "0.5"])
+    assert bad.exit_code == 2 and "--tols" in bad.stderr
+
+
+def test_bench_tree_ensemble_tiny(tmp_path):
+    result = runner.invoke(app, ["bench", "tree-ensemble", "--n0", "40", "--seeds", "2", "--t-end", "0.02",
+                                 "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((tmp_path / "tree_ensemble.json").read_text())
+    assert summary["bitwise_run_to_run"] and summary["bitwise_1_thread_vs_all"]
+    assert summary["noise_floor_rms"] == 1.0 and set(summary["tree_vs_direct_over_spread"]) >= {"P", "y_rms", "G_light"}

@@ -1,45 +1,37 @@
-"""Barycentric Lagrange treecode for the pair sums (how they are summed; `kernels.oseen` and
-`kernels.oseen_convected` say what is summed).
+"""Barycentric Lagrange treecode for the pair sums (*how* they are summed; `kernels.oseen` and
+`kernels.oseen_convected` say *what* is summed). Derivation and error control: docs/decisions.md.
 
 Why this scheme. The Oseenlet of sphere j depends non-linearly on a *source parameter* w_j — its
-slip s_j (``oseen_velocity: slip``, the screening length ν/|s_j|) or its convection velocity c_j
+slip s_j (``oseen_velocity: slip``: the screening length ν/|s_j|) or its convection velocity c_j
 (``particle``) — so no multipole expansion exists. The barycentric Lagrange treecode (Wang, Krasny
-& Tlupova 2020) needs only that the field is smooth in the source's coordinates; here a source's
-coordinates are its position y_j *and* its parameter w_j, and the kernel is interpolated in both:
+& Tlupova 2020) needs only a field smooth in the source's coordinates; here those are its position
+y_j *and* its parameter w_j, and the kernel is interpolated in both on tensor Chebyshev points
+(second kind) of the cluster's box in (y, w):
 
-    Σ_{j∈C} a_j G(x − y_j; w_j) ≈ Σ_k G(x − ŷ_k; ŵ_k) Q_k,   Q_k = Σ_{j∈C} L_k(y_j, w_j) a_j,
+    Σ_{j∈C} a_j N(x − y_j; w_j) ≈ Σ_k N(x − ŷ_k; ŵ_k) Q_k,   Q_k = Σ_{j∈C} L_k(y_j, w_j) a_j.
 
-with L_k the tensor-product barycentric Lagrange polynomials on Chebyshev points of the cluster's
-box in (y, w). A box dimension in which every source has the *same* value (every parameter
-dimension of a one-kind overdamped droplet: all slips are −U* e_y bit for bit) gets one point —
-exact, no interpolation error and no cost. The parameter enters as
+Only the part that needs it is interpolated in w. Every variant is a Stokeslet (3/4)(I + r̂r̂)/r
+and a potential doublet (1/4)(I − 3r̂r̂)/r³ acting on a s and a³ s — linear in the slip, carried
+exactly as interpolated charges — plus, for the slip field, the Oseen remainder
 
-* slip Oseen: G = F(r; s) per unit radius (Oseenlet without doublet), charge a_j, w_j = s_j;
-* particle-convected Oseen: G = T(r; c) · (a_j s_j), the Oseen tensor per unit radius, w_j = c_j;
-* Stokes: no parameter (G linear in a_j s_j).
+    N(r; w) = [(3/2)ν(1 − E)/r² − (3/4)(|w| E + r̂·w)/r] r̂ − (3/4)((1 − E)/r) w,  E = e^{−(|w| r + r·w)/2ν},
 
-The finite-size potential doublet (a³/4)(I − 3r̂r̂)/r³ · s is parameter-free in every variant and is
-interpolated on the position grid only, charge a_j³ s_j.
+which is O(|w| r/ν) of the field; the particle-convected field is the Oseen tensor T(r; c) on a s.
+A parameter dimension in which every source of a box has the same value gets one point — exact:
+every slip of a one-kind overdamped droplet is −U* e_y bit for bit. Elsewhere the number of points
+follows `parameter_error`, and a box that would need more than PARAM_POINTS_MAX is split in that
+parameter first (midpoint), so the few sources pushed by a contact, or a second kind, get their
+own clusters instead of widening every box. Position splits are at the midpoint of the widest
+dimension (adaptive: a long tail is refined where its particles are).
 
-Tree. A binary tree over the sources, split at the midpoint of the box's widest dimension, which
-is either a position dimension or — when the parameter spread would exceed the interpolation
-criterion at the farthest distance in the system — a parameter dimension (so sources with an
-unusual slip, e.g. those pushed by a contact, are split off into their own small clusters instead
-of widening every box they share). Midpoint splits separate outliers in a few levels and give the
-adaptive refinement a droplet with a long tail needs.
-
-Acceptance (multipole acceptance criterion) for a target x and cluster C with centre c, radius r_C
-(half-diagonal of its position box): r_C ≤ θ |x − c|, |x − c| − r_C larger than every source radius
-in C (the close-pair guard never applies to a far cluster), and fewer proxy evaluations than
-sources; otherwise the children are visited, and a leaf (or a cluster no larger than its proxy
-set) is summed directly with the exact pair kernels of `kernels.oseen` / `kernels.oseen_convected`.
-The parameter criterion is ½ Δw_d κ(R_max) ≤ θ for every parameter dimension d, enforced when the
-tree is built (κ is increasing in R, so it then holds at every distance), with the sensitivity
-
-    κ(R) = (R/ν) / (1 + sqrt(|w|_max R / ν))
-
-of the Oseen exponent X = (|w| r + r·w)/(2ν) to a change of w: R/ν where X is small, and
-sqrt(R/(ν|w|)) across the wake of width sqrt(νR/|w|) where it is not.
+Traversal. All particles are targets (`dual_traversal`, `local_fields`, `evaluate_dual`): for a
+pair of clusters (T, S) with r_T + r_S ≤ θ R and a gap larger than every source radius in S (the
+close-pair guard never applies to an approximated interaction), the cheapest of PP (direct), PC
+(S's proxies at T's targets), CP (S's sources at T's target grid, interpolated to its targets) and
+CC (proxies to grid); otherwise the larger cluster is split, and two leaves interact directly with
+the exact pair kernels. The vorticity at a few particles uses a particle–cluster traversal
+(`vorticity_at_targets`). `exact_at_particles` is the direct sum at chosen particles: the check
+every treecode evaluation is judged by (`dynamics.TreeSummation`).
 
 Determinism: the tree depends on the positions and parameters only; every output element is
 written by one thread that visits clusters and sources in a fixed order, so the result is bitwise
@@ -1095,8 +1087,6 @@ def exact_velocity_at(targets, x, radius, slip, convection, nu: float, kernel: i
 
 # ----------------------------------------------------------------------------------------------
 # Python interface
-
-KERNEL_NAMES = {STOKES: "stokes", OSEEN_SLIP: "oseen", OSEEN_PARTICLE: "oseen_particle"}
 
 # tree_tol → (θ, position degree): the first row whose tolerance the requested one reaches. Chosen by
 # measurement (tests/test_tree.py's clouds: compact, a 50-diameter tail, σ = 0.4, pushed slips; each
