@@ -540,13 +540,11 @@ def bench_tree(sizes=(10_000, 30_000, 100_000), tols=(1e-3, 1e-4, 1e-5, 1e-6), k
 
 def _direct_sum(kernel: int, radius: np.ndarray, nu: float):
     """The production direct sum for one field as a function (x, slip, convection) → u."""
-    from .kernels import oseen_convected
+    from .dynamics import DirectSummation, Hydrodynamics
 
-    if kernel == 2:
-        ws = oseen_convected.ConvectedWorkspace(radius, nu)
-        return lambda x, slip, convection: ws.velocity(x, slip, convection)
-    ws = kernels.PairSumWorkspace(radius, nu, kernel == 1)
-    return lambda x, slip, convection: ws.velocity(x, slip)
+    direct = DirectSummation(Hydrodynamics(radius=radius, nu=nu, oseen=kernel != 0,
+                                           convection="particle" if kernel == 2 else "slip"))
+    return lambda x, slip, convection: direct.velocity(kernel, x, slip, convection, None)
 
 
 def tree_fit(records: list[dict], lo: int = 10_000, hi: int = 1_000_000) -> dict:

@@ -161,6 +161,7 @@ class PairSum:
         else:
             raise ValueError(f"summation must be direct or tree, not {summation!r}")
         self.oseen_skip_tol = oseen_skip_tol
+        self._sweep_workspace = None  # Gauss–Seidel buffers, made on first use
         self.evaluations = 0
         self.stokes_skips = 0
         self.seconds = 0.0  # wall time spent in pair sums (cost accounting)
@@ -214,7 +215,9 @@ class PairSum:
         """`sweeps` in-place-ordered Gauss–Seidel sweeps of s = rhs − κ⊙U(s); returns the new slip (N, 3)."""
         if self.hydro.particle_convected:
             raise ValueError("Gauss-Seidel sweeps exist for the slip-convected kernel only")
-        ws = kernels.PairSumWorkspace(self.hydro.radius, self.hydro.nu, self.hydro.oseen)
+        if self._sweep_workspace is None:
+            self._sweep_workspace = kernels.PairSumWorkspace(self.hydro.radius, self.hydro.nu, self.hydro.oseen)
+        ws = self._sweep_workspace
         ws.load(x, slip)
         rhs_soa = np.ascontiguousarray(rhs.T)
         for _ in range(sweeps):

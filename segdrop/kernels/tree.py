@@ -48,7 +48,7 @@ import numpy as np
 
 from ._jit import jit, prange
 from .oseen import TINY_SQUARED_DISTANCE, _pair_velocity, _pair_vorticity, exp_neg_and_one_minus
-from .oseen_convected import _m_of, _pair_velocity_convected, _pair_vorticity_convected
+from .oseen_convected import _m_of, _pair_velocity_convected, _pair_vorticity_convected, convection_terms
 
 STOKES = 0
 OSEEN_SLIP = 1
@@ -1063,14 +1063,10 @@ def _source_arrays(x, radius, slip, convection, nu, kernel):
     slip_soa = np.ascontiguousarray(np.asarray(slip, dtype=np.float64).T)
     radius = np.ascontiguousarray(radius, dtype=np.float64).reshape(-1)
     n = pos.shape[1]
+    direction = np.zeros((3, n))
+    k = np.zeros(n)
     if kernel == OSEEN_PARTICLE:
-        c = np.ascontiguousarray(np.asarray(convection, dtype=np.float64).T)
-        speed_c = np.sqrt(np.sum(c**2, axis=0))
-        direction = np.ascontiguousarray(c / np.where(speed_c > 0, speed_c, 1.0))
-        k = speed_c * (0.5 / nu)
-    else:
-        direction = np.zeros((3, n))
-        k = np.zeros(n)
+        convection_terms(np.ascontiguousarray(np.asarray(convection, dtype=np.float64).T), nu, direction, k)
     return pos, radius, 1.0 / radius, slip_soa, direction, np.sqrt(np.sum(slip_soa**2, axis=0)), k
 
 
