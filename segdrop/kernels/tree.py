@@ -795,11 +795,12 @@ def _merge_direct_ranges(start, source, kind, lo, hi):
 
 
 @jit(parallel=True)
-def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, box_min, box_max, degree,
+def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, axis_points, axis_counts,
                  grid_count, grid_offset, start, source, kind, first, last, proxy_count, proxy_offset, proxy_pos, proxy_dir,
                  proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, local):
     """φ_T (3, G): the velocity on every node's target grid from its CP and CC interactions (one
-    thread per node, interactions in list order; two grid points per pass)."""
+    thread per node, interactions in list order; two grid points per pass); the grid is the tensor
+    product of the node's `grid_axes`."""
     m = grid_count.shape[0]
     inv_two_nu = 0.5 / nu
     for node in prange(m):
@@ -807,17 +808,14 @@ def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel,
         if g == 0:
             continue
         go = grid_offset[node]
-        counts = np.empty(3, np.int64)
-        for d in range(3):
-            counts[d] = _points_in_dim(box_min[d, node], box_max[d, node], degree)
         grid = np.empty((3, g))
         q = 0
-        for i0 in range(counts[0]):
-            for i1 in range(counts[1]):
-                for i2 in range(counts[2]):
-                    grid[0, q] = _chebyshev_point(box_min[0, node], box_max[0, node], counts[0], i0)
-                    grid[1, q] = _chebyshev_point(box_min[1, node], box_max[1, node], counts[1], i1)
-                    grid[2, q] = _chebyshev_point(box_min[2, node], box_max[2, node], counts[2], i2)
+        for i0 in range(axis_counts[0, node]):
+            for i1 in range(axis_counts[1, node]):
+                for i2 in range(axis_counts[2, node]):
+                    grid[0, q] = axis_points[0, i0, node]
+                    grid[1, q] = axis_points[1, i1, node]
+                    grid[2, q] = axis_points[2, i2, node]
                     q += 1
         for q in range(g):
             for d in range(3):
@@ -1195,10 +1193,10 @@ class Treecode:
                 self.kernel)
         proxy_args = (b["proxy_count"], b["proxy_offset"], p["pos"], p["dir"], p["scalar"], p["strength"], p["charge"],
                       p["doublet"])
-        local_fields(*args, b["bmin"], b["bmax"], self.degree, grid_count, grid_offset, start, source, kind, first,
+        axis_points, axis_counts = grid_axes(b["bmin"], b["bmax"], self.degree)
+        local_fields(*args, axis_points, axis_counts, grid_count, grid_offset, start, source, kind, first,
                      last, *proxy_args, local)
         result = np.empty((3, n))
-        axis_points, axis_counts = grid_axes(b["bmin"], b["bmax"], self.degree)
         evaluate_dual(*args, lo, hi, b["parent"], np.flatnonzero(b["left"] < 0), axis_points, axis_counts, self.degree,
                       grid_offset, local, has_local, start, source, kind, first, last, *proxy_args, result)
         counts = np.bincount(kind, minlength=4)
