@@ -27,7 +27,10 @@ from .kernels import oseen as kernels
 # flops per pair, counted from `kernels.oseen._pair_velocity` (+ 3 accumulations); sqrt and the
 # division are counted once each although they occupy the divider for longer; the particle-convected
 # kernel (`kernels.oseen_convected`) adds the degree-18 series of dh/dX and the wake-tensor terms
-FLOPS_PER_PAIR = {"oseen": 100, "stokes": 36, "particle": 165}
+FLOPS_PER_PAIR = {"oseen": 100, "oseen-compact": 80, "stokes": 36, "particle": 165}
+# ``oseen-compact``: the same cloud at ν* = 60 (the 10^5 droplet's ν*): every pair's Oseen exponent below
+# EXP_SHORT_MAX, so the production sum takes the short exponential (`kernels.oseen.oseen_exp_range`)
+COMPACT_NU = 60.0
 
 
 def cpu_description() -> dict:
@@ -133,8 +136,9 @@ def bench_kernel(sizes=(300, 3000, 10000), threads=(1, 2), budget: float = 0.5) 
         slip = rng.normal(size=(n, 3))
         nu = 1.44
         pairs = n * (n - 1)
-        for kernel in ("oseen", "stokes", "particle"):
-            use_oseen = kernel == "oseen"
+        for kernel in ("oseen", "oseen-compact", "stokes", "particle"):
+            use_oseen = kernel.startswith("oseen")
+            kernel_nu = COMPACT_NU if kernel == "oseen-compact" else nu
             reference_block = min(n, 512)
             if kernel == "particle":  # Oseen tensor convected by the particle velocity (here 10 × a slip)
                 from .kernels import oseen_convected, reference as numpy_reference
@@ -150,14 +154,13 @@ def bench_kernel(sizes=(300, 3000, 10000), threads=(1, 2), budget: float = 0.5) 
                 ref = (numpy_reference.convected_induced_velocity(x, radius, slip, convection, nu)[:reference_block]
                        if n <= 3000 else None)
             else:
-                ws = kernels.PairSumWorkspace(radius, nu, use_oseen)
+                ws = kernels.PairSumWorkspace(radius, kernel_nu, use_oseen)
                 ws.load(x, slip)
-                fn = kernels.velocity_at_particles_oseen if use_oseen else kernels.velocity_at_particles_stokes
 
                 def run():
-                    fn(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, ws.nu, ws.out)
+                    ws.velocity(x, slip)  # the production path: the exponent range follows the cloud
 
-                ref = numpy_pair_sum(x, radius, slip, nu, use_oseen)[:reference_block] if n <= 3000 else None
+                ref = numpy_pair_sum(x, radius, slip, kernel_nu, use_oseen)[:reference_block] if n <= 3000 else None
             run()
             for t in threads:
                 if t > max_threads:
@@ -173,7 +176,7 @@ def bench_kernel(sizes=(300, 3000, 10000), threads=(1, 2), budget: float = 0.5) 
                     err = float(np.max(np.abs(got - ref)) / np.max(np.abs(ref)))
                 records.append(KernelRecord(kernel, "segdrop", n, t, pairs / seconds, err, seconds))
             numba.set_num_threads(previous)
-            if n <= 3000 and kernel != "particle":
+            if n <= 3000 and kernel in ("oseen", "stokes"):
                 seconds = _median_time(lambda: numpy_pair_sum(x, radius, slip, nu, use_oseen), 3 if n <= 300 else 1)
                 records.append(KernelRecord(kernel, "numpy", n, 1, pairs / seconds, 0.0, seconds))
             if have_pystokes and kernel == "stokes":
@@ -200,7 +203,7 @@ def kernel_table(records: list[KernelRecord]) -> str:
         limit, _ = arithmetic_limit(r.kernel, r.threads)
         err = "–" if r.rel_err is None else f"{r.rel_err:.1e}"
         lines.append(f"| {r.kernel} | {r.impl} | {r.n} | {r.threads} | {r.pairs_per_s / 1e6:.0f} | {err} | {limit / 1e6:.0f} |")
-    for kernel in ("oseen", "stokes", "particle"):
+    for kernel in ("oseen", "oseen-compact", "stokes", "particle"):
         _, how = arithmetic_limit(kernel, 2)
         lines.append(f"\n{kernel} limit: {how}")
     return "\n".join(lines)

@@ -13,7 +13,7 @@ def test_bench_kernel_json_records():
     result = runner.invoke(app, ["bench", "kernel", "--sizes", "40", "--threads", "1", "--json"])
     assert result.exit_code == 0, result.output
     records = json.loads(result.stdout)
-    assert {r["kernel"] for r in records} == {"oseen", "stokes", "particle"}
+    assert {r["kernel"] for r in records} == {"oseen", "oseen-compact", "stokes", "particle"}
     assert {r["impl"] for r in records} >= {"segdrop", "numpy"}
     for r in records:
         assert r["pairs_per_s"] > 0 and set(r) == {"kernel", "impl", "n", "threads", "pairs_per_s", "rel_err"}

@@ -179,3 +179,76 @@ def test_fig15_oseen_decays_faster_far_off_wake():
     assert fig15_magnitude(math.pi / 2, r, re, True)[0] < 0.1 * fig15_magnitude(math.pi / 2, r, re, False)[0]
     np.testing.assert_allclose(fig15_magnitude(math.pi, np.geomspace(1, 1e3, 20), re, True),
                                fig15_magnitude(math.pi, np.geomspace(1, 1e3, 20), re, False), rtol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def exp_in_range():
+    """A jitted (e^{−y}, 1 − e^{−y}) per exponent range, each range a literal as in the kernels."""
+    from segdrop.kernels._jit import jit
+
+    @jit
+    def evaluate(y, exp_range, out_e, out_one_minus):
+        for i in range(y.shape[0]):
+            if exp_range == oseen.EXP_SHORT:
+                out_e[i], out_one_minus[i] = oseen.exp_neg_and_one_minus_in(y[i], oseen.EXP_SHORT)
+            elif exp_range == oseen.EXP_MEDIUM:
+                out_e[i], out_one_minus[i] = oseen.exp_neg_and_one_minus_in(y[i], oseen.EXP_MEDIUM)
+            else:
+                out_e[i], out_one_minus[i] = oseen.exp_neg_and_one_minus_in(y[i], oseen.EXP_FULL)
+
+    def run(y, exp_range):
+        e = np.empty_like(y)
+        one_minus = np.empty_like(y)
+        evaluate(y, exp_range, e, one_minus)
+        return e, one_minus
+
+    return run
+
+
+@pytest.mark.parametrize("exp_range, top, rtol", [(oseen.EXP_SHORT, oseen.EXP_SHORT_MAX, 2e-15),
+                                                  (oseen.EXP_MEDIUM, oseen.EXP_MEDIUM_MAX, 2e-15),
+                                                  (oseen.EXP_FULL, 60.0, 2e-14)])
+def test_exponential_ranges_equal_numpy_to_full_relative_accuracy(rng, exp_in_range, exp_range, top, rtol):
+    y = np.concatenate([rng.uniform(0.0, top, 4000), 10.0 ** rng.uniform(-300, 0, 200) * top, [0.0, top]])
+    e, one_minus = exp_in_range(y, exp_range)
+    # (the full range clamps y at EXP_ARG_MAX = 40: e^{−40} = 4e-18 absolute beyond it)
+    assert np.all(np.abs(e - np.exp(-y)) <= rtol * np.exp(-y) + 5e-18)
+    exact = -np.expm1(-y)
+    assert np.all(np.abs(one_minus - exact) <= rtol * exact)  # 1 − e^{−y} keeps relative accuracy at tiny y
+
+
+def test_exponent_range_bounds_every_pair(rng):
+    """`oseen_exp_range` bounds every pair's exponent (S + r̂·s) r_eval/2ν and picks the cheapest range."""
+    x, a, s = random_cloud(rng, 80)
+    speed = np.linalg.norm(s, axis=1)
+    r = x[:, None, :] - x[None, :, :]
+    dist = np.linalg.norm(r, axis=2)
+    np.fill_diagonal(dist, 1.0)
+    r_eval = np.maximum(dist, a[None, :])
+    exponent_times_nu = (speed[None, :] + np.einsum("ijk,jk->ij", r, s) / dist) * r_eval / 2.0
+    np.fill_diagonal(exponent_times_nu, 0.0)
+    tops = {oseen.EXP_SHORT: oseen.EXP_SHORT_MAX, oseen.EXP_MEDIUM: oseen.EXP_MEDIUM_MAX, oseen.EXP_FULL: np.inf}
+    seen = set()
+    for nu in (1e-2, 0.3, 1.0, 3.0, 30.0, 300.0):
+        chosen = oseen.oseen_exp_range(np.ascontiguousarray(x.T), a, speed, nu)
+        seen.add(chosen)
+        assert exponent_times_nu.max() / nu <= tops[chosen]
+    assert seen == {oseen.EXP_SHORT, oseen.EXP_MEDIUM, oseen.EXP_FULL}
+
+
+@pytest.mark.parametrize("nu", [300.0, 10.0, 0.05])  # short, medium and full exponent ranges
+def test_direct_sum_in_its_exponent_range_equals_full_range_and_reference(rng, nu):
+    x, a, s = random_cloud(rng, 300)
+    ws = oseen.PairSumWorkspace(a, nu, True)
+    ws.load(x, s)
+    chosen = oseen.oseen_exp_range(ws.x, ws.radius, ws.speed, nu)
+    assert chosen == {300.0: oseen.EXP_SHORT, 10.0: oseen.EXP_MEDIUM, 0.05: oseen.EXP_FULL}[nu]
+    out = {}
+    for exp_range in (chosen, oseen.EXP_FULL):
+        out[exp_range] = np.empty((3, len(a)))
+        oseen.velocity_at_particles_oseen(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, nu, out[exp_range],
+                                          exp_range)
+    scale = np.max(np.abs(out[oseen.EXP_FULL]))
+    assert np.max(np.abs(out[chosen] - out[oseen.EXP_FULL])) <= 1e-14 * scale
+    slow = reference.induced_velocity(x, a, s, nu, True)
+    assert np.max(np.abs(ws.velocity(x, s) - slow)) <= 1e-12 * np.max(np.abs(slow))

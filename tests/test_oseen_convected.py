@@ -154,3 +154,25 @@ def test_first_order_term_averages_to_the_uniform_stream(angle):
     average = oseen_part.mean(axis=0) / k
     expected = -(3 * a / 16) * (6 * s - 2 * w * (w @ s))
     np.testing.assert_allclose(average, expected, atol=2e-3 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("nu", [300.0, 10.0, 0.05])  # short, medium and full exponent ranges
+def test_direct_sum_in_its_exponent_range_equals_full_range_and_reference(rng, nu):
+    n = 300
+    x = rng.uniform(-0.5, 0.5, (n, 3))
+    a = rng.uniform(0.005, 0.03, n)
+    s = rng.normal(size=(n, 3))
+    c = rng.normal(size=(n, 3))
+    ws = oseen_convected.ConvectedWorkspace(a, nu)
+    ws.load(x, s, c)
+    chosen = oseen_convected.convected_exp_range(ws.x, ws.radius, ws.k)
+    assert chosen == {300.0: oseen.EXP_SHORT, 10.0: oseen.EXP_MEDIUM, 0.05: oseen.EXP_FULL}[nu]
+    out = {}
+    for exp_range in (chosen, oseen.EXP_FULL):
+        out[exp_range] = np.empty((3, n))
+        oseen_convected.velocity_at_particles(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.direction, ws.k,
+                                              out[exp_range], exp_range)
+    scale = np.max(np.abs(out[oseen.EXP_FULL]))
+    assert np.max(np.abs(out[chosen] - out[oseen.EXP_FULL])) <= 1e-14 * scale
+    slow = reference.convected_induced_velocity(x, a, s, c, nu)
+    assert np.max(np.abs(ws.velocity(x, s, c) - slow)) <= 1e-11 * np.max(np.abs(slow))

@@ -203,3 +203,21 @@ def test_tree_inertial_run_follows_the_direct_run():
     direct_frames, _ = tree_run("direct", **kwargs)
     tree_frames, _ = tree_run("tree", **kwargs)
     assert np.abs(tree_frames[-1].x - direct_frames[-1].x).max() < 1e-5
+
+
+@pytest.mark.parametrize("nu", [100.0, 8.0])  # a compact cloud's exponents in the short and medium ranges
+@pytest.mark.parametrize("kernel", [tree.OSEEN_SLIP, tree.OSEEN_PARTICLE])
+def test_cheaper_exponential_range_changes_nothing_but_rounding(monkeypatch, kernel, nu):
+    """The tree's exponent bound picks the short or medium range where the cloud allows it; the result
+    equals the same tree summed with the full-range exponential to rounding."""
+    rng = np.random.default_rng(8)
+    x, radius, slip, convection = cloud(rng, 3000, outliers=0.02)  # |w|_box D/ν ≈ 2.4/ν and 4.3/ν
+    convection = slip + np.array([0.3, -2.0, 0.1])  # one stream: the particle field's proxies compress too
+    code = tree.Treecode.for_tolerance(radius, nu, kernel, 1e-4)
+    assert code._build(x, slip, convection)["exp_range"] == (oseen.EXP_SHORT if nu > 10.0 else oseen.EXP_MEDIUM)
+    u = code.velocity(x, slip, convection)
+    monkeypatch.setattr(tree, "exp_range_for", lambda bound: oseen.EXP_FULL)
+    assert code._build(x, slip, convection)["exp_range"] == oseen.EXP_FULL
+    full = code.velocity(x, slip, convection)
+    assert code.stats["cc"] + code.stats["pc"] > 0, code.stats
+    assert np.max(np.abs(u - full)) <= 1e-13 * np.max(np.abs(full))

@@ -13,7 +13,44 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numba
+VECTOR_WIDTH_ENV = "SEGDROP_VECTOR_WIDTH"
+
+
+def _prefer_full_vector_width() -> None:
+    """Let LLVM use 512-bit vectors on a CPU with AVX-512.
+
+    Why: LLVM tunes Intel cores with AVX-512 (Skylake-SP … Sapphire Rapids) to *prefer 256-bit*
+    vectors, so the pair loops ran on 4 doubles per instruction (ymm) on the 2-core Xeon (LLVM
+    names it rocketlake); without that preference they run on 8 (zmm). Measured on that Xeon:
+    Oseen direct sum 1.15–1.2x faster (`segdrop bench kernel`). Only a feature string Numba reads
+    at start-up changes (NUMBA_CPU_FEATURES = the host's features + "-prefer-256-bit"); a CPU without
+    AVX-512, a NUMBA_CPU_FEATURES / NUMBA_CPU_NAME already set by the user, or
+    SEGDROP_VECTOR_WIDTH=256 leave Numba's choice alone. Results stay bitwise reproducible on one
+    machine (every process loads the same cached code, see `segdrop._warmup`); the cache keys on
+    the feature string, so code for either width is never mixed.
+    """
+    if os.environ.get(VECTOR_WIDTH_ENV, "") == "256":
+        return
+    if "NUMBA_CPU_FEATURES" in os.environ or "NUMBA_CPU_NAME" in os.environ:
+        return
+    try:
+        import llvmlite.binding as llvm
+
+        features = llvm.get_host_cpu_features().flatten()
+    except Exception:  # an llvmlite that cannot tell: keep Numba's default
+        return
+    if "+avx512f" in features.split(","):
+        os.environ["NUMBA_CPU_FEATURES"] = features + ",-prefer-256-bit"
+
+
+_prefer_full_vector_width()
+
+import numba  # noqa: E402  (after the feature string is set: Numba reads it on import)
+
+if os.environ.get("NUMBA_CPU_FEATURES") and numba.config.CPU_FEATURES is None:
+    # Numba was imported before segdrop: its config missed the variable; it has compiled nothing for
+    # segdrop yet, and its code generator reads config.CPU_FEATURES when it first compiles.
+    numba.config.CPU_FEATURES = os.environ["NUMBA_CPU_FEATURES"]
 
 FASTMATH_FLAGS = frozenset({"reassoc", "contract", "arcp", "nsz", "afn"})
 

@@ -83,9 +83,85 @@ def exp_neg_and_one_minus(y):
     return w, one_minus_w * product
 
 
+# How far the exponent of an evaluation can reach decides how `exp_neg_and_one_minus_in` computes
+# e^{-y}: every pair's y = (S + r̂·s) r_eval/2ν is at most S_max max(D, a_max)/ν (D the diagonal of
+# the particles' bounding box), bounded once per evaluation by `exp_range_for`. A compact droplet's
+# evaluations stay below 0.125 (the 10^5 droplet: 0.017) and the thesis case's near 1, where the
+# full 7-squaring form of `exp_neg_and_one_minus` wastes most of its work: the 33 flops of the
+# exponential were 60% of an Oseen pair (Oseen 370 vs Stokes 1102 M pairs/s).
+EXP_SHORT = 0  # y ≤ EXP_SHORT_MAX: the degree-10 series alone (13 flops)
+EXP_MEDIUM = 1  # y ≤ EXP_MEDIUM_MAX: series at y/8, three squarings (22 flops)
+EXP_FULL = 2  # any y: `exp_neg_and_one_minus` (33 flops)
+EXP_SHORT_MAX = 0.125
+EXP_MEDIUM_MAX = 8.0 * EXP_SHORT_MAX
+
+
 @jit(inline="always")
-def _pair_velocity(rx, ry, rz, a, inv_a, sx, sy, sz, speed, nu, inv_two_nu, oseen):
+def _one_minus_exp_ratio(z):
+    """p(z) = (1 − e^{−z})/z by its Taylor series to degree 10: truncation < z^11/12! < 1.5e-18 for
+    0 ≤ z ≤ EXP_SHORT_MAX (the first 11 terms of `exp_neg_and_one_minus`'s series)."""
+    p = 1.0 / 39916800.0
+    p = p * -z + 1.0 / 3628800.0
+    p = p * -z + 1.0 / 362880.0
+    p = p * -z + 1.0 / 40320.0
+    p = p * -z + 1.0 / 5040.0
+    p = p * -z + 1.0 / 720.0
+    p = p * -z + 1.0 / 120.0
+    p = p * -z + 1.0 / 24.0
+    p = p * -z + 1.0 / 6.0
+    p = p * -z + 0.5
+    return p * -z + 1.0
+
+
+@jit(inline="always")
+def exp_neg_and_one_minus_in(y, exp_range):
+    """(e^{−y}, 1 − e^{−y}) for 0 ≤ y within ``exp_range`` (a literal at the call site: EXP_SHORT for
+    y ≤ EXP_SHORT_MAX, EXP_MEDIUM for y ≤ EXP_MEDIUM_MAX, EXP_FULL for any y), both to ~1e-15
+    relative, branch-free. The complement keeps full relative accuracy for tiny y as in
+    `exp_neg_and_one_minus` (1 − w^8 = (1 − w)(1 + w)(1 + w²)(1 + w⁴) for the medium range). A y
+    slightly beyond its range (rounding in the caller's bound) loses nothing measurable: the
+    series' truncation grows as y^11."""
+    if exp_range == EXP_SHORT:
+        z = max(y, 0.0)
+        one_minus = z * _one_minus_exp_ratio(z)
+        return 1.0 - one_minus, one_minus
+    if exp_range == EXP_MEDIUM:
+        z = max(y, 0.0) * 0.125
+        one_minus_w = z * _one_minus_exp_ratio(z)
+        w = 1.0 - one_minus_w
+        product = 1.0 + w
+        w = w * w
+        product *= 1.0 + w
+        w = w * w
+        product *= 1.0 + w
+        w = w * w
+        return w, one_minus_w * product
+    return exp_neg_and_one_minus(y)
+
+
+def exp_range_for(bound: float) -> int:
+    """The cheapest exponential range (EXP_SHORT, EXP_MEDIUM, EXP_FULL) that covers exponents up to
+    ``bound`` (e.g. S_max max(D, a_max)/ν for an Oseen evaluation)."""
+    if bound <= EXP_SHORT_MAX:
+        return EXP_SHORT
+    if bound <= EXP_MEDIUM_MAX:
+        return EXP_MEDIUM
+    return EXP_FULL
+
+
+def oseen_exp_range(x, radius, speed, nu: float) -> int:
+    """`exp_range_for` the slip-Oseen exponents of one evaluation: x (3, N) SoA, radius and speed
+    |s| (N,). Every pair's (S + r̂·s) r_eval/2ν ≤ S_max max(D, a_max)/ν."""
+    if speed.shape[0] == 0:
+        return EXP_SHORT
+    diagonal = float(np.sqrt(np.sum((x.max(axis=1) - x.min(axis=1)) ** 2)))
+    return exp_range_for(float(speed.max()) * max(diagonal, float(radius.max())) / nu)
+
+
+@jit(inline="always")
+def _pair_velocity(rx, ry, rz, a, inv_a, sx, sy, sz, speed, nu, inv_two_nu, oseen, exp_range=EXP_FULL):
     """Velocity at offset (rx, ry, rz) from a sphere (radius a, 1/a, slip s, |s|). Returns 3 floats.
+    ``exp_range`` (a literal): the range of the Oseen exponent, see `exp_neg_and_one_minus_in`.
 
     The source term 0.75 q (S + r̂·s) φ1 is written as (3/2) ν q (1 − E) / r_eval, with 1 − E
     from `exp_neg_and_one_minus` (no cancellation, no extra division).
@@ -100,7 +176,7 @@ def _pair_velocity(rx, ry, rz, a, inv_a, sx, sy, sz, speed, nu, inv_two_nu, osee
     rs = hx * sx + hy * sy + hz * sz
     if oseen:
         r_eval = max(r2 * inv_r, a)
-        e, one_minus_e = exp_neg_and_one_minus((speed + rs) * r_eval * inv_two_nu)
+        e, one_minus_e = exp_neg_and_one_minus_in((speed + rs) * r_eval * inv_two_nu, exp_range)
         u_r = -0.5 * q * q * q * rs - 0.75 * q * (speed - rs) * e + 1.5 * nu * q * inv_r_eval * one_minus_e
         big_a = q * (0.25 * q * q + 0.75 * e)
         radial = u_r - big_a * rs
@@ -168,7 +244,7 @@ def slip_speed(slip, out):
 
 
 @jit(inline="always")
-def _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu, oseen):
+def _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu, oseen, exp_range=EXP_FULL):
     """Σ_{j≠i} at targets i1 and i2 in one pass over the sources (each source loaded once for both);
     self terms are finite (the guard) and multiplied by 0. Returns 6 floats."""
     p10 = x[0, i1]
@@ -193,8 +269,10 @@ def _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_tw
         s1 = slip[1, j]
         s2 = slip[2, j]
         sp = speed[j]
-        w0, w1, w2 = _pair_velocity(p10 - xj0, p11 - xj1, p12 - xj2, aj, ia, s0, s1, s2, sp, nu, inv_two_nu, oseen)
-        v0, v1, v2 = _pair_velocity(p20 - xj0, p21 - xj1, p22 - xj2, aj, ia, s0, s1, s2, sp, nu, inv_two_nu, oseen)
+        w0, w1, w2 = _pair_velocity(p10 - xj0, p11 - xj1, p12 - xj2, aj, ia, s0, s1, s2, sp, nu, inv_two_nu, oseen,
+                                    exp_range)
+        v0, v1, v2 = _pair_velocity(p20 - xj0, p21 - xj1, p22 - xj2, aj, ia, s0, s1, s2, sp, nu, inv_two_nu, oseen,
+                                    exp_range)
         m1 = 0.0 if j == i1 else 1.0
         m2 = 0.0 if j == i2 else 1.0
         a0 += m1 * w0
@@ -207,19 +285,29 @@ def _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_tw
 
 
 @jit(parallel=True)
-def velocity_at_particles_oseen(x, radius, inv_radius, slip, speed, nu, out):
-    """u_i = Σ_{j≠i} u^(j)(x_i), Oseen field. x, slip, out: (3, N) SoA; radius, 1/radius, speed: (N,); nu = ν*.
+def velocity_at_particles_oseen(x, radius, inv_radius, slip, speed, nu, out, exp_range=EXP_FULL):
+    """u_i = Σ_{j≠i} u^(j)(x_i), Oseen field. x, slip, out: (3, N) SoA; radius, 1/radius, speed: (N,); nu = ν*;
+    exp_range: a bound on every pair's Oseen exponent (`oseen_exp_range`; EXP_FULL is always right).
 
     Targets are processed in pairs (register blocking: one load of each source serves two
     targets; measured 1.5–1.7x over one target per pass). Each pair of outputs is written by one
-    thread, in a fixed source order, so results do not depend on the thread count.
+    thread, in a fixed source order, so results do not depend on the thread count. The exponent's
+    range is switched outside the source loop, so each of the three loops vectorises.
     """
     inv_two_nu = 0.5 / nu
     n = x.shape[1]
     for b in prange((n + 1) // 2):
         i1 = 2 * b
         i2 = min(i1 + 1, n - 1)
-        a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu, True)
+        if exp_range == EXP_SHORT:
+            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu,
+                                                           True, EXP_SHORT)
+        elif exp_range == EXP_MEDIUM:
+            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu,
+                                                           True, EXP_MEDIUM)
+        else:
+            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu,
+                                                           True, EXP_FULL)
         out[0, i1] = a0
         out[1, i1] = a1
         out[2, i1] = a2
@@ -343,8 +431,11 @@ class PairSumWorkspace:
     def velocity(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """u (N, 3) at the particles x (N, 3) from all others driven by slip (N, 3)."""
         self.load(x, slip)
-        kernel = velocity_at_particles_oseen if self.oseen else velocity_at_particles_stokes
-        kernel(self.x, self.radius, self.inv_radius, self.slip, self.speed, self.nu, self.out)
+        if self.oseen:
+            velocity_at_particles_oseen(self.x, self.radius, self.inv_radius, self.slip, self.speed, self.nu, self.out,
+                                        oseen_exp_range(self.x, self.radius, self.speed, self.nu))
+        else:
+            velocity_at_particles_stokes(self.x, self.radius, self.inv_radius, self.slip, self.speed, self.nu, self.out)
         if out is None:
             return self.out.T.copy()
         out[...] = self.out.T

@@ -36,7 +36,8 @@ import math
 import numpy as np
 
 from ._jit import jit, prange
-from .oseen import TINY_SQUARED_DISTANCE, exp_neg_and_one_minus
+from .oseen import (EXP_FULL, EXP_MEDIUM, EXP_SHORT, TINY_SQUARED_DISTANCE, exp_neg_and_one_minus,
+                    exp_neg_and_one_minus_in, exp_range_for)
 
 SERIES_LIMIT = 1.0  # below this X, m(X) from its Taylor series (degree 18: truncation < 1e-17)
 
@@ -73,6 +74,56 @@ def _m_of(x, e, one_minus_e):
 
 
 @jit(inline="always")
+def _m_of_in(x, e, one_minus_e, exp_range):
+    """`_m_of` for 0 ≤ X within ``exp_range`` (a literal; `kernels.oseen.exp_neg_and_one_minus_in`):
+    below EXP_SHORT_MAX the series to degree 9 (truncation < X^10 11/12! < 2e-17), below
+    EXP_MEDIUM_MAX (= SERIES_LIMIT) the whole series without the direct branch's division."""
+    if exp_range == EXP_SHORT:
+        p = 10.0 / 39916800.0
+        p = p * -x + 9.0 / 3628800.0
+        p = p * -x + 8.0 / 362880.0
+        p = p * -x + 7.0 / 40320.0
+        p = p * -x + 6.0 / 5040.0
+        p = p * -x + 5.0 / 720.0
+        p = p * -x + 4.0 / 120.0
+        p = p * -x + 3.0 / 24.0
+        p = p * -x + 2.0 / 6.0
+        p = p * -x + 1.0 / 2.0
+        return -p
+    if exp_range == EXP_MEDIUM:
+        p = 19.0 / 2432902008176640000.0
+        p = p * -x + 18.0 / 121645100408832000.0
+        p = p * -x + 17.0 / 6402373705728000.0
+        p = p * -x + 16.0 / 355687428096000.0
+        p = p * -x + 15.0 / 20922789888000.0
+        p = p * -x + 14.0 / 1307674368000.0
+        p = p * -x + 13.0 / 87178291200.0
+        p = p * -x + 12.0 / 6227020800.0
+        p = p * -x + 11.0 / 479001600.0
+        p = p * -x + 10.0 / 39916800.0
+        p = p * -x + 9.0 / 3628800.0
+        p = p * -x + 8.0 / 362880.0
+        p = p * -x + 7.0 / 40320.0
+        p = p * -x + 6.0 / 5040.0
+        p = p * -x + 5.0 / 720.0
+        p = p * -x + 4.0 / 120.0
+        p = p * -x + 3.0 / 24.0
+        p = p * -x + 2.0 / 6.0
+        p = p * -x + 1.0 / 2.0
+        return -p
+    return _m_of(x, e, one_minus_e)
+
+
+def convected_exp_range(x, radius, k) -> int:
+    """`exp_range_for` the exponents X = k r_eval (1 + r̂·ŵ) ≤ 2 k_max max(D, a_max) of one
+    evaluation: x (3, N) SoA, radius and k = |c|/2ν (N,)."""
+    if k.shape[0] == 0:
+        return EXP_SHORT
+    diagonal = float(np.sqrt(np.sum((x.max(axis=1) - x.min(axis=1)) ** 2)))
+    return exp_range_for(2.0 * float(k.max()) * max(diagonal, float(radius.max())))
+
+
+@jit(inline="always")
 def _guarded_direction(rx, ry, rz, a, inv_a):
     """r̂ (3 floats), 1/r_eval and r_eval = max(r, a) for the offset r: the close-pair guard."""
     r2 = max(rx * rx + ry * ry + rz * rz, TINY_SQUARED_DISTANCE)
@@ -81,13 +132,14 @@ def _guarded_direction(rx, ry, rz, a, inv_a):
 
 
 @jit(inline="always")
-def _pair_velocity_convected(rx, ry, rz, a, inv_a, sx, sy, sz, wx, wy, wz, k):
-    """Velocity at offset r from a sphere (radius a, slip s) convected along unit w with k = |c|/2ν."""
+def _pair_velocity_convected(rx, ry, rz, a, inv_a, sx, sy, sz, wx, wy, wz, k, exp_range=EXP_FULL):
+    """Velocity at offset r from a sphere (radius a, slip s) convected along unit w with k = |c|/2ν;
+    exp_range (a literal) bounds the exponent X (`convected_exp_range`)."""
     hx, hy, hz, inv_r_eval, r_eval = _guarded_direction(rx, ry, rz, a, inv_a)
     q = a * inv_r_eval
     x = k * r_eval * (1.0 + hx * wx + hy * wy + hz * wz)
-    e, one_minus_e = exp_neg_and_one_minus(x)
-    m = _m_of(x, e, one_minus_e)
+    e, one_minus_e = exp_neg_and_one_minus_in(x, exp_range)
+    m = _m_of_in(x, e, one_minus_e, exp_range)
     h = e - x * m
     rs = hx * sx + hy * sy + hz * sz
     px = hx + wx
@@ -114,7 +166,7 @@ def _pair_vorticity_convected(rx, ry, rz, a, inv_a, sx, sy, sz, wx, wy, wz, k):
 
 
 @jit(inline="always")
-def _sum_two_targets(i1, i2, x, radius, inv_radius, slip, direction, k):
+def _sum_two_targets(i1, i2, x, radius, inv_radius, slip, direction, k, exp_range):
     """Σ_{j≠i} at targets i1, i2 in one pass over the sources (self terms multiplied by 0)."""
     p10 = x[0, i1]
     p11 = x[1, i1]
@@ -141,8 +193,10 @@ def _sum_two_targets(i1, i2, x, radius, inv_radius, slip, direction, k):
         w1 = direction[1, j]
         w2 = direction[2, j]
         kj = k[j]
-        u0, u1, u2 = _pair_velocity_convected(p10 - xj0, p11 - xj1, p12 - xj2, aj, ia, s0, s1, s2, w0, w1, w2, kj)
-        v0, v1, v2 = _pair_velocity_convected(p20 - xj0, p21 - xj1, p22 - xj2, aj, ia, s0, s1, s2, w0, w1, w2, kj)
+        u0, u1, u2 = _pair_velocity_convected(p10 - xj0, p11 - xj1, p12 - xj2, aj, ia, s0, s1, s2, w0, w1, w2, kj,
+                                              exp_range)
+        v0, v1, v2 = _pair_velocity_convected(p20 - xj0, p21 - xj1, p22 - xj2, aj, ia, s0, s1, s2, w0, w1, w2, kj,
+                                              exp_range)
         m1 = 0.0 if j == i1 else 1.0
         m2 = 0.0 if j == i2 else 1.0
         a0 += m1 * u0
@@ -155,13 +209,19 @@ def _sum_two_targets(i1, i2, x, radius, inv_radius, slip, direction, k):
 
 
 @jit(parallel=True)
-def velocity_at_particles(x, radius, inv_radius, slip, direction, k, out):
-    """u_i = Σ_{j≠i} u^(j)(x_i). x, slip, direction, out: (3, N); radius, inv_radius, k: (N,)."""
+def velocity_at_particles(x, radius, inv_radius, slip, direction, k, out, exp_range=EXP_FULL):
+    """u_i = Σ_{j≠i} u^(j)(x_i). x, slip, direction, out: (3, N); radius, inv_radius, k: (N,);
+    exp_range bounds every pair's exponent (`convected_exp_range`; EXP_FULL is always right)."""
     n = x.shape[1]
     for b in prange((n + 1) // 2):
         i1 = 2 * b
         i2 = min(i1 + 1, n - 1)
-        a0, a1, a2, b0, b1, b2 = _sum_two_targets(i1, i2, x, radius, inv_radius, slip, direction, k)
+        if exp_range == EXP_SHORT:
+            a0, a1, a2, b0, b1, b2 = _sum_two_targets(i1, i2, x, radius, inv_radius, slip, direction, k, EXP_SHORT)
+        elif exp_range == EXP_MEDIUM:
+            a0, a1, a2, b0, b1, b2 = _sum_two_targets(i1, i2, x, radius, inv_radius, slip, direction, k, EXP_MEDIUM)
+        else:
+            a0, a1, a2, b0, b1, b2 = _sum_two_targets(i1, i2, x, radius, inv_radius, slip, direction, k, EXP_FULL)
         out[0, i1] = a0
         out[1, i1] = a1
         out[2, i1] = a2
@@ -248,7 +308,8 @@ class ConvectedWorkspace:
     def velocity(self, x, slip, convection, out=None) -> np.ndarray:
         """u (N, 3) at the particles from all others; x, slip, convection: (N, 3)."""
         self.load(x, slip, convection)
-        velocity_at_particles(self.x, self.radius, self.inv_radius, self.slip, self.direction, self.k, self.out)
+        velocity_at_particles(self.x, self.radius, self.inv_radius, self.slip, self.direction, self.k, self.out,
+                              convected_exp_range(self.x, self.radius, self.k))
         if out is None:
             return self.out.T.copy()
         out[...] = self.out.T

@@ -47,8 +47,9 @@ import math
 import numpy as np
 
 from ._jit import jit, prange
-from .oseen import TINY_SQUARED_DISTANCE, _pair_velocity, _pair_vorticity, exp_neg_and_one_minus
-from .oseen_convected import _m_of, _pair_velocity_convected, _pair_vorticity_convected, convection_terms
+from .oseen import (EXP_FULL, EXP_MEDIUM, EXP_SHORT, TINY_SQUARED_DISTANCE, _pair_velocity, _pair_vorticity,
+                    exp_neg_and_one_minus, exp_neg_and_one_minus_in, exp_range_for)
+from .oseen_convected import _m_of_in, _pair_velocity_convected, _pair_vorticity_convected, convection_terms
 
 STOKES = 0
 OSEEN_SLIP = 1
@@ -457,9 +458,10 @@ def target_grid_layout(lo, hi, box_min, box_max, degree):
 
 @jit(inline="always")
 def _far_velocity(rx, ry, rz, f, kernel, proxy_dir, proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, nu,
-                  inv_two_nu):
-    """Velocity at offset r from proxy f (3 floats). ``kernel`` must be a literal at the call site
-    (each specialisation vectorises; a run-time switch inside the loop measured 3x slower).
+                  inv_two_nu, exp_range):
+    """Velocity at offset r from proxy f (3 floats). ``kernel`` and ``exp_range`` (the slip
+    Oseenlet's exponent range, `kernels.oseen.exp_neg_and_one_minus_in`) must be literals at the call
+    site (each specialisation vectorises; a run-time switch inside the loop measured 3x slower).
 
     slip Oseen: the Stokeslet (3/4)(Q + r̂ r̂·Q)/r of Q = Σ L a s plus q = Σ L a times the Oseenlet's
     part beyond the Stokeslet at the proxy slip w (S = |w|, E = exp(−(S r + r·w)/2ν)):
@@ -493,7 +495,7 @@ def _far_velocity(rx, ry, rz, f, kernel, proxy_dir, proxy_scalar, proxy_strength
         wz = proxy_dir[2, f]
         speed = proxy_scalar[f]
         rw = rx * wx + ry * wy + rz * wz
-        e, one_minus_e = exp_neg_and_one_minus((speed * r + rw) * inv_two_nu)
+        e, one_minus_e = exp_neg_and_one_minus_in((speed * r + rw) * inv_two_nu, exp_range)
         radial = q * inv_r * (1.5 * nu * one_minus_e * inv_r - 0.75 * (speed * e + rw * inv_r)) + 0.75 * inv_r * rq
         iso = 0.75 * inv_r
         wq = q * one_minus_e
@@ -505,8 +507,8 @@ def _far_velocity(rx, ry, rz, f, kernel, proxy_dir, proxy_scalar, proxy_strength
         wz = proxy_dir[2, f]
         k = proxy_scalar[f]
         x = k * (r + rx * wx + ry * wy + rz * wz)
-        e, one_minus_e = exp_neg_and_one_minus(x)
-        m = _m_of(x, e, one_minus_e)
+        e, one_minus_e = exp_neg_and_one_minus_in(x, exp_range)
+        m = _m_of_in(x, e, one_minus_e, exp_range)
         h = e - x * m
         px = hx + wx
         py = hy + wy
@@ -562,7 +564,8 @@ def _far_vorticity(rx, ry, rz, f, kernel, proxy_dir, proxy_scalar, proxy_strengt
 
 
 @jit(inline="always")
-def _exact(rx, ry, rz, t, kernel, vorticity, radius, inv_radius, slip, direction, speed, k, nu, inv_two_nu):
+def _exact(rx, ry, rz, t, kernel, vorticity, radius, inv_radius, slip, direction, speed, k, nu, inv_two_nu,
+           exp_range=EXP_FULL):
     """The exact pair field (with its close-pair guard) of source t at offset r (3 floats), from
     `kernels.oseen` / `kernels.oseen_convected` — the same functions the direct sum uses."""
     if kernel == OSEEN_PARTICLE:
@@ -570,12 +573,12 @@ def _exact(rx, ry, rz, t, kernel, vorticity, radius, inv_radius, slip, direction
             return _pair_vorticity_convected(rx, ry, rz, radius[t], inv_radius[t], slip[0, t], slip[1, t], slip[2, t],
                                              direction[0, t], direction[1, t], direction[2, t], k[t])
         return _pair_velocity_convected(rx, ry, rz, radius[t], inv_radius[t], slip[0, t], slip[1, t], slip[2, t],
-                                        direction[0, t], direction[1, t], direction[2, t], k[t])
+                                        direction[0, t], direction[1, t], direction[2, t], k[t], exp_range)
     if vorticity:
         return _pair_vorticity(rx, ry, rz, radius[t], inv_radius[t], slip[0, t], slip[1, t], slip[2, t], speed[t], nu,
                                inv_two_nu, kernel == OSEEN_SLIP)
     return _pair_velocity(rx, ry, rz, radius[t], inv_radius[t], slip[0, t], slip[1, t], slip[2, t], speed[t], nu,
-                          inv_two_nu, kernel == OSEEN_SLIP)
+                          inv_two_nu, kernel == OSEEN_SLIP, exp_range)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -584,7 +587,7 @@ def _exact(rx, ry, rz, t, kernel, vorticity, radius, inv_radius, slip, direction
 
 @jit(inline="always")
 def _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, kernel, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
-               proxy_doublet, nu, inv_two_nu):
+               proxy_doublet, nu, inv_two_nu, exp_range):
     a0 = 0.0
     a1 = 0.0
     a2 = 0.0
@@ -596,9 +599,9 @@ def _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, kernel, proxy_pos, proxy_di
         yy = proxy_pos[1, f]
         yz = proxy_pos[2, f]
         w0, w1, w2 = _far_velocity(p1x - yx, p1y - yy, p1z - yz, f, kernel, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
-                                   proxy_doublet, nu, inv_two_nu)
+                                   proxy_doublet, nu, inv_two_nu, exp_range)
         v0, v1, v2 = _far_velocity(p2x - yx, p2y - yy, p2z - yz, f, kernel, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
-                                   proxy_doublet, nu, inv_two_nu)
+                                   proxy_doublet, nu, inv_two_nu, exp_range)
         a0 += w0
         a1 += w1
         a2 += w2
@@ -608,23 +611,35 @@ def _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, kernel, proxy_pos, proxy_di
     return a0, a1, a2, b0, b1, b2
 
 
-@jit(inline="always")
+@jit  # not inlined: each (kernel, exponent range) loop is compiled once here, not once per call site
 def _far_sum2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, kernel, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
-              proxy_doublet, nu, inv_two_nu):
-    """Velocity of the proxies f ∈ [f0, f1) at two points (6 floats)."""
+              proxy_doublet, nu, inv_two_nu, exp_range):
+    """Velocity of the proxies f ∈ [f0, f1) at two points (6 floats); exp_range: the slip Oseenlet's."""
     if kernel == OSEEN_SLIP:
+        if exp_range == EXP_SHORT:
+            return _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, OSEEN_SLIP, proxy_pos, proxy_dir, proxy_scalar,
+                              proxy_strength, proxy_charge, proxy_doublet, nu, inv_two_nu, EXP_SHORT)
+        if exp_range == EXP_MEDIUM:
+            return _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, OSEEN_SLIP, proxy_pos, proxy_dir, proxy_scalar,
+                              proxy_strength, proxy_charge, proxy_doublet, nu, inv_two_nu, EXP_MEDIUM)
         return _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, OSEEN_SLIP, proxy_pos, proxy_dir, proxy_scalar,
-                          proxy_strength, proxy_charge, proxy_doublet, nu, inv_two_nu)
+                          proxy_strength, proxy_charge, proxy_doublet, nu, inv_two_nu, EXP_FULL)
     if kernel == OSEEN_PARTICLE:
+        if exp_range == EXP_SHORT:
+            return _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, OSEEN_PARTICLE, proxy_pos, proxy_dir, proxy_scalar,
+                              proxy_strength, proxy_charge, proxy_doublet, nu, inv_two_nu, EXP_SHORT)
+        if exp_range == EXP_MEDIUM:
+            return _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, OSEEN_PARTICLE, proxy_pos, proxy_dir, proxy_scalar,
+                              proxy_strength, proxy_charge, proxy_doublet, nu, inv_two_nu, EXP_MEDIUM)
         return _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, OSEEN_PARTICLE, proxy_pos, proxy_dir, proxy_scalar,
-                          proxy_strength, proxy_charge, proxy_doublet, nu, inv_two_nu)
+                          proxy_strength, proxy_charge, proxy_doublet, nu, inv_two_nu, EXP_FULL)
     return _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, STOKES, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
-                      proxy_doublet, nu, inv_two_nu)
+                      proxy_doublet, nu, inv_two_nu, EXP_FULL)
 
 
 @jit(inline="always")
 def _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, pos, radius, inv_radius, slip, direction,
-                  speed, k, nu, inv_two_nu):
+                  speed, k, nu, inv_two_nu, exp_range):
     a0 = 0.0
     a1 = 0.0
     a2 = 0.0
@@ -636,9 +651,9 @@ def _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, pos,
         yy = pos[1, t]
         yz = pos[2, t]
         w0, w1, w2 = _exact(p1x - yx, p1y - yy, p1z - yz, t, kernel, False, radius, inv_radius, slip, direction, speed,
-                            k, nu, inv_two_nu)
+                            k, nu, inv_two_nu, exp_range)
         v0, v1, v2 = _exact(p2x - yx, p2y - yy, p2z - yz, t, kernel, False, radius, inv_radius, slip, direction, speed,
-                            k, nu, inv_two_nu)
+                            k, nu, inv_two_nu, exp_range)
         m1 = 0.0 if t == self1 else 1.0  # masked, not branched: the loop stays vectorisable
         m2 = 0.0 if t == self2 else 1.0
         a0 += m1 * w0
@@ -650,18 +665,30 @@ def _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, pos,
     return a0, a1, a2, b0, b1, b2
 
 
-@jit(inline="always")
+@jit  # not inlined (see `_far_sum2`)
 def _direct_sum2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, pos, radius, inv_radius, slip, direction,
-                 speed, k, nu, inv_two_nu):
+                 speed, k, nu, inv_two_nu, exp_range):
     """Exact velocity of the sources t ∈ [a, b) (tree order) at two points, skipping t == self (6 floats)."""
     if kernel == OSEEN_SLIP:
+        if exp_range == EXP_SHORT:
+            return _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, OSEEN_SLIP, pos, radius,
+                                 inv_radius, slip, direction, speed, k, nu, inv_two_nu, EXP_SHORT)
+        if exp_range == EXP_MEDIUM:
+            return _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, OSEEN_SLIP, pos, radius,
+                                 inv_radius, slip, direction, speed, k, nu, inv_two_nu, EXP_MEDIUM)
         return _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, OSEEN_SLIP, pos, radius, inv_radius,
-                             slip, direction, speed, k, nu, inv_two_nu)
+                             slip, direction, speed, k, nu, inv_two_nu, EXP_FULL)
     if kernel == OSEEN_PARTICLE:
+        if exp_range == EXP_SHORT:
+            return _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, OSEEN_PARTICLE, pos, radius,
+                                 inv_radius, slip, direction, speed, k, nu, inv_two_nu, EXP_SHORT)
+        if exp_range == EXP_MEDIUM:
+            return _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, OSEEN_PARTICLE, pos, radius,
+                                 inv_radius, slip, direction, speed, k, nu, inv_two_nu, EXP_MEDIUM)
         return _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, OSEEN_PARTICLE, pos, radius,
-                             inv_radius, slip, direction, speed, k, nu, inv_two_nu)
+                             inv_radius, slip, direction, speed, k, nu, inv_two_nu, EXP_FULL)
     return _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, STOKES, pos, radius, inv_radius, slip,
-                         direction, speed, k, nu, inv_two_nu)
+                         direction, speed, k, nu, inv_two_nu, EXP_FULL)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -795,7 +822,7 @@ def _merge_direct_ranges(start, source, kind, lo, hi):
 
 
 @jit(parallel=True)
-def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, axis_points, axis_counts,
+def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, exp_range, axis_points, axis_counts,
                  grid_count, grid_offset, start, source, kind, first, last, proxy_count, proxy_offset, proxy_pos, proxy_dir,
                  proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, local):
     """φ_T (3, G): the velocity on every node's target grid from its CP and CC interactions (one
@@ -803,6 +830,7 @@ def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel,
     product of the node's `grid_axes`."""
     m = grid_count.shape[0]
     inv_two_nu = 0.5 / nu
+    no_self = np.int64(-1)  # a grid point is no source (typed like a particle index: one `_direct_sum2` compile)
     for node in prange(m):
         g = grid_count[node]
         if g == 0:
@@ -833,12 +861,12 @@ def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel,
                     a0, a1, a2, b0, b1, b2 = _far_sum2(grid[0, q1], grid[1, q1], grid[2, q1], grid[0, q2], grid[1, q2],
                                                        grid[2, q2], fo, fo + proxy_count[src], kernel, proxy_pos,
                                                        proxy_dir, proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, nu,
-                                                       inv_two_nu)
+                                                       inv_two_nu, exp_range)
                 else:
-                    a0, a1, a2, b0, b1, b2 = _direct_sum2(grid[0, q1], grid[1, q1], grid[2, q1], -1, grid[0, q2],
-                                                          grid[1, q2], grid[2, q2], -1, first[e], last[e], kernel, pos,
+                    a0, a1, a2, b0, b1, b2 = _direct_sum2(grid[0, q1], grid[1, q1], grid[2, q1], no_self, grid[0, q2],
+                                                          grid[1, q2], grid[2, q2], no_self, first[e], last[e], kernel, pos,
                                                           radius, inv_radius, slip, direction, speed, k, nu,
-                                                          inv_two_nu)
+                                                          inv_two_nu, exp_range)
                 local[0, go + q1] += a0
                 local[1, go + q1] += a1
                 local[2, go + q1] += a2
@@ -887,10 +915,10 @@ def _interpolate_local(px, py, pz, node, axis_points, axis_counts, grid_offset, 
 
 
 @jit(parallel=True)
-def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, lo, hi, parent, leaves, axis_points,
-                  axis_counts, degree, grid_offset, local, has_local, start, source, kind, first, last, proxy_count,
-                  proxy_offset,
-                  proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, out):
+def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, exp_range, lo, hi, parent, leaves,
+                  axis_points, axis_counts, degree, grid_offset, local, has_local, start, source, kind, first, last,
+                  proxy_count, proxy_offset, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
+                  proxy_doublet, out):
     """Velocity at every source (tree order) into out (3, N): for each target the interactions of
     its ancestors, root first, in list order — PP and PC evaluated at the target (two targets of a
     leaf per pass), CP/CC interpolated from the node's target grid. One thread per leaf, fixed
@@ -930,12 +958,12 @@ def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel
                     if kd == PP:
                         w0, w1, w2, v0, v1, v2 = _direct_sum2(p1x, p1y, p1z, i1, p2x, p2y, p2z, i2, first[e], last[e],
                                                               kernel, pos, radius, inv_radius, slip, direction, speed,
-                                                              k, nu, inv_two_nu)
+                                                              k, nu, inv_two_nu, exp_range)
                     elif kd == PC:
                         fo = proxy_offset[src]
                         w0, w1, w2, v0, v1, v2 = _far_sum2(p1x, p1y, p1z, p2x, p2y, p2z, fo, fo + proxy_count[src],
                                                            kernel, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
-                                                           proxy_doublet, nu, inv_two_nu)
+                                                           proxy_doublet, nu, inv_two_nu, exp_range)
                     else:
                         continue
                     a0 += w0
@@ -1168,7 +1196,15 @@ class Treecode:
         inverse = np.empty(n, np.int64)
         inverse[perm] = np.arange(n)
         self.stats = dict(nodes=int(lo.shape[0]), proxies=f)
-        return dict(src=src, inverse=inverse, lo=lo, hi=hi, left=left, right=right, parent=parent, bmin=bmin,
+        exp_range = EXP_FULL
+        if self.kernel != STOKES and n:
+            # every exponent, (|w| r + r·w)/2ν at a particle's or proxy's slip w or |c|(r + r·ĉ)/2ν at its
+            # convection c, is at most |w|_box r/ν: |w|_box bounds every point of the parameters' bounding
+            # box (the proxies' parameters lie in it), r the larger of the cloud's diagonal and a radius
+            # (the close-pair guard evaluates at r ≥ a)
+            w_box = float(np.sqrt(np.sum(np.maximum(np.abs(param.min(axis=1)), np.abs(param.max(axis=1))) ** 2)))
+            exp_range = exp_range_for(w_box * max(extent, float(self.radius.max())) / self.nu)
+        return dict(exp_range=exp_range, src=src, inverse=inverse, lo=lo, hi=hi, left=left, right=right, parent=parent, bmin=bmin,
                     bmax=bmax, centre=centre, node_radius=node_radius, biggest=biggest, proxy_count=proxy_count,
                     proxy_offset=proxy_offset, proxies=proxies, fill_proxies=fill_proxies)
 
@@ -1190,7 +1226,7 @@ class Treecode:
         b["fill_proxies"](used)
         local = np.zeros((3, int(grid_offset[-1])))
         args = (s["pos"], s["radius"], s["inv_radius"], s["slip"], s["direction"], s["speed"], s["k"], self.nu,
-                self.kernel)
+                self.kernel, b["exp_range"])
         proxy_args = (b["proxy_count"], b["proxy_offset"], p["pos"], p["dir"], p["scalar"], p["strength"], p["charge"],
                       p["doublet"])
         axis_points, axis_counts = grid_axes(b["bmin"], b["bmax"], self.degree)
