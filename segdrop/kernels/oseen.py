@@ -40,6 +40,24 @@ EXP_ARG_MAX = 40.0  # exp(−40) = 4e-18: beyond this E is below double precisio
 
 
 @jit(inline="always")
+def _one_minus_exp_ratio(z, top=1.0 / 39916800.0):
+    """p(z) = (1 − e^{−z})/z by Horner on its Taylor series Σ_n (−z)^n/(n + 1)!, starting from ``top``
+    as the coefficient of z^10: 1/11! gives degree 10 (truncation < z^11/12! < 1.5e-18 for
+    0 ≤ z ≤ EXP_SHORT_MAX); 1/11! − z/12! gives degree 11 (`exp_neg_and_one_minus`)."""
+    p = top
+    p = p * -z + 1.0 / 3628800.0
+    p = p * -z + 1.0 / 362880.0
+    p = p * -z + 1.0 / 40320.0
+    p = p * -z + 1.0 / 5040.0
+    p = p * -z + 1.0 / 720.0
+    p = p * -z + 1.0 / 120.0
+    p = p * -z + 1.0 / 24.0
+    p = p * -z + 1.0 / 6.0
+    p = p * -z + 0.5
+    return p * -z + 1.0
+
+
+@jit(inline="always")
 def exp_neg_and_one_minus(y):
     """(e^{−y}, 1 − e^{−y}) for y ≥ 0, branch-free and vectorisable, both to ~1e-14 relative.
 
@@ -52,18 +70,7 @@ def exp_neg_and_one_minus(y):
     y > 40 the true values differ from the clamped ones by < 5e-18 absolute.
     """
     z = min(max(y, 0.0), EXP_ARG_MAX) * (1.0 / 128.0)
-    p = 1.0 / 479001600.0
-    p = p * -z + 1.0 / 39916800.0
-    p = p * -z + 1.0 / 3628800.0
-    p = p * -z + 1.0 / 362880.0
-    p = p * -z + 1.0 / 40320.0
-    p = p * -z + 1.0 / 5040.0
-    p = p * -z + 1.0 / 720.0
-    p = p * -z + 1.0 / 120.0
-    p = p * -z + 1.0 / 24.0
-    p = p * -z + 1.0 / 6.0
-    p = p * -z + 0.5
-    p = p * -z + 1.0
+    p = _one_minus_exp_ratio(z, (1.0 / 479001600.0) * -z + 1.0 / 39916800.0)  # degree 11
     one_minus_w = z * p
     w = 1.0 - one_minus_w
     product = 1.0 + w
@@ -94,23 +101,6 @@ EXP_MEDIUM = 1  # y ≤ EXP_MEDIUM_MAX: series at y/8, three squarings (22 flops
 EXP_FULL = 2  # any y: `exp_neg_and_one_minus` (33 flops)
 EXP_SHORT_MAX = 0.125
 EXP_MEDIUM_MAX = 8.0 * EXP_SHORT_MAX
-
-
-@jit(inline="always")
-def _one_minus_exp_ratio(z):
-    """p(z) = (1 − e^{−z})/z by its Taylor series to degree 10: truncation < z^11/12! < 1.5e-18 for
-    0 ≤ z ≤ EXP_SHORT_MAX (the first 11 terms of `exp_neg_and_one_minus`'s series)."""
-    p = 1.0 / 39916800.0
-    p = p * -z + 1.0 / 3628800.0
-    p = p * -z + 1.0 / 362880.0
-    p = p * -z + 1.0 / 40320.0
-    p = p * -z + 1.0 / 5040.0
-    p = p * -z + 1.0 / 720.0
-    p = p * -z + 1.0 / 120.0
-    p = p * -z + 1.0 / 24.0
-    p = p * -z + 1.0 / 6.0
-    p = p * -z + 0.5
-    return p * -z + 1.0
 
 
 @jit(inline="always")

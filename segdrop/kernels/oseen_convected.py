@@ -43,12 +43,9 @@ SERIES_LIMIT = 1.0  # below this X, m(X) from its Taylor series (degree 18: trun
 
 
 @jit(inline="always")
-def _m_of(x, e, one_minus_e):
-    """m(X) = −(1 − (1 + X) e^{−X})/X² for X ≥ 0, full relative accuracy (series below X = 1).
-
-    Series: m = −Σ_{n≥0} (−X)^n (n + 1)/(n + 2)!. Both branches are computed (branch-free, so
-    the pair loop vectorises) and one is selected.
-    """
+def _m_series(x):
+    """−m(X) = Σ_{n≥0} (−X)^n (n + 1)/(n + 2)! to degree 18 by Horner (truncation < 1e-17 below
+    X = SERIES_LIMIT)."""
     p = 19.0 / 2432902008176640000.0
     p = p * -x + 18.0 / 121645100408832000.0
     p = p * -x + 17.0 / 6402373705728000.0
@@ -59,6 +56,13 @@ def _m_of(x, e, one_minus_e):
     p = p * -x + 12.0 / 6227020800.0
     p = p * -x + 11.0 / 479001600.0
     p = p * -x + 10.0 / 39916800.0
+    return _m_series_low(x, p)
+
+
+@jit(inline="always")
+def _m_series_low(x, p):
+    """The last nine Horner steps of `_m_series` (coefficients of X^8 … X^0) from p at X^9; from
+    p = 10/11! alone it is the series to degree 9 (truncation < X^10 11/12! < 2e-17 for X ≤ 0.125)."""
     p = p * -x + 9.0 / 3628800.0
     p = p * -x + 8.0 / 362880.0
     p = p * -x + 7.0 / 40320.0
@@ -67,7 +71,17 @@ def _m_of(x, e, one_minus_e):
     p = p * -x + 4.0 / 120.0
     p = p * -x + 3.0 / 24.0
     p = p * -x + 2.0 / 6.0
-    p = p * -x + 1.0 / 2.0
+    return p * -x + 1.0 / 2.0
+
+
+@jit(inline="always")
+def _m_of(x, e, one_minus_e):
+    """m(X) = −(1 − (1 + X) e^{−X})/X² for X ≥ 0, full relative accuracy (series below X = 1).
+
+    Series: m = −Σ_{n≥0} (−X)^n (n + 1)/(n + 2)!. Both branches are computed (branch-free, so
+    the pair loop vectorises) and one is selected.
+    """
+    p = _m_series(x)
     xs = max(x, SERIES_LIMIT)
     direct = (xs * e - one_minus_e) / (xs * xs)
     return -p if x < SERIES_LIMIT else direct
@@ -79,38 +93,9 @@ def _m_of_in(x, e, one_minus_e, exp_range):
     below EXP_SHORT_MAX the series to degree 9 (truncation < X^10 11/12! < 2e-17), below
     EXP_MEDIUM_MAX (= SERIES_LIMIT) the whole series without the direct branch's division."""
     if exp_range == EXP_SHORT:
-        p = 10.0 / 39916800.0
-        p = p * -x + 9.0 / 3628800.0
-        p = p * -x + 8.0 / 362880.0
-        p = p * -x + 7.0 / 40320.0
-        p = p * -x + 6.0 / 5040.0
-        p = p * -x + 5.0 / 720.0
-        p = p * -x + 4.0 / 120.0
-        p = p * -x + 3.0 / 24.0
-        p = p * -x + 2.0 / 6.0
-        p = p * -x + 1.0 / 2.0
-        return -p
+        return -_m_series_low(x, 10.0 / 39916800.0)
     if exp_range == EXP_MEDIUM:
-        p = 19.0 / 2432902008176640000.0
-        p = p * -x + 18.0 / 121645100408832000.0
-        p = p * -x + 17.0 / 6402373705728000.0
-        p = p * -x + 16.0 / 355687428096000.0
-        p = p * -x + 15.0 / 20922789888000.0
-        p = p * -x + 14.0 / 1307674368000.0
-        p = p * -x + 13.0 / 87178291200.0
-        p = p * -x + 12.0 / 6227020800.0
-        p = p * -x + 11.0 / 479001600.0
-        p = p * -x + 10.0 / 39916800.0
-        p = p * -x + 9.0 / 3628800.0
-        p = p * -x + 8.0 / 362880.0
-        p = p * -x + 7.0 / 40320.0
-        p = p * -x + 6.0 / 5040.0
-        p = p * -x + 5.0 / 720.0
-        p = p * -x + 4.0 / 120.0
-        p = p * -x + 3.0 / 24.0
-        p = p * -x + 2.0 / 6.0
-        p = p * -x + 1.0 / 2.0
-        return -p
+        return -_m_series(x)
     return _m_of(x, e, one_minus_e)
 
 
