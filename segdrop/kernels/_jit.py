@@ -21,13 +21,16 @@ def _prefer_full_vector_width() -> None:
 
     Why: LLVM tunes Intel cores with AVX-512 (Skylake-SP … Sapphire Rapids) to *prefer 256-bit*
     vectors, so the pair loops ran on 4 doubles per instruction (ymm) on the 2-core Xeon (LLVM
-    names it rocketlake); without that preference they run on 8 (zmm). Measured on that Xeon:
-    Oseen direct sum 1.15–1.2x faster (`segdrop bench kernel`). Only a feature string Numba reads
+    names it rocketlake); without that preference they run on 8 (zmm). Measured on that Xeon: the
+    full-range Oseen sum (the treecode benchmark's exact check) 1.25–1.3x faster, Stokes no faster
+    (docs/performance.md). Only a feature string Numba reads
     at start-up changes (NUMBA_CPU_FEATURES = the host's features + "-prefer-256-bit"); a CPU without
     AVX-512, a NUMBA_CPU_FEATURES / NUMBA_CPU_NAME already set by the user, or
     SEGDROP_VECTOR_WIDTH=256 leave Numba's choice alone. Results stay bitwise reproducible on one
     machine (every process loads the same cached code, see `segdrop._warmup`); the cache keys on
-    the feature string, so code for either width is never mixed.
+    the feature string, so code for either width is never mixed. (A process that compiled Numba
+    code of its own before importing segdrop keeps Numba's default width; its kernels then differ
+    in the last bits from those of processes that imported segdrop first.)
     """
     if os.environ.get(VECTOR_WIDTH_ENV, "") == "256":
         return
@@ -83,7 +86,8 @@ def _cache_dir() -> Path | None:
 
 def _source_key() -> str:
     kernels = Path(__file__).resolve().parent
-    digest = hashlib.sha256(f"{numba.__version__} {sys.version} {sys.executable}".encode())
+    features = os.environ.get("NUMBA_CPU_FEATURES", "")  # the vector width: one warm-up per width
+    digest = hashlib.sha256(f"{numba.__version__} {sys.version} {sys.executable} {features}".encode())
     for path in sorted(kernels.glob("*.py")) + [kernels.parent / "_warmup.py"]:
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
