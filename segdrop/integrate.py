@@ -247,6 +247,16 @@ class ContactState:
         self.vorticity_targets += len(targets)
         return spin
 
+    def fluid_spin_from(self, x: np.ndarray, slip: np.ndarray, spin: np.ndarray, done: np.ndarray,
+                        targets: np.ndarray) -> np.ndarray:
+        """`fluid_spin` at targets, given ``spin`` (N, 3) already evaluated at the same state at the
+        particles ``done``: only targets not in done are summed (each target's sum is its own, so the
+        result equals a full evaluation)."""
+        known = np.isin(targets, done)
+        out = self.fluid_spin(x, slip, targets[~known])
+        out[targets[known]] = spin[targets[known]]
+        return out
+
     def evaluate(self, x: np.ndarray, v: np.ndarray, mass: np.ndarray) -> tuple[int, float, float]:
         """Forces/torques at (x, v) with the current springs (no history update)."""
         return contact_kernels.contact_forces(x, v, self.omega, self.radius, mass, self.pairs, self.spring, self.twist,
@@ -385,8 +395,11 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         fluid(x, gravity, work)
         return work + gravity
 
-    def contact_step(x, h, t):
-        """Heun with sub-cycled contacts over h from x. Returns (x_new, v at x_new)."""
+    def contact_step(x, h, t, exact_end):
+        """Heun with sub-cycled contacts over h from x. Returns (x_new, v): v at x_new when
+        ``exact_end`` (a frame, or the first stage of a contact-free step, needs it), else the step's
+        mean motion (x_new − x)/h — only the next step's swept contact list uses it, and its later
+        passes are covered by `ContactState.cover` — so a contact step costs two pair sums, not three."""
         contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
         slip0 = gravity + contact.force / diameter
         u0 = fluid(x, slip0)
@@ -401,7 +414,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         targets = contact.spin_targets(x, held, h) if contact.spins else None
         spin1 = contact.fluid_spin(x_pred, slip1, targets)
         if contact.spins and not np.array_equal(targets, targets0):  # the corrector touches other particles
-            spin0 = contact.fluid_spin(x, slip0, targets)
+            spin0 = contact.fluid_spin_from(x, slip0, spin0, targets0, targets)
         spin = 0.5 * (spin0 + spin1)
         spring, twist = spring0.copy(), twist0.copy()
         x_new, n2, worst2 = contact.substeps(x, held, spin, h, spring, twist, t)
@@ -409,6 +422,8 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         counters.substeps += n1 + n2
         counters.contact_steps += 1
         counters.max_overlap = max(counters.max_overlap, worst1, worst2)
+        if not exact_end:
+            return x_new, (x_new - x) / h
         slip = gravity + contact.force / diameter
         return x_new, fluid(x_new, slip) + slip
 
@@ -428,6 +443,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         x, v, t = np.array(resume["x"]), np.array(resume["v"]), float(resume["t"])
         h = float(resume["h"])
         frame = int(resume["frame_index"]) + 1
+    v_exact = True  # v is the velocity at x (not a contact step's mean motion)
     for t_next in times[frame:]:
         while t < t_next:
             if numerics.integrator == "dp45":
@@ -436,8 +452,14 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
                 n_sub = max(1, math.ceil((t_next - t) / numerics.dt - 1e-9))
                 step = (t_next - t) / n_sub
             last = step >= t_next - t - 1e-12 * max(1.0, abs(t_next))
-            if contact.refresh(x, v, step):
-                x, v = contact_step(x, step, t)
+            listed = contact.refresh(x, v, step)
+            if not listed and not v_exact:  # a contact-free step is decided on, and starts from, v(x)
+                v = velocity(x).copy()
+                v_exact = True
+                listed = contact.refresh(x, v, step)
+            if listed:
+                x, v = contact_step(x, step, t, exact_end=last)
+                v_exact = last
                 t = t_next if last else t + step
                 counters.steps += 1
             elif numerics.integrator == "dp45":

@@ -153,14 +153,19 @@ def brute_force_swept_pairs(x, v, radius, h, skin, samples=2001):
     return out
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 150), speed=st.sampled_from([0.0, 1.0, 30.0]),
-       spread=st.sampled_from([0.3, 1.0, 50.0]))
-def test_swept_neighbour_list_equals_brute_force(seed, n, speed, spread):
-    """The swept (continuous) list catches pairs that pass through each other within the step."""
+       spread=st.sampled_from([0.3, 1.0, 50.0]), fall=st.sampled_from([0.0, 240.0]),
+       fast=st.integers(0, 3))
+def test_swept_neighbour_list_equals_brute_force(seed, n, speed, spread, fall, fast):
+    """The swept (continuous) list catches pairs that pass through each other within the step — also
+    in a falling droplet (a common velocity, which the grid removes) and with a few particles fast
+    enough to cross the cloud in one step (boxes too long to bin)."""
     rng = np.random.default_rng(seed)
     x = rng.uniform(-0.5, 0.5, (n, 3)) * np.array([1.0, spread, 1.0])
     v = rng.normal(size=(n, 3)) * speed
+    v[:, 1] -= fall
+    v[:fast] += rng.normal(size=(min(fast, n), 3)) * 400.0
     radius = 0.02 * rng.uniform(0.3, 1.7, n)
     h, skin = 0.005, 0.01
     assert [tuple(p) for p in ck.swept_neighbour_pairs(x, v, radius, h, skin)] == \

@@ -252,3 +252,17 @@ def test_direct_sum_in_its_exponent_range_equals_full_range_and_reference(rng, n
     assert np.max(np.abs(out[chosen] - out[oseen.EXP_FULL])) <= 1e-14 * scale
     slow = reference.induced_velocity(x, a, s, nu, True)
     assert np.max(np.abs(ws.velocity(x, s) - slow)) <= 1e-12 * np.max(np.abs(slow))
+
+
+@pytest.mark.parametrize("nu", [300.0, 10.0, 0.05])  # short, medium and full exponent ranges
+@pytest.mark.parametrize("use_oseen", [True, False])
+def test_vorticity_at_targets_in_its_exponent_range_equals_reference(rng, nu, use_oseen):
+    """Vorticity at chosen targets (two per pass; odd and even counts, repeats, unsorted) equals the
+    NumPy reference at those particles, in each exponent range and for the Stokes field."""
+    x, a, s = random_cloud(rng, 200)
+    slow = reference.induced_vorticity(x, a, s, nu, use_oseen)
+    scale = np.max(np.abs(slow))
+    for targets in (np.array([7]), np.array([5, 3]), rng.choice(200, 37, replace=False), np.array([4, 4, 9])):
+        fast = oseen.induced_vorticity_at(targets, x, a, s, nu, use_oseen)
+        assert np.max(np.abs(fast - slow[targets])) <= 1e-12 * scale
+    assert oseen.induced_vorticity_at(np.array([], np.int64), x, a, s, nu, use_oseen).shape == (0, 3)

@@ -130,55 +130,144 @@ def closest_approach_squared(x, v, i, j, h):
     return c0 * c0 + c1 * c1 + c2 * c2
 
 
+# A swept box spanning more cells than this is tested against every box instead of being binned (a
+# particle crossing the droplet in one step would otherwise fill a slab of cells).
+SWEPT_BIN_MAX_CELLS = 64
+
+
 @jit
 def swept_neighbour_pairs(x, v, radius, h, skin):
     """Pairs (P, 2) int64, i < j, sorted, whose distance comes below r_i + r_j + skin at some time in
     [0, h] when every particle moves on x + t v (v (N, 3), any common frame: only differences count).
 
-    Continuous-collision broad phase by sweep and prune: each particle's swept box (its segment
-    grown by r + skin/2) is sorted by its lower end on the axis of largest spread; overlapping boxes
-    are then tested exactly (closest approach of the linear relative motion). Costs O(N log N + box
-    overlaps) — per pair, so fast particles do not widen everyone's search as a global reach would.
+    Continuous-collision broad phase on a uniform grid in the frame of the mean velocity (a falling
+    droplet's common motion would stretch every particle's swept box along the fall): each box — the
+    particle's relative segment grown by r + skin/2 — is binned into the cells it overlaps; boxes of one
+    cell are tested against each other, a pair only in the cell holding the low corner of the two boxes'
+    intersection (so once). Boxes longer than SWEPT_BIN_MAX_CELLS cells are tested against all boxes.
+    Candidates get the exact test (closest approach of the linear relative motion, original v).
+    O(N + binned entries + pairs per cell); the cell key is linearised over the occupied bounding box,
+    so a tail costs nothing extra.
     """
     n = x.shape[0]
     if n < 2:
         return np.empty((0, 2), np.int64)
+    mean = np.zeros(3)
+    for i in range(n):
+        for k in range(3):
+            mean[k] += v[i, k]
+    for k in range(3):
+        mean[k] /= n
     lo = np.empty((n, 3))
     hi = np.empty((n, 3))
+    widest_grow = 0.0
+    travel = 0.0
     for i in range(n):
-        grow = radius[i] + 0.5 * skin
+        # the guard keeps the boxes conservative against the rounding of the frame change
+        grow = (radius[i] + 0.5 * skin) * (1.0 + 1e-9)
+        widest_grow = max(widest_grow, grow)
+        longest = 0.0
         for k in range(3):
             a = x[i, k]
-            b = x[i, k] + h * v[i, k]
+            b = x[i, k] + h * (v[i, k] - mean[k])
+            longest = max(longest, abs(b - a))
             lo[i, k] = min(a, b) - grow
             hi[i, k] = max(a, b) + grow
-    axis = 0
-    widest = -1.0
+        travel += longest
+    # cells as wide as a resting box plus the mean relative travel: most boxes span 1–2 cells per axis
+    cell = 2.0 * widest_grow + travel / n
+    if not cell > 0.0:  # points that do not move: any cell size is right
+        cell = 1.0
+    origin = np.empty(3)
+    cells = np.empty(3, np.int64)
     for k in range(3):
-        spread = hi[:, k].max() - lo[:, k].min()
-        if spread > widest:
-            widest = spread
-            axis = k
-    order = np.argsort(lo[:, axis], kind="mergesort")
+        origin[k] = lo[:, k].min()
+        extent = hi[:, k].max() - origin[k]
+        cell = max(cell, extent / 2.0**20)  # at most 2^20 cells per axis: the linear key fits 63 bits
+    for k in range(3):
+        cells[k] = int((hi[:, k].max() - origin[k]) / cell) + 1
+    first = np.empty((n, 3), np.int64)
+    last = np.empty((n, 3), np.int64)
+    binned = np.zeros(n, np.bool_)
+    entries = 0
+    for i in range(n):
+        span = 1
+        for k in range(3):
+            first[i, k] = int((lo[i, k] - origin[k]) / cell)
+            last[i, k] = min(int((hi[i, k] - origin[k]) / cell), cells[k] - 1)
+            span *= last[i, k] - first[i, k] + 1
+        if span <= SWEPT_BIN_MAX_CELLS:
+            binned[i] = True
+            entries += span
+    keys = np.empty(entries, np.int64)
+    owner = np.empty(entries, np.int64)
+    e = 0
+    for i in range(n):
+        if not binned[i]:
+            continue
+        for c2 in range(first[i, 2], last[i, 2] + 1):
+            for c1 in range(first[i, 1], last[i, 1] + 1):
+                for c0 in range(first[i, 0], last[i, 0] + 1):
+                    keys[e] = c0 + cells[0] * (c1 + cells[1] * c2)
+                    owner[e] = i
+                    e += 1
+    order = np.argsort(keys, kind="mergesort")
     count = 0
     out_i = np.empty(16 * n, np.int64)
     out_j = np.empty(16 * n, np.int64)
-    for a in range(n):
-        i = order[a]
-        for b in range(a + 1, n):
-            j = order[b]
-            if lo[j, axis] > hi[i, axis]:
-                break
-            if (lo[j, 0] > hi[i, 0] or lo[i, 0] > hi[j, 0] or lo[j, 1] > hi[i, 1] or lo[i, 1] > hi[j, 1]
-                    or lo[j, 2] > hi[i, 2] or lo[i, 2] > hi[j, 2]):
+    start = 0
+    while start < entries:
+        key = keys[order[start]]
+        stop = start + 1
+        while stop < entries and keys[order[stop]] == key:
+            stop += 1
+        c0 = key % cells[0]
+        c1 = (key // cells[0]) % cells[1]
+        c2 = key // (cells[0] * cells[1])
+        for a in range(start, stop):
+            i = owner[order[a]]
+            for b in range(a + 1, stop):
+                j = owner[order[b]]
+                if not _boxes_overlap(lo, hi, i, j):
+                    continue
+                # report the pair only in the cell of the intersection's low corner
+                if (_cell_of(max(lo[i, 0], lo[j, 0]), origin[0], cell) != c0
+                        or _cell_of(max(lo[i, 1], lo[j, 1]), origin[1], cell) != c1
+                        or _cell_of(max(lo[i, 2], lo[j, 2]), origin[2], cell) != c2):
+                    continue
+                out_i, out_j, count = _keep_if_swept_close(x, v, radius, h, skin, i, j, out_i, out_j, count)
+        start = stop
+    for i in range(n):
+        if binned[i]:
+            continue
+        for j in range(n):
+            if j == i or (not binned[j] and j < i) or not _boxes_overlap(lo, hi, i, j):
                 continue
-            reach = radius[i] + radius[j] + skin
-            if closest_approach_squared(x, v, i, j, h) < reach * reach:
-                out_i, out_j = _room_for_one(out_i, out_j, count)
-                out_i[count] = min(i, j)
-                out_j[count] = max(i, j)
-                count += 1
+            out_i, out_j, count = _keep_if_swept_close(x, v, radius, h, skin, i, j, out_i, out_j, count)
     return _sorted_pairs(out_i, out_j, count, n)
+
+
+@jit(inline="always")
+def _cell_of(coordinate, origin, cell):
+    return int((coordinate - origin) / cell)
+
+
+@jit(inline="always")
+def _boxes_overlap(lo, hi, i, j):
+    return not (lo[j, 0] > hi[i, 0] or lo[i, 0] > hi[j, 0] or lo[j, 1] > hi[i, 1] or lo[i, 1] > hi[j, 1]
+                or lo[j, 2] > hi[i, 2] or lo[i, 2] > hi[j, 2])
+
+
+@jit(inline="always")
+def _keep_if_swept_close(x, v, radius, h, skin, i, j, out_i, out_j, count):
+    """Append (min, max) of (i, j) to the buffers when the pair comes within reach during [0, h]."""
+    reach = radius[i] + radius[j] + skin
+    if closest_approach_squared(x, v, i, j, h) < reach * reach:
+        out_i, out_j = _room_for_one(out_i, out_j, count)
+        out_i[count] = min(i, j)
+        out_j[count] = max(i, j)
+        count += 1
+    return out_i, out_j, count
 
 
 @jit(inline="always")

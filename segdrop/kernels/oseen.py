@@ -178,8 +178,9 @@ def _pair_velocity(rx, ry, rz, a, inv_a, sx, sy, sz, speed, nu, inv_two_nu, osee
 
 
 @jit(inline="always")
-def _pair_vorticity(rx, ry, rz, a, inv_a, sx, sy, sz, speed, nu, inv_two_nu, oseen):
-    """Vorticity at offset r from a sphere (radius a, slip s). Returns 3 floats."""
+def _pair_vorticity(rx, ry, rz, a, inv_a, sx, sy, sz, speed, nu, inv_two_nu, oseen, exp_range=EXP_FULL):
+    """Vorticity at offset r from a sphere (radius a, slip s). Returns 3 floats. ``exp_range`` as in
+    `_pair_velocity` (the exponent is the same)."""
     r2 = max(rx * rx + ry * ry + rz * rz, TINY_SQUARED_DISTANCE)
     inv_r = 1.0 / math.sqrt(r2)
     hx = rx * inv_r
@@ -189,7 +190,7 @@ def _pair_vorticity(rx, ry, rz, a, inv_a, sx, sy, sz, speed, nu, inv_two_nu, ose
     if oseen:
         r_eval = max(r2 * inv_r, a)
         rs = hx * sx + hy * sy + hz * sz
-        e, _ = exp_neg_and_one_minus((speed + rs) * r_eval * inv_two_nu)
+        e, _ = exp_neg_and_one_minus_in((speed + rs) * r_eval * inv_two_nu, exp_range)
         coef = 0.75 * a * inv_r_eval * inv_r_eval * (2.0 + 2.0 * speed * r_eval * inv_two_nu) * e
     else:
         coef = 1.5 * a * inv_r_eval * inv_r_eval
@@ -234,9 +235,11 @@ def slip_speed(slip, out):
 
 
 @jit(inline="always")
-def _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu, oseen, exp_range=EXP_FULL):
+def _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu, oseen, exp_range=EXP_FULL,
+                          vorticity=False):
     """Σ_{j≠i} at targets i1 and i2 in one pass over the sources (each source loaded once for both);
-    self terms are finite (the guard) and multiplied by 0. Returns 6 floats."""
+    self terms are finite (the guard) and multiplied by 0. Velocity, or vorticity if ``vorticity`` (a
+    literal). Returns 6 floats."""
     p10 = x[0, i1]
     p11 = x[1, i1]
     p12 = x[2, i1]
@@ -259,10 +262,16 @@ def _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_tw
         s1 = slip[1, j]
         s2 = slip[2, j]
         sp = speed[j]
-        w0, w1, w2 = _pair_velocity(p10 - xj0, p11 - xj1, p12 - xj2, aj, ia, s0, s1, s2, sp, nu, inv_two_nu, oseen,
-                                    exp_range)
-        v0, v1, v2 = _pair_velocity(p20 - xj0, p21 - xj1, p22 - xj2, aj, ia, s0, s1, s2, sp, nu, inv_two_nu, oseen,
-                                    exp_range)
+        if vorticity:
+            w0, w1, w2 = _pair_vorticity(p10 - xj0, p11 - xj1, p12 - xj2, aj, ia, s0, s1, s2, sp, nu, inv_two_nu,
+                                         oseen, exp_range)
+            v0, v1, v2 = _pair_vorticity(p20 - xj0, p21 - xj1, p22 - xj2, aj, ia, s0, s1, s2, sp, nu, inv_two_nu,
+                                         oseen, exp_range)
+        else:
+            w0, w1, w2 = _pair_velocity(p10 - xj0, p11 - xj1, p12 - xj2, aj, ia, s0, s1, s2, sp, nu, inv_two_nu,
+                                        oseen, exp_range)
+            v0, v1, v2 = _pair_velocity(p20 - xj0, p21 - xj1, p22 - xj2, aj, ia, s0, s1, s2, sp, nu, inv_two_nu,
+                                        oseen, exp_range)
         m1 = 0.0 if j == i1 else 1.0
         m2 = 0.0 if j == i2 else 1.0
         a0 += m1 * w0
@@ -337,18 +346,35 @@ def vorticity_at_particles(x, radius, inv_radius, slip, speed, nu, oseen, out):
 
 
 @jit(parallel=True)
-def vorticity_at_targets(targets, x, radius, inv_radius, slip, speed, nu, oseen, out):
-    """ω at the particles listed in targets (M,) from all others (self excluded) into out (3, M)."""
+def vorticity_at_targets(targets, x, radius, inv_radius, slip, speed, nu, oseen, out, exp_range=EXP_FULL):
+    """ω at the particles listed in targets (M,) from all others (self excluded) into out (3, M);
+    exp_range as in `velocity_at_particles_oseen`. Targets two per pass over the sources (as the
+    velocity), each pair written by one thread: thread-count independent."""
     inv_two_nu = 0.5 / nu if oseen else 0.0
-    for m in prange(targets.shape[0]):
-        i = targets[m]
-        if oseen:
-            w0, w1, w2 = _sum_at_particle(i, x, radius, inv_radius, slip, speed, nu, inv_two_nu, True, True)
+    m_total = targets.shape[0]
+    for b in prange((m_total + 1) // 2):
+        m1 = 2 * b
+        m2 = min(m1 + 1, m_total - 1)
+        i1 = targets[m1]
+        i2 = targets[m2]
+        if not oseen:
+            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, 0.0, False,
+                                                           EXP_FULL, True)
+        elif exp_range == EXP_SHORT:
+            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu,
+                                                           True, EXP_SHORT, True)
+        elif exp_range == EXP_MEDIUM:
+            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu,
+                                                           True, EXP_MEDIUM, True)
         else:
-            w0, w1, w2 = _sum_at_particle(i, x, radius, inv_radius, slip, speed, nu, 0.0, False, True)
-        out[0, m] = w0
-        out[1, m] = w1
-        out[2, m] = w2
+            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu,
+                                                           True, EXP_FULL, True)
+        out[0, m1] = a0
+        out[1, m1] = a1
+        out[2, m1] = a2
+        out[0, m2] = b0
+        out[1, m2] = b1
+        out[2, m2] = b2
 
 
 @jit(parallel=True)
@@ -455,7 +481,10 @@ def induced_vorticity_at(targets: np.ndarray, x: np.ndarray, radius: np.ndarray,
     ws.load(x, slip)
     targets = np.ascontiguousarray(targets, dtype=np.int64)
     out = np.empty((3, targets.shape[0]))
-    vorticity_at_targets(targets, ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, ws.nu, ws.oseen, out)
+    if targets.shape[0]:
+        exp_range = oseen_exp_range(ws.x, ws.radius, ws.speed, ws.nu) if oseen else EXP_FULL
+        vorticity_at_targets(targets, ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, ws.nu, ws.oseen, out,
+                             exp_range)
     return out.T.copy()
 
 
