@@ -229,6 +229,8 @@ def ladder() -> list[tuple[str, dict, dict]]:
         ("elasticity x10", {"contact": {"elasticity": 1e6}}, {}),
         ("inertial dt=0.005", {"dynamics": "inertial"}, {}),
         ("contacts explicit (previous default)", {"contact": {"integrator": "explicit"}}, {}),
+        ("contact steps ab2 dt=0.005", {}, {"contact_steps": "ab2"}),
+        ("contact steps ab2 dt=0.0025", {}, {"contact_steps": "ab2", "dt": 0.0025}),
         ("particle-convected Oseenlets", {"oseen_velocity": "particle"}, {}),
     ]
 
@@ -381,7 +383,7 @@ END_TO_END_EPS = {300: 0.04, 1000: 0.04, 3000: 0.03, 10000: 0.02}  # thesis φ a
 
 
 def end_to_end_rate(n0: int, steps: int = 20, eps: float | None = None, progress: bool = False,
-                    dt: float | None = None) -> dict:
+                    dt: float | None = None, contact_steps: str = "heun") -> dict:
     """Whole-step cost with contacts on: the thesis-parameter case (Re_d = 10, β = 0.5) at N0 with ε
     (default END_TO_END_EPS), ``steps`` fluid steps of the default dt in memory; wall and pair-sum
     seconds per unit t*, and the run's largest overlap."""
@@ -392,12 +394,14 @@ def end_to_end_rate(n0: int, steps: int = 20, eps: float | None = None, progress
     from .runner import simulate
 
     span = steps * dt
-    ds = simulate(case, 0, Numerics(t_end=span, output_every=min(span, 0.05), dt=dt), progress=progress)
+    ds = simulate(case, 0, Numerics(t_end=span, output_every=min(span, 0.05), dt=dt, contact_steps=contact_steps),
+                  progress=progress)
     wall = time.perf_counter() - start
     return {"eps": eps, "wall_per_unit_t": wall / span, "pair_sums_per_unit_t": float(ds.attrs["pair_sum_time"]) / span,
             "contact_steps": int(ds["contact_steps"].sum()), "steps": steps, "wall": wall,
             "pair_sum_wall": float(ds.attrs["pair_sum_time"]), "max_overlap_dbar": float(ds["max_overlap"].max()),
-            "kernel_evaluations": int(ds["kernel_evaluations"].values[-1])}
+            "kernel_evaluations": int(ds["kernel_evaluations"].values[-1]), "contact_steps_scheme": contact_steps,
+            "integration_wall": float(ds.attrs["wall_time"])}
 
 
 def bench_scaling(sizes=(300, 1000, 3000, 10000, 20000), end_to_end_max: int = 10000) -> dict:

@@ -357,7 +357,9 @@ def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, hel
                     t_end: float = typer.Option(1.0, "--t-end", min=1e-6, max=100.0, help="end time t*"),
                     dt: Optional[float] = typer.Option(None, "--dt", min=1e-7, max=1.0,
                                                        help="fluid step (default: 0.005 × 14.4/U_d,HR, the thesis case's "
-                                                            "resolution of L/U_d, at most 0.005)")):
+                                                            "resolution of L/U_d, at most 0.005)"),
+                    contact_steps: str = typer.Option("heun", "--contact-steps",
+                                                      help="numerics.contact_steps: heun or ab2")):
     """One large droplet (thesis parameters, contacts on) end to end: wall, pair sums, overlaps."""
     import json
 
@@ -366,7 +368,9 @@ def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, hel
 
     dt = dt or resolving_dt(n0, eps)
     steps = max(1, round(t_end / dt))
-    result = end_to_end_rate(n0, steps, eps, progress=True, dt=dt)
+    if contact_steps not in ("heun", "ab2"):
+        raise typer.BadParameter("--contact-steps: heun or ab2")
+    result = end_to_end_rate(n0, steps, eps, progress=True, dt=dt, contact_steps=contact_steps)
     result.update(n0=n0, t_end=steps * dt, dt=dt, machine=machine_description())
     typer.echo(json.dumps(result, indent=1))
 

@@ -153,6 +153,10 @@ class Numerics(_Model):
     output_times: Optional[list[float]] = Field(None, description="explicit frame times (instead of output_every)")
     integrator: Literal["rk4", "heun", "euler", "dp45"] = "rk4"
     dt: float = Field(0.005, gt=0, le=10, description="fixed time step (rk4/heun/euler; initial step for dp45)")
+    contact_steps: Literal["heun", "ab2"] = Field(
+        "heun", description="overdamped steps with pairs in contact: the fluid velocity held during the contact "
+                            "sub-steps — heun (predictor pass, two pair sums per step) or ab2 (Adams–Bashforth "
+                            "extrapolation from the previous contact step, one pair sum; bench accuracy)")
     tol: float = Field(1e-6, gt=0, lt=1, description="dp45: local position error per step, units of L")
     solver: Literal["auto", "gauss_seidel", "newton_krylov", "anderson"] = "auto"
     solver_tol: float = Field(1e-8, gt=0, lt=1, description="relative residual of the implicit fluid solve")

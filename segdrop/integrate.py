@@ -380,6 +380,7 @@ def _check_finite(x: np.ndarray, t: float):
         raise SegdropError(f"integration: non-finite particle state at t*={t:.6g}; reduce numerics.dt or numerics.tol")
 
 
+
 def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, counters: _Counters,
                     times: np.ndarray, emit, resume=None):
     """Overdamped stepping. Steps with no pair near contact use the configured RK scheme and do no
@@ -396,30 +397,52 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         return work + gravity
 
     def contact_step(x, h, t, exact_end):
-        """Heun with sub-cycled contacts over h from x. Returns (x_new, v): v at x_new when
-        ``exact_end`` (a frame, or the first stage of a contact-free step, needs it), else the step's
-        mean motion (x_new − x)/h — only the next step's swept contact list uses it, and its later
-        passes are covered by `ContactState.cover` — so a contact step costs two pair sums, not three."""
+        """One overdamped step with sub-cycled contacts over h from x: the fluid velocity (and the fluid
+        spin ω/2) is held during the contact sub-steps at a second-order estimate of its mean over the
+        step — ``numerics.contact_steps``: heun (predictor pass with sub-steps, then the mean of both
+        ends: two pair sums) or ab2 (Adams–Bashforth extrapolation from this and the previous contact
+        step: one pair sum; the first step, and one after a contact-free step, is Heun).
+
+        Returns (x_new, v): v at x_new when ``exact_end`` (a frame, or the first stage of a contact-free
+        step, needs it), else the step's mean motion (x_new − x)/h — only the next step's swept contact
+        list uses it, and its later passes are covered by `ContactState.cover`."""
         contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
         slip0 = gravity + contact.force / diameter
         u0 = fluid(x, slip0)
-        spring0, twist0 = contact.cover(x, u0 + gravity, h, contact.spring, contact.twist)
-        targets0 = contact.spin_targets(x, u0 + gravity, h) if contact.spins else None
-        spin0 = contact.fluid_spin(x, slip0, targets0)
-        x_pred, n1, worst1 = contact.substeps(x, u0 + gravity, spin0, h, spring0.copy(), twist0.copy(), t)
-        slip1 = gravity + contact.force / diameter
-        u1 = fluid(x_pred, slip1)
-        held = 0.5 * (u0 + u1) + gravity
-        spring0, twist0 = contact.cover(x, held, h, spring0, twist0)
-        targets = contact.spin_targets(x, held, h) if contact.spins else None
-        spin1 = contact.fluid_spin(x_pred, slip1, targets)
-        if contact.spins and not np.array_equal(targets, targets0):  # the corrector touches other particles
-            spin0 = contact.fluid_spin_from(x, slip0, spin0, targets0, targets)
-        spin = 0.5 * (spin0 + spin1)
+        spring0, twist0 = contact.spring, contact.twist
+        if history:  # ab2: held = u0 + (h / 2h_prev)(u0 − u_prev), and the spin likewise where known
+            u_prev, h_prev, spin_prev, targets_prev = history
+            extrapolate = 0.5 * h / h_prev
+            held = u0 + extrapolate * (u0 - u_prev) + gravity
+            spring0, twist0 = contact.cover(x, held, h, spring0, twist0)
+            targets = contact.spin_targets(x, held, h) if contact.spins else None
+            spin0 = contact.fluid_spin(x, slip0, targets)
+            spin = spin0.copy()
+            if contact.spins and targets_prev is not None:
+                known = targets[np.isin(targets, targets_prev)]
+                spin[known] += extrapolate * (spin0[known] - spin_prev[known])
+            worst1 = 0.0
+        else:  # heun: a predictor pass at u0, then the mean of both ends
+            spring0, twist0 = contact.cover(x, u0 + gravity, h, spring0, twist0)
+            targets0 = contact.spin_targets(x, u0 + gravity, h) if contact.spins else None
+            spin0 = contact.fluid_spin(x, slip0, targets0)
+            x_pred, n1, worst1 = contact.substeps(x, u0 + gravity, spin0, h, spring0.copy(), twist0.copy(), t)
+            counters.substeps += n1
+            slip1 = gravity + contact.force / diameter
+            u1 = fluid(x_pred, slip1)
+            held = 0.5 * (u0 + u1) + gravity
+            spring0, twist0 = contact.cover(x, held, h, spring0, twist0)
+            targets = contact.spin_targets(x, held, h) if contact.spins else None
+            spin1 = contact.fluid_spin(x_pred, slip1, targets)
+            if contact.spins and not np.array_equal(targets, targets0):  # the corrector touches other particles
+                spin0 = contact.fluid_spin_from(x, slip0, spin0, targets0, targets)
+            spin = 0.5 * (spin0 + spin1)
+        if numerics.contact_steps == "ab2":
+            history[:] = [u0, h, spin0, targets]
         spring, twist = spring0.copy(), twist0.copy()
         x_new, n2, worst2 = contact.substeps(x, held, spin, h, spring, twist, t)
         contact.spring, contact.twist = spring, twist
-        counters.substeps += n1 + n2
+        counters.substeps += n2
         counters.contact_steps += 1
         counters.max_overlap = max(counters.max_overlap, worst1, worst2)
         if not exact_end:
@@ -444,6 +467,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         h = float(resume["h"])
         frame = int(resume["frame_index"]) + 1
     v_exact = True  # v is the velocity at x (not a contact step's mean motion)
+    history = [] if resume is None else _history_from(resume, contact.spins)  # ab2: (u, h, spin, targets) of the last contact step
     for t_next in times[frame:]:
         while t < t_next:
             if numerics.integrator == "dp45":
@@ -463,6 +487,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
                 t = t_next if last else t + step
                 counters.steps += 1
             elif numerics.integrator == "dp45":
+                history.clear()
                 x_new, v_new, err = _rk_step(velocity, x, v, step, c, a, b, b_low, fsal=True)
                 ratio = err / numerics.tol
                 if ratio <= 1.0 or step <= 1e-12:
@@ -474,12 +499,29 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
                 factor = 5.0 if ratio == 0 else min(5.0, max(0.2, 0.9 * ratio ** -0.2))
                 h = step * factor
             else:
+                history.clear()
                 x, _, _ = _rk_step(velocity, x, v, step, c, a, b, None, fsal=False)
                 v = velocity(x).copy()
                 t = t_next if last else t + step
                 counters.steps += 1
             _check_finite(x, t)
-        emit(t, x, v, {"h": h})
+        emit(t, x, v, {"h": h, **_history_state(history)})
+
+
+def _history_state(history: list) -> dict:
+    """The ab2 contact steps' memory of the previous step as checkpoint arrays (empty: none)."""
+    if not history:
+        return {}
+    u_prev, h_prev, spin_prev, targets_prev = history
+    return {"ab2_u": u_prev, "ab2_h": np.float64(h_prev), "ab2_spin": spin_prev,
+            "ab2_targets": np.empty(0, np.int64) if targets_prev is None else targets_prev}
+
+
+def _history_from(resume: dict, spins: bool) -> list:
+    if "ab2_u" not in resume:
+        return []
+    return [np.array(resume["ab2_u"]), float(resume["ab2_h"]), np.array(resume["ab2_spin"]),
+            np.array(resume["ab2_targets"], dtype=np.int64) if spins else None]
 
 
 def _run_lagged_fluid(scene: Scene, fluid: FluidVelocity, contact: ContactState, counters: _Counters,

@@ -256,3 +256,26 @@ def test_lagged_coarse_fluid_step_reproduction_option():
     integrate(scene, resumed.append, resume=frames[2].state)
     for a, b in zip(frames[3:], resumed):
         assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
+
+
+def test_ab2_contact_steps_converge_and_beat_heun_at_equal_pair_sums():
+    """A 60-particle overdamped droplet whose every step has pairs in contact, against Heun at
+    dt = 0.000625: ab2 (one pair sum per step) at dt/2 errs less than heun (two) at dt, and its error
+    falls with dt (more than first order would give from dt = 0.02 to 0.005)."""
+    def final(scheme, dt):
+        case = resolved(N0=60, eps=0.06, dynamics="overdamped",
+                        numerics=Numerics(t_end=0.2, output_every=0.2, dt=dt, contact_steps=scheme))
+        frames = run_scene(build_scene(case, 0))
+        assert sum(f.diagnostics["contact_steps"] for f in frames) == round(0.2 / dt)
+        return frames[-1].x, frames[-1].diagnostics["kernel_evaluations"]
+
+    reference, _ = final("heun", 0.000625)
+    error = {}
+    for scheme, dt in (("heun", 0.02), ("heun", 0.01), ("ab2", 0.02), ("ab2", 0.01), ("ab2", 0.005)):
+        x, evaluations = final(scheme, dt)
+        error[scheme, dt] = np.abs(x - reference).max()
+        # heun: 2 per step + the end; ab2: a Heun start, then 1 per step + the end
+        assert evaluations == (2 * round(0.2 / dt) + 2 if scheme == "heun" else round(0.2 / dt) + 3)
+    assert error["ab2", 0.01] < error["heun", 0.02]
+    assert error["ab2", 0.005] < error["heun", 0.01]
+    assert error["ab2", 0.005] < error["ab2", 0.02] / 4.0

@@ -26,18 +26,22 @@ def frames_of(scene, resume=None):
     return frames
 
 
-@pytest.mark.parametrize("dynamics,integrator,oseen_velocity", [
-    ("overdamped", "rk4", "slip"), ("overdamped", "dp45", "slip"), ("inertial", "rk4", "slip"),
-    ("overdamped", "rk4", "particle"), ("inertial", "rk4", "particle")])
-def test_resume_from_any_frame_is_bitwise_identical(dynamics, integrator, oseen_velocity):
+@pytest.mark.parametrize("dynamics,integrator,oseen_velocity,contact_steps", [
+    ("overdamped", "rk4", "slip", "heun"), ("overdamped", "dp45", "slip", "heun"), ("inertial", "rk4", "slip", "heun"),
+    ("overdamped", "rk4", "particle", "heun"), ("inertial", "rk4", "particle", "heun"),
+    ("overdamped", "rk4", "slip", "ab2")])
+def test_resume_from_any_frame_is_bitwise_identical(dynamics, integrator, oseen_velocity, contact_steps):
+    """(ab2: the previous contact step's fluid velocity and spin are part of the checkpoint.)"""
     from segdrop.config import Numerics
 
-    case = resolved(N0=60, eps=0.06, dynamics=dynamics, oseen_velocity=oseen_velocity, numerics=Numerics(t_end=0.3, output_every=0.05, dt=0.01,
-                                                                         integrator=integrator, tol=1e-5))
+    case = resolved(N0=60, eps=0.06, dynamics=dynamics, oseen_velocity=oseen_velocity,
+                    numerics=Numerics(t_end=0.3, output_every=0.05, dt=0.01, integrator=integrator, tol=1e-5,
+                                      contact_steps=contact_steps))
     scene = build_scene(case, 0)
     full = frames_of(scene)
     assert sum(f.diagnostics["contact_steps"] for f in full) > 0  # the resume must carry spring histories
     k = 3
+    assert ("ab2_u" in full[k].state) == (contact_steps == "ab2")  # the resume starts mid-history
     resumed = frames_of(scene, resume=full[k].state)
     assert len(resumed) == len(full) - k - 1
     for a, b in zip(full[k + 1:], resumed):
