@@ -168,8 +168,9 @@ def test_swept_neighbour_list_equals_brute_force(seed, n, speed, spread, fall, f
     v[:fast] += rng.normal(size=(min(fast, n), 3)) * 400.0
     radius = 0.02 * rng.uniform(0.3, 1.7, n)
     h, skin = 0.005, 0.01
-    assert [tuple(p) for p in ck.swept_neighbour_pairs(x, v, radius, h, skin)] == \
-        brute_force_swept_pairs(x, v, radius, h, skin)
+    expected = brute_force_swept_pairs(x, v, radius, h, skin)
+    for method in (ck.SWEPT_AUTO, ck.SWEPT_SWEEP, ck.SWEPT_GRID):
+        assert [tuple(p) for p in ck.swept_neighbour_pairs(x, v, radius, h, skin, method)] == expected
     assert [tuple(p) for p in ck.swept_neighbour_pairs(x, v, radius, 0.0, skin)] == brute_force_pairs(x, radius, skin)
 
 

@@ -133,21 +133,27 @@ def closest_approach_squared(x, v, i, j, h):
 # A swept box spanning more cells than this is tested against every box instead of being binned (a
 # particle crossing the droplet in one step would otherwise fill a slab of cells).
 SWEPT_BIN_MAX_CELLS = 64
+# Sweep and prune while it scans at most this many candidates per particle, else the grid.
+SWEEP_MAX_CANDIDATES = 32
+SWEPT_AUTO, SWEPT_SWEEP, SWEPT_GRID = 0, 1, 2
 
 
 @jit
-def swept_neighbour_pairs(x, v, radius, h, skin):
+def swept_neighbour_pairs(x, v, radius, h, skin, method=SWEPT_AUTO):
     """Pairs (P, 2) int64, i < j, sorted, whose distance comes below r_i + r_j + skin at some time in
     [0, h] when every particle moves on x + t v (v (N, 3), any common frame: only differences count).
 
-    Continuous-collision broad phase on a uniform grid in the frame of the mean velocity (a falling
-    droplet's common motion would stretch every particle's swept box along the fall): each box — the
-    particle's relative segment grown by r + skin/2 — is binned into the cells it overlaps; boxes of one
-    cell are tested against each other, a pair only in the cell holding the low corner of the two boxes'
-    intersection (so once). Boxes longer than SWEPT_BIN_MAX_CELLS cells are tested against all boxes.
-    Candidates get the exact test (closest approach of the linear relative motion, original v).
-    O(N + binned entries + pairs per cell); the cell key is linearised over the occupied bounding box,
-    so a tail costs nothing extra.
+    Continuous-collision broad phase on swept boxes — each particle's segment grown by r + skin/2 —
+    in the frame of the mean velocity (a falling droplet's common motion would stretch every box along
+    the fall), then the exact test (closest approach of the linear relative motion, original v).
+    Two broad phases, the same pairs (``method``; auto picks by the sweep's measured cost):
+
+    * sweep and prune: boxes sorted by their lower end on the axis of largest spread, each scanned
+      against the boxes that start before it ends — O(N log N) and cheapest while that scan is short
+      (small droplets, tails); it grows as N^{5/3} in a compact droplet (every particle scans a slab);
+    * grid (when the sweep would scan more than SWEEP_MAX_CANDIDATES per particle): boxes binned
+      into the uniform cells they overlap, tested per cell, a pair only in the cell of the low corner
+      of the two boxes' intersection — O(N); boxes over SWEPT_BIN_MAX_CELLS cells are tested against all.
     """
     n = x.shape[0]
     if n < 2:
@@ -160,12 +166,10 @@ def swept_neighbour_pairs(x, v, radius, h, skin):
         mean[k] /= n
     lo = np.empty((n, 3))
     hi = np.empty((n, 3))
-    widest_grow = 0.0
     travel = 0.0
     for i in range(n):
         # the guard keeps the boxes conservative against the rounding of the frame change
         grow = (radius[i] + 0.5 * skin) * (1.0 + 1e-9)
-        widest_grow = max(widest_grow, grow)
         longest = 0.0
         for k in range(3):
             a = x[i, k]
@@ -174,16 +178,72 @@ def swept_neighbour_pairs(x, v, radius, h, skin):
             lo[i, k] = min(a, b) - grow
             hi[i, k] = max(a, b) + grow
         travel += longest
-    # cells as wide as a resting box plus the mean relative travel: most boxes span 1–2 cells per axis
-    cell = 2.0 * widest_grow + travel / n
+    axis = 0
+    widest = -1.0
+    for k in range(3):
+        spread = hi[:, k].max() - lo[:, k].min()
+        if spread > widest:
+            widest = spread
+            axis = k
+    order = np.argsort(lo[:, axis], kind="mergesort")
+    if method == SWEPT_AUTO:
+        starts = lo[order, axis]
+        scanned = 0
+        for a in range(n):
+            scanned += np.searchsorted(starts, hi[order[a], axis], side="right") - a - 1
+        method = SWEPT_SWEEP if scanned <= SWEEP_MAX_CANDIDATES * n else SWEPT_GRID
+    if method == SWEPT_SWEEP:
+        out_i, out_j, count = _sweep_and_prune(x, v, radius, h, skin, lo, hi, order, axis)
+    else:
+        out_i, out_j, count = _grid_pairs(x, v, radius, h, skin, lo, hi, travel / n)
+    return _sorted_pairs(out_i, out_j, count, n)
+
+
+@jit
+def _sweep_and_prune(x, v, radius, h, skin, lo, hi, order, axis):
+    """Candidate pairs of `swept_neighbour_pairs` by sweep and prune on ``axis`` (order: boxes by
+    lower end); returns the pair buffers and their count."""
+    n = x.shape[0]
+    count = 0
+    out_i = np.empty(16 * n, np.int64)
+    out_j = np.empty(16 * n, np.int64)
+    for a in range(n):
+        i = order[a]
+        for b in range(a + 1, n):
+            j = order[b]
+            if lo[j, axis] > hi[i, axis]:
+                break
+            # the box and reach tests are written out in each loop: as inlined boolean helpers the
+            # loops measured ~10x slower (Numba 0.68)
+            if (lo[j, 0] > hi[i, 0] or lo[i, 0] > hi[j, 0] or lo[j, 1] > hi[i, 1] or lo[i, 1] > hi[j, 1]
+                    or lo[j, 2] > hi[i, 2] or lo[i, 2] > hi[j, 2]):
+                continue
+            reach = radius[i] + radius[j] + skin
+            if closest_approach_squared(x, v, i, j, h) < reach * reach:
+                out_i, out_j = _room_for_one(out_i, out_j, count)
+                out_i[count] = min(i, j)
+                out_j[count] = max(i, j)
+                count += 1
+    return out_i, out_j, count
+
+
+@jit
+def _grid_pairs(x, v, radius, h, skin, lo, hi, mean_travel):
+    """Candidate pairs of `swept_neighbour_pairs` on a uniform grid; returns the pair buffers and
+    their count."""
+    n = x.shape[0]
+    widest_grow = 0.0
+    for i in range(n):
+        widest_grow = max(widest_grow, radius[i] + 0.5 * skin)
+    # cells as wide as a resting box plus the mean travel: most boxes span 1–2 cells per axis
+    cell = 2.0 * widest_grow + mean_travel
     if not cell > 0.0:  # points that do not move: any cell size is right
         cell = 1.0
     origin = np.empty(3)
     cells = np.empty(3, np.int64)
     for k in range(3):
         origin[k] = lo[:, k].min()
-        extent = hi[:, k].max() - origin[k]
-        cell = max(cell, extent / 2.0**20)  # at most 2^20 cells per axis: the linear key fits 63 bits
+        cell = max(cell, (hi[:, k].max() - origin[k]) / 2.0**20)  # ≤ 2^20 cells per axis: the key fits 63 bits
     for k in range(3):
         cells[k] = int((hi[:, k].max() - origin[k]) / cell) + 1
     first = np.empty((n, 3), np.int64)
@@ -211,7 +271,7 @@ def swept_neighbour_pairs(x, v, radius, h, skin):
                     keys[e] = c0 + cells[0] * (c1 + cells[1] * c2)
                     owner[e] = i
                     e += 1
-    order = np.argsort(keys, kind="mergesort")
+    order = _argsort_keys(keys, cells[0] * cells[1] * cells[2])
     count = 0
     out_i = np.empty(16 * n, np.int64)
     out_j = np.empty(16 * n, np.int64)
@@ -228,46 +288,61 @@ def swept_neighbour_pairs(x, v, radius, h, skin):
             i = owner[order[a]]
             for b in range(a + 1, stop):
                 j = owner[order[b]]
-                if not _boxes_overlap(lo, hi, i, j):
+                if (lo[j, 0] > hi[i, 0] or lo[i, 0] > hi[j, 0] or lo[j, 1] > hi[i, 1] or lo[i, 1] > hi[j, 1]
+                        or lo[j, 2] > hi[i, 2] or lo[i, 2] > hi[j, 2]):
                     continue
                 # report the pair only in the cell of the intersection's low corner
-                if (_cell_of(max(lo[i, 0], lo[j, 0]), origin[0], cell) != c0
-                        or _cell_of(max(lo[i, 1], lo[j, 1]), origin[1], cell) != c1
-                        or _cell_of(max(lo[i, 2], lo[j, 2]), origin[2], cell) != c2):
+                if (int((max(lo[i, 0], lo[j, 0]) - origin[0]) / cell) != c0
+                        or int((max(lo[i, 1], lo[j, 1]) - origin[1]) / cell) != c1
+                        or int((max(lo[i, 2], lo[j, 2]) - origin[2]) / cell) != c2):
                     continue
-                out_i, out_j, count = _keep_if_swept_close(x, v, radius, h, skin, i, j, out_i, out_j, count)
+                reach = radius[i] + radius[j] + skin
+                if closest_approach_squared(x, v, i, j, h) < reach * reach:
+                    out_i, out_j = _room_for_one(out_i, out_j, count)
+                    out_i[count] = min(i, j)
+                    out_j[count] = max(i, j)
+                    count += 1
         start = stop
     for i in range(n):
         if binned[i]:
             continue
         for j in range(n):
-            if j == i or (not binned[j] and j < i) or not _boxes_overlap(lo, hi, i, j):
+            if j == i or (not binned[j] and j < i):
                 continue
-            out_i, out_j, count = _keep_if_swept_close(x, v, radius, h, skin, i, j, out_i, out_j, count)
-    return _sorted_pairs(out_i, out_j, count, n)
-
-
-@jit(inline="always")
-def _cell_of(coordinate, origin, cell):
-    return int((coordinate - origin) / cell)
-
-
-@jit(inline="always")
-def _boxes_overlap(lo, hi, i, j):
-    return not (lo[j, 0] > hi[i, 0] or lo[i, 0] > hi[j, 0] or lo[j, 1] > hi[i, 1] or lo[i, 1] > hi[j, 1]
-                or lo[j, 2] > hi[i, 2] or lo[i, 2] > hi[j, 2])
-
-
-@jit(inline="always")
-def _keep_if_swept_close(x, v, radius, h, skin, i, j, out_i, out_j, count):
-    """Append (min, max) of (i, j) to the buffers when the pair comes within reach during [0, h]."""
-    reach = radius[i] + radius[j] + skin
-    if closest_approach_squared(x, v, i, j, h) < reach * reach:
-        out_i, out_j = _room_for_one(out_i, out_j, count)
-        out_i[count] = min(i, j)
-        out_j[count] = max(i, j)
-        count += 1
+            if (lo[j, 0] > hi[i, 0] or lo[i, 0] > hi[j, 0] or lo[j, 1] > hi[i, 1] or lo[i, 1] > hi[j, 1]
+                    or lo[j, 2] > hi[i, 2] or lo[i, 2] > hi[j, 2]):
+                continue
+            reach = radius[i] + radius[j] + skin
+            if closest_approach_squared(x, v, i, j, h) < reach * reach:
+                out_i, out_j = _room_for_one(out_i, out_j, count)
+                out_i[count] = min(i, j)
+                out_j[count] = max(i, j)
+                count += 1
     return out_i, out_j, count
+
+
+@jit
+def _argsort_keys(keys, bound):
+    """Stable argsort of non-negative int64 keys < bound: LSD radix sort, 8 bits per pass, as many
+    passes as bound has bytes (Numba's argsort costs ~45 ns per key at a few thousand keys)."""
+    m = keys.shape[0]
+    order = np.arange(m)
+    scratch = np.empty(m, np.int64)
+    counts = np.empty(257, np.int64)
+    shift = 0
+    while shift < 63 and (bound - 1) >> shift > 0:
+        counts[:] = 0
+        for e in range(m):
+            counts[((keys[order[e]] >> shift) & 255) + 1] += 1
+        for d in range(256):
+            counts[d + 1] += counts[d]
+        for e in range(m):
+            digit = (keys[order[e]] >> shift) & 255
+            scratch[counts[digit]] = order[e]
+            counts[digit] += 1
+        order, scratch = scratch, order
+        shift += 8
+    return order
 
 
 @jit(inline="always")

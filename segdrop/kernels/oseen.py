@@ -144,8 +144,30 @@ def oseen_exp_range(x, radius, speed, nu: float) -> int:
     |s| (N,). Every pair's (S + r̂·s) r_eval/2ν ≤ S_max max(D, a_max)/ν."""
     if speed.shape[0] == 0:
         return EXP_SHORT
-    diagonal = float(np.sqrt(np.sum((x.max(axis=1) - x.min(axis=1)) ** 2)))
-    return exp_range_for(float(speed.max()) * max(diagonal, float(radius.max())) / nu)
+    return exp_range_for(_speed_times_size(x, radius, speed) / nu)
+
+
+@jit
+def _speed_times_size(x, radius, speed):
+    """max|s| · max(D, a_max) for x (3, N) (D: bounding-box diagonal) in one compiled pass — the
+    NumPy reductions cost ~20 µs per evaluation, which a small droplet's spin evaluations felt."""
+    n = speed.shape[0]
+    lo0 = hi0 = x[0, 0]
+    lo1 = hi1 = x[1, 0]
+    lo2 = hi2 = x[2, 0]
+    top_speed = 0.0
+    top_radius = 0.0
+    for j in range(n):
+        lo0 = min(lo0, x[0, j])
+        hi0 = max(hi0, x[0, j])
+        lo1 = min(lo1, x[1, j])
+        hi1 = max(hi1, x[1, j])
+        lo2 = min(lo2, x[2, j])
+        hi2 = max(hi2, x[2, j])
+        top_speed = max(top_speed, speed[j])
+        top_radius = max(top_radius, radius[j])
+    diagonal = math.sqrt((hi0 - lo0) ** 2 + (hi1 - lo1) ** 2 + (hi2 - lo2) ** 2)
+    return top_speed * max(diagonal, top_radius)
 
 
 @jit(inline="always")
