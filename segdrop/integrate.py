@@ -396,6 +396,42 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         fluid(x, gravity, work)
         return work + gravity
 
+    def heun_held(x, h, t, slip0, u0):
+        """Heun's held velocity: a predictor pass of sub-steps at u0, then the mean of both ends (one
+        more pair sum). Returns (held (N, 3), spin, spin at x, spin targets, springs, twists), the
+        springs/twists re-indexed to the list that covers the held motion."""
+        spring0, twist0 = contact.cover(x, u0 + gravity, h, contact.spring, contact.twist)
+        targets0 = contact.spin_targets(x, u0 + gravity, h) if contact.spins else None
+        spin0 = contact.fluid_spin(x, slip0, targets0)
+        x_pred, n1, worst1 = contact.substeps(x, u0 + gravity, spin0, h, spring0.copy(), twist0.copy(), t)
+        counters.substeps += n1
+        counters.max_overlap = max(counters.max_overlap, worst1)
+        slip1 = gravity + contact.force / diameter
+        u1 = fluid(x_pred, slip1)
+        held = 0.5 * (u0 + u1) + gravity
+        spring0, twist0 = contact.cover(x, held, h, spring0, twist0)
+        targets = contact.spin_targets(x, held, h) if contact.spins else None
+        spin1 = contact.fluid_spin(x_pred, slip1, targets)
+        if contact.spins and not np.array_equal(targets, targets0):  # the corrector touches other particles
+            spin0 = contact.fluid_spin_from(x, slip0, spin0, targets0, targets)
+        return held, 0.5 * (spin0 + spin1), spin0, targets, spring0, twist0
+
+    def ab2_held(x, h, t, slip0, u0):
+        """Adams–Bashforth's held velocity u0 + (h/2h_prev)(u0 − u_prev) from the previous contact
+        step (no further pair sum), the spin likewise at particles that were targets then too.
+        Returns as `heun_held`."""
+        u_prev, h_prev, spin_prev, targets_prev = history
+        extrapolate = 0.5 * h / h_prev
+        held = u0 + extrapolate * (u0 - u_prev) + gravity
+        spring0, twist0 = contact.cover(x, held, h, contact.spring, contact.twist)
+        targets = contact.spin_targets(x, held, h) if contact.spins else None
+        spin0 = contact.fluid_spin(x, slip0, targets)
+        spin = spin0.copy()
+        if contact.spins and targets_prev is not None:
+            known = targets[np.isin(targets, targets_prev)]
+            spin[known] += extrapolate * (spin0[known] - spin_prev[known])
+        return held, spin, spin0, targets, spring0, twist0
+
     def contact_step(x, h, t, exact_end):
         """One overdamped step with sub-cycled contacts over h from x: the fluid velocity (and the fluid
         spin ω/2) is held during the contact sub-steps at a second-order estimate of its mean over the
@@ -409,34 +445,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
         slip0 = gravity + contact.force / diameter
         u0 = fluid(x, slip0)
-        spring0, twist0 = contact.spring, contact.twist
-        if history:  # ab2: held = u0 + (h / 2h_prev)(u0 − u_prev), and the spin likewise where known
-            u_prev, h_prev, spin_prev, targets_prev = history
-            extrapolate = 0.5 * h / h_prev
-            held = u0 + extrapolate * (u0 - u_prev) + gravity
-            spring0, twist0 = contact.cover(x, held, h, spring0, twist0)
-            targets = contact.spin_targets(x, held, h) if contact.spins else None
-            spin0 = contact.fluid_spin(x, slip0, targets)
-            spin = spin0.copy()
-            if contact.spins and targets_prev is not None:
-                known = targets[np.isin(targets, targets_prev)]
-                spin[known] += extrapolate * (spin0[known] - spin_prev[known])
-            worst1 = 0.0
-        else:  # heun: a predictor pass at u0, then the mean of both ends
-            spring0, twist0 = contact.cover(x, u0 + gravity, h, spring0, twist0)
-            targets0 = contact.spin_targets(x, u0 + gravity, h) if contact.spins else None
-            spin0 = contact.fluid_spin(x, slip0, targets0)
-            x_pred, n1, worst1 = contact.substeps(x, u0 + gravity, spin0, h, spring0.copy(), twist0.copy(), t)
-            counters.substeps += n1
-            slip1 = gravity + contact.force / diameter
-            u1 = fluid(x_pred, slip1)
-            held = 0.5 * (u0 + u1) + gravity
-            spring0, twist0 = contact.cover(x, held, h, spring0, twist0)
-            targets = contact.spin_targets(x, held, h) if contact.spins else None
-            spin1 = contact.fluid_spin(x_pred, slip1, targets)
-            if contact.spins and not np.array_equal(targets, targets0):  # the corrector touches other particles
-                spin0 = contact.fluid_spin_from(x, slip0, spin0, targets0, targets)
-            spin = 0.5 * (spin0 + spin1)
+        held, spin, spin0, targets, spring0, twist0 = (ab2_held if history else heun_held)(x, h, t, slip0, u0)
         if numerics.contact_steps == "ab2":
             history[:] = [u0, h, spin0, targets]
         spring, twist = spring0.copy(), twist0.copy()
@@ -444,7 +453,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         contact.spring, contact.twist = spring, twist
         counters.substeps += n2
         counters.contact_steps += 1
-        counters.max_overlap = max(counters.max_overlap, worst1, worst2)
+        counters.max_overlap = max(counters.max_overlap, worst2)
         if not exact_end:
             return x_new, (x_new - x) / h
         slip = gravity + contact.force / diameter
