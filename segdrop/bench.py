@@ -298,10 +298,11 @@ def ensemble_difference(reference: list, runs: list) -> dict:
     return errors
 
 
-CONTACT_SETTINGS = (
-    ("explicit, substep_safety 0.125 (reference)", {"integrator": "explicit", "substep_safety": 0.125}),
-    ("explicit (previous default)", {"integrator": "explicit"}),
-    ("clustered (default)", {"integrator": "clustered"}),
+CONTACT_SETTINGS = (  # (label, case.contact, numerics)
+    ("explicit, substep_safety 0.125 (reference)", {"integrator": "explicit", "substep_safety": 0.125}, {}),
+    ("explicit (previous default)", {"integrator": "explicit"}, {}),
+    ("clustered (default)", {"integrator": "clustered"}, {}),
+    ("clustered, contact_steps ab2", {"integrator": "clustered"}, {"contact_steps": "ab2"}),
 )
 
 
@@ -314,10 +315,10 @@ def bench_contacts(seeds: int = 5, t_end: float = 10.0, n0_list=(300, 1000)) -> 
     rows = []
     for n0 in n0_list:
         reference = None
-        for label, contact in CONTACT_SETTINGS:
+        for label, contact, numerics in CONTACT_SETTINGS:
             if n0 > 300 and contact["integrator"] == "explicit":
                 continue  # hours per run at N0 = 1000 (issue #12): measured at N0 = 300 only
-            runs = [run_case({"contact": contact}, {}, s, t_end, n0=n0) for s in range(seeds)]
+            runs = [run_case({"contact": contact}, numerics, s, t_end, n0=n0) for s in range(seeds)]
             reduced = [reduce(ds) for ds, _ in runs]
             wall = statistics.median(w for _, w in runs)
             evals = statistics.median(int(ds["kernel_evaluations"].values[-1]) for ds, _ in runs)
