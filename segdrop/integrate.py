@@ -380,7 +380,6 @@ def _check_finite(x: np.ndarray, t: float):
         raise SegdropError(f"integration: non-finite particle state at t*={t:.6g}; reduce numerics.dt or numerics.tol")
 
 
-
 def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, counters: _Counters,
                     times: np.ndarray, emit, resume=None):
     """Overdamped stepping. Steps with no pair near contact use the configured RK scheme and do no
