@@ -3,9 +3,11 @@
 wall ≈ fluid steps × pair sums per step × seconds per pair sum × overhead, where the seconds per
 pair sum are measured here once per (N, kernel) on a random cloud (N capped at 4000, then scaled by
 N², the cost of the direct sum), pair sums per step are those of the integrator (rk4: 4; heun: 2;
-euler: 1; inertial: 4, counting its solve), the particle-convected variant costs ≈ 6 pair sums per
-evaluation (its fixed point, measured: docs/decisions.md), and the overhead of contacts and I/O is
-1.9× with contacts (the thesis case measured 1.86×, `segdrop bench contacts`) and 1.2× without.
+euler: 1; inertial: 4, counting its solve) — but an overdamped droplet with contacts has a pair near
+contact in (nearly) every step, and a contact step costs those of `numerics.contact_steps` (heun: 2,
+ab2: 1) —, the particle-convected variant costs ≈ 6 pair sums per evaluation (its fixed point,
+measured: docs/decisions.md), and the overhead of contacts and I/O is that of the thesis case with
+contacts (`segdrop bench contacts`: wall / pair sums 1.78 with heun, 2.16 with ab2) and 1.2× without.
 With the treecode (``numerics.pair_sum``: tree, or auto from `dynamics.TREE_CROSSOVER` particles) a
 pair sum costs as many direct pairs per particle as `segdrop bench tree` measured for its tree_tol
 on a compact one-kind cloud (TREE_PAIRS_PER_TARGET at N = 10^5, growing as N^0.2), at most 1.5 N
@@ -25,6 +27,8 @@ from .params import derive
 
 CALIBRATION_CAP = 4000
 PAIR_SUMS_PER_STEP = {"rk4": 4.0, "heun": 2.0, "euler": 1.0, "dp45": 6.0}
+PAIR_SUMS_PER_CONTACT_STEP = {"heun": 2.0, "ab2": 1.0}
+CONTACT_OVERHEAD = {"heun": 1.8, "ab2": 2.2}  # wall / pair sums of the thesis case, bench contacts
 PARTICLE_CONVECTION_FACTOR = 6.0
 # direct-pair equivalents per particle of one treecode evaluation at N = 10^5 (`segdrop bench tree`,
 # compact one-kind cloud, Xeon): tree seconds / (N × direct seconds per pair)
@@ -69,6 +73,10 @@ def job_seconds(case: ResolvedCase) -> float:
         return 0.0
     dynamics = resolve_dynamics(c, numerics, derive(c.N0, c.eps, c.chi, c.Re_d).St)
     per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
+    overhead = 1.9 if c.contact.enabled else 1.2
+    if dynamics == "overdamped" and c.contact.enabled:
+        per_step = PAIR_SUMS_PER_CONTACT_STEP[numerics.contact_steps]
+        overhead = CONTACT_OVERHEAD[numerics.contact_steps]
     if numerics.fluid_step is not None:
         steps, per_step = numerics.t_end / numerics.fluid_step, 1.0
     else:
@@ -79,7 +87,6 @@ def job_seconds(case: ResolvedCase) -> float:
         seconds = seconds_per_pair_sum(c.N0, "particle") * PARTICLE_CONVECTION_FACTOR
     if resolve_summation(numerics.pair_sum, c.N0) == "tree":
         seconds *= tree_pairs_per_target(c.N0, numerics.tree_tol) / c.N0
-    overhead = 1.9 if c.contact.enabled else 1.2
     return float(steps * per_step * seconds * overhead)
 
 

@@ -267,7 +267,13 @@ def test_cost_estimate_follows_its_model(monkeypatch):
     monkeypatch.setattr(estimate, "seconds_per_pair_sum", lambda n, kernel: {"oseen": 1e-9, "stokes": 4e-10,
                                                                             "particle": 2e-9}[kernel] * n * n)
     base = expand(parse_sweep(SMALL))[0]  # N0 = 12, overdamped rk4, t_end 0.2, dt 0.01, contacts on
-    assert estimate.job_seconds(base) == pytest.approx(20 * 4 * 1e-9 * 144 * 1.9)
+    # every overdamped step with contacts is a contact step: heun's 2 pair sums, the thesis case's overhead
+    assert estimate.job_seconds(base) == pytest.approx(20 * 2 * 1e-9 * 144 * 1.8)
+    ab2 = base.__class__(case=base.case, numerics=base.numerics.model_copy(update={"contact_steps": "ab2"}), swept=())
+    assert estimate.job_seconds(ab2) == pytest.approx(20 * 1 * 1e-9 * 144 * 2.2)
+    no_contacts = base.__class__(case=base.case.model_copy(update={"contact": base.case.contact.model_copy(update={"enabled": False})}),
+                                 numerics=base.numerics, swept=())
+    assert estimate.job_seconds(no_contacts) == pytest.approx(20 * 4 * 1e-9 * 144 * 1.2)  # rk4's 4
     longer = base.__class__(case=base.case, numerics=base.numerics.model_copy(update={"t_end": 2.0}), swept=())
     assert estimate.job_seconds(longer) == pytest.approx(10 * estimate.job_seconds(base))
     particle = base.__class__(case=base.case.model_copy(update={"oseen_velocity": "particle"}),
