@@ -89,6 +89,10 @@ class DirectSummation:
             return self.convected.velocity(x, slip, convection, out)
         return (self.oseen if kernel == tree.OSEEN_SLIP else self.stokes).velocity(x, slip, out)
 
+    def velocity_and_vorticity(self, kernel: int, x, slip, targets, out):
+        """(u (N, 3), ω (M, 3) at targets): one pass for the slip-Oseen and Stokes fields."""
+        return (self.oseen if kernel == tree.OSEEN_SLIP else self.stokes).velocity_and_vorticity(x, slip, targets, out)
+
     def vorticity_at(self, kernel: int, targets, x, slip, convection):
         hydro = self.hydro
         if kernel == tree.OSEEN_PARTICLE:
@@ -198,6 +202,22 @@ class PairSum:
                 return tree.STOKES
         return tree.OSEEN_PARTICLE if convected else tree.OSEEN_SLIP
 
+    def velocity_and_vorticity(self, x: np.ndarray, slip: np.ndarray, targets: np.ndarray,
+                               out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(`__call__`, `vorticity_at` targets) of the slip field; the direct sum makes both in one pass
+        over the sources (counted as one evaluation), other summations and the Oseen → Stokes skip
+        make them separately, so the result is always that of the two calls."""
+        kernel = self._kernel(x, slip, None)
+        full = tree.STOKES if not self.hydro.oseen else tree.OSEEN_SLIP
+        if not isinstance(self.summation, DirectSummation) or kernel != full:
+            return self(x, slip, out), self.vorticity_at(targets, x, slip)
+        self.evaluations += 1
+        started = time.perf_counter()
+        try:
+            return self.summation.velocity_and_vorticity(kernel, x, slip, targets, out)
+        finally:
+            self.seconds += time.perf_counter() - started
+
     def vorticity_at(self, targets: np.ndarray, x: np.ndarray, slip: np.ndarray,
                      convection: np.ndarray | None = None) -> np.ndarray:
         """ω (M, 3) at the particles targets (M,) from all others (no Oseen → Stokes skip)."""
@@ -287,6 +307,15 @@ class FluidVelocity:
             return u
         out[...] = u
         return out
+
+    def velocity_and_vorticity(self, x: np.ndarray, slip: np.ndarray, targets: np.ndarray
+                               ) -> tuple[np.ndarray, np.ndarray]:
+        """(u (N, 3) as `__call__`, ω (M, 3) at targets as `vorticity_at` after it): one pass over the
+        sources where the pair sum can (slip convection, direct sum)."""
+        if self.convected:
+            u = self(x, slip)
+            return u, self.vorticity_at(targets, x, slip)
+        return self.pair_sum.velocity_and_vorticity(x, slip, targets)
 
     def vorticity_at(self, targets: np.ndarray, x: np.ndarray, slip: np.ndarray) -> np.ndarray:
         """ω (M, 3) at the particles targets (M,), with the convection of the last evaluation."""

@@ -395,13 +395,14 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         fluid(x, gravity, work)
         return work + gravity
 
-    def heun_held(x, h, t, slip0, u0):
+    def heun_held(x, h, t, slip0, u0, start_spin):
         """Heun's held velocity: a predictor pass of sub-steps at u0, then the mean of both ends (one
-        more pair sum). Returns (held (N, 3), spin, spin at x, spin targets, springs, twists), the
-        springs/twists re-indexed to the list that covers the held motion."""
+        more pair sum). ``start_spin(targets)``: the spin at x (N, 3) at those targets. Returns (held
+        (N, 3), spin, spin at x, spin targets, springs, twists), the springs/twists re-indexed to the
+        list that covers the held motion."""
         spring0, twist0 = contact.cover(x, u0 + gravity, h, contact.spring, contact.twist)
         targets0 = contact.spin_targets(x, u0 + gravity, h) if contact.spins else None
-        spin0 = contact.fluid_spin(x, slip0, targets0)
+        spin0 = start_spin(targets0)
         x_pred, n1, worst1 = contact.substeps(x, u0 + gravity, spin0, h, spring0.copy(), twist0.copy(), t)
         counters.substeps += n1
         counters.max_overlap = max(counters.max_overlap, worst1)
@@ -415,7 +416,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
             spin0 = contact.fluid_spin_from(x, slip0, spin0, targets0, targets)
         return held, 0.5 * (spin0 + spin1), spin0, targets, spring0, twist0
 
-    def ab2_held(x, h, t, slip0, u0):
+    def ab2_held(x, h, t, slip0, u0, start_spin):
         """Adams–Bashforth's held velocity u0 + (h/2h_prev)(u0 − u_prev) from the previous contact
         step (no further pair sum), the spin likewise at particles that were targets then too.
         Returns as `heun_held`."""
@@ -424,14 +425,14 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         held = u0 + extrapolate * (u0 - u_prev) + gravity
         spring0, twist0 = contact.cover(x, held, h, contact.spring, contact.twist)
         targets = contact.spin_targets(x, held, h) if contact.spins else None
-        spin0 = contact.fluid_spin(x, slip0, targets)
+        spin0 = start_spin(targets)
         spin = spin0.copy()
         if contact.spins and targets_prev is not None:
             known = targets[np.isin(targets, targets_prev)]
             spin[known] += extrapolate * (spin0[known] - spin_prev[known])
         return held, spin, spin0, targets, spring0, twist0
 
-    def contact_step(x, h, t, exact_end):
+    def contact_step(x, h, t, exact_end, v_hint):
         """One overdamped step with sub-cycled contacts over h from x: the fluid velocity (and the fluid
         spin ω/2) is held during the contact sub-steps at a second-order estimate of its mean over the
         step — ``numerics.contact_steps``: heun (predictor pass with sub-steps, then the mean of both
@@ -440,11 +441,27 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
 
         Returns (x_new, v): v at x_new when ``exact_end`` (a frame, or the first stage of a contact-free
         step, needs it), else the step's mean motion (x_new − x)/h — only the next step's swept contact
-        list uses it, and its later passes are covered by `ContactState.cover`."""
+        list uses it, and its later passes are covered by `ContactState.cover`.
+
+        The spin at x is summed in the pass that sums u0, at the targets predicted from ``v_hint``
+        (the velocity or last motion, (N, 3)); targets the held motion adds are summed after."""
         contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
         slip0 = gravity + contact.force / diameter
-        u0 = fluid(x, slip0)
-        held, spin, spin0, targets, spring0, twist0 = (ab2_held if history else heun_held)(x, h, t, slip0, u0)
+        if contact.spins:
+            predicted = contact.spin_targets(x, v_hint, h)
+            u0, omega = fluid.velocity_and_vorticity(x, slip0, predicted)
+            known = np.zeros_like(x)
+            known[predicted] = 0.5 * omega
+
+            def start_spin(targets):
+                return contact.fluid_spin_from(x, slip0, known, predicted, targets)
+        else:
+            u0 = fluid(x, slip0)
+
+            def start_spin(targets):
+                return contact.fluid_spin(x, slip0, targets)
+        held, spin, spin0, targets, spring0, twist0 = (ab2_held if history else heun_held)(x, h, t, slip0, u0,
+                                                                                        start_spin)
         if numerics.contact_steps == "ab2":
             history[:] = [u0, h, spin0, targets]
         spring, twist = spring0.copy(), twist0.copy()
@@ -490,7 +507,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
                 v_exact = True
                 listed = contact.refresh(x, v, step)
             if listed:
-                x, v = contact_step(x, step, t, exact_end=last)
+                x, v = contact_step(x, step, t, last, v)
                 v_exact = last
                 t = t_next if last else t + step
                 counters.steps += 1

@@ -266,3 +266,23 @@ def test_vorticity_at_targets_in_its_exponent_range_equals_reference(rng, nu, us
         fast = oseen.induced_vorticity_at(targets, x, a, s, nu, use_oseen)
         assert np.max(np.abs(fast - slow[targets])) <= 1e-12 * scale
     assert oseen.induced_vorticity_at(np.array([], np.int64), x, a, s, nu, use_oseen).shape == (0, 3)
+
+
+@pytest.mark.parametrize("nu", [300.0, 10.0, 0.05])  # short, medium and full exponent ranges
+@pytest.mark.parametrize("use_oseen", [True, False])
+def test_velocity_and_vorticity_in_one_pass_equal_the_separate_sums(rng, nu, use_oseen):
+    """The fused pass (velocity everywhere, vorticity at some targets) equals the velocity and the
+    vorticity-at-targets kernels, for odd/even/no/all targets; repeated targets are refused."""
+    x, a, s = random_cloud(rng, 201)
+    ws = oseen.PairSumWorkspace(a, nu, use_oseen)
+    u_ref = ws.velocity(x, s)
+    scale_u = np.max(np.abs(u_ref))
+    for targets in (np.array([], np.int64), np.array([17]), rng.choice(201, 40, replace=False),
+                    rng.choice(201, 41, replace=False), np.arange(201)):
+        u, omega = ws.velocity_and_vorticity(x, s, targets)
+        assert np.max(np.abs(u - u_ref)) <= 1e-13 * scale_u
+        if len(targets):
+            w_ref = oseen.induced_vorticity_at(targets, x, a, s, nu, use_oseen)
+            assert np.max(np.abs(omega - w_ref)) <= 1e-13 * np.max(np.abs(w_ref))
+    with pytest.raises(ValueError, match="distinct"):
+        ws.velocity_and_vorticity(x, s, np.array([3, 3]))

@@ -337,6 +337,110 @@ def velocity_at_particles_oseen(x, radius, inv_radius, slip, speed, nu, out, exp
         out[2, i2] = b2
 
 
+@jit(inline="always")
+def _velocity_and_vorticity_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu, oseen,
+                                             exp_range):
+    """As `_sum_at_two_particles`, velocity and vorticity together in one pass over the sources: the
+    two pair functions are inlined side by side, so the compiler computes their common terms (1/r,
+    r̂, the exponential) once. Returns 12 floats: u at i1, u at i2, ω at i1, ω at i2."""
+    p10 = x[0, i1]
+    p11 = x[1, i1]
+    p12 = x[2, i1]
+    p20 = x[0, i2]
+    p21 = x[1, i2]
+    p22 = x[2, i2]
+    a0 = a1 = a2 = b0 = b1 = b2 = 0.0
+    c0 = c1 = c2 = d0 = d1 = d2 = 0.0
+    for j in range(x.shape[1]):
+        xj0 = x[0, j]
+        xj1 = x[1, j]
+        xj2 = x[2, j]
+        aj = radius[j]
+        ia = inv_radius[j]
+        s0 = slip[0, j]
+        s1 = slip[1, j]
+        s2 = slip[2, j]
+        sp = speed[j]
+        r10 = p10 - xj0
+        r11 = p11 - xj1
+        r12 = p12 - xj2
+        r20 = p20 - xj0
+        r21 = p21 - xj1
+        r22 = p22 - xj2
+        u0, u1, u2 = _pair_velocity(r10, r11, r12, aj, ia, s0, s1, s2, sp, nu, inv_two_nu, oseen, exp_range)
+        v0, v1, v2 = _pair_velocity(r20, r21, r22, aj, ia, s0, s1, s2, sp, nu, inv_two_nu, oseen, exp_range)
+        w0, w1, w2 = _pair_vorticity(r10, r11, r12, aj, ia, s0, s1, s2, sp, nu, inv_two_nu, oseen, exp_range)
+        z0, z1, z2 = _pair_vorticity(r20, r21, r22, aj, ia, s0, s1, s2, sp, nu, inv_two_nu, oseen, exp_range)
+        m1 = 0.0 if j == i1 else 1.0
+        m2 = 0.0 if j == i2 else 1.0
+        a0 += m1 * u0
+        a1 += m1 * u1
+        a2 += m1 * u2
+        b0 += m2 * v0
+        b1 += m2 * v1
+        b2 += m2 * v2
+        c0 += m1 * w0
+        c1 += m1 * w1
+        c2 += m1 * w2
+        d0 += m2 * z0
+        d1 += m2 * z1
+        d2 += m2 * z2
+    return a0, a1, a2, b0, b1, b2, c0, c1, c2, d0, d1, d2
+
+
+@jit(parallel=True)
+def velocity_and_vorticity_at_particles(x, radius, inv_radius, slip, speed, nu, oseen, order, flagged, out, omega,
+                                        exp_range=EXP_FULL):
+    """u at every particle into out (3, N) and, in the same pass over the sources, ω at the first
+    ``flagged`` particles of ``order`` (N,: a permutation of the targets, those needing ω first) into
+    omega (3, flagged), in order. Targets two per pass as `velocity_at_particles_oseen` (pairs of
+    consecutive entries of order), each pair written by one thread: thread-count independent."""
+    inv_two_nu = 0.5 / nu if oseen else 0.0
+    n = x.shape[1]
+    for b in prange((n + 1) // 2):
+        p1 = 2 * b
+        p2 = min(p1 + 1, n - 1)
+        i1 = order[p1]
+        i2 = order[p2]
+        if p1 < flagged:
+            if not oseen:
+                a0, a1, a2, b0, b1, b2, c0, c1, c2, d0, d1, d2 = _velocity_and_vorticity_at_two_particles(
+                    i1, i2, x, radius, inv_radius, slip, speed, nu, 0.0, False, EXP_FULL)
+            elif exp_range == EXP_SHORT:
+                a0, a1, a2, b0, b1, b2, c0, c1, c2, d0, d1, d2 = _velocity_and_vorticity_at_two_particles(
+                    i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu, True, EXP_SHORT)
+            elif exp_range == EXP_MEDIUM:
+                a0, a1, a2, b0, b1, b2, c0, c1, c2, d0, d1, d2 = _velocity_and_vorticity_at_two_particles(
+                    i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu, True, EXP_MEDIUM)
+            else:
+                a0, a1, a2, b0, b1, b2, c0, c1, c2, d0, d1, d2 = _velocity_and_vorticity_at_two_particles(
+                    i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu, True, EXP_FULL)
+            omega[0, p1] = c0
+            omega[1, p1] = c1
+            omega[2, p1] = c2
+            if p2 < flagged:
+                omega[0, p2] = d0
+                omega[1, p2] = d1
+                omega[2, p2] = d2
+        elif not oseen:
+            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, 1.0, 0.0, False)
+        elif exp_range == EXP_SHORT:
+            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu,
+                                                           True, EXP_SHORT)
+        elif exp_range == EXP_MEDIUM:
+            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu,
+                                                           True, EXP_MEDIUM)
+        else:
+            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu,
+                                                           True, EXP_FULL)
+        out[0, i1] = a0
+        out[1, i1] = a1
+        out[2, i1] = a2
+        out[0, i2] = b0
+        out[1, i2] = b1
+        out[2, i2] = b2
+
+
 @jit(parallel=True)
 def velocity_at_particles_stokes(x, radius, inv_radius, slip, speed, nu, out):
     """As `velocity_at_particles_oseen` with the Stokes field (nu ignored)."""
@@ -478,6 +582,29 @@ class PairSumWorkspace:
             return self.out.T.copy()
         out[...] = self.out.T
         return out
+
+
+    def velocity_and_vorticity(self, x: np.ndarray, slip: np.ndarray, targets: np.ndarray,
+                               out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(u (N, 3) at every particle, ω (M, 3) at the particles targets (M,)) in one pass over the
+        sources (`velocity_and_vorticity_at_particles`); equal to `velocity` and `induced_vorticity_at`
+        to rounding."""
+        self.load(x, slip)
+        targets = np.ascontiguousarray(targets, dtype=np.int64)
+        rest = np.ones(self.x.shape[1], np.bool_)
+        if np.unique(targets).shape[0] != targets.shape[0]:
+            raise ValueError("velocity_and_vorticity: targets must be distinct")
+        rest[targets] = False
+        order = np.concatenate([targets, np.flatnonzero(rest)])
+        omega = np.empty((3, targets.shape[0]))
+        exp_range = oseen_exp_range(self.x, self.radius, self.speed, self.nu) if self.oseen else EXP_FULL
+        velocity_and_vorticity_at_particles(self.x, self.radius, self.inv_radius, self.slip, self.speed, self.nu,
+                                            self.oseen, order, targets.shape[0], self.out, omega, exp_range)
+        if out is None:
+            out = self.out.T.copy()
+        else:
+            out[...] = self.out.T
+        return out, omega.T.copy()
 
 
 def induced_velocity(x: np.ndarray, radius: np.ndarray, slip: np.ndarray, nu: float, oseen: bool) -> np.ndarray:
