@@ -305,38 +305,6 @@ def _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_tw
     return a0, a1, a2, b0, b1, b2
 
 
-@jit(parallel=True)
-def velocity_at_particles_oseen(x, radius, inv_radius, slip, speed, nu, out, exp_range=EXP_FULL):
-    """u_i = Σ_{j≠i} u^(j)(x_i), Oseen field. x, slip, out: (3, N) SoA; radius, 1/radius, speed: (N,); nu = ν*;
-    exp_range: a bound on every pair's Oseen exponent (`oseen_exp_range`; EXP_FULL is always right).
-
-    Targets are processed in pairs (register blocking: one load of each source serves two
-    targets; measured 1.5–1.7x over one target per pass). Each pair of outputs is written by one
-    thread, in a fixed source order, so results do not depend on the thread count. The exponent's
-    range is switched outside the source loop, so each of the three loops vectorises.
-    """
-    inv_two_nu = 0.5 / nu
-    n = x.shape[1]
-    for b in prange((n + 1) // 2):
-        i1 = 2 * b
-        i2 = min(i1 + 1, n - 1)
-        if exp_range == EXP_SHORT:
-            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu,
-                                                           True, EXP_SHORT)
-        elif exp_range == EXP_MEDIUM:
-            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu,
-                                                           True, EXP_MEDIUM)
-        else:
-            a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu,
-                                                           True, EXP_FULL)
-        out[0, i1] = a0
-        out[1, i1] = a1
-        out[2, i1] = a2
-        out[0, i2] = b0
-        out[1, i2] = b1
-        out[2, i2] = b2
-
-
 @jit(inline="always")
 def _velocity_and_vorticity_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, nu, inv_two_nu, oseen,
                                              exp_range):
@@ -441,20 +409,27 @@ def velocity_and_vorticity_at_particles(x, radius, inv_radius, slip, speed, nu, 
         out[2, i2] = b2
 
 
-@jit(parallel=True)
+def velocity_at_particles_oseen(x, radius, inv_radius, slip, speed, nu, out, exp_range=EXP_FULL):
+    """u_i = Σ_{j≠i} u^(j)(x_i), Oseen field. x, slip, out: (3, N) SoA; radius, 1/radius, speed: (N,); nu = ν*;
+    exp_range: a bound on every pair's Oseen exponent (`oseen_exp_range`; EXP_FULL is always right).
+
+    `velocity_and_vorticity_at_particles` with no vorticity targets, in index order: targets are
+    processed in pairs (register blocking: one load of each source serves two targets; measured
+    1.5–1.7x over one target per pass). Each pair of outputs is written by one thread, in a fixed
+    source order, so results do not depend on the thread count. The exponent's range is switched
+    outside the source loop, so each of the three loops vectorises.
+    """
+    velocity_and_vorticity_at_particles(x, radius, inv_radius, slip, speed, nu, True, np.arange(x.shape[1]), 0, out,
+                                        _NO_VORTICITY, exp_range)
+
+
 def velocity_at_particles_stokes(x, radius, inv_radius, slip, speed, nu, out):
     """As `velocity_at_particles_oseen` with the Stokes field (nu ignored)."""
-    n = x.shape[1]
-    for b in prange((n + 1) // 2):
-        i1 = 2 * b
-        i2 = min(i1 + 1, n - 1)
-        a0, a1, a2, b0, b1, b2 = _sum_at_two_particles(i1, i2, x, radius, inv_radius, slip, speed, 1.0, 0.0, False)
-        out[0, i1] = a0
-        out[1, i1] = a1
-        out[2, i1] = a2
-        out[0, i2] = b0
-        out[1, i2] = b1
-        out[2, i2] = b2
+    velocity_and_vorticity_at_particles(x, radius, inv_radius, slip, speed, 1.0, False, np.arange(x.shape[1]), 0, out,
+                                        _NO_VORTICITY, EXP_FULL)
+
+
+_NO_VORTICITY = np.empty((3, 0))
 
 
 @jit(parallel=True)
