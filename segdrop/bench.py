@@ -10,6 +10,7 @@
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -23,6 +24,7 @@ import numpy as np
 
 from .config import Case, Numerics
 from .kernels import oseen as kernels
+from .kernels import oseen_mixed
 
 # flops per pair, counted from `kernels.oseen._pair_velocity` (+ 3 accumulations); sqrt and the
 # division are counted once each although they occupy the divider for longer; the particle-convected
@@ -143,39 +145,36 @@ def bench_kernel(sizes=(300, 3000, 10000), threads=(1, 2), budget: float = 0.5) 
             if kernel == "particle":  # Oseen tensor convected by the particle velocity (here 10 × a slip)
                 from .kernels import oseen_convected, reference as numpy_reference
 
-                ws = oseen_convected.ConvectedWorkspace(radius, nu)
+                convected = oseen_convected.ConvectedWorkspace(radius, nu)
                 convection = 10.0 * rng.normal(size=(n, 3))
-                ws.load(x, slip, convection)
-
-                def run():
-                    oseen_convected.velocity_at_particles(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.direction, ws.k,
-                                                          ws.out)
-
+                convected.load(x, slip, convection)
+                implementations = {"segdrop": (convected, functools.partial(
+                    oseen_convected.velocity_at_particles, convected.x, convected.radius, convected.inv_radius,
+                    convected.slip, convected.direction, convected.k, convected.out))}
                 ref = (numpy_reference.convected_induced_velocity(x, radius, slip, convection, nu)[:reference_block]
                        if n <= 3000 else None)
             else:
-                ws = kernels.PairSumWorkspace(radius, kernel_nu, use_oseen)
-                ws.load(x, slip)
-
-                def run():
-                    ws.velocity(x, slip)  # the production path: the exponent range follows the cloud
-
                 ref = numpy_pair_sum(x, radius, slip, kernel_nu, use_oseen)[:reference_block] if n <= 3000 else None
-            run()
-            for t in threads:
-                if t > max_threads:
-                    continue
-                numba.set_num_threads(t)
+                # the production path (the exponent range follows the cloud), in double and mixed precision
+                implementations = {impl: (ws, functools.partial(ws.velocity, x, slip)) for impl, ws in (
+                    ("segdrop", kernels.PairSumWorkspace(radius, kernel_nu, use_oseen)),
+                    ("segdrop-mixed", oseen_mixed.MixedPairSumWorkspace(radius, kernel_nu, use_oseen)))}
+            for impl, (ws, run) in implementations.items():
                 run()
-                single = _median_time(run, 1)
-                repeats = max(3, min(50, int(budget / max(single, 1e-6))))
-                seconds = _median_time(run, repeats)
-                err = None
-                if ref is not None:
-                    got = ws.out.T[:reference_block]
-                    err = float(np.max(np.abs(got - ref)) / np.max(np.abs(ref)))
-                records.append(KernelRecord(kernel, "segdrop", n, t, pairs / seconds, err, seconds))
-            numba.set_num_threads(previous)
+                for t in threads:
+                    if t > max_threads:
+                        continue
+                    numba.set_num_threads(t)
+                    run()
+                    single = _median_time(run, 1)
+                    repeats = max(3, min(50, int(budget / max(single, 1e-6))))
+                    seconds = _median_time(run, repeats)
+                    err = None
+                    if ref is not None:
+                        got = ws.out.T[:reference_block]
+                        err = float(np.max(np.abs(got - ref)) / np.max(np.abs(ref)))
+                    records.append(KernelRecord(kernel, impl, n, t, pairs / seconds, err, seconds))
+                numba.set_num_threads(previous)
             if n <= 3000 and kernel in ("oseen", "stokes"):
                 seconds = _median_time(lambda: numpy_pair_sum(x, radius, slip, nu, use_oseen), 3 if n <= 300 else 1)
                 records.append(KernelRecord(kernel, "numpy", n, 1, pairs / seconds, 0.0, seconds))
@@ -201,11 +200,15 @@ def kernel_table(records: list[KernelRecord]) -> str:
              "|---|---|---|---|---|---|---|"]
     for r in records:
         limit, _ = arithmetic_limit(r.kernel, r.threads)
+        if r.impl.endswith("-mixed"):
+            limit *= 2.0  # float32 terms: twice the lanes per FMA
         err = "–" if r.rel_err is None else f"{r.rel_err:.1e}"
         lines.append(f"| {r.kernel} | {r.impl} | {r.n} | {r.threads} | {r.pairs_per_s / 1e6:.0f} | {err} | {limit / 1e6:.0f} |")
     for kernel in ("oseen", "oseen-compact", "stokes", "particle"):
         _, how = arithmetic_limit(kernel, 2)
         lines.append(f"\n{kernel} limit: {how}")
+    lines.append("\nsegdrop-mixed (numerics.precision: mixed): float32 pair terms, so its limit counts twice the "
+                 "flops per cycle")
     return "\n".join(lines)
 
 
@@ -384,7 +387,7 @@ END_TO_END_EPS = {300: 0.04, 1000: 0.04, 3000: 0.03, 10000: 0.02}  # thesis φ a
 
 
 def end_to_end_rate(n0: int, steps: int = 20, eps: float | None = None, progress: bool = False,
-                    dt: float | None = None, contact_steps: str = "heun") -> dict:
+                    dt: float | None = None, contact_steps: str = "heun", precision: str = "double") -> dict:
     """Whole-step cost with contacts on: the thesis-parameter case (Re_d = 10, β = 0.5) at N0 with ε
     (default END_TO_END_EPS), ``steps`` fluid steps of the default dt in memory; wall and pair-sum
     seconds per unit t*, and the run's largest overlap."""
@@ -395,13 +398,15 @@ def end_to_end_rate(n0: int, steps: int = 20, eps: float | None = None, progress
     from .runner import simulate
 
     span = steps * dt
-    ds = simulate(case, 0, Numerics(t_end=span, output_every=min(span, 0.05), dt=dt, contact_steps=contact_steps),
+    ds = simulate(case, 0, Numerics(t_end=span, output_every=min(span, 0.05), dt=dt, contact_steps=contact_steps,
+                                     precision=precision),
                   progress=progress)
     wall = time.perf_counter() - start
     return {"eps": eps, "wall_per_unit_t": wall / span, "pair_sums_per_unit_t": float(ds.attrs["pair_sum_time"]) / span,
             "contact_steps": int(ds["contact_steps"].sum()), "steps": steps, "wall": wall,
             "pair_sum_wall": float(ds.attrs["pair_sum_time"]), "max_overlap_dbar": float(ds["max_overlap"].max()),
             "kernel_evaluations": int(ds["kernel_evaluations"].values[-1]), "contact_steps_scheme": contact_steps,
+            "precision": precision,
             "integration_wall": float(ds.attrs["wall_time"])}
 
 

@@ -359,7 +359,8 @@ def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, hel
                                                        help="fluid step (default: 0.005 × 14.4/U_d,HR, the thesis case's "
                                                             "resolution of L/U_d, at most 0.005)"),
                     contact_steps: str = typer.Option("heun", "--contact-steps",
-                                                      help="numerics.contact_steps: heun or ab2")):
+                                                      help="numerics.contact_steps: heun or ab2"),
+                    precision: str = typer.Option("double", "--precision", help="numerics.precision: double or mixed")):
     """One large droplet (thesis parameters, contacts on) end to end: wall, pair sums, overlaps."""
     import json
 
@@ -370,7 +371,9 @@ def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, hel
     steps = max(1, round(t_end / dt))
     if contact_steps not in ("heun", "ab2"):
         raise typer.BadParameter("--contact-steps: heun or ab2")
-    result = end_to_end_rate(n0, steps, eps, progress=True, dt=dt, contact_steps=contact_steps)
+    if precision not in ("double", "mixed"):
+        raise typer.BadParameter("--precision: double or mixed")
+    result = end_to_end_rate(n0, steps, eps, progress=True, dt=dt, contact_steps=contact_steps, precision=precision)
     result.update(n0=n0, t_end=steps * dt, dt=dt, machine=machine_description())
     typer.echo(json.dumps(result, indent=1))
 

@@ -36,7 +36,7 @@ import numpy as np
 
 from .errors import SolverError
 from .kernels import oseen as kernels
-from .kernels import oseen_convected, tree
+from .kernels import oseen_convected, oseen_mixed, tree
 
 ADDED_MASS_COEFFICIENT = 0.5
 GRAVITY = np.array([0.0, -1.0, 0.0])
@@ -70,15 +70,26 @@ def resolve_summation(pair_sum: str, n: int) -> str:
     return "tree" if n >= TREE_CROSSOVER else "direct"
 
 
+MIXED_SOLVER_TOL_FLOOR = 1e-6  # `precision: mixed` rounds each evaluation to ~1e-7 relative: residuals judged above it
+
+
 class DirectSummation:
-    """The O(N²) sums of `kernels.oseen` / `kernels.oseen_convected` (exact; thread-count independent)."""
+    """The O(N²) sums of `kernels.oseen` / `kernels.oseen_convected` (exact; thread-count independent).
+
+    ``precision``: ``double``, or ``mixed`` — the slip-Oseen and Stokes sums of `kernels.oseen_mixed`
+    (float32 pair terms, float64 totals, ~1e-7 relative); the particle-convected sum and the spin at
+    extra targets stay double."""
 
     name = "direct"
 
-    def __init__(self, hydro: Hydrodynamics):
+    def __init__(self, hydro: Hydrodynamics, precision: str = "double"):
+        if precision not in ("double", "mixed"):
+            raise ValueError(f"precision must be double or mixed, not {precision!r}")
         self.hydro = hydro
-        self.oseen = kernels.PairSumWorkspace(hydro.radius, hydro.nu, True) if hydro.oseen else None
-        self.stokes = kernels.PairSumWorkspace(hydro.radius, hydro.nu, False)
+        self.precision = precision
+        workspace = oseen_mixed.MixedPairSumWorkspace if precision == "mixed" else kernels.PairSumWorkspace
+        self.oseen = workspace(hydro.radius, hydro.nu, True) if hydro.oseen else None
+        self.stokes = workspace(hydro.radius, hydro.nu, False)
         self.convected = oseen_convected.ConvectedWorkspace(hydro.radius, hydro.nu) if hydro.particle_convected else None
 
     def take_error(self) -> float:
@@ -155,13 +166,13 @@ class PairSum:
     """
 
     def __init__(self, hydro: Hydrodynamics, oseen_skip_tol: float = 0.0, summation: str = "direct",
-                 tree_tol: float = 1e-5):
+                 tree_tol: float = 1e-5, precision: str = "double"):
         self.hydro = hydro
         if summation == "tree":
             self.summation = TreeSummation(hydro, tree_tol)
             self.gauss_seidel = None  # Gauss–Seidel sweeps are sequential direct sums: the solver uses Krylov
         elif summation == "direct":
-            self.summation = DirectSummation(hydro)
+            self.summation = DirectSummation(hydro, precision)
         else:
             raise ValueError(f"summation must be direct or tree, not {summation!r}")
         self.oseen_skip_tol = oseen_skip_tol

@@ -28,8 +28,8 @@ from typing import Callable
 import numpy as np
 
 from .config import Case, Numerics
-from .dynamics import (ADDED_MASS_COEFFICIENT, FluidVelocity, Hydrodynamics, PairSum, gravity_slip, phi1,
-                       relaxation_time, resolve_summation)
+from .dynamics import (ADDED_MASS_COEFFICIENT, MIXED_SOLVER_TOL_FLOOR, FluidVelocity, Hydrodynamics, PairSum,
+                       gravity_slip, phi1, relaxation_time, resolve_summation)
 from .errors import SegdropError
 from .kernels import contact_clusters as cluster_kernels
 from .kernels import contacts as contact_kernels
@@ -98,9 +98,14 @@ class Scene:
         """Tolerance of the implicit fluid solve and of the particle-convection fixed point: the
         configured solver_tol, but not below tree_tol with the treecode — the approximate field is
         only that accurate and changes by that much when the tree changes, so a tighter residual
-        could not be reached reliably."""
+        could not be reached reliably — and not below MIXED_SOLVER_TOL_FLOOR with ``precision:
+        mixed`` (its float32 pair terms round each evaluation to ~1e-7 relative)."""
         tol = self.numerics.solver_tol
-        return max(tol, self.numerics.tree_tol) if self.summation == "tree" else tol
+        if self.summation == "tree":
+            return max(tol, self.numerics.tree_tol)
+        if self.numerics.precision == "mixed":
+            return max(tol, MIXED_SOLVER_TOL_FLOOR)
+        return tol
 
     @property
     def hydrodynamics(self) -> Hydrodynamics:
@@ -309,7 +314,8 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     """
     times = scene.numerics.frame_times() if frame_times is None else np.asarray(frame_times, dtype=float)
     hydro = scene.hydrodynamics
-    pair_sum = PairSum(hydro, scene.numerics.oseen_skip_tol, scene.summation, scene.numerics.tree_tol)
+    pair_sum = PairSum(hydro, scene.numerics.oseen_skip_tol, scene.summation, scene.numerics.tree_tol,
+                       scene.numerics.precision)
     fluid = FluidVelocity(pair_sum, scene.solver_tol, scene.numerics.solver_max_iter,
                           scene.numerics.anderson_depth)
     counters = _Counters()
