@@ -459,7 +459,17 @@ def target_grid_layout(lo, hi, box_min, box_max, degree):
 @jit(inline="always")
 def _far_velocity(rx, ry, rz, f, kernel, proxy_dir, proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, nu,
                   inv_two_nu, exp_range):
-    """Velocity at offset r from proxy f (3 floats). ``kernel`` and ``exp_range`` (the slip
+    """Velocity at offset r from proxy f (3 floats): `_far_velocity_of` with proxy f's values."""
+    return _far_velocity_of(rx, ry, rz, proxy_doublet[0, f], proxy_doublet[1, f], proxy_doublet[2, f],
+                            proxy_charge[0, f], proxy_charge[1, f], proxy_charge[2, f], proxy_strength[f],
+                            proxy_dir[0, f], proxy_dir[1, f], proxy_dir[2, f], proxy_scalar[f], kernel, nu, inv_two_nu,
+                            exp_range)
+
+
+@jit(inline="always")
+def _far_velocity_of(rx, ry, rz, dx, dy, dz, qx, qy, qz, q, wx, wy, wz, scalar, kernel, nu, inv_two_nu, exp_range):
+    """Velocity at offset r from a proxy with doublet d, charge Q, strength q, parameter w and scalar
+    (|w| or k) (3 floats). ``kernel`` and ``exp_range`` (the slip
     Oseenlet's exponent range, `kernels.oseen.exp_neg_and_one_minus_in`) must be literals at the call
     site (each specialisation vectorises; a run-time switch inside the loop measured 3x slower).
 
@@ -476,24 +486,14 @@ def _far_velocity(rx, ry, rz, f, kernel, proxy_dir, proxy_scalar, proxy_strength
     hx = rx * inv_r
     hy = ry * inv_r
     hz = rz * inv_r
-    dx = proxy_doublet[0, f]
-    dy = proxy_doublet[1, f]
-    dz = proxy_doublet[2, f]
     inv_r3 = inv_r * inv_r * inv_r
     rd = 3.0 * (hx * dx + hy * dy + hz * dz)
     ux = 0.25 * inv_r3 * (dx - rd * hx)
     uy = 0.25 * inv_r3 * (dy - rd * hy)
     uz = 0.25 * inv_r3 * (dz - rd * hz)
-    qx = proxy_charge[0, f]
-    qy = proxy_charge[1, f]
-    qz = proxy_charge[2, f]
     rq = hx * qx + hy * qy + hz * qz
     if kernel == OSEEN_SLIP:  # Stokeslet of Σ L a s + q × (Oseenlet − Stokeslet)(w)
-        q = proxy_strength[f]
-        wx = proxy_dir[0, f]
-        wy = proxy_dir[1, f]
-        wz = proxy_dir[2, f]
-        speed = proxy_scalar[f]
+        speed = scalar
         rw = rx * wx + ry * wy + rz * wz
         e, one_minus_e = exp_neg_and_one_minus_in((speed * r + rw) * inv_two_nu, exp_range)
         radial = q * inv_r * (1.5 * nu * one_minus_e * inv_r - 0.75 * (speed * e + rw * inv_r)) + 0.75 * inv_r * rq
@@ -502,10 +502,7 @@ def _far_velocity(rx, ry, rz, f, kernel, proxy_dir, proxy_scalar, proxy_strength
         return (ux + radial * hx + iso * (qx - wq * wx), uy + radial * hy + iso * (qy - wq * wy),
                 uz + radial * hz + iso * (qz - wq * wz))
     if kernel == OSEEN_PARTICLE:
-        wx = proxy_dir[0, f]
-        wy = proxy_dir[1, f]
-        wz = proxy_dir[2, f]
-        k = proxy_scalar[f]
+        k = scalar
         x = k * (r + rx * wx + ry * wy + rz * wz)
         e, one_minus_e = exp_neg_and_one_minus_in(x, exp_range)
         m = _m_of_in(x, e, one_minus_e, exp_range)
@@ -581,6 +578,14 @@ def _exact(rx, ry, rz, t, kernel, vorticity, radius, inv_radius, slip, direction
                           inv_two_nu, kernel == OSEEN_SLIP, exp_range)
 
 
+@jit(inline="always")
+def _exact_velocity_of(rx, ry, rz, a, inv_a, s0, s1, s2, e0, e1, e2, sp, kk, kernel, nu, inv_two_nu, exp_range):
+    """`_exact` velocity from a source's values (radius, 1/radius, slip s, direction e, |s|, k)."""
+    if kernel == OSEEN_PARTICLE:
+        return _pair_velocity_convected(rx, ry, rz, a, inv_a, s0, s1, s2, e0, e1, e2, kk, exp_range)
+    return _pair_velocity(rx, ry, rz, a, inv_a, s0, s1, s2, sp, nu, inv_two_nu, kernel == OSEEN_SLIP, exp_range)
+
+
 # ----------------------------------------------------------------------------------------------
 # inner loops: two targets per pass (each source or proxy loaded once for both), kernel literal
 
@@ -588,20 +593,48 @@ def _exact(rx, ry, rz, t, kernel, vorticity, radius, inv_radius, slip, direction
 @jit(inline="always")
 def _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, kernel, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
                proxy_doublet, nu, inv_two_nu, exp_range):
+    # One-dimensional views indexed from 0, not range(f0, f1) on the whole arrays: LLVM cannot prove
+    # f0 ≥ 0, keeps Numba's wraparound of negative indices and then left this loop scalar (measured:
+    # no vector instruction in it) — the same cause as the gathers of `_direct_loop2`.
+    y0 = proxy_pos[0, f0:f1]
+    y1 = proxy_pos[1, f0:f1]
+    y2 = proxy_pos[2, f0:f1]
+    d0 = proxy_doublet[0, f0:f1]
+    d1 = proxy_doublet[1, f0:f1]
+    d2 = proxy_doublet[2, f0:f1]
+    c0 = proxy_charge[0, f0:f1]
+    c1 = proxy_charge[1, f0:f1]
+    c2 = proxy_charge[2, f0:f1]
+    strength = proxy_strength[f0:f1]
+    w0s = proxy_dir[0, f0:f1]
+    w1s = proxy_dir[1, f0:f1]
+    w2s = proxy_dir[2, f0:f1]
+    scalar = proxy_scalar[f0:f1]
     a0 = 0.0
     a1 = 0.0
     a2 = 0.0
     b0 = 0.0
     b1 = 0.0
     b2 = 0.0
-    for f in range(f0, f1):
-        yx = proxy_pos[0, f]
-        yy = proxy_pos[1, f]
-        yz = proxy_pos[2, f]
-        w0, w1, w2 = _far_velocity(p1x - yx, p1y - yy, p1z - yz, f, kernel, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
-                                   proxy_doublet, nu, inv_two_nu, exp_range)
-        v0, v1, v2 = _far_velocity(p2x - yx, p2y - yy, p2z - yz, f, kernel, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
-                                   proxy_doublet, nu, inv_two_nu, exp_range)
+    for f in range(f1 - f0):
+        yx = y0[f]
+        yy = y1[f]
+        yz = y2[f]
+        dx = d0[f]
+        dy = d1[f]
+        dz = d2[f]
+        qx = c0[f]
+        qy = c1[f]
+        qz = c2[f]
+        q = strength[f]
+        wx = w0s[f]
+        wy = w1s[f]
+        wz = w2s[f]
+        sc = scalar[f]
+        w0, w1, w2 = _far_velocity_of(p1x - yx, p1y - yy, p1z - yz, dx, dy, dz, qx, qy, qz, q, wx, wy, wz, sc, kernel,
+                                      nu, inv_two_nu, exp_range)
+        v0, v1, v2 = _far_velocity_of(p2x - yx, p2y - yy, p2z - yz, dx, dy, dz, qx, qy, qz, q, wx, wy, wz, sc, kernel,
+                                      nu, inv_two_nu, exp_range)
         a0 += w0
         a1 += w1
         a2 += w2
@@ -640,22 +673,50 @@ def _far_sum2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, kernel, proxy_pos, proxy_dir
 @jit(inline="always")
 def _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, pos, radius, inv_radius, slip, direction,
                   speed, k, nu, inv_two_nu, exp_range):
+    # One-dimensional views of the range indexed from 0: with range(a, b) on the whole arrays LLVM
+    # cannot prove the index non-negative (Numba wraps negative indices) and gathered every load
+    # (vgatherqpd); the mixed-precision kernel measured 1.9x slower that way.
+    x0 = pos[0, a:b]
+    x1 = pos[1, a:b]
+    x2 = pos[2, a:b]
+    rad = radius[a:b]
+    inv_rad = inv_radius[a:b]
+    sl0 = slip[0, a:b]
+    sl1 = slip[1, a:b]
+    sl2 = slip[2, a:b]
+    di0 = direction[0, a:b]
+    di1 = direction[1, a:b]
+    di2 = direction[2, a:b]
+    spd = speed[a:b]
+    kk = k[a:b]
+    own1 = self1 - a
+    own2 = self2 - a
     a0 = 0.0
     a1 = 0.0
     a2 = 0.0
     b0 = 0.0
     b1 = 0.0
     b2 = 0.0
-    for t in range(a, b):
-        yx = pos[0, t]
-        yy = pos[1, t]
-        yz = pos[2, t]
-        w0, w1, w2 = _exact(p1x - yx, p1y - yy, p1z - yz, t, kernel, False, radius, inv_radius, slip, direction, speed,
-                            k, nu, inv_two_nu, exp_range)
-        v0, v1, v2 = _exact(p2x - yx, p2y - yy, p2z - yz, t, kernel, False, radius, inv_radius, slip, direction, speed,
-                            k, nu, inv_two_nu, exp_range)
-        m1 = 0.0 if t == self1 else 1.0  # masked, not branched: the loop stays vectorisable
-        m2 = 0.0 if t == self2 else 1.0
+    for t in range(b - a):
+        yx = x0[t]
+        yy = x1[t]
+        yz = x2[t]
+        aj = rad[t]
+        ia = inv_rad[t]
+        s0 = sl0[t]
+        s1 = sl1[t]
+        s2 = sl2[t]
+        e0 = di0[t]
+        e1 = di1[t]
+        e2 = di2[t]
+        sp = spd[t]
+        kt = kk[t]
+        w0, w1, w2 = _exact_velocity_of(p1x - yx, p1y - yy, p1z - yz, aj, ia, s0, s1, s2, e0, e1, e2, sp, kt, kernel,
+                                        nu, inv_two_nu, exp_range)
+        v0, v1, v2 = _exact_velocity_of(p2x - yx, p2y - yy, p2z - yz, aj, ia, s0, s1, s2, e0, e1, e2, sp, kt, kernel,
+                                        nu, inv_two_nu, exp_range)
+        m1 = 0.0 if t == own1 else 1.0  # masked, not branched: the loop stays vectorisable
+        m2 = 0.0 if t == own2 else 1.0
         a0 += m1 * w0
         a1 += m1 * w1
         a2 += m1 * w2
