@@ -234,6 +234,8 @@ def ladder() -> list[tuple[str, dict, dict]]:
         ("contacts explicit (previous default)", {"contact": {"integrator": "explicit"}}, {}),
         ("contact steps ab2 dt=0.005", {}, {"contact_steps": "ab2"}),
         ("contact steps ab2 dt=0.0025", {}, {"contact_steps": "ab2", "dt": 0.0025}),
+        ("precision mixed", {}, {"precision": "mixed"}),
+        ("contact steps ab2, precision mixed", {}, {"contact_steps": "ab2", "precision": "mixed"}),
         ("particle-convected Oseenlets", {"oseen_velocity": "particle"}, {}),
     ]
 
@@ -387,13 +389,16 @@ END_TO_END_EPS = {300: 0.04, 1000: 0.04, 3000: 0.03, 10000: 0.02}  # thesis φ a
 
 
 def end_to_end_rate(n0: int, steps: int = 20, eps: float | None = None, progress: bool = False,
-                    dt: float | None = None, contact_steps: str = "heun", precision: str = "double") -> dict:
+                    dt: float | None = None, contact_steps: str = "heun", precision: str = "double",
+                    elasticity: float | None = None) -> dict:
     """Whole-step cost with contacts on: the thesis-parameter case (Re_d = 10, β = 0.5) at N0 with ε
     (default END_TO_END_EPS), ``steps`` fluid steps of the default dt in memory; wall and pair-sum
     seconds per unit t*, and the run's largest overlap."""
     eps = eps if eps is not None else END_TO_END_EPS.get(n0, 0.04 * (300 / n0) ** (1 / 3))
     dt = dt or Numerics().dt
     case = Case(**{**THESIS_CASE, "N0": n0, "eps": eps})
+    if elasticity is not None:
+        case = case.model_copy(update={"contact": case.contact.model_copy(update={"elasticity": elasticity})})
     start = time.perf_counter()
     from .runner import simulate
 
@@ -406,7 +411,7 @@ def end_to_end_rate(n0: int, steps: int = 20, eps: float | None = None, progress
             "contact_steps": int(ds["contact_steps"].sum()), "steps": steps, "wall": wall,
             "pair_sum_wall": float(ds.attrs["pair_sum_time"]), "max_overlap_dbar": float(ds["max_overlap"].max()),
             "kernel_evaluations": int(ds["kernel_evaluations"].values[-1]), "contact_steps_scheme": contact_steps,
-            "precision": precision,
+            "precision": precision, "elasticity": case.contact.elasticity,
             "integration_wall": float(ds.attrs["wall_time"])}
 
 

@@ -360,7 +360,9 @@ def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, hel
                                                             "resolution of L/U_d, at most 0.005)"),
                     contact_steps: str = typer.Option("heun", "--contact-steps",
                                                       help="numerics.contact_steps: heun or ab2"),
-                    precision: str = typer.Option("double", "--precision", help="numerics.precision: double or mixed")):
+                    precision: str = typer.Option("double", "--precision", help="numerics.precision: double or mixed"),
+                    elasticity: Optional[float] = typer.Option(None, "--elasticity", min=1.0, max=1e12,
+                                                               help="contact.elasticity (default: the case default)")):
     """One large droplet (thesis parameters, contacts on) end to end: wall, pair sums, overlaps."""
     import json
 
@@ -373,7 +375,8 @@ def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, hel
         raise typer.BadParameter("--contact-steps: heun or ab2")
     if precision not in ("double", "mixed"):
         raise typer.BadParameter("--precision: double or mixed")
-    result = end_to_end_rate(n0, steps, eps, progress=True, dt=dt, contact_steps=contact_steps, precision=precision)
+    result = end_to_end_rate(n0, steps, eps, progress=True, dt=dt, contact_steps=contact_steps, precision=precision,
+                             elasticity=elasticity)
     result.update(n0=n0, t_end=steps * dt, dt=dt, machine=machine_description())
     typer.echo(json.dumps(result, indent=1))
 
