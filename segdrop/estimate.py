@@ -5,8 +5,9 @@ pair sum are measured here once per (N, kernel) on a random cloud (N capped at 4
 N², the cost of the direct sum), pair sums per step are those of the integrator (rk4: 4; heun: 2;
 euler: 1; inertial: 4, counting its solve) — but an overdamped droplet with contacts has a pair near
 contact in (nearly) every step, and a contact step costs those of `numerics.contact_steps` (heun: 2,
-ab2: 1) —, the particle-convected variant costs ≈ 6 pair sums per evaluation (its fixed point,
-measured: docs/decisions.md), and the overhead of contacts and I/O is that of the thesis case with
+ab2: 1) —, the direct pair sum is timed in the case's `numerics.precision` (mixed:
+`kernels.oseen_mixed`), the particle-convected variant costs ≈ 6 pair sums per evaluation (its
+fixed point, measured: docs/decisions.md), and the overhead of contacts and I/O is that of the thesis case with
 contacts (`segdrop bench contacts`: wall / pair sums 1.78 with heun, 2.16 with ab2) and 1.2× without.
 With the treecode (``numerics.pair_sum``: tree, or auto from `dynamics.TREE_CROSSOVER` particles) a
 pair sum costs as many direct pairs per particle as `segdrop bench tree` measured for its tree_tol
@@ -36,9 +37,10 @@ TREE_PAIRS_PER_TARGET = ((1e-3, 8400.0), (1e-4, 12700.0), (1e-5, 24000.0), (1e-6
 
 
 @functools.lru_cache(maxsize=64)
-def seconds_per_pair_sum(n: int, kernel: str) -> float:
-    """Measured wall time of one pair sum of n particles ('oseen', 'stokes' or 'particle')."""
-    from .kernels import oseen, oseen_convected
+def seconds_per_pair_sum(n: int, kernel: str, precision: str = "double") -> float:
+    """Measured wall time of one pair sum of n particles ('oseen', 'stokes' or 'particle'; the first
+    two in ``numerics.precision`` double or mixed)."""
+    from .kernels import oseen, oseen_convected, oseen_mixed
 
     m = min(n, CALIBRATION_CAP)
     rng = np.random.default_rng(0)
@@ -49,7 +51,8 @@ def seconds_per_pair_sum(n: int, kernel: str) -> float:
         ws = oseen_convected.ConvectedWorkspace(radius, 1.44)
         run = functools.partial(ws.velocity, x, slip, 10.0 * slip)
     else:
-        ws = oseen.PairSumWorkspace(radius, 1.44, kernel == "oseen")
+        workspace = oseen_mixed.MixedPairSumWorkspace if precision == "mixed" else oseen.PairSumWorkspace
+        ws = workspace(radius, 1.44, kernel == "oseen")
         run = functools.partial(ws.velocity, x, slip)
     run()
     best = np.inf
@@ -82,10 +85,11 @@ def job_seconds(case: ResolvedCase) -> float:
     else:
         steps = numerics.t_end / numerics.dt
     kernel = "stokes" if c.interaction == "stokes" else "oseen"
-    seconds = seconds_per_pair_sum(c.N0, kernel)
+    summation = resolve_summation(numerics.pair_sum, c.N0)
+    seconds = seconds_per_pair_sum(c.N0, kernel, numerics.precision if summation == "direct" else "double")
     if c.interaction == "oseen" and c.oseen_velocity == "particle":
         seconds = seconds_per_pair_sum(c.N0, "particle") * PARTICLE_CONVECTION_FACTOR
-    if resolve_summation(numerics.pair_sum, c.N0) == "tree":
+    if summation == "tree":
         seconds *= tree_pairs_per_target(c.N0, numerics.tree_tol) / c.N0
     return float(steps * per_step * seconds * overhead)
 

@@ -264,13 +264,15 @@ def test_cost_estimate_follows_its_model(monkeypatch):
     """The estimate's arithmetic, with the kernel calibration replaced by a fixed N² law (no timing)."""
     from segdrop import estimate
 
-    monkeypatch.setattr(estimate, "seconds_per_pair_sum", lambda n, kernel: {"oseen": 1e-9, "stokes": 4e-10,
-                                                                            "particle": 2e-9}[kernel] * n * n)
+    monkeypatch.setattr(estimate, "seconds_per_pair_sum", lambda n, kernel, precision="double": {
+        "oseen": 1e-9, "stokes": 4e-10, "particle": 2e-9}[kernel] * n * n * (0.5 if precision == "mixed" else 1.0))
     base = expand(parse_sweep(SMALL))[0]  # N0 = 12, overdamped rk4, t_end 0.2, dt 0.01, contacts on
     # every overdamped step with contacts is a contact step: heun's 2 pair sums, the thesis case's overhead
     assert estimate.job_seconds(base) == pytest.approx(20 * 2 * 1e-9 * 144 * 1.8)
     ab2 = base.__class__(case=base.case, numerics=base.numerics.model_copy(update={"contact_steps": "ab2"}), swept=())
     assert estimate.job_seconds(ab2) == pytest.approx(20 * 1 * 1e-9 * 144 * 2.2)
+    mixed = base.__class__(case=base.case, numerics=base.numerics.model_copy(update={"precision": "mixed"}), swept=())
+    assert estimate.job_seconds(mixed) == pytest.approx(0.5 * estimate.job_seconds(base))  # timed in its precision
     no_contacts = base.__class__(case=base.case.model_copy(update={"contact": base.case.contact.model_copy(update={"enabled": False})}),
                                  numerics=base.numerics, swept=())
     assert estimate.job_seconds(no_contacts) == pytest.approx(20 * 4 * 1e-9 * 144 * 1.2)  # rk4's 4
@@ -283,6 +285,8 @@ def test_cost_estimate_follows_its_model(monkeypatch):
                          numerics=base.numerics.model_copy(update={"tree_tol": 1e-4}), swept=())
     direct = big.__class__(case=big.case, numerics=big.numerics.model_copy(update={"pair_sum": "direct"}), swept=())
     assert estimate.job_seconds(big) == pytest.approx(estimate.job_seconds(direct) * 12700.0 / 100_000)  # auto: tree
+    big_mixed = big.__class__(case=big.case, numerics=big.numerics.model_copy(update={"precision": "mixed"}), swept=())
+    assert estimate.job_seconds(big_mixed) == pytest.approx(estimate.job_seconds(big))  # the tree sums in double
     assert estimate.tree_pairs_per_target(100, 1e-5) == 150.0  # never above 1.5 N
     assert estimate.human(42) == "42 s" and estimate.human(600) == "10.0 min" and estimate.human(7200) == "2.0 h"
 

@@ -84,9 +84,33 @@ def test_tiny_theta_is_the_direct_sum():
     x, radius, slip, convection = cloud(rng, 700, sigma=0.3)
     for kernel in KERNELS:
         code = tree.Treecode(radius, 1.0, kernel, theta=1e-9, degree=3)
+        exact = direct(kernel, x, radius, slip, convection, 1.0)
+        assert code.single == (kernel != tree.OSEEN_PARTICLE)  # float32 terms at the default tree_tol
         u = code.velocity(x, slip, convection)
         assert code.stats["pc"] == code.stats["cp"] == code.stats["cc"] == 0
-        np.testing.assert_allclose(u, direct(kernel, x, radius, slip, convection, 1.0), rtol=0, atol=1e-12)
+        assert np.max(np.abs(u - exact)) <= 1e-6 * np.max(np.abs(exact))  # float32 rounding only
+        code.single = False
+        np.testing.assert_allclose(code.velocity(x, slip, convection), exact, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("nu", [100.0, 8.0, 3.0])  # short, medium and full exponent ranges
+@pytest.mark.parametrize("kernel", [tree.OSEEN_SLIP, tree.STOKES])
+@pytest.mark.parametrize("offset", [0.0, 1000.0])
+def test_float32_tree_equals_the_double_tree_to_rounding(kernel, nu, offset):
+    """The float32 near and far fields (`Treecode.single`, from tree_tol 1e-5 on) give the double
+    tree's result to float32 rounding — also 1000 L from the origin (hi + lo positions) — far below
+    the tolerance; below TREE_FLOAT32_MIN_TOL the tree sums in double."""
+    rng = np.random.default_rng(11)
+    x, radius, slip, convection = cloud(rng, 4000, sigma=0.3, outliers=0.02)
+    x = x + offset
+    code = tree.Treecode.for_tolerance(radius, nu, kernel, 1e-4)
+    assert code.single
+    u = code.velocity(x, slip, convection)
+    assert code.stats["cc"] + code.stats["pc"] + code.stats["cp"] > 0, code.stats  # (full range: CP only)
+    code.single = False
+    double = code.velocity(x, slip, convection)
+    assert relative_rms(u, double) <= 1e-6
+    assert not tree.Treecode.for_tolerance(radius, nu, kernel, 1e-6).single
 
 
 def test_vorticity_within_tolerance():
@@ -214,6 +238,7 @@ def test_cheaper_exponential_range_changes_nothing_but_rounding(monkeypatch, ker
     x, radius, slip, convection = cloud(rng, 3000, outliers=0.02)  # |w|_box D/ν ≈ 2.4/ν and 4.3/ν
     convection = slip + np.array([0.3, -2.0, 0.1])  # one stream: the particle field's proxies compress too
     code = tree.Treecode.for_tolerance(radius, nu, kernel, 1e-4)
+    code.single = False  # (the float32 terms: test_float32_tree_equals_the_double_tree_to_rounding)
     assert code._build(x, slip, convection)["exp_range"] == (oseen.EXP_SHORT if nu > 10.0 else oseen.EXP_MEDIUM)
     u = code.velocity(x, slip, convection)
     monkeypatch.setattr(tree, "exp_range_for", lambda bound: oseen.EXP_FULL)

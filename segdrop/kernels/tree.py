@@ -50,6 +50,7 @@ from ._jit import jit, prange
 from .oseen import (EXP_FULL, EXP_MEDIUM, EXP_SHORT, TINY_SQUARED_DISTANCE, _pair_velocity, _pair_vorticity,
                     exp_neg_and_one_minus, exp_neg_and_one_minus_in, exp_range_for)
 from .oseen_convected import _m_of_in, _pair_velocity_convected, _pair_vorticity_convected, convection_terms
+from .oseen_mixed import F32, _exp_neg_and_one_minus32, _pair_fields32
 
 STOKES = 0
 OSEEN_SLIP = 1
@@ -644,10 +645,127 @@ def _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, kernel, proxy_pos, proxy_di
     return a0, a1, a2, b0, b1, b2
 
 
+# Float32 pair terms (`Treecode.single`): the near- and far-field loops on float32 copies of the
+# tree-ordered sources (SRC32 rows) and proxies (PROXY32 rows), positions as float32 pairs hi + lo so
+# that offsets keep float32 relative accuracy (kernels/oseen_mixed.py); each range summed in float32
+# (≤ a few hundred terms), the totals in float64. 16 lanes per 512-bit vector instead of 8.
+SRC32_ROWS = 12  # hi (3), lo (3), radius, 1/radius, slip (3), |slip|
+PROXY32_ROWS = 17  # hi (3), lo (3), doublet (3), charge (3), strength, parameter w (3), scalar
+_F32_ZERO = F32(0.0)
+_F32_ONE = F32(1.0)
+_F32_QUARTER = F32(0.25)
+_F32_THREE_QUARTERS = F32(0.75)
+_F32_THREE_HALVES = F32(1.5)
+_F32_THREE = F32(3.0)
+_F32_TINY = F32(1e-30)
+
+
+@jit(inline="always")
+def _far_velocity_of32(rx, ry, rz, dx, dy, dz, qx, qy, qz, q, wx, wy, wz, scalar, kernel, nu, inv_two_nu, exp_range):
+    """`_far_velocity_of` in float32 (slip Oseen and Stokes; every argument float32)."""
+    r2 = max(rx * rx + ry * ry + rz * rz, _F32_TINY)
+    inv_r = _F32_ONE / math.sqrt(r2)
+    r = r2 * inv_r
+    hx = rx * inv_r
+    hy = ry * inv_r
+    hz = rz * inv_r
+    inv_r3 = inv_r * inv_r * inv_r
+    rd = _F32_THREE * (hx * dx + hy * dy + hz * dz)
+    ux = _F32_QUARTER * inv_r3 * (dx - rd * hx)
+    uy = _F32_QUARTER * inv_r3 * (dy - rd * hy)
+    uz = _F32_QUARTER * inv_r3 * (dz - rd * hz)
+    rq = hx * qx + hy * qy + hz * qz
+    iso = _F32_THREE_QUARTERS * inv_r
+    if kernel == OSEEN_SLIP:
+        rw = rx * wx + ry * wy + rz * wz
+        e, one_minus_e = _exp_neg_and_one_minus32((scalar * r + rw) * inv_two_nu, exp_range)
+        radial = (q * inv_r * (_F32_THREE_HALVES * nu * one_minus_e * inv_r - _F32_THREE_QUARTERS * (scalar * e + rw * inv_r))
+                  + iso * rq)
+        wq = q * one_minus_e
+        return (ux + radial * hx + iso * (qx - wq * wx), uy + radial * hy + iso * (qy - wq * wy),
+                uz + radial * hz + iso * (qz - wq * wz))
+    return ux + iso * (qx + rq * hx), uy + iso * (qy + rq * hy), uz + iso * (qz + rq * hz)
+
+
+@jit(inline="always")
+def _far_loop2_32(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, kernel, proxy32, nu, inv_two_nu, exp_range):
+    """`_far_loop2` on the float32 proxies (PROXY32 rows) (6 floats)."""
+    h1x = F32(p1x)
+    h1y = F32(p1y)
+    h1z = F32(p1z)
+    l1x = F32(p1x - np.float64(h1x))
+    l1y = F32(p1y - np.float64(h1y))
+    l1z = F32(p1z - np.float64(h1z))
+    h2x = F32(p2x)
+    h2y = F32(p2y)
+    h2z = F32(p2z)
+    l2x = F32(p2x - np.float64(h2x))
+    l2y = F32(p2y - np.float64(h2y))
+    l2z = F32(p2z - np.float64(h2z))
+    y0 = proxy32[0, f0:f1]
+    y1 = proxy32[1, f0:f1]
+    y2 = proxy32[2, f0:f1]
+    z0 = proxy32[3, f0:f1]
+    z1 = proxy32[4, f0:f1]
+    z2 = proxy32[5, f0:f1]
+    d0 = proxy32[6, f0:f1]
+    d1 = proxy32[7, f0:f1]
+    d2 = proxy32[8, f0:f1]
+    c0 = proxy32[9, f0:f1]
+    c1 = proxy32[10, f0:f1]
+    c2 = proxy32[11, f0:f1]
+    strength = proxy32[12, f0:f1]
+    w0s = proxy32[13, f0:f1]
+    w1s = proxy32[14, f0:f1]
+    w2s = proxy32[15, f0:f1]
+    scalar = proxy32[16, f0:f1]
+    nu32 = F32(nu)
+    itn = F32(inv_two_nu)
+    a0 = a1 = a2 = b0 = b1 = b2 = _F32_ZERO
+    for f in range(f1 - f0):
+        yx = y0[f]
+        yy = y1[f]
+        yz = y2[f]
+        zx = z0[f]
+        zy = z1[f]
+        zz = z2[f]
+        dx = d0[f]
+        dy = d1[f]
+        dz = d2[f]
+        qx = c0[f]
+        qy = c1[f]
+        qz = c2[f]
+        q = strength[f]
+        wx = w0s[f]
+        wy = w1s[f]
+        wz = w2s[f]
+        sc = scalar[f]
+        w0, w1, w2 = _far_velocity_of32((h1x - yx) + (l1x - zx), (h1y - yy) + (l1y - zy), (h1z - yz) + (l1z - zz),
+                                        dx, dy, dz, qx, qy, qz, q, wx, wy, wz, sc, kernel, nu32, itn, exp_range)
+        v0, v1, v2 = _far_velocity_of32((h2x - yx) + (l2x - zx), (h2y - yy) + (l2y - zy), (h2z - yz) + (l2z - zz),
+                                        dx, dy, dz, qx, qy, qz, q, wx, wy, wz, sc, kernel, nu32, itn, exp_range)
+        a0 += w0
+        a1 += w1
+        a2 += w2
+        b0 += v0
+        b1 += v1
+        b2 += v2
+    return np.float64(a0), np.float64(a1), np.float64(a2), np.float64(b0), np.float64(b1), np.float64(b2)
+
+
 @jit  # not inlined: each (kernel, exponent range) loop is compiled once here, not once per call site
 def _far_sum2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, kernel, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
-              proxy_doublet, nu, inv_two_nu, exp_range):
-    """Velocity of the proxies f ∈ [f0, f1) at two points (6 floats); exp_range: the slip Oseenlet's."""
+              proxy_doublet, nu, inv_two_nu, exp_range, single, proxy32):
+    """Velocity of the proxies f ∈ [f0, f1) at two points (6 floats); exp_range: the slip Oseenlet's;
+    single: float32 terms from proxy32 (PROXY32 rows; slip Oseen and Stokes)."""
+    if single and kernel == OSEEN_SLIP:
+        if exp_range == EXP_SHORT:
+            return _far_loop2_32(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, OSEEN_SLIP, proxy32, nu, inv_two_nu, EXP_SHORT)
+        if exp_range == EXP_MEDIUM:
+            return _far_loop2_32(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, OSEEN_SLIP, proxy32, nu, inv_two_nu, EXP_MEDIUM)
+        return _far_loop2_32(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, OSEEN_SLIP, proxy32, nu, inv_two_nu, EXP_FULL)
+    if single and kernel == STOKES:
+        return _far_loop2_32(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, STOKES, proxy32, nu, inv_two_nu, EXP_FULL)
     if kernel == OSEEN_SLIP:
         if exp_range == EXP_SHORT:
             return _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, OSEEN_SLIP, proxy_pos, proxy_dir, proxy_scalar,
@@ -726,10 +844,84 @@ def _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, pos,
     return a0, a1, a2, b0, b1, b2
 
 
+@jit(inline="always")
+def _direct_loop2_32(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, src32, nu, inv_two_nu, exp_range):
+    """`_direct_loop2` on the float32 sources (SRC32 rows; `kernels.oseen_mixed._pair_fields32`)."""
+    h1x = F32(p1x)
+    h1y = F32(p1y)
+    h1z = F32(p1z)
+    l1x = F32(p1x - np.float64(h1x))
+    l1y = F32(p1y - np.float64(h1y))
+    l1z = F32(p1z - np.float64(h1z))
+    h2x = F32(p2x)
+    h2y = F32(p2y)
+    h2z = F32(p2z)
+    l2x = F32(p2x - np.float64(h2x))
+    l2y = F32(p2y - np.float64(h2y))
+    l2z = F32(p2z - np.float64(h2z))
+    x0 = src32[0, a:b]
+    x1 = src32[1, a:b]
+    x2 = src32[2, a:b]
+    y0 = src32[3, a:b]
+    y1 = src32[4, a:b]
+    y2 = src32[5, a:b]
+    rad = src32[6, a:b]
+    inv_rad = src32[7, a:b]
+    sl0 = src32[8, a:b]
+    sl1 = src32[9, a:b]
+    sl2 = src32[10, a:b]
+    spd = src32[11, a:b]
+    own1 = self1 - a
+    own2 = self2 - a
+    nu32 = F32(nu)
+    itn = F32(inv_two_nu)
+    oseen = kernel == OSEEN_SLIP
+    a0 = a1 = a2 = b0 = b1 = b2 = _F32_ZERO
+    for t in range(b - a):
+        xx = x0[t]
+        xy = x1[t]
+        xz = x2[t]
+        yx = y0[t]
+        yy = y1[t]
+        yz = y2[t]
+        aj = rad[t]
+        ia = inv_rad[t]
+        s0 = sl0[t]
+        s1 = sl1[t]
+        s2 = sl2[t]
+        sp = spd[t]
+        w0, w1, w2, _, _, _ = _pair_fields32((h1x - xx) + (l1x - yx), (h1y - xy) + (l1y - yy), (h1z - xz) + (l1z - yz),
+                                             aj, ia, s0, s1, s2, sp, nu32, itn, oseen, exp_range, False)
+        v0, v1, v2, _, _, _ = _pair_fields32((h2x - xx) + (l2x - yx), (h2y - xy) + (l2y - yy), (h2z - xz) + (l2z - yz),
+                                             aj, ia, s0, s1, s2, sp, nu32, itn, oseen, exp_range, False)
+        m1 = _F32_ZERO if t == own1 else _F32_ONE
+        m2 = _F32_ZERO if t == own2 else _F32_ONE
+        a0 += m1 * w0
+        a1 += m1 * w1
+        a2 += m1 * w2
+        b0 += m2 * v0
+        b1 += m2 * v1
+        b2 += m2 * v2
+    return np.float64(a0), np.float64(a1), np.float64(a2), np.float64(b0), np.float64(b1), np.float64(b2)
+
+
 @jit  # not inlined (see `_far_sum2`)
 def _direct_sum2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, pos, radius, inv_radius, slip, direction,
-                 speed, k, nu, inv_two_nu, exp_range):
-    """Exact velocity of the sources t ∈ [a, b) (tree order) at two points, skipping t == self (6 floats)."""
+                 speed, k, nu, inv_two_nu, exp_range, single, src32):
+    """Exact velocity of the sources t ∈ [a, b) (tree order) at two points, skipping t == self (6
+    floats); single: float32 terms from src32 (SRC32 rows; slip Oseen and Stokes)."""
+    if single and kernel == OSEEN_SLIP:
+        if exp_range == EXP_SHORT:
+            return _direct_loop2_32(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, OSEEN_SLIP, src32, nu,
+                                    inv_two_nu, EXP_SHORT)
+        if exp_range == EXP_MEDIUM:
+            return _direct_loop2_32(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, OSEEN_SLIP, src32, nu,
+                                    inv_two_nu, EXP_MEDIUM)
+        return _direct_loop2_32(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, OSEEN_SLIP, src32, nu, inv_two_nu,
+                                EXP_FULL)
+    if single and kernel == STOKES:
+        return _direct_loop2_32(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, STOKES, src32, nu, inv_two_nu,
+                                EXP_FULL)
     if kernel == OSEEN_SLIP:
         if exp_range == EXP_SHORT:
             return _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, OSEEN_SLIP, pos, radius,
@@ -883,9 +1075,9 @@ def _merge_direct_ranges(start, source, kind, lo, hi):
 
 
 @jit(parallel=True)
-def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, exp_range, axis_points, axis_counts,
-                 grid_count, grid_offset, start, source, kind, first, last, proxy_count, proxy_offset, proxy_pos, proxy_dir,
-                 proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, local):
+def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, exp_range, single, src32, axis_points,
+                 axis_counts, grid_count, grid_offset, start, source, kind, first, last, proxy_count, proxy_offset,
+                 proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, proxy32, local):
     """φ_T (3, G): the velocity on every node's target grid from its CP and CC interactions (one
     thread per node, interactions in list order; two grid points per pass); the grid is the tensor
     product of the node's `grid_axes`."""
@@ -922,12 +1114,12 @@ def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel,
                     a0, a1, a2, b0, b1, b2 = _far_sum2(grid[0, q1], grid[1, q1], grid[2, q1], grid[0, q2], grid[1, q2],
                                                        grid[2, q2], fo, fo + proxy_count[src], kernel, proxy_pos,
                                                        proxy_dir, proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, nu,
-                                                       inv_two_nu, exp_range)
+                                                       inv_two_nu, exp_range, single, proxy32)
                 else:
                     a0, a1, a2, b0, b1, b2 = _direct_sum2(grid[0, q1], grid[1, q1], grid[2, q1], no_self, grid[0, q2],
                                                           grid[1, q2], grid[2, q2], no_self, first[e], last[e], kernel, pos,
                                                           radius, inv_radius, slip, direction, speed, k, nu,
-                                                          inv_two_nu, exp_range)
+                                                          inv_two_nu, exp_range, single, src32)
                 local[0, go + q1] += a0
                 local[1, go + q1] += a1
                 local[2, go + q1] += a2
@@ -976,10 +1168,10 @@ def _interpolate_local(px, py, pz, node, axis_points, axis_counts, grid_offset, 
 
 
 @jit(parallel=True)
-def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, exp_range, lo, hi, parent, leaves,
-                  axis_points, axis_counts, degree, grid_offset, local, has_local, start, source, kind, first, last,
-                  proxy_count, proxy_offset, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
-                  proxy_doublet, out):
+def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, exp_range, single, src32, lo, hi,
+                  parent, leaves, axis_points, axis_counts, degree, grid_offset, local, has_local, start, source, kind,
+                  first, last, proxy_count, proxy_offset, proxy_pos, proxy_dir, proxy_scalar, proxy_strength,
+                  proxy_charge, proxy_doublet, proxy32, out):
     """Velocity at every source (tree order) into out (3, N): for each target the interactions of
     its ancestors, root first, in list order — PP and PC evaluated at the target (two targets of a
     leaf per pass), CP/CC interpolated from the node's target grid. One thread per leaf, fixed
@@ -1019,12 +1211,12 @@ def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel
                     if kd == PP:
                         w0, w1, w2, v0, v1, v2 = _direct_sum2(p1x, p1y, p1z, i1, p2x, p2y, p2z, i2, first[e], last[e],
                                                               kernel, pos, radius, inv_radius, slip, direction, speed,
-                                                              k, nu, inv_two_nu, exp_range)
+                                                              k, nu, inv_two_nu, exp_range, single, src32)
                     elif kd == PC:
                         fo = proxy_offset[src]
                         w0, w1, w2, v0, v1, v2 = _far_sum2(p1x, p1y, p1z, p2x, p2y, p2z, fo, fo + proxy_count[src],
                                                            kernel, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
-                                                           proxy_doublet, nu, inv_two_nu, exp_range)
+                                                           proxy_doublet, nu, inv_two_nu, exp_range, single, proxy32)
                     else:
                         continue
                     a0 += w0
@@ -1176,7 +1368,36 @@ def exact_velocity_at(targets, x, radius, slip, convection, nu: float, kernel: i
 # field): the relative RMS error of every setting stays below its tolerance; the tail sets the rows.
 TOLERANCE_SETTINGS = ((1e-3, 0.75, 3), (1e-4, 0.65, 3), (1e-5, 0.6, 4), (1e-6, 0.5, 5), (1e-7, 0.5, 6),
                       (1e-8, 0.4, 7), (0.0, 0.4, 8))
+TREE_FLOAT32_MIN_TOL = 1e-5  # from this tree_tol on the pair terms are float32 (`Treecode.single`)
 LEAF_SIZE = 32  # sources per leaf (measured: 16–64 change the time by < 10%)
+
+
+_NO_FLOAT32 = np.empty((SRC32_ROWS, 0), F32)  # (the float32 arrays' type when the tree sums in double)
+
+
+def _split(x: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> None:
+    """x float64 → float32 hi + lo (x = hi + lo to ~2^-48 |x|)."""
+    hi[...] = x
+    lo[...] = x - hi.astype(np.float64)
+
+
+def _float32_copies(s: dict, p: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(SRC32_ROWS, N) and (PROXY32_ROWS, F) float32 copies of the tree-ordered sources and proxies."""
+    src32 = np.empty((SRC32_ROWS, s["pos"].shape[1]), F32)
+    _split(s["pos"], src32[0:3], src32[3:6])
+    src32[6] = s["radius"]
+    src32[7] = s["inv_radius"]
+    src32[8:11] = s["slip"]
+    src32[11] = s["speed"]
+    proxy32 = np.empty((PROXY32_ROWS, p["pos"].shape[1]), F32)
+    with np.errstate(over="ignore", invalid="ignore"):  # unused proxies hold uninitialised values
+        _split(p["pos"], proxy32[0:3], proxy32[3:6])
+        proxy32[6:9] = p["doublet"]
+        proxy32[9:12] = p["charge"]
+        proxy32[12] = p["strength"]
+        proxy32[13:16] = p["dir"]
+        proxy32[16] = p["scalar"]
+    return src32, proxy32
 
 
 def settings_for_tolerance(tol: float) -> tuple[float, int]:
@@ -1209,6 +1430,9 @@ class Treecode:
         # rougher than the position interpolation's: measured 1.2x tol at σ = 0.4, N = 10^5 with the
         # whole budget)
         self.param_tol = PARAM_TOL_SHARE * self.tol
+        # float32 pair terms (near and far field; slip Oseen and Stokes) where their rounding (~1e-7
+        # relative) is at most 1% of the error asked for
+        self.single = self.kernel != OSEEN_PARTICLE and self.tol >= TREE_FLOAT32_MIN_TOL
         self.stats: dict[str, int] = {}
 
     @classmethod
@@ -1286,10 +1510,11 @@ class Treecode:
         used[source[(kind == PC) | (kind == CC)]] = True
         b["fill_proxies"](used)
         local = np.zeros((3, int(grid_offset[-1])))
+        src32, proxy32 = _float32_copies(s, p) if self.single else (_NO_FLOAT32, _NO_FLOAT32)
         args = (s["pos"], s["radius"], s["inv_radius"], s["slip"], s["direction"], s["speed"], s["k"], self.nu,
-                self.kernel, b["exp_range"])
+                self.kernel, b["exp_range"], self.single, src32)
         proxy_args = (b["proxy_count"], b["proxy_offset"], p["pos"], p["dir"], p["scalar"], p["strength"], p["charge"],
-                      p["doublet"])
+                      p["doublet"], proxy32)
         axis_points, axis_counts = grid_axes(b["bmin"], b["bmax"], self.degree)
         local_fields(*args, axis_points, axis_counts, grid_count, grid_offset, start, source, kind, first,
                      last, *proxy_args, local)
