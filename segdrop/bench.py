@@ -507,7 +507,7 @@ def bench_tree(sizes=(10_000, 30_000, 100_000), tols=(1e-3, 1e-4, 1e-5, 1e-6), k
                clouds=("compact",), sigmas=(0.0,), targets: int = 2000, direct_max: int = 30_000,
                eps: float = 0.005, progress=None) -> list[dict]:
     """One record per (kernel, cloud, σ, N, tree_tol): treecode seconds per evaluation (median of 3
-    below N = 10^5, one evaluation above; kernels compiled beforehand), the direct sum's seconds (measured up to ``direct_max``, above it
+    below N = 10^5, one evaluation after an untimed one from 10^5 on; kernels compiled beforehand), the direct sum's seconds (measured up to ``direct_max``, above it
     extrapolated from the timed exact sum at the check targets: marked ``direct_measured``), the
     relative RMS error against the direct sum at ``targets`` random particles, and the tree's size."""
     from .kernels import tree
@@ -539,6 +539,11 @@ def bench_tree(sizes=(10_000, 30_000, 100_000), tols=(1e-3, 1e-4, 1e-5, 1e-6), k
                                 x[:2000], slip[:2000], convection[:2000])
                             warmed.add(kernel)
                         repeats = 3 if n < 100_000 else 1
+                        if n >= 100_000:
+                            # one untimed call first: the first evaluation at a new size also pays the
+                            # operating system's first touch of its fresh arrays (measured +0.3 s at
+                            # 10^5), which a run pays once, not per evaluation
+                            code.velocity(x, slip, convection)
                         times = []
                         for _ in range(repeats):
                             start = time.perf_counter()
