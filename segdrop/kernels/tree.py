@@ -661,6 +661,15 @@ _F32_TINY = F32(1e-30)
 
 
 @jit(inline="always")
+def _split_point(px, py, pz):
+    """A target point (float64) as float32 hi (3) and lo (3), hi + lo = p (as the sources' SRC32 rows)."""
+    hx = F32(px)
+    hy = F32(py)
+    hz = F32(pz)
+    return hx, hy, hz, F32(px - np.float64(hx)), F32(py - np.float64(hy)), F32(pz - np.float64(hz))
+
+
+@jit(inline="always")
 def _far_velocity_of32(rx, ry, rz, dx, dy, dz, qx, qy, qz, q, wx, wy, wz, scalar, kernel, nu, inv_two_nu, exp_range):
     """`_far_velocity_of` in float32 (slip Oseen and Stokes; every argument float32)."""
     r2 = max(rx * rx + ry * ry + rz * rz, _F32_TINY)
@@ -690,18 +699,8 @@ def _far_velocity_of32(rx, ry, rz, dx, dy, dz, qx, qy, qz, q, wx, wy, wz, scalar
 @jit(inline="always")
 def _far_loop2_32(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, kernel, proxy32, nu, inv_two_nu, exp_range):
     """`_far_loop2` on the float32 proxies (PROXY32 rows) (6 floats)."""
-    h1x = F32(p1x)
-    h1y = F32(p1y)
-    h1z = F32(p1z)
-    l1x = F32(p1x - np.float64(h1x))
-    l1y = F32(p1y - np.float64(h1y))
-    l1z = F32(p1z - np.float64(h1z))
-    h2x = F32(p2x)
-    h2y = F32(p2y)
-    h2z = F32(p2z)
-    l2x = F32(p2x - np.float64(h2x))
-    l2y = F32(p2y - np.float64(h2y))
-    l2z = F32(p2z - np.float64(h2z))
+    h1x, h1y, h1z, l1x, l1y, l1z = _split_point(p1x, p1y, p1z)
+    h2x, h2y, h2z, l2x, l2y, l2z = _split_point(p2x, p2y, p2z)
     y0 = proxy32[0, f0:f1]
     y1 = proxy32[1, f0:f1]
     y2 = proxy32[2, f0:f1]
@@ -847,18 +846,8 @@ def _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, pos,
 @jit(inline="always")
 def _direct_loop2_32(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, src32, nu, inv_two_nu, exp_range):
     """`_direct_loop2` on the float32 sources (SRC32 rows; `kernels.oseen_mixed._pair_fields32`)."""
-    h1x = F32(p1x)
-    h1y = F32(p1y)
-    h1z = F32(p1z)
-    l1x = F32(p1x - np.float64(h1x))
-    l1y = F32(p1y - np.float64(h1y))
-    l1z = F32(p1z - np.float64(h1z))
-    h2x = F32(p2x)
-    h2y = F32(p2y)
-    h2z = F32(p2z)
-    l2x = F32(p2x - np.float64(h2x))
-    l2y = F32(p2y - np.float64(h2y))
-    l2z = F32(p2z - np.float64(h2z))
+    h1x, h1y, h1z, l1x, l1y, l1z = _split_point(p1x, p1y, p1z)
+    h2x, h2y, h2z, l2x, l2y, l2z = _split_point(p2x, p2y, p2z)
     x0 = src32[0, a:b]
     x1 = src32[1, a:b]
     x2 = src32[2, a:b]
