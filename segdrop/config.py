@@ -169,7 +169,8 @@ class Numerics(_Model):
         "(the treecode from 20000 particles on)")
     precision: Literal["double", "mixed"] = Field(
         "double", description="arithmetic of the direct pair sums: double, or mixed (each pair term in float32 from "
-        "exact float32-pair offsets, totals in float64: relative error ~1e-7, about 2x faster; docs/numerics.md)")
+        "exact float32-pair offsets, totals in float64: relative error ~1e-7, about 2x faster; inertial Oseen runs stay "
+        "double; docs/numerics.md)")
     tree_tol: float = Field(1e-5, ge=1e-12, le=1e-2, description="treecode: target relative RMS error of the induced "
                             "velocity (each evaluation is checked against the direct sum at 64 particles)")
     fluid_step: Optional[float] = Field(

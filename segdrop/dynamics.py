@@ -121,11 +121,13 @@ class TreeSummation:
 
     name = "tree"
 
-    def __init__(self, hydro: Hydrodynamics, tree_tol: float):
+    def __init__(self, hydro: Hydrodynamics, tree_tol: float, float32: bool = True):
         self.hydro = hydro
         self.tree_tol = tree_tol
         self.codes = {kernel: tree.Treecode.for_tolerance(hydro.radius, hydro.nu, kernel, tree_tol)
                       for kernel in (tree.STOKES, tree.OSEEN_SLIP, tree.OSEEN_PARTICLE)}
+        for code in self.codes.values():  # float32 terms where the tolerance allows them, unless refused
+            code.single = code.single and float32
         n = hydro.radius.shape[0]
         self.check = np.random.default_rng(n).choice(n, size=min(n, TREE_CHECK_TARGETS), replace=False)
         self.last_error = 0.0
@@ -159,6 +161,9 @@ class PairSum:
     *What* is summed (Stokes, slip-convected or particle-convected Oseen) is chosen per evaluation
     here; *how* it is summed is the ``summation`` object (`DirectSummation` or `TreeSummation`).
 
+    ``precision`` (direct sums: double or mixed) and ``differentiated`` (every sum in double, the
+    treecode's float32 terms off: the caller takes finite differences of U) set the arithmetic.
+
     Oseen → Stokes skip: the Oseen exponent X = (S + r̂·s) r/(2ν) of every pair is at most
     X_max = S_max D/ν (D the cloud's bounding-box diagonal), and the Oseen field differs from the
     Stokes field by a relative O(X). When X_max ≤ ``oseen_skip_tol`` the cheaper Stokes kernel is
@@ -166,10 +171,14 @@ class PairSum:
     """
 
     def __init__(self, hydro: Hydrodynamics, oseen_skip_tol: float = 0.0, summation: str = "direct",
-                 tree_tol: float = 1e-5, precision: str = "double"):
+                 tree_tol: float = 1e-5, precision: str = "double", differentiated: bool = False):
         self.hydro = hydro
+        if differentiated:
+            # the caller differentiates U(s) by finite differences (Newton–Krylov's products, step
+            # 1.5e-8 relative): float32 rounding (1e-7) would swamp them, so every sum is double
+            precision = "double"
         if summation == "tree":
-            self.summation = TreeSummation(hydro, tree_tol)
+            self.summation = TreeSummation(hydro, tree_tol, float32=not differentiated)
             self.gauss_seidel = None  # Gauss–Seidel sweeps are sequential direct sums: the solver uses Krylov
         elif summation == "direct":
             self.summation = DirectSummation(hydro, precision)

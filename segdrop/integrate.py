@@ -99,13 +99,25 @@ class Scene:
         configured solver_tol, but not below tree_tol with the treecode — the approximate field is
         only that accurate and changes by that much when the tree changes, so a tighter residual
         could not be reached reliably — and not below MIXED_SOLVER_TOL_FLOOR with ``precision:
-        mixed`` (its float32 pair terms round each evaluation to ~1e-7 relative)."""
+        mixed`` where it applies (its float32 pair terms round each evaluation to ~1e-7 relative)."""
         tol = self.numerics.solver_tol
         if self.summation == "tree":
             return max(tol, self.numerics.tree_tol)
-        if self.numerics.precision == "mixed":
+        if self.pair_precision == "mixed":
             return max(tol, MIXED_SOLVER_TOL_FLOOR)
         return tol
+
+    @property
+    def differentiated_pair_sum(self) -> bool:
+        """Whether the run takes finite differences of the pair sum: the inertial Oseen solve's
+        Newton–Krylov products (step 1.5e-8 relative), which float32 rounding would swamp."""
+        return self.dynamics == "inertial" and self.case.interaction == "oseen"
+
+    @property
+    def pair_precision(self) -> str:
+        """The direct sums' arithmetic: ``numerics.precision``, but double where the run
+        differentiates the pair sum (`differentiated_pair_sum`)."""
+        return "double" if self.differentiated_pair_sum else self.numerics.precision
 
     @property
     def hydrodynamics(self) -> Hydrodynamics:
@@ -315,7 +327,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     times = scene.numerics.frame_times() if frame_times is None else np.asarray(frame_times, dtype=float)
     hydro = scene.hydrodynamics
     pair_sum = PairSum(hydro, scene.numerics.oseen_skip_tol, scene.summation, scene.numerics.tree_tol,
-                       scene.numerics.precision)
+                       scene.pair_precision, scene.differentiated_pair_sum)
     fluid = FluidVelocity(pair_sum, scene.solver_tol, scene.numerics.solver_max_iter,
                           scene.numerics.anderson_depth)
     counters = _Counters()

@@ -141,14 +141,26 @@ def test_direct_summation_precision_seam(rng):
         DirectSummation(hydro, "single")
 
 
-def test_precision_config_rule_and_solver_floor():
+def test_precision_config_rule_solver_floor_and_differentiated_runs():
+    """``precision: mixed`` floors solver_tol at 1e-6 where it applies; a run that differentiates the
+    pair sum (the inertial Oseen solve's finite-difference Newton–Krylov products) sums in double,
+    direct and tree alike."""
     with pytest.raises(Exception, match="precision"):
         Numerics(precision="single")
-    case = Case(N0=20, dynamics="inertial")
-    scene = build_scene(ResolvedCase(case=case, numerics=Numerics(precision="mixed"), swept=()), 0)
-    assert scene.solver_tol == MIXED_SOLVER_TOL_FLOOR  # the default 1e-8 is below float32 rounding
-    scene = build_scene(ResolvedCase(case=case, numerics=Numerics(), swept=()), 0)
-    assert scene.solver_tol == Numerics().solver_tol
+    mixed = Numerics(precision="mixed")
+    overdamped = build_scene(ResolvedCase(case=Case(N0=20, dynamics="overdamped"), numerics=mixed, swept=()), 0)
+    assert overdamped.pair_precision == "mixed" and overdamped.solver_tol == MIXED_SOLVER_TOL_FLOOR
+    inertial = build_scene(ResolvedCase(case=Case(N0=20, dynamics="inertial"), numerics=mixed, swept=()), 0)
+    assert inertial.differentiated_pair_sum and inertial.pair_precision == "double"
+    assert inertial.solver_tol == Numerics().solver_tol
+    stokes = build_scene(ResolvedCase(case=Case(N0=20, dynamics="inertial", interaction="stokes"), numerics=mixed,
+                                      swept=()), 0)
+    assert stokes.pair_precision == "mixed"  # linear: its products are exact sums, no differences
+    hydro = Hydrodynamics(radius=np.full(30, 0.01), nu=2.0, oseen=True)
+    assert isinstance(PairSum(hydro, precision="mixed", differentiated=True).summation.oseen, oseen.PairSumWorkspace)
+    tree_sum = PairSum(hydro, summation="tree", tree_tol=1e-4, differentiated=True).summation
+    assert not any(code.single for code in tree_sum.codes.values())
+    assert PairSum(hydro, summation="tree", tree_tol=1e-4).summation.codes[1].single
 
 
 def test_mixed_run_is_reproducible_and_follows_the_double_run():
