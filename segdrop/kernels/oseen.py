@@ -565,12 +565,7 @@ class PairSumWorkspace:
         sources (`velocity_and_vorticity_at_particles`); equal to `velocity` and `induced_vorticity_at`
         to rounding."""
         self.load(x, slip)
-        targets = np.ascontiguousarray(targets, dtype=np.int64)
-        rest = np.ones(self.x.shape[1], np.bool_)
-        if np.unique(targets).shape[0] != targets.shape[0]:
-            raise ValueError("velocity_and_vorticity: targets must be distinct")
-        rest[targets] = False
-        order = np.concatenate([targets, np.flatnonzero(rest)])
+        targets, order = vorticity_targets_first(targets, self.x.shape[1])
         omega = np.empty((3, targets.shape[0]))
         exp_range = oseen_exp_range(self.x, self.radius, self.speed, self.nu) if self.oseen else EXP_FULL
         velocity_and_vorticity_at_particles(self.x, self.radius, self.inv_radius, self.slip, self.speed, self.nu,
@@ -580,6 +575,17 @@ class PairSumWorkspace:
         else:
             out[...] = self.out.T
         return out, omega.T.copy()
+
+
+def vorticity_targets_first(targets: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(targets as int64 (M,), order (n,): the targets first, then every other particle) for the fused
+    velocity-and-vorticity passes; the targets must be distinct."""
+    targets = np.ascontiguousarray(targets, dtype=np.int64)
+    if np.unique(targets).shape[0] != targets.shape[0]:
+        raise ValueError("velocity_and_vorticity: targets must be distinct")
+    rest = np.ones(n, np.bool_)
+    rest[targets] = False
+    return targets, np.concatenate([targets, np.flatnonzero(rest)])
 
 
 def induced_velocity(x: np.ndarray, radius: np.ndarray, slip: np.ndarray, nu: float, oseen: bool) -> np.ndarray:

@@ -33,7 +33,8 @@ import math
 import numpy as np
 
 from ._jit import jit, prange
-from .oseen import EXP_FULL, EXP_MEDIUM, EXP_SHORT, exp_neg_and_one_minus, oseen_exp_range, slip_speed
+from .oseen import (EXP_FULL, EXP_MEDIUM, EXP_SHORT, exp_neg_and_one_minus, oseen_exp_range, slip_speed,
+                    vorticity_targets_first)
 
 F32 = np.float32
 SOURCE_BLOCK = 512  # sources summed in float32 before their sum joins the float64 total
@@ -334,12 +335,7 @@ class MixedPairSumWorkspace:
                                out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(u (N, 3) at every particle, ω (M, 3) at the distinct particles targets (M,)) in one pass."""
         self.load(x, slip)
-        targets = np.ascontiguousarray(targets, dtype=np.int64)
-        if np.unique(targets).shape[0] != targets.shape[0]:
-            raise ValueError("velocity_and_vorticity: targets must be distinct")
-        rest = np.ones(self.x.shape[1], np.bool_)
-        rest[targets] = False
-        order = np.concatenate([targets, np.flatnonzero(rest)])
+        targets, order = vorticity_targets_first(targets, self.x.shape[1])
         omega = np.empty((3, targets.shape[0]))
         self._sum(order, targets.shape[0], omega)
         if out is None:

@@ -50,7 +50,7 @@ from ._jit import jit, prange
 from .oseen import (EXP_FULL, EXP_MEDIUM, EXP_SHORT, TINY_SQUARED_DISTANCE, _pair_velocity, _pair_vorticity,
                     exp_neg_and_one_minus, exp_neg_and_one_minus_in, exp_range_for)
 from .oseen_convected import _m_of_in, _pair_velocity_convected, _pair_vorticity_convected, convection_terms
-from .oseen_mixed import F32, _exp_neg_and_one_minus32, _pair_fields32
+from .oseen_mixed import F32, _exp_neg_and_one_minus32, _pair_fields32, split_positions
 
 STOKES = 0
 OSEEN_SLIP = 1
@@ -1364,23 +1364,17 @@ LEAF_SIZE = 32  # sources per leaf (measured: 16–64 change the time by < 10%)
 _NO_FLOAT32 = np.empty((SRC32_ROWS, 0), F32)  # (the float32 arrays' type when the tree sums in double)
 
 
-def _split(x: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> None:
-    """x float64 → float32 hi + lo (x = hi + lo to ~2^-48 |x|)."""
-    hi[...] = x
-    lo[...] = x - hi.astype(np.float64)
-
-
 def _float32_copies(s: dict, p: dict) -> tuple[np.ndarray, np.ndarray]:
     """(SRC32_ROWS, N) and (PROXY32_ROWS, F) float32 copies of the tree-ordered sources and proxies."""
     src32 = np.empty((SRC32_ROWS, s["pos"].shape[1]), F32)
-    _split(s["pos"], src32[0:3], src32[3:6])
+    split_positions(s["pos"], src32[0:3], src32[3:6])
     src32[6] = s["radius"]
     src32[7] = s["inv_radius"]
     src32[8:11] = s["slip"]
     src32[11] = s["speed"]
     proxy32 = np.empty((PROXY32_ROWS, p["pos"].shape[1]), F32)
     with np.errstate(over="ignore", invalid="ignore"):  # unused proxies hold uninitialised values
-        _split(p["pos"], proxy32[0:3], proxy32[3:6])
+        split_positions(p["pos"], proxy32[0:3], proxy32[3:6])
         proxy32[6:9] = p["doublet"]
         proxy32[9:12] = p["charge"]
         proxy32[12] = p["strength"]
