@@ -545,19 +545,23 @@ class PairSumWorkspace:
         self.slip[...] = slip.T
         slip_speed(self.slip, self.speed)
 
+    def _exp_range(self) -> int:
+        return oseen_exp_range(self.x, self.radius, self.speed, self.nu) if self.oseen else EXP_FULL
+
+    def _sum(self, order: np.ndarray, flagged: int, omega: np.ndarray) -> None:
+        """u at every loaded particle into self.out, ω at the first ``flagged`` of ``order`` into omega."""
+        velocity_and_vorticity_at_particles(self.x, self.radius, self.inv_radius, self.slip, self.speed, self.nu,
+                                            self.oseen, order, flagged, self.out, omega, self._exp_range())
+
     def velocity(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """u (N, 3) at the particles x (N, 3) from all others driven by slip (N, 3)."""
+        """u (N, 3) at the particles x (N, 3) from all others driven by slip (N, 3) (the fused pass
+        with no vorticity targets, in index order: `velocity_at_particles_oseen`)."""
         self.load(x, slip)
-        if self.oseen:
-            velocity_at_particles_oseen(self.x, self.radius, self.inv_radius, self.slip, self.speed, self.nu, self.out,
-                                        oseen_exp_range(self.x, self.radius, self.speed, self.nu))
-        else:
-            velocity_at_particles_stokes(self.x, self.radius, self.inv_radius, self.slip, self.speed, self.nu, self.out)
+        self._sum(np.arange(self.x.shape[1]), 0, _NO_VORTICITY)
         if out is None:
             return self.out.T.copy()
         out[...] = self.out.T
         return out
-
 
     def velocity_and_vorticity(self, x: np.ndarray, slip: np.ndarray, targets: np.ndarray,
                                out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -567,9 +571,7 @@ class PairSumWorkspace:
         self.load(x, slip)
         targets, order = vorticity_targets_first(targets, self.x.shape[1])
         omega = np.empty((3, targets.shape[0]))
-        exp_range = oseen_exp_range(self.x, self.radius, self.speed, self.nu) if self.oseen else EXP_FULL
-        velocity_and_vorticity_at_particles(self.x, self.radius, self.inv_radius, self.slip, self.speed, self.nu,
-                                            self.oseen, order, targets.shape[0], self.out, omega, exp_range)
+        self._sum(order, targets.shape[0], omega)
         if out is None:
             out = self.out.T.copy()
         else:

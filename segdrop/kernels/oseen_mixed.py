@@ -33,8 +33,7 @@ import math
 import numpy as np
 
 from ._jit import jit, prange
-from .oseen import (EXP_FULL, EXP_MEDIUM, EXP_SHORT, exp_neg_and_one_minus, oseen_exp_range, slip_speed,
-                    vorticity_targets_first)
+from .oseen import EXP_FULL, EXP_MEDIUM, EXP_SHORT, PairSumWorkspace, exp_neg_and_one_minus
 
 F32 = np.float32
 SOURCE_BLOCK = 512  # sources summed in float32 before their sum joins the float64 total
@@ -282,64 +281,30 @@ def split_positions(x, hi, lo):
             lo[k, j] = F32(x[k, j] - np.float64(h))
 
 
-class MixedPairSumWorkspace:
+class MixedPairSumWorkspace(PairSumWorkspace):
     """`oseen.PairSumWorkspace` for the mixed-precision kernel: the same calls, results equal to the
     double sums to ~1e-7 relative. Buffers are made once per set of spheres (radii fixed)."""
 
     def __init__(self, radius: np.ndarray, nu: float, oseen: bool):
-        self.radius = np.ascontiguousarray(radius, dtype=np.float64).reshape(-1)
-        self.radius32 = self.radius.astype(F32)
-        self.inv_radius32 = (1.0 / self.radius).astype(F32)
-        self.nu = float(nu) if oseen else 1.0
-        self.oseen = bool(oseen)
+        super().__init__(radius, nu, oseen)
         n = self.radius.shape[0]
-        self.x = np.empty((3, n))
+        self.radius32 = self.radius.astype(F32)
+        self.inv_radius32 = self.inv_radius.astype(F32)
         self.hi = np.empty((3, n), F32)
         self.lo = np.empty((3, n), F32)
-        self.slip = np.empty((3, n))
         self.slip32 = np.empty((3, n), F32)
-        self.speed = np.empty(n)
         self.speed32 = np.empty(n, F32)
-        self.out = np.empty((3, n))
-        self._identity = np.arange(n, dtype=np.int64)
-        self._no_omega = np.empty((3, 0))
 
     def load(self, x: np.ndarray, slip: np.ndarray) -> None:
-        """Positions and slips (N, 3) into the SoA buffers: hi/lo positions, float32 slips and |s|
-        (|s| from the double slip, so the exponent's range is bounded exactly as in double)."""
-        self.x[...] = x.T
+        """Positions and slips (N, 3) into the SoA buffers, and their float32 copies: hi/lo positions,
+        slips and |s| (|s| from the double slip, so the exponent's range is bounded exactly as in
+        double)."""
+        super().load(x, slip)
         split_positions(self.x, self.hi, self.lo)
-        self.slip[...] = slip.T
         self.slip32[...] = self.slip
-        slip_speed(self.slip, self.speed)
         self.speed32[...] = self.speed
-
-    def _exp_range(self) -> int:
-        return oseen_exp_range(self.x, self.radius, self.speed, self.nu) if self.oseen else EXP_FULL
 
     def _sum(self, order, flagged, omega):
         velocity_and_vorticity_at_particles_mixed(self.hi, self.lo, self.radius32, self.inv_radius32, self.slip32,
                                                   self.speed32, self.nu, self.oseen, order, flagged, self.out, omega,
                                                   self._exp_range())
-
-    def velocity(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """u (N, 3) at the particles x (N, 3) from all others driven by slip (N, 3)."""
-        self.load(x, slip)
-        self._sum(self._identity, 0, self._no_omega)
-        if out is None:
-            return self.out.T.copy()
-        out[...] = self.out.T
-        return out
-
-    def velocity_and_vorticity(self, x: np.ndarray, slip: np.ndarray, targets: np.ndarray,
-                               out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(u (N, 3) at every particle, ω (M, 3) at the distinct particles targets (M,)) in one pass."""
-        self.load(x, slip)
-        targets, order = vorticity_targets_first(targets, self.x.shape[1])
-        omega = np.empty((3, targets.shape[0]))
-        self._sum(order, targets.shape[0], omega)
-        if out is None:
-            out = self.out.T.copy()
-        else:
-            out[...] = self.out.T
-        return out, omega.T.copy()
