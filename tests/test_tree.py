@@ -137,6 +137,59 @@ def test_exact_check_equals_the_direct_sum():
                                    atol=1e-15)
 
 
+def lagrange_basis(values, points):
+    """L_i(values) (n, count) of the Lagrange polynomials through `points` (count,), product form."""
+    if points.shape[0] == 1:
+        return np.ones((values.shape[0], 1))
+    out = np.ones((values.shape[0], points.shape[0]))
+    for i, p in enumerate(points):
+        for m, q in enumerate(points):
+            if m != i:
+                out[:, i] *= (values - q) / (p - q)
+    return out
+
+
+@pytest.mark.parametrize("kernel, sigma, outliers, nu, tol", [
+    (tree.OSEEN_SLIP, 0.0, 0.02, 20.0, 1e-3), (tree.OSEEN_SLIP, 0.3, 0.03, 100.0, 1e-3),
+    (tree.OSEEN_PARTICLE, 0.0, 0.0, 20.0, 1e-3), (tree.STOKES, 0.3, 0.0, 1.0, 1e-5)])
+def test_upward_pass_charges_equal_the_sums_over_the_sources(kernel, sigma, outliers, nu, tol):
+    """Every node's proxy charges from the upward pass (children's proxies carried up, M2M) equal
+    Σ_j L_k(y_j, w_j) (a_j, a_j s_j, a_j³ s_j) over the node's own sources, with the Lagrange basis
+    in product form (NumPy): the pass is exact, not a further approximation. The clouds give flat
+    and varying parameter grids (σ, pushed sources: children with coarser parameter grids than their
+    parent pass their sources instead); the particle kernel's convection varies by 1% of its mean."""
+    rng = np.random.default_rng(21)
+    x, radius, slip, convection = cloud(rng, 6000, tail=0.1, sigma=sigma, outliers=outliers)
+    convection = slip + np.array([0.0, -10.0, 0.0]) + 0.01 * (convection - slip)
+    code = tree.Treecode.for_tolerance(radius, nu, kernel, tol)
+    b = code._build(x, slip, convection)
+    b["fill_proxies"](b["proxy_count"] > 0)
+    param = convection if kernel == tree.OSEEN_PARTICLE else slip if kernel == tree.OSEEN_SLIP else 0.0 * slip
+    coords = np.c_[x, param]  # (N, 6): the interpolation's dimensions
+    p = b["proxies"]
+    width = max(b["degree"] + 1, tree.PARAM_POINTS_MAX)
+    checked = exact = 0
+    for node in np.flatnonzero(b["proxy_count"] > 0):
+        counts, lows, highs, points = np.empty(6, np.int64), np.empty(6), np.empty(6), np.empty((6, width))
+        tree._node_grid(node, b["bmin"], b["bmax"], b["wmin"], b["wmax"], b["degree"], kernel != tree.STOKES,
+                        b["sensitivity"], b["reach"], code.param_tol, counts, lows, highs, points)
+        members = b["perm"][b["lo"][node]:b["hi"][node]]
+        basis = [lagrange_basis(coords[members, d], points[d, :counts[d]]) for d in range(6)]
+        weight = np.einsum("ja,jb,jc,jd,je,jf->jabcdef", *basis).reshape(members.size, -1)
+        a = radius[members]
+        first, last = b["proxy_offset"][node], b["proxy_offset"][node + 1]
+        assert weight.shape[1] == last - first
+        np.testing.assert_allclose(p["strength"][first:last], weight.T @ a, rtol=1e-9, atol=1e-12 * a.sum())
+        for name, power in (("charge", 1), ("doublet", 3)):
+            moment = (a**power)[:, None] * slip[members]
+            expected = weight.T @ moment
+            scale = np.abs(moment).sum()
+            np.testing.assert_allclose(p[name][:, first:last].T, expected, rtol=1e-9, atol=1e-12 * scale)
+        checked += 1
+        exact += b["left"][node] >= 0 and all(b["proxy_count"][c] > 0 for c in (b["left"][node], b["right"][node]))
+    assert checked >= 18 and exact >= 4  # (nodes whose charges came from both children's proxies)
+
+
 def test_tree_invariants_and_outliers_split_off():
     rng = np.random.default_rng(6)
     n = 3000

@@ -334,14 +334,116 @@ def proxy_layout(lo, hi, box_min, box_max, w_min, w_max, degree, use_param, sens
     return count, offset
 
 
-@jit(parallel=True)
-def proxy_charges(pos, param, radius, slip, use_param, kernel, nu, perm, lo, hi, box_min, box_max, w_min, w_max,
-                  degree, sensitivity, reach, tol, count, offset, used, proxy_pos, proxy_dir, proxy_scalar,
-                  proxy_strength, proxy_charge, proxy_doublet):
-    """Proxy points and charges of every node that has proxies (one thread per node, sources in
-    tree order, so the sums are deterministic).
+@jit
+def charge_levels(used, count, left, right, depth):
+    """Nodes whose proxy charges an evaluation needs, deepest level first: a node with proxies that is
+    used or lies below a used node (its charges feed its parent's, `proxy_charges`). Returns
+    (order (K,), level_start (levels + 1,)): level i is order[level_start[i]:level_start[i + 1]]."""
+    m = count.shape[0]
+    below_used = np.zeros(m, np.bool_)
+    for node in range(m):  # children are numbered after their parent
+        if used[node] or below_used[node]:
+            if left[node] >= 0:
+                below_used[left[node]] = True
+                below_used[right[node]] = True
+    needed = 0
+    deepest = 0
+    for node in range(m):
+        if count[node] > 0 and (used[node] or below_used[node]):
+            needed += 1
+            deepest = max(deepest, depth[node])
+    per_level = np.zeros(deepest + 2, np.int64)
+    for node in range(m):
+        if count[node] > 0 and (used[node] or below_used[node]):
+            per_level[deepest - depth[node] + 1] += 1
+    level_start = np.cumsum(per_level)
+    fill = level_start[:-1].copy()
+    order = np.empty(needed, np.int64)
+    for node in range(m):
+        if count[node] > 0 and (used[node] or below_used[node]):
+            level = deepest - depth[node]
+            order[fill[level]] = node
+            fill[level] += 1
+    return order, level_start
 
-    Only nodes marked ``used`` (M,) are filled (the traversal knows which proxy sets it evaluates).
+
+@jit
+def _node_grid(node, box_min, box_max, w_min, w_max, degree, use_param, sensitivity, reach, tol, counts, lows, highs,
+               points):
+    """A node's interpolation grid: per dimension (3 position, 3 parameter) the box bounds lows,
+    highs (6,), the point counts (6,) and the Chebyshev points (6, width)."""
+    for d in range(3):
+        lows[d] = box_min[d, node]
+        highs[d] = box_max[d, node]
+        counts[d] = _points_in_dim(lows[d], highs[d], degree)
+        lows[3 + d] = w_min[d, node]
+        highs[3 + d] = w_max[d, node]
+        counts[3 + d] = _param_points(w_min, w_max, node, d, sensitivity, reach, tol) if use_param else 1
+    _box_points(lows, highs, counts, points)
+
+
+@jit(inline="always")
+def _add_charges(weights, counts, nw, param_weight, base, strength, c0, c1, c2, d0, d1, d2, proxy_strength,
+                 proxy_charge, proxy_doublet):
+    """Add one source's (or child proxy's) strength, charge (c0, c1, c2) and doublet (d0, d1, d2) to a
+    node's proxies with the tensor weights (position weights (3, width) in weights[0:3], parameter
+    weights already multiplied out into param_weight (nw,))."""
+    for kw in range(nw):
+        param_weight[kw] = (weights[3, kw // (counts[4] * counts[5])] * weights[4, (kw // counts[5]) % counts[4]]
+                            * weights[5, kw % counts[5]])
+    for i0 in range(counts[0]):
+        l0 = weights[0, i0]
+        for i1 in range(counts[1]):
+            l01 = l0 * weights[1, i1]
+            for i2 in range(counts[2]):
+                lpos = l01 * weights[2, i2]
+                first = base + ((i0 * counts[1] + i1) * counts[2] + i2) * nw
+                for kw in range(nw):
+                    f = first + kw
+                    lw = lpos * param_weight[kw]
+                    proxy_strength[f] += lw * strength
+                    proxy_charge[0, f] += lw * c0
+                    proxy_charge[1, f] += lw * c1
+                    proxy_charge[2, f] += lw * c2
+                    proxy_doublet[0, f] += lw * d0
+                    proxy_doublet[1, f] += lw * d1
+                    proxy_doublet[2, f] += lw * d2
+
+
+@jit
+def _charges_from_sources(a, b, pos, param, radius, slip, perm, points, counts, nw, base, weights, param_weight,
+                          proxy_strength, proxy_charge, proxy_doublet):
+    """Add the sources perm[a:b] to a node's proxies (P2M)."""
+    for t in range(a, b):
+        j = perm[t]
+        for d in range(3):
+            _weights_at(pos[d, j], points[d], counts[d], weights[d])
+            _weights_at(param[d, j], points[3 + d], counts[3 + d], weights[3 + d])
+        r = radius[j]
+        r3 = r * r * r
+        _add_charges(weights, counts, nw, param_weight, base, r, r * slip[0, j], r * slip[1, j], r * slip[2, j],
+                     r3 * slip[0, j], r3 * slip[1, j], r3 * slip[2, j], proxy_strength, proxy_charge, proxy_doublet)
+
+
+@jit(parallel=True)
+def proxy_charges(pos, param, radius, slip, use_param, kernel, nu, perm, lo, hi, left, right, depth, box_min,
+                  box_max, w_min, w_max, degree, sensitivity, reach, tol, count, offset, used, proxy_pos, proxy_dir,
+                  proxy_scalar, proxy_strength, proxy_charge, proxy_doublet):
+    """Proxy points and charges of every node that has proxies and is marked ``used`` (M,) (the
+    traversal knows which proxy sets it evaluates), by an upward pass: a node's charges are its
+    children's proxies' charges carried to its grid (M2M), Q_k = Σ_l L_k(ŷ_l, ŵ_l) Q_l, and the
+    sources of children without proxies (P2M), Q_k = Σ_j L_k(y_j, w_j) a_j.
+
+    M2M is exact, not a further approximation: L_k is a polynomial of degree n − 1 in each dimension
+    of the node's grid, and a child's grid reproduces it wherever the child has at least as many
+    points in that dimension, or is flat in it (every child source at its one point). A child whose
+    parameter grid is coarser than its parent's passes its sources instead. So the charges equal the
+    sums over the sources up to rounding, at a cost of each source once plus each proxy once per
+    level (instead of each source once per used ancestor).
+
+    Levels run deepest first (`charge_levels`), the nodes of a level in parallel; every node sums its
+    children and sources in a fixed order, so the charges are deterministic.
+
     Grid index k = ((((i0 n1 + i1) n2 + i2) n3 + j0) n4 + j1) n5 + j2 over position (i) and
     parameter (j) points. Outputs (3, F) unless noted: proxy_pos; proxy_dir = the parameter w (slip
     Oseen) or its unit vector ŵ (particle Oseen); proxy_scalar (F,) = |w| (slip) or k = |w|/2ν
@@ -350,90 +452,89 @@ def proxy_charges(pos, param, radius, slip, use_param, kernel, nu, perm, lo, hi,
     proxy_doublet = Σ L a³ s. The parameter-free parts are carried on the full grid so that one pass
     over the proxies evaluates everything.
     """
-    m = lo.shape[0]
     width = max(degree + 1, PARAM_POINTS_MAX)
-    for node in prange(m):
-        if count[node] == 0 or not used[node]:
-            continue
-        counts = np.empty(6, np.int64)
-        lows = np.empty(6)
-        highs = np.empty(6)
-        for d in range(3):
-            lows[d] = box_min[d, node]
-            highs[d] = box_max[d, node]
-            counts[d] = _points_in_dim(lows[d], highs[d], degree)
-            lows[3 + d] = w_min[d, node]
-            highs[3 + d] = w_max[d, node]
-            counts[3 + d] = _param_points(w_min, w_max, node, d, sensitivity, reach, tol) if use_param else 1
-        points = np.empty((6, width))
-        _box_points(lows, highs, counts, points)
-        nw = counts[3] * counts[4] * counts[5]
-        base = offset[node]
-        for i0 in range(counts[0]):
-            for i1 in range(counts[1]):
-                for i2 in range(counts[2]):
-                    for kw in range(nw):
-                        f = base + ((i0 * counts[1] + i1) * counts[2] + i2) * nw + kw
-                        proxy_pos[0, f] = points[0, i0]
-                        proxy_pos[1, f] = points[1, i1]
-                        proxy_pos[2, f] = points[2, i2]
-                        w0 = points[3, kw // (counts[4] * counts[5])]
-                        w1 = points[4, (kw // counts[5]) % counts[4]]
-                        w2 = points[5, kw % counts[5]]
-                        speed = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-                        if kernel == OSEEN_PARTICLE:
-                            scale = 1.0 / speed if speed > 0.0 else 0.0
-                            proxy_dir[0, f] = w0 * scale
-                            proxy_dir[1, f] = w1 * scale
-                            proxy_dir[2, f] = w2 * scale
-                            proxy_scalar[f] = speed * 0.5 / nu
-                        else:
-                            proxy_dir[0, f] = w0
-                            proxy_dir[1, f] = w1
-                            proxy_dir[2, f] = w2
-                            proxy_scalar[f] = speed
-                        proxy_strength[f] = 0.0
-                        for d in range(3):
-                            proxy_charge[d, f] = 0.0
-                            proxy_doublet[d, f] = 0.0
-        weights = np.empty((6, width))
-        param_weight = np.empty(nw)
-        for t in range(lo[node], hi[node]):
-            j = perm[t]
-            for d in range(3):
-                _weights_at(pos[d, j], points[d], counts[d], weights[d])
-                _weights_at(param[d, j], points[3 + d], counts[3 + d], weights[3 + d])
-            for kw in range(nw):
-                param_weight[kw] = (weights[3, kw // (counts[4] * counts[5])] * weights[4, (kw // counts[5]) % counts[4]]
-                                    * weights[5, kw % counts[5]])
-            a = radius[j]
-            a3 = a * a * a
-            s0 = slip[0, j]
-            s1 = slip[1, j]
-            s2 = slip[2, j]
-            c0 = a * s0
-            c1 = a * s1
-            c2 = a * s2
-            d0 = a3 * s0
-            d1 = a3 * s1
-            d2 = a3 * s2
+    order, level_start = charge_levels(used, count, left, right, depth)
+    for level in range(level_start.shape[0] - 1):
+        for index in prange(level_start[level], level_start[level + 1]):
+            node = order[index]
+            counts = np.empty(6, np.int64)
+            lows = np.empty(6)
+            highs = np.empty(6)
+            points = np.empty((6, width))
+            _node_grid(node, box_min, box_max, w_min, w_max, degree, use_param, sensitivity, reach, tol, counts, lows,
+                       highs, points)
+            nw = counts[3] * counts[4] * counts[5]
+            base = offset[node]
             for i0 in range(counts[0]):
-                l0 = weights[0, i0]
                 for i1 in range(counts[1]):
-                    l01 = l0 * weights[1, i1]
                     for i2 in range(counts[2]):
-                        lpos = l01 * weights[2, i2]
-                        first = base + ((i0 * counts[1] + i1) * counts[2] + i2) * nw
                         for kw in range(nw):
-                            f = first + kw
-                            lw = lpos * param_weight[kw]
-                            proxy_strength[f] += lw * a
-                            proxy_charge[0, f] += lw * c0
-                            proxy_charge[1, f] += lw * c1
-                            proxy_charge[2, f] += lw * c2
-                            proxy_doublet[0, f] += lw * d0
-                            proxy_doublet[1, f] += lw * d1
-                            proxy_doublet[2, f] += lw * d2
+                            f = base + ((i0 * counts[1] + i1) * counts[2] + i2) * nw + kw
+                            proxy_pos[0, f] = points[0, i0]
+                            proxy_pos[1, f] = points[1, i1]
+                            proxy_pos[2, f] = points[2, i2]
+                            w0 = points[3, kw // (counts[4] * counts[5])]
+                            w1 = points[4, (kw // counts[5]) % counts[4]]
+                            w2 = points[5, kw % counts[5]]
+                            speed = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+                            if kernel == OSEEN_PARTICLE:
+                                scale = 1.0 / speed if speed > 0.0 else 0.0
+                                proxy_dir[0, f] = w0 * scale
+                                proxy_dir[1, f] = w1 * scale
+                                proxy_dir[2, f] = w2 * scale
+                                proxy_scalar[f] = speed * 0.5 / nu
+                            else:
+                                proxy_dir[0, f] = w0
+                                proxy_dir[1, f] = w1
+                                proxy_dir[2, f] = w2
+                                proxy_scalar[f] = speed
+                            proxy_strength[f] = 0.0
+                            for d in range(3):
+                                proxy_charge[d, f] = 0.0
+                                proxy_doublet[d, f] = 0.0
+            weights = np.empty((6, width))
+            param_weight = np.empty(nw)
+            if left[node] < 0:
+                _charges_from_sources(lo[node], hi[node], pos, param, radius, slip, perm, points, counts, nw, base,
+                                      weights, param_weight, proxy_strength, proxy_charge, proxy_doublet)
+                continue
+            child_counts = np.empty(6, np.int64)
+            child_lows = np.empty(6)
+            child_highs = np.empty(6)
+            child_points = np.empty((6, width))
+            table = np.empty((6, width, width))  # table[d, l] = this node's weights at the child's point l
+            for side in range(2):
+                child = left[node] if side == 0 else right[node]
+                exact = count[child] > 0
+                if exact:
+                    _node_grid(child, box_min, box_max, w_min, w_max, degree, use_param, sensitivity, reach, tol,
+                               child_counts, child_lows, child_highs, child_points)
+                    for d in range(6):
+                        if child_highs[d] > child_lows[d] and child_counts[d] < counts[d]:
+                            exact = False
+                if not exact:
+                    _charges_from_sources(lo[child], hi[child], pos, param, radius, slip, perm, points, counts, nw,
+                                          base, weights, param_weight, proxy_strength, proxy_charge, proxy_doublet)
+                    continue
+                for d in range(6):
+                    for l in range(child_counts[d]):
+                        _weights_at(child_points[d, l], points[d], counts[d], table[d, l])
+                child_nw = child_counts[3] * child_counts[4] * child_counts[5]
+                child_base = offset[child]
+                for l0 in range(child_counts[0]):
+                    for l1 in range(child_counts[1]):
+                        for l2 in range(child_counts[2]):
+                            for kw in range(child_nw):
+                                g = child_base + ((l0 * child_counts[1] + l1) * child_counts[2] + l2) * child_nw + kw
+                                grid = (l0, l1, l2, kw // (child_counts[4] * child_counts[5]),
+                                        (kw // child_counts[5]) % child_counts[4], kw % child_counts[5])
+                                for d in range(6):
+                                    for i in range(counts[d]):
+                                        weights[d, i] = table[d, grid[d], i]
+                                _add_charges(weights, counts, nw, param_weight, base, proxy_strength[g],
+                                             proxy_charge[0, g], proxy_charge[1, g], proxy_charge[2, g],
+                                             proxy_doublet[0, g], proxy_doublet[1, g], proxy_doublet[2, g],
+                                             proxy_strength, proxy_charge, proxy_doublet)
 
 
 @jit
@@ -1442,7 +1543,7 @@ class Treecode:
         w_max = float(np.sqrt(np.max(np.sum(param**2, axis=0)))) if n else 0.0
         sensitivity = parameter_sensitivity(extent, w_max, self.nu) if use_param else 0.0
         reach = extent / self.nu  # R_max/ν: |w| R_max/ν is a source's Oseen exponent across the system
-        perm, lo, hi, left, right, _, bmin, bmax, wmin, wmax = build_tree(pos, param, use_param, self.leaf_size,
+        perm, lo, hi, left, right, depth, bmin, bmax, wmin, wmax = build_tree(pos, param, use_param, self.leaf_size,
                                                                           sensitivity, reach, self.param_tol)
         proxy_count, proxy_offset = proxy_layout(lo, hi, bmin, bmax, wmin, wmax, degree, use_param, sensitivity,
                                                  reach, self.param_tol)
@@ -1452,10 +1553,10 @@ class Treecode:
 
         def fill_proxies(used):
             """Proxy points and charges of the nodes marked used (M,) bool."""
-            proxy_charges(pos, param, self.radius, slip_soa, use_param, self.kernel, self.nu, perm, lo, hi, bmin, bmax,
-                          wmin, wmax, degree, sensitivity, reach, self.param_tol, proxy_count, proxy_offset, used,
-                          proxies["pos"], proxies["dir"], proxies["scalar"], proxies["strength"], proxies["charge"],
-                          proxies["doublet"])
+            proxy_charges(pos, param, self.radius, slip_soa, use_param, self.kernel, self.nu, perm, lo, hi, left, right,
+                          depth, bmin, bmax, wmin, wmax, degree, sensitivity, reach, self.param_tol, proxy_count,
+                          proxy_offset, used, proxies["pos"], proxies["dir"], proxies["scalar"], proxies["strength"],
+                          proxies["charge"], proxies["doublet"])
 
         centre, node_radius, biggest, parent = node_geometry(perm, lo, hi, left, right, bmin, bmax, self.radius)
         ordered = _source_arrays(pos[:, perm].T, self.radius[perm], slip_soa[:, perm].T,
@@ -1472,8 +1573,9 @@ class Treecode:
             # (the close-pair guard evaluates at r ≥ a)
             w_box = float(np.sqrt(np.sum(np.maximum(np.abs(param.min(axis=1)), np.abs(param.max(axis=1))) ** 2)))
             exp_range = exp_range_for(w_box * max(extent, float(self.radius.max())) / self.nu)
-        return dict(exp_range=exp_range, src=src, inverse=inverse, lo=lo, hi=hi, left=left, right=right, parent=parent, bmin=bmin,
-                    bmax=bmax, centre=centre, node_radius=node_radius, biggest=biggest, proxy_count=proxy_count,
+        return dict(exp_range=exp_range, src=src, perm=perm, inverse=inverse, lo=lo, hi=hi, left=left, right=right,
+                    parent=parent, bmin=bmin, bmax=bmax, wmin=wmin, wmax=wmax, sensitivity=sensitivity, reach=reach,
+                    degree=degree, centre=centre, node_radius=node_radius, biggest=biggest, proxy_count=proxy_count,
                     proxy_offset=proxy_offset, proxies=proxies, fill_proxies=fill_proxies)
 
     def velocity(self, x, slip, convection=None, out=None) -> np.ndarray:
