@@ -50,7 +50,7 @@ from ._jit import jit, prange
 from .oseen import (EXP_FULL, EXP_MEDIUM, EXP_SHORT, TINY_SQUARED_DISTANCE, _pair_velocity, _pair_vorticity,
                     exp_neg_and_one_minus, exp_neg_and_one_minus_in, exp_range_for)
 from .oseen_convected import _m_of_in, _pair_velocity_convected, _pair_vorticity_convected, convection_terms
-from .oseen_mixed import F32, _exp_neg_and_one_minus32, _pair_fields32, split_positions
+from .oseen_mixed import F32, SOURCE_BLOCK, _exp_neg_and_one_minus32, _pair_fields32, split_positions
 
 STOKES = 0
 OSEEN_SLIP = 1
@@ -751,6 +751,7 @@ def _far_loop2(p1x, p1y, p1z, p2x, p2y, p2z, f0, f1, kernel, proxy_pos, proxy_di
 # that offsets keep float32 relative accuracy (kernels/oseen_mixed.py); each range summed in float32
 # (≤ a few hundred terms), the totals in float64. 16 lanes per 512-bit vector instead of 8.
 SRC32_ROWS = 12  # hi (3), lo (3), radius, 1/radius, slip (3), |slip|
+LANES = 16  # float32 lanes of a 512-bit vector: the float32 loops run in blocks of LANES
 PROXY32_ROWS = 17  # hi (3), lo (3), doublet (3), charge (3), strength, parameter w (3), scalar
 _F32_ZERO = F32(0.0)
 _F32_ONE = F32(1.0)
@@ -946,52 +947,64 @@ def _direct_loop2(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, pos,
 
 @jit(inline="always")
 def _direct_loop2_32(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, src32, nu, inv_two_nu, exp_range):
-    """`_direct_loop2` on the float32 sources (SRC32 rows; `kernels.oseen_mixed._pair_fields32`)."""
+    """`_direct_loop2` on the float32 sources (SRC32 rows; `kernels.oseen_mixed._pair_fields32`).
+
+    The sources run in blocks of LANES (an inner loop of constant trip count: one full vector, no
+    scalar remainder — the ranges are short, median ≈ 50 sources, so a scalar remainder loop cost as
+    much as the vector part); the last block reads past b into the next sources or the LANES padding
+    columns of src32 (finite values) and masks them out with the target's own source."""
     h1x, h1y, h1z, l1x, l1y, l1z = _split_point(p1x, p1y, p1z)
     h2x, h2y, h2z, l2x, l2y, l2z = _split_point(p2x, p2y, p2z)
-    x0 = src32[0, a:b]
-    x1 = src32[1, a:b]
-    x2 = src32[2, a:b]
-    y0 = src32[3, a:b]
-    y1 = src32[4, a:b]
-    y2 = src32[5, a:b]
-    rad = src32[6, a:b]
-    inv_rad = src32[7, a:b]
-    sl0 = src32[8, a:b]
-    sl1 = src32[9, a:b]
-    sl2 = src32[10, a:b]
-    spd = src32[11, a:b]
+    count = b - a
+    blocks = (count + LANES - 1) // LANES
+    end = a + blocks * LANES
+    x0 = src32[0, a:end]
+    x1 = src32[1, a:end]
+    x2 = src32[2, a:end]
+    y0 = src32[3, a:end]
+    y1 = src32[4, a:end]
+    y2 = src32[5, a:end]
+    rad = src32[6, a:end]
+    inv_rad = src32[7, a:end]
+    sl0 = src32[8, a:end]
+    sl1 = src32[9, a:end]
+    sl2 = src32[10, a:end]
+    spd = src32[11, a:end]
     own1 = self1 - a
     own2 = self2 - a
     nu32 = F32(nu)
     itn = F32(inv_two_nu)
     oseen = kernel == OSEEN_SLIP
     a0 = a1 = a2 = b0 = b1 = b2 = _F32_ZERO
-    for t in range(b - a):
-        xx = x0[t]
-        xy = x1[t]
-        xz = x2[t]
-        yx = y0[t]
-        yy = y1[t]
-        yz = y2[t]
-        aj = rad[t]
-        ia = inv_rad[t]
-        s0 = sl0[t]
-        s1 = sl1[t]
-        s2 = sl2[t]
-        sp = spd[t]
-        w0, w1, w2, _, _, _ = _pair_fields32((h1x - xx) + (l1x - yx), (h1y - xy) + (l1y - yy), (h1z - xz) + (l1z - yz),
-                                             aj, ia, s0, s1, s2, sp, nu32, itn, oseen, exp_range, False)
-        v0, v1, v2, _, _, _ = _pair_fields32((h2x - xx) + (l2x - yx), (h2y - xy) + (l2y - yy), (h2z - xz) + (l2z - yz),
-                                             aj, ia, s0, s1, s2, sp, nu32, itn, oseen, exp_range, False)
-        m1 = _F32_ZERO if t == own1 else _F32_ONE
-        m2 = _F32_ZERO if t == own2 else _F32_ONE
-        a0 += m1 * w0
-        a1 += m1 * w1
-        a2 += m1 * w2
-        b0 += m2 * v0
-        b1 += m2 * v1
-        b2 += m2 * v2
+    for block in range(blocks):
+        for lane in range(LANES):
+            t = block * LANES + lane
+            xx = x0[t]
+            xy = x1[t]
+            xz = x2[t]
+            yx = y0[t]
+            yy = y1[t]
+            yz = y2[t]
+            aj = rad[t]
+            ia = inv_rad[t]
+            s0 = sl0[t]
+            s1 = sl1[t]
+            s2 = sl2[t]
+            sp = spd[t]
+            w0, w1, w2, _, _, _ = _pair_fields32((h1x - xx) + (l1x - yx), (h1y - xy) + (l1y - yy),
+                                                 (h1z - xz) + (l1z - yz), aj, ia, s0, s1, s2, sp, nu32, itn, oseen,
+                                                 exp_range, False)
+            v0, v1, v2, _, _, _ = _pair_fields32((h2x - xx) + (l2x - yx), (h2y - xy) + (l2y - yy),
+                                                 (h2z - xz) + (l2z - yz), aj, ia, s0, s1, s2, sp, nu32, itn, oseen,
+                                                 exp_range, False)
+            m1 = _F32_ZERO if (t == own1 or t >= count) else _F32_ONE
+            m2 = _F32_ZERO if (t == own2 or t >= count) else _F32_ONE
+            a0 += m1 * w0
+            a1 += m1 * w1
+            a2 += m1 * w2
+            b0 += m2 * v0
+            b1 += m2 * v1
+            b2 += m2 * v2
     return np.float64(a0), np.float64(a1), np.float64(a2), np.float64(b0), np.float64(b1), np.float64(b2)
 
 
@@ -1164,6 +1177,63 @@ def _merge_direct_ranges(start, source, kind, lo, hi):
     return out_start, out_source[:e].copy(), out_kind[:e].copy(), out_first[:e].copy(), out_last[:e].copy()
 
 
+@jit
+def _gather_interactions(nodes, count, start, kind, first, last, source, proxy_count, proxy_offset, src32, proxy32,
+                         direct_kind, proxy_kind, own_first):
+    """The float32 sources and proxies that the interactions of nodes[:count] (in that order, list
+    order within a node) evaluate, copied into two contiguous buffers, so that a target's near and
+    far field are two long loops instead of one short call per range (median ≈ 50 sources: the calls
+    and their reductions cost as much as the pairs).
+
+    direct_kind: the kind whose source range [first, last) is copied (PP at particles, CP at grids);
+    proxy_kind: the kind whose source node's proxies are copied (PC, CC). Returns (near
+    (SRC32_ROWS, n + LANES), far (PROXY32_ROWS, f + LANES), own): LANES finite padding columns each
+    (the blocked loops read them and mask them out), own = the near buffer's column of source
+    own_first (−LANES − 1 if no range holds it: then no column is masked)."""
+    n = 0
+    f = 0
+    for i in range(count):
+        node = nodes[i]
+        for e in range(start[node], start[node + 1]):
+            if kind[e] == direct_kind:
+                n += last[e] - first[e]
+            elif kind[e] == proxy_kind:
+                f += proxy_count[source[e]]
+    near = np.empty((SRC32_ROWS, n + LANES), F32)
+    far = np.zeros((PROXY32_ROWS, f + LANES), F32)
+    padding = src32.shape[1] - LANES
+    for row in range(SRC32_ROWS):
+        for lane in range(LANES):
+            near[row, n + lane] = src32[row, padding + lane]
+    own = -LANES - 1
+    n = 0
+    f = 0
+    for i in range(count):
+        node = nodes[i]
+        for e in range(start[node], start[node + 1]):
+            if kind[e] == direct_kind:
+                a = first[e]
+                width = last[e] - a
+                if a <= own_first < a + width:
+                    own = n + own_first - a
+                for row in range(SRC32_ROWS):
+                    column = src32[row, a:a + width]
+                    target = near[row, n:n + width]
+                    for t in range(width):
+                        target[t] = column[t]
+                n += width
+            elif kind[e] == proxy_kind:
+                a = proxy_offset[source[e]]
+                width = proxy_count[source[e]]
+                for row in range(PROXY32_ROWS):
+                    column = proxy32[row, a:a + width]
+                    target = far[row, f:f + width]
+                    for t in range(width):
+                        target[t] = column[t]
+                f += width
+    return near, far, own
+
+
 @jit(parallel=True)
 def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, exp_range, single, src32, axis_points,
                  axis_counts, grid_count, grid_offset, start, source, kind, first, last, proxy_count, proxy_offset,
@@ -1191,6 +1261,48 @@ def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel,
         for q in range(g):
             for d in range(3):
                 local[d, go + q] = 0.0
+        if single:
+            nodes = np.full(1, node)
+            near, far, _ = _gather_interactions(nodes, 1, start, kind, first, last, source, proxy_count,
+                                                proxy_offset, src32, proxy32, CP, CC, -1)
+            n_near = near.shape[1] - LANES
+            n_far = far.shape[1] - LANES
+            for pair in range((g + 1) // 2):
+                q1 = 2 * pair
+                q2 = min(q1 + 1, g - 1)
+                t0 = t1 = t2 = u0 = u1 = u2 = 0.0
+                for block in range(0, n_near, SOURCE_BLOCK):
+                    a0, a1, a2, b0, b1, b2 = _direct_sum2(grid[0, q1], grid[1, q1], grid[2, q1], no_self, grid[0, q2],
+                                                          grid[1, q2], grid[2, q2], no_self, block,
+                                                          min(block + SOURCE_BLOCK, n_near), kernel, pos, radius,
+                                                          inv_radius, slip, direction, speed, k, nu, inv_two_nu,
+                                                          exp_range, single, near)
+                    t0 += a0
+                    t1 += a1
+                    t2 += a2
+                    u0 += b0
+                    u1 += b1
+                    u2 += b2
+                for block in range(0, n_far, SOURCE_BLOCK):
+                    a0, a1, a2, b0, b1, b2 = _far_sum2(grid[0, q1], grid[1, q1], grid[2, q1], grid[0, q2], grid[1, q2],
+                                                       grid[2, q2], block, min(block + SOURCE_BLOCK, n_far), kernel,
+                                                       proxy_pos, proxy_dir, proxy_scalar, proxy_strength,
+                                                       proxy_charge, proxy_doublet, nu, inv_two_nu, exp_range, single,
+                                                       far)
+                    t0 += a0
+                    t1 += a1
+                    t2 += a2
+                    u0 += b0
+                    u1 += b1
+                    u2 += b2
+                local[0, go + q1] += t0
+                local[1, go + q1] += t1
+                local[2, go + q1] += t2
+                if q2 != q1:
+                    local[0, go + q2] += u0
+                    local[1, go + q2] += u1
+                    local[2, go + q2] += u2
+            continue
         for e in range(start[node], start[node + 1]):
             kd = kind[e]
             if kd != CP and kd != CC:
@@ -1278,6 +1390,11 @@ def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel
             node = parent[node]
         weights = np.empty((3, degree + 1))
         count = hi[leaf] - lo[leaf]
+        if single:  # the chain's direct sources and proxies in two buffers, leaf first (`_gather_interactions`)
+            near, far, own = _gather_interactions(chain, depth, start, kind, first, last, source, proxy_count,
+                                                  proxy_offset, src32, proxy32, PP, PC, lo[leaf])
+            n_near = near.shape[1] - LANES
+            n_far = far.shape[1] - LANES
         for pair in range((count + 1) // 2):
             i1 = lo[leaf] + 2 * pair
             i2 = min(i1 + 1, hi[leaf] - 1)
@@ -1293,10 +1410,37 @@ def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel
             b0 = 0.0
             b1 = 0.0
             b2 = 0.0
+            if single:
+                own1 = own + i1 - lo[leaf]
+                own2 = own + i2 - lo[leaf]
+                for block in range(0, n_near, SOURCE_BLOCK):
+                    w0, w1, w2, v0, v1, v2 = _direct_sum2(p1x, p1y, p1z, own1, p2x, p2y, p2z, own2, block,
+                                                          min(block + SOURCE_BLOCK, n_near), kernel, pos, radius,
+                                                          inv_radius, slip, direction, speed, k, nu, inv_two_nu,
+                                                          exp_range, single, near)
+                    a0 += w0
+                    a1 += w1
+                    a2 += w2
+                    b0 += v0
+                    b1 += v1
+                    b2 += v2
+                for block in range(0, n_far, SOURCE_BLOCK):
+                    w0, w1, w2, v0, v1, v2 = _far_sum2(p1x, p1y, p1z, p2x, p2y, p2z, block,
+                                                       min(block + SOURCE_BLOCK, n_far), kernel, proxy_pos, proxy_dir,
+                                                       proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, nu,
+                                                       inv_two_nu, exp_range, single, far)
+                    a0 += w0
+                    a1 += w1
+                    a2 += w2
+                    b0 += v0
+                    b1 += v1
+                    b2 += v2
             for level in range(depth - 1, -1, -1):
                 node = chain[level]
                 for e in range(start[node], start[node + 1]):
                     kd = kind[e]
+                    if single and (kd == PP or kd == PC):
+                        continue
                     src = source[e]
                     if kd == PP:
                         w0, w1, w2, v0, v1, v2 = _direct_sum2(p1x, p1y, p1z, i1, p2x, p2y, p2z, i2, first[e], last[e],
@@ -1467,12 +1611,14 @@ _NO_FLOAT32 = np.empty((SRC32_ROWS, 0), F32)  # (the float32 arrays' type when t
 
 def _float32_copies(s: dict, p: dict) -> tuple[np.ndarray, np.ndarray]:
     """(SRC32_ROWS, N) and (PROXY32_ROWS, F) float32 copies of the tree-ordered sources and proxies."""
-    src32 = np.empty((SRC32_ROWS, s["pos"].shape[1]), F32)
-    split_positions(s["pos"], src32[0:3], src32[3:6])
-    src32[6] = s["radius"]
-    src32[7] = s["inv_radius"]
-    src32[8:11] = s["slip"]
-    src32[11] = s["speed"]
+    n = s["pos"].shape[1]
+    src32 = np.zeros((SRC32_ROWS, n + LANES), F32)  # LANES padding columns: finite, read and masked out
+    split_positions(s["pos"], src32[0:3, :n], src32[3:6, :n])
+    src32[6, :n] = s["radius"]
+    src32[7, :n] = s["inv_radius"]
+    src32[6:8, n:] = 1.0
+    src32[8:11, :n] = s["slip"]
+    src32[11, :n] = s["speed"]
     proxy32 = np.empty((PROXY32_ROWS, p["pos"].shape[1]), F32)
     with np.errstate(over="ignore", invalid="ignore"):  # unused proxies hold uninitialised values
         split_positions(p["pos"], proxy32[0:3], proxy32[3:6])
