@@ -1370,14 +1370,54 @@ def _interpolate_local(px, py, pz, node, axis_points, axis_counts, grid_offset, 
 
 
 @jit(parallel=True)
+def push_local_down(parent, depth, grid_count, grid_offset, has_local, axis_points, axis_counts, degree, local):
+    """Downward pass (L2L): add every node's target-grid field, interpolated, to the grids of the nodes
+    below it, so that a target interpolates once, from its lowest ancestor with a grid, instead of
+    once per ancestor with a field. Exact, not a further approximation: an ancestor's interpolant is a
+    polynomial of degree ≤ `degree` in each dimension, which a descendant's grid of the same degree
+    reproduces (and a grid flat in a dimension holds its targets' one coordinate there).
+
+    Levels top down, the nodes of a level in parallel (each writes only its own grid). Returns
+    holder (M,): the node whose grid holds the field of `node` and all its ancestors (−1: none)."""
+    m = parent.shape[0]
+    holder = np.full(m, -1, np.int64)
+    for level in range(depth.max() + 1 if m else 0):
+        for node in prange(m):
+            if depth[node] != level:
+                continue
+            above = holder[parent[node]] if parent[node] >= 0 else -1
+            if grid_count[node] == 0 or (above < 0 and not has_local[node]):
+                holder[node] = above
+                continue
+            holder[node] = node
+            if above < 0:
+                continue
+            weights = np.empty((3, degree + 1))
+            go = grid_offset[node]
+            q = 0
+            for i0 in range(axis_counts[0, node]):
+                for i1 in range(axis_counts[1, node]):
+                    for i2 in range(axis_counts[2, node]):
+                        u0, u1, u2 = _interpolate_local(axis_points[0, i0, node], axis_points[1, i1, node],
+                                                        axis_points[2, i2, node], above, axis_points, axis_counts,
+                                                        grid_offset, local, weights)
+                        local[0, go + q] += u0
+                        local[1, go + q] += u1
+                        local[2, go + q] += u2
+                        q += 1
+    return holder
+
+
+@jit(parallel=True)
 def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, exp_range, single, src32, lo, hi,
-                  parent, leaves, axis_points, axis_counts, degree, grid_offset, local, has_local, start, source, kind,
+                  parent, leaves, axis_points, axis_counts, degree, grid_offset, local, holder, start, source, kind,
                   first, last, proxy_count, proxy_offset, proxy_pos, proxy_dir, proxy_scalar, proxy_strength,
                   proxy_charge, proxy_doublet, proxy32, out):
     """Velocity at every source (tree order) into out (3, N): for each target the interactions of
     its ancestors, root first, in list order — PP and PC evaluated at the target (two targets of a
-    leaf per pass), CP/CC interpolated from the node's target grid. One thread per leaf, fixed
-    order: bitwise independent of the thread count."""
+    leaf per pass) — and the CP/CC fields of all ancestors, interpolated from the grid of the leaf's
+    ``holder`` (`push_local_down`). One thread per leaf, fixed order: bitwise independent of the
+    thread count."""
     inv_two_nu = 0.5 / nu
     for index in prange(leaves.shape[0]):
         leaf = leaves[index]
@@ -1459,17 +1499,17 @@ def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel
                     b0 += v0
                     b1 += v1
                     b2 += v2
-                if has_local[node]:
-                    w0, w1, w2 = _interpolate_local(p1x, p1y, p1z, node, axis_points, axis_counts, grid_offset, local,
-                                                    weights)
-                    v0, v1, v2 = _interpolate_local(p2x, p2y, p2z, node, axis_points, axis_counts, grid_offset, local,
-                                                    weights)
-                    a0 += w0
-                    a1 += w1
-                    a2 += w2
-                    b0 += v0
-                    b1 += v1
-                    b2 += v2
+            if holder[leaf] >= 0:
+                w0, w1, w2 = _interpolate_local(p1x, p1y, p1z, holder[leaf], axis_points, axis_counts, grid_offset,
+                                                local, weights)
+                v0, v1, v2 = _interpolate_local(p2x, p2y, p2z, holder[leaf], axis_points, axis_counts, grid_offset,
+                                                local, weights)
+                a0 += w0
+                a1 += w1
+                a2 += w2
+                b0 += v0
+                b1 += v1
+                b2 += v2
             out[0, i1] = a0
             out[1, i1] = a1
             out[2, i1] = a2
@@ -1720,8 +1760,8 @@ class Treecode:
             w_box = float(np.sqrt(np.sum(np.maximum(np.abs(param.min(axis=1)), np.abs(param.max(axis=1))) ** 2)))
             exp_range = exp_range_for(w_box * max(extent, float(self.radius.max())) / self.nu)
         return dict(exp_range=exp_range, src=src, perm=perm, inverse=inverse, lo=lo, hi=hi, left=left, right=right,
-                    parent=parent, bmin=bmin, bmax=bmax, wmin=wmin, wmax=wmax, sensitivity=sensitivity, reach=reach,
-                    degree=degree, centre=centre, node_radius=node_radius, biggest=biggest, proxy_count=proxy_count,
+                    parent=parent, depth=depth, bmin=bmin, bmax=bmax, wmin=wmin, wmax=wmax, sensitivity=sensitivity,
+                    reach=reach, degree=degree, centre=centre, node_radius=node_radius, biggest=biggest, proxy_count=proxy_count,
                     proxy_offset=proxy_offset, proxies=proxies, fill_proxies=fill_proxies)
 
     def velocity(self, x, slip, convection=None, out=None) -> np.ndarray:
@@ -1749,9 +1789,11 @@ class Treecode:
         axis_points, axis_counts = grid_axes(b["bmin"], b["bmax"], self.degree)
         local_fields(*args, axis_points, axis_counts, grid_count, grid_offset, start, source, kind, first,
                      last, *proxy_args, local)
+        holder = push_local_down(b["parent"], b["depth"], grid_count, grid_offset, has_local, axis_points, axis_counts,
+                                 self.degree, local)
         result = np.empty((3, n))
         evaluate_dual(*args, lo, hi, b["parent"], np.flatnonzero(b["left"] < 0), axis_points, axis_counts, self.degree,
-                      grid_offset, local, has_local, start, source, kind, first, last, *proxy_args, result)
+                      grid_offset, local, holder, start, source, kind, first, last, *proxy_args, result)
         counts = np.bincount(kind, minlength=4)
         self.stats.update(pp=int(counts[PP]), pc=int(counts[PC]), cp=int(counts[CP]), cc=int(counts[CC]))
         u = result[:, b["inverse"]].T
