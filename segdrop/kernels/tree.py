@@ -29,7 +29,10 @@ pair of clusters (T, S) with r_T + r_S ≤ θ R and a gap larger than every sour
 close-pair guard never applies to an approximated interaction), the cheapest of PP (direct), PC
 (S's proxies at T's targets), CP (S's sources at T's target grid, interpolated to its targets) and
 CC (proxies to grid); otherwise the larger cluster is split, and two leaves interact directly with
-the exact pair kernels. The vorticity at a few particles uses a particle–cluster traversal
+the exact pair kernels. The proxy charges come from an upward pass (a node's from its children's
+proxies, `proxy_charges`) and the grid fields are pushed down to the lowest grids (`push_local_down`);
+both are exact at equal degree, so each source enters the charges once and each target
+interpolates once. The vorticity at a few particles uses a particle–cluster traversal
 (`vorticity_at_targets`). `exact_at_particles` is the direct sum at chosen particles: the check
 every treecode evaluation is judged by (`dynamics.TreeSummation`).
 
