@@ -1237,6 +1237,40 @@ def _gather_interactions(nodes, count, start, kind, first, last, source, proxy_c
     return near, far, own
 
 
+@jit
+def _gathered_sum2(p1x, p1y, p1z, own1, p2x, p2y, p2z, own2, kernel, pos, radius, inv_radius, slip, direction, speed, k,
+                   proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, nu, inv_two_nu,
+                   exp_range, near, far):
+    """Velocity at two points from the float32 buffers of `_gather_interactions`: the near field
+    (exact pair kernels; own1/own2 the points' own columns, skipped) and the far field (proxies), in
+    blocks of SOURCE_BLOCK (float32 sums per block, float64 totals). The double arrays only type
+    the calls. Returns 6 floats."""
+    t0 = t1 = t2 = u0 = u1 = u2 = 0.0
+    n = near.shape[1] - LANES
+    for block in range(0, n, SOURCE_BLOCK):
+        a0, a1, a2, b0, b1, b2 = _direct_sum2(p1x, p1y, p1z, own1, p2x, p2y, p2z, own2, block,
+                                              min(block + SOURCE_BLOCK, n), kernel, pos, radius, inv_radius, slip,
+                                              direction, speed, k, nu, inv_two_nu, exp_range, True, near)
+        t0 += a0
+        t1 += a1
+        t2 += a2
+        u0 += b0
+        u1 += b1
+        u2 += b2
+    f = far.shape[1] - LANES
+    for block in range(0, f, SOURCE_BLOCK):
+        a0, a1, a2, b0, b1, b2 = _far_sum2(p1x, p1y, p1z, p2x, p2y, p2z, block, min(block + SOURCE_BLOCK, f), kernel,
+                                           proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
+                                           proxy_doublet, nu, inv_two_nu, exp_range, True, far)
+        t0 += a0
+        t1 += a1
+        t2 += a2
+        u0 += b0
+        u1 += b1
+        u2 += b2
+    return t0, t1, t2, u0, u1, u2
+
+
 @jit(parallel=True)
 def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel, exp_range, single, src32, axis_points,
                  axis_counts, grid_count, grid_offset, start, source, kind, first, last, proxy_count, proxy_offset,
@@ -1264,74 +1298,52 @@ def local_fields(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel,
         for q in range(g):
             for d in range(3):
                 local[d, go + q] = 0.0
-        if single:
+        if single:  # the CP sources and CC proxies in two buffers (`_gather_interactions`)
             nodes = np.full(1, node)
             near, far, _ = _gather_interactions(nodes, 1, start, kind, first, last, source, proxy_count,
                                                 proxy_offset, src32, proxy32, CP, CC, -1)
-            n_near = near.shape[1] - LANES
-            n_far = far.shape[1] - LANES
-            for pair in range((g + 1) // 2):
-                q1 = 2 * pair
-                q2 = min(q1 + 1, g - 1)
+        for pair in range((g + 1) // 2):
+            q1 = 2 * pair
+            q2 = min(q1 + 1, g - 1)
+            if single:
+                t0, t1, t2, u0, u1, u2 = _gathered_sum2(grid[0, q1], grid[1, q1], grid[2, q1], no_self, grid[0, q2],
+                                                        grid[1, q2], grid[2, q2], no_self, kernel, pos, radius,
+                                                        inv_radius, slip, direction, speed, k, proxy_pos, proxy_dir,
+                                                        proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, nu,
+                                                        inv_two_nu, exp_range, near, far)
+            else:  # double: one call per interaction, in list order
                 t0 = t1 = t2 = u0 = u1 = u2 = 0.0
-                for block in range(0, n_near, SOURCE_BLOCK):
-                    a0, a1, a2, b0, b1, b2 = _direct_sum2(grid[0, q1], grid[1, q1], grid[2, q1], no_self, grid[0, q2],
-                                                          grid[1, q2], grid[2, q2], no_self, block,
-                                                          min(block + SOURCE_BLOCK, n_near), kernel, pos, radius,
-                                                          inv_radius, slip, direction, speed, k, nu, inv_two_nu,
-                                                          exp_range, single, near)
+                for e in range(start[node], start[node + 1]):
+                    kd = kind[e]
+                    src = source[e]
+                    if kd == CC:
+                        fo = proxy_offset[src]
+                        a0, a1, a2, b0, b1, b2 = _far_sum2(grid[0, q1], grid[1, q1], grid[2, q1], grid[0, q2],
+                                                           grid[1, q2], grid[2, q2], fo, fo + proxy_count[src], kernel,
+                                                           proxy_pos, proxy_dir, proxy_scalar, proxy_strength,
+                                                           proxy_charge, proxy_doublet, nu, inv_two_nu, exp_range,
+                                                           single, proxy32)
+                    elif kd == CP:
+                        a0, a1, a2, b0, b1, b2 = _direct_sum2(grid[0, q1], grid[1, q1], grid[2, q1], no_self,
+                                                              grid[0, q2], grid[1, q2], grid[2, q2], no_self, first[e],
+                                                              last[e], kernel, pos, radius, inv_radius, slip,
+                                                              direction, speed, k, nu, inv_two_nu, exp_range, single,
+                                                              src32)
+                    else:
+                        continue
                     t0 += a0
                     t1 += a1
                     t2 += a2
                     u0 += b0
                     u1 += b1
                     u2 += b2
-                for block in range(0, n_far, SOURCE_BLOCK):
-                    a0, a1, a2, b0, b1, b2 = _far_sum2(grid[0, q1], grid[1, q1], grid[2, q1], grid[0, q2], grid[1, q2],
-                                                       grid[2, q2], block, min(block + SOURCE_BLOCK, n_far), kernel,
-                                                       proxy_pos, proxy_dir, proxy_scalar, proxy_strength,
-                                                       proxy_charge, proxy_doublet, nu, inv_two_nu, exp_range, single,
-                                                       far)
-                    t0 += a0
-                    t1 += a1
-                    t2 += a2
-                    u0 += b0
-                    u1 += b1
-                    u2 += b2
-                local[0, go + q1] += t0
-                local[1, go + q1] += t1
-                local[2, go + q1] += t2
-                if q2 != q1:
-                    local[0, go + q2] += u0
-                    local[1, go + q2] += u1
-                    local[2, go + q2] += u2
-            continue
-        for e in range(start[node], start[node + 1]):
-            kd = kind[e]
-            if kd != CP and kd != CC:
-                continue
-            src = source[e]
-            for pair in range((g + 1) // 2):
-                q1 = 2 * pair
-                q2 = min(q1 + 1, g - 1)
-                if kd == CC:
-                    fo = proxy_offset[src]
-                    a0, a1, a2, b0, b1, b2 = _far_sum2(grid[0, q1], grid[1, q1], grid[2, q1], grid[0, q2], grid[1, q2],
-                                                       grid[2, q2], fo, fo + proxy_count[src], kernel, proxy_pos,
-                                                       proxy_dir, proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, nu,
-                                                       inv_two_nu, exp_range, single, proxy32)
-                else:
-                    a0, a1, a2, b0, b1, b2 = _direct_sum2(grid[0, q1], grid[1, q1], grid[2, q1], no_self, grid[0, q2],
-                                                          grid[1, q2], grid[2, q2], no_self, first[e], last[e], kernel, pos,
-                                                          radius, inv_radius, slip, direction, speed, k, nu,
-                                                          inv_two_nu, exp_range, single, src32)
-                local[0, go + q1] += a0
-                local[1, go + q1] += a1
-                local[2, go + q1] += a2
-                if q2 != q1:
-                    local[0, go + q2] += b0
-                    local[1, go + q2] += b1
-                    local[2, go + q2] += b2
+            local[0, go + q1] += t0
+            local[1, go + q1] += t1
+            local[2, go + q1] += t2
+            if q2 != q1:
+                local[0, go + q2] += u0
+                local[1, go + q2] += u1
+                local[2, go + q2] += u2
 
 
 @jit
@@ -1416,10 +1428,11 @@ def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel
                   parent, leaves, axis_points, axis_counts, degree, grid_offset, local, holder, start, source, kind,
                   first, last, proxy_count, proxy_offset, proxy_pos, proxy_dir, proxy_scalar, proxy_strength,
                   proxy_charge, proxy_doublet, proxy32, out):
-    """Velocity at every source (tree order) into out (3, N): for each target the interactions of
-    its ancestors, root first, in list order — PP and PC evaluated at the target (two targets of a
-    leaf per pass) — and the CP/CC fields of all ancestors, interpolated from the grid of the leaf's
-    ``holder`` (`push_local_down`). One thread per leaf, fixed order: bitwise independent of the
+    """Velocity at every source (tree order) into out (3, N): for each target the PP and PC
+    interactions of its ancestors, evaluated at the target (two targets of a leaf per pass; float32:
+    from the leaf's gathered buffers, `_gathered_sum2`; double: root first, in list order), and the
+    CP/CC fields of all ancestors, interpolated from the grid of the leaf's ``holder``
+    (`push_local_down`). One thread per leaf, fixed order: bitwise independent of the
     thread count."""
     inv_two_nu = 0.5 / nu
     for index in prange(leaves.shape[0]):
@@ -1436,8 +1449,6 @@ def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel
         if single:  # the chain's direct sources and proxies in two buffers, leaf first (`_gather_interactions`)
             near, far, own = _gather_interactions(chain, depth, start, kind, first, last, source, proxy_count,
                                                   proxy_offset, src32, proxy32, PP, PC, lo[leaf])
-            n_near = near.shape[1] - LANES
-            n_far = far.shape[1] - LANES
         for pair in range((count + 1) // 2):
             i1 = lo[leaf] + 2 * pair
             i2 = min(i1 + 1, hi[leaf] - 1)
@@ -1447,61 +1458,39 @@ def evaluate_dual(pos, radius, inv_radius, slip, direction, speed, k, nu, kernel
             p2x = pos[0, i2]
             p2y = pos[1, i2]
             p2z = pos[2, i2]
-            a0 = 0.0
-            a1 = 0.0
-            a2 = 0.0
-            b0 = 0.0
-            b1 = 0.0
-            b2 = 0.0
             if single:
-                own1 = own + i1 - lo[leaf]
-                own2 = own + i2 - lo[leaf]
-                for block in range(0, n_near, SOURCE_BLOCK):
-                    w0, w1, w2, v0, v1, v2 = _direct_sum2(p1x, p1y, p1z, own1, p2x, p2y, p2z, own2, block,
-                                                          min(block + SOURCE_BLOCK, n_near), kernel, pos, radius,
-                                                          inv_radius, slip, direction, speed, k, nu, inv_two_nu,
-                                                          exp_range, single, near)
-                    a0 += w0
-                    a1 += w1
-                    a2 += w2
-                    b0 += v0
-                    b1 += v1
-                    b2 += v2
-                for block in range(0, n_far, SOURCE_BLOCK):
-                    w0, w1, w2, v0, v1, v2 = _far_sum2(p1x, p1y, p1z, p2x, p2y, p2z, block,
-                                                       min(block + SOURCE_BLOCK, n_far), kernel, proxy_pos, proxy_dir,
-                                                       proxy_scalar, proxy_strength, proxy_charge, proxy_doublet, nu,
-                                                       inv_two_nu, exp_range, single, far)
-                    a0 += w0
-                    a1 += w1
-                    a2 += w2
-                    b0 += v0
-                    b1 += v1
-                    b2 += v2
-            for level in range(depth - 1, -1, -1):
-                node = chain[level]
-                for e in range(start[node], start[node + 1]):
-                    kd = kind[e]
-                    if single and (kd == PP or kd == PC):
-                        continue
-                    src = source[e]
-                    if kd == PP:
-                        w0, w1, w2, v0, v1, v2 = _direct_sum2(p1x, p1y, p1z, i1, p2x, p2y, p2z, i2, first[e], last[e],
-                                                              kernel, pos, radius, inv_radius, slip, direction, speed,
-                                                              k, nu, inv_two_nu, exp_range, single, src32)
-                    elif kd == PC:
-                        fo = proxy_offset[src]
-                        w0, w1, w2, v0, v1, v2 = _far_sum2(p1x, p1y, p1z, p2x, p2y, p2z, fo, fo + proxy_count[src],
-                                                           kernel, proxy_pos, proxy_dir, proxy_scalar, proxy_strength, proxy_charge,
-                                                           proxy_doublet, nu, inv_two_nu, exp_range, single, proxy32)
-                    else:
-                        continue
-                    a0 += w0
-                    a1 += w1
-                    a2 += w2
-                    b0 += v0
-                    b1 += v1
-                    b2 += v2
+                a0, a1, a2, b0, b1, b2 = _gathered_sum2(p1x, p1y, p1z, own + i1 - lo[leaf], p2x, p2y, p2z,
+                                                        own + i2 - lo[leaf], kernel, pos, radius, inv_radius, slip,
+                                                        direction, speed, k, proxy_pos, proxy_dir, proxy_scalar,
+                                                        proxy_strength, proxy_charge, proxy_doublet, nu, inv_two_nu,
+                                                        exp_range, near, far)
+            else:  # double: one call per source range and proxy set (gathered buffers outgrow the L2 cache)
+                a0 = a1 = a2 = b0 = b1 = b2 = 0.0
+                for level in range(depth - 1, -1, -1):
+                    node = chain[level]
+                    for e in range(start[node], start[node + 1]):
+                        kd = kind[e]
+                        src = source[e]
+                        if kd == PP:
+                            w0, w1, w2, v0, v1, v2 = _direct_sum2(p1x, p1y, p1z, i1, p2x, p2y, p2z, i2, first[e],
+                                                                  last[e], kernel, pos, radius, inv_radius, slip,
+                                                                  direction, speed, k, nu, inv_two_nu, exp_range,
+                                                                  single, src32)
+                        elif kd == PC:
+                            fo = proxy_offset[src]
+                            w0, w1, w2, v0, v1, v2 = _far_sum2(p1x, p1y, p1z, p2x, p2y, p2z, fo,
+                                                               fo + proxy_count[src], kernel, proxy_pos, proxy_dir,
+                                                               proxy_scalar, proxy_strength, proxy_charge,
+                                                               proxy_doublet, nu, inv_two_nu, exp_range, single,
+                                                               proxy32)
+                        else:
+                            continue
+                        a0 += w0
+                        a1 += w1
+                        a2 += w2
+                        b0 += v0
+                        b1 += v1
+                        b2 += v2
             if holder[leaf] >= 0:
                 w0, w1, w2 = _interpolate_local(p1x, p1y, p1z, holder[leaf], axis_points, axis_counts, grid_offset,
                                                 local, weights)
