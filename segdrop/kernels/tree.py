@@ -953,9 +953,9 @@ def _direct_loop2_32(p1x, p1y, p1z, self1, p2x, p2y, p2z, self2, a, b, kernel, s
     """`_direct_loop2` on the float32 sources (SRC32 rows; `kernels.oseen_mixed._pair_fields32`).
 
     The sources run in blocks of LANES (an inner loop of constant trip count: one full vector, no
-    scalar remainder — the ranges are short, median ≈ 50 sources, so a scalar remainder loop cost as
-    much as the vector part); the last block reads past b into the next sources or the LANES padding
-    columns of src32 (finite values) and masks them out with the target's own source."""
+    scalar remainder, which in a range of ~50 sources cost as much as its vector part); the last
+    block reads past b into the next sources or the LANES padding columns of src32 (finite values)
+    and masks them out like the target's own source."""
     h1x, h1y, h1z, l1x, l1y, l1z = _split_point(p1x, p1y, p1z)
     h2x, h2y, h2z, l2x, l2y, l2z = _split_point(p2x, p2y, p2z)
     count = b - a
