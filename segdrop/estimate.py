@@ -32,8 +32,9 @@ PAIR_SUMS_PER_CONTACT_STEP = {"heun": 2.0, "ab2": 1.0}
 CONTACT_OVERHEAD = {"heun": 1.8, "ab2": 2.2}  # wall / pair sums of the thesis case, bench contacts
 PARTICLE_CONVECTION_FACTOR = 6.0
 # direct-pair equivalents per particle of one treecode evaluation at N = 10^5 (`segdrop bench tree`,
-# compact one-kind cloud, Xeon): tree seconds / (N × direct seconds per pair)
-TREE_PAIRS_PER_TARGET = ((1e-3, 8400.0), (1e-4, 12700.0), (1e-5, 24000.0), (1e-6, 45000.0), (0.0, 90000.0))
+# compact one-kind cloud, Xeon, bench/tree/tree.json): tree seconds / (N × direct seconds per pair),
+# e.g. 0.80 s / (10^5 × 22.6 s / 10^10) = 3540 at tree_tol 1e-3
+TREE_PAIRS_PER_TARGET = ((1e-3, 3500.0), (1e-4, 4800.0), (1e-5, 10300.0), (1e-6, 36000.0), (0.0, 72000.0))
 
 
 @functools.lru_cache(maxsize=64)

@@ -284,7 +284,7 @@ def test_cost_estimate_follows_its_model(monkeypatch):
     big = base.__class__(case=base.case.model_copy(update={"N0": 100_000}),
                          numerics=base.numerics.model_copy(update={"tree_tol": 1e-4}), swept=())
     direct = big.__class__(case=big.case, numerics=big.numerics.model_copy(update={"pair_sum": "direct"}), swept=())
-    assert estimate.job_seconds(big) == pytest.approx(estimate.job_seconds(direct) * 12700.0 / 100_000)  # auto: tree
+    assert estimate.job_seconds(big) == pytest.approx(estimate.job_seconds(direct) * 4800.0 / 100_000)  # auto: tree
     big_mixed = big.__class__(case=big.case, numerics=big.numerics.model_copy(update={"precision": "mixed"}), swept=())
     assert estimate.job_seconds(big_mixed) == pytest.approx(estimate.job_seconds(big))  # the tree sums in double
     assert estimate.tree_pairs_per_target(100, 1e-5) == 150.0  # never above 1.5 N
