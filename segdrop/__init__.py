@@ -5,8 +5,7 @@ and seed → xarray.Dataset).
 """
 __version__ = "0.1.0"
 
-from .config import load_sweep  # noqa: E402
-from .cases import expand  # noqa: E402
+from .cases import expand, load_sweep  # noqa: E402
 
 
 def simulate(case, seed: int = 0, numerics=None, progress: bool = False):

@@ -19,9 +19,12 @@ def exercise_every_kernel() -> None:
 
     from .cases import ResolvedCase
     from .config import Case, Numerics
-    from .dynamics import PairSum, gravity_slip, solve_slip
-    from .integrate import build_scene, integrate
-    from .kernels import oseen, oseen_convected
+    from .dynamics import PairSum, gravity_slip
+    from .solvers import solve_slip
+    from .integrate import integrate
+    from .scene import build_scene
+    from .kernels.direct import PairSumWorkspace
+    from .kernels.fields import FIELDS, OSEEN_PARTICLE
 
     positions = [[0.0, 0.0, 0.0], [0.0, 0.0395, 0.0], [0.03, 0.02, 0.0], [0.2, -0.1, 0.1], [-0.2, 0.1, -0.1],
                  [0.1, 0.3, 0.0]]
@@ -40,18 +43,22 @@ def exercise_every_kernel() -> None:
     for resolved in scenes:
         integrate(build_scene(resolved, 0), lambda frame: None)
     scene = build_scene(scenes[0], 0)
+    hydro = scene.hydrodynamics
     for use_oseen in (True, False):
-        hydro = scene.hydrodynamics.__class__(radius=scene.hydrodynamics.radius, nu=scene.hydrodynamics.nu, oseen=use_oseen)
-        pair_sum = PairSum(hydro)
+        pair_sum = PairSum(hydro.__class__(radius=hydro.radius, nu=hydro.nu, oseen=use_oseen))
         v = gravity_slip(scene.population.settling_speed)
         for method in ("gauss_seidel", "anderson", "newton_krylov"):
             try:
                 solve_slip(pair_sum, scene.positions, v, np.ones(6), v, method=method, tol=1e-10, max_iter=50)
             except Exception:  # only compilation matters here
                 pass
-        oseen.induced_vorticity(scene.positions, hydro.radius, v, hydro.nu, use_oseen)
-        oseen.field_velocity(np.zeros((4, 3)), scene.positions, hydro.radius, v, hydro.nu, use_oseen)
-    oseen_convected.field_velocity(np.zeros((4, 3)), scene.positions, hydro.radius, v, 2 * v, hydro.nu)
+    for field in FIELDS:  # every field, precision and exponent range of the direct sums
+        for precision in ("float32", "float64") if field != OSEEN_PARTICLE else ("float64",):
+            for nu in (1e3, 2.0, 1e-3):  # short, medium, full exponent ranges
+                ws = PairSumWorkspace(hydro.radius, nu, field, precision)
+                ws.velocity_and_vorticity(scene.positions, v, np.arange(2), 2 * v)
+                ws.vorticity_at(np.arange(3), scene.positions, v, 2 * v)
+        PairSumWorkspace(hydro.radius, hydro.nu, field).field_velocity(np.zeros((4, 3)), scene.positions, v, 2 * v)
     exercise_treecode()
 
 
@@ -69,8 +76,10 @@ def exercise_treecode() -> None:
     slip[:, 1] = -1.0 - 0.1 * rng.random(n)
     convection = slip + rng.normal(size=(n, 3))
     for kernel in (tree.STOKES, tree.OSEEN_SLIP, tree.OSEEN_PARTICLE):
-        code = tree.Treecode(radius, 2.0, kernel, theta=0.8, degree=2, leaf_size=16)
-        code.velocity(x, slip, convection)
+        for nu in (1e3, 2.0, 1e-3):  # short, medium, full exponent ranges
+            for tol in (1e-5, 1e-6):  # float32 and float64 pair terms
+                code = tree.Treecode(radius, nu, kernel, theta=0.8, degree=2, leaf_size=16, tol=tol)
+                code.velocity(x, slip, convection)
         code.vorticity_at(np.arange(8), x, slip, convection)
         tree.exact_velocity_at(np.arange(8), x, radius, slip, convection, 2.0, kernel)
 

@@ -291,7 +291,7 @@ TAIL_EVENT_P = 99.0  # tail onset: 1% of the particles have left the droplet
 def linked_clusters(x: np.ndarray, link: float) -> np.ndarray:
     """Label (N,) of the connected groups of particles x (N, 3) closer than ``link`` (L units)."""
     from .kernels.contact_clusters import label_clusters
-    from .kernels.contacts import neighbour_pairs
+    from .kernels.neighbours import neighbour_pairs
 
     n = len(x)
     pairs = neighbour_pairs(np.ascontiguousarray(x, dtype=float), np.zeros(n), link)

@@ -1,4 +1,5 @@
-"""Sweep expansion: a Sweep → resolved cases (each with a stable case_id) × seeds.
+"""Sweep expansion: a Sweep → resolved cases (each with a stable case_id) × seeds; and loading a sweep
+file, which validates every swept case (`load_sweep`, `parse_sweep`).
 
 ``case_id`` is the first 12 hex digits of SHA-256 over the canonical JSON (sorted keys, no
 whitespace, floats in repr form) of ``{"case": <resolved Case>, "numerics": <resolved
@@ -16,13 +17,34 @@ import hashlib
 import itertools
 import json
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from pydantic import ValidationError
 
-from .config import Case, Numerics, Sweep
+from .config import Case, Numerics, Sweep, line_of, one_line, read_sweep_file, read_sweep_text
 from .errors import ConfigError
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep YAML file, every swept case included (``yaml.safe_load`` only).
+    Raises ConfigError ('file:line: field: rule')."""
+    path = Path(path)
+    return _expanded(*read_sweep_file(path), str(path))
+
+
+def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = None) -> Sweep:
+    """`load_sweep` for YAML text."""
+    return _expanded(*read_sweep_text(text, source, base_dir), source)
+
+
+def _expanded(sweep: Sweep, node, source: str) -> Sweep:
+    try:
+        expand(sweep)
+    except ConfigError as exc:
+        raise ConfigError(one_line(f"{source}{line_of(node, ('sweep',))}: {exc}")) from None
+    return sweep
 
 
 def canonical_json(data: Any) -> str:

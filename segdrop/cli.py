@@ -13,8 +13,8 @@ from typing import Optional
 import numpy as np
 import typer
 
-from .cases import canonical_json, expand
-from .config import load_sweep, one_line
+from .cases import canonical_json, expand, load_sweep
+from .config import one_line
 from .errors import ConfigError, SegdropError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -397,7 +397,8 @@ def bench_tree_cmd(sizes: str = typer.Option("10000,30000,100000", help="comma-s
     """Treecode against the direct sum: seconds, error and speed-up per N and tree_tol; Pareto and scaling plots."""
     import json
 
-    from .bench import bench_tree, machine_description, tree_fit, tree_table
+    from .bench import machine_description
+    from .bench_tree import bench_tree, tree_fit, tree_table
     from .figures import tree_plots
 
     try:
@@ -448,7 +449,7 @@ def bench_tree_ensemble_cmd(n0: int = typer.Option(3000, "--n0", min=10, max=100
     """Ensemble statistics of a droplet with the treecode against the direct sum, and its bitwise reproducibility."""
     import json
 
-    from .bench import bench_tree_ensemble
+    from .bench_tree import bench_tree_ensemble
 
     result = bench_tree_ensemble(n0, seeds, t_end, tree_tol, progress=lambda line: typer.echo(line, err=True))
     out.mkdir(parents=True, exist_ok=True)
@@ -499,7 +500,7 @@ def movie(run_file: Path = typer.Argument(..., help="a trajectory file seed-<k>.
           width: float = typer.Option(3.0, "--width", min=0.1, max=1000.0, help="view width in L around the droplet")):
     """Render the droplet in its co-moving frame (side and top views) to an MP4 (or GIF without ffmpeg), or a PNG still."""
     from .export import Snapshot, parse_frames
-    from .figures import droplet_movie, droplet_still
+    from .movie import droplet_movie, droplet_still
     from .store import read_trajectory
 
     if not run_file.is_file():

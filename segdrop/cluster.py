@@ -11,7 +11,7 @@ from __future__ import annotations
 import shlex
 from pathlib import Path
 
-from .errors import ConfigError, SegdropError
+from .errors import ConfigError, JobLocked, SegdropError
 
 MISSING_EXTRA = ("the dask executor needs the optional 'cluster' extra: pip install 'segdrop[cluster]' "
                  "(distributed, dask-jobqueue)")
@@ -32,11 +32,11 @@ def _set_numba_threads(threads: int) -> int:
     return numba.get_num_threads()
 
 
-def _dask_job(job, path: str) -> str:
-    from .runner import JobLocked, execute_job
-
+def _dask_job(job, path: str, execute) -> str:
+    """One job on a worker: ``execute(job, path)`` (`runner.execute_job`, passed in so that this module
+    needs nothing of the runner's)."""
     try:
-        execute_job(job, Path(path))
+        execute(job, Path(path))
     except JobLocked as exc:
         return "locked", exc.pid
     return "done", None
@@ -68,11 +68,12 @@ def make_client(workers: int, threads: int, scheduler: str | None = None, cluste
     return client
 
 
-def run_on_dask(todo, summary, progress, client) -> None:
-    """Submit every job (retried up to RETRIES times if a worker dies) and collect as they finish."""
+def run_on_dask(todo, summary, progress, client, execute) -> None:
+    """Submit every job (retried up to RETRIES times if a worker dies) and collect as they finish;
+    ``execute(job, path)`` runs one job on a worker (`runner.execute_job`)."""
     from distributed import as_completed
 
-    futures = {client.submit(_dask_job, state.job, str(state.path), key=f"segdrop-{state.job.key}", pure=False,
+    futures = {client.submit(_dask_job, state.job, str(state.path), execute, key=f"segdrop-{state.job.key}", pure=False,
                              retries=RETRIES): state for state in todo}
     for future in as_completed(futures):
         state = futures[future]

@@ -276,18 +276,21 @@ class Sweep(_Model):
 # ---------------------------------------------------------------- loading with file:line errors
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read and validate a sweep YAML file (``yaml.safe_load`` only). Raises ConfigError."""
+def read_sweep_file(path: str | Path) -> tuple[Sweep, Any]:
+    """Read and validate a sweep YAML file (``yaml.safe_load`` only): (Sweep, its YAML node for error
+    lines). Raises ConfigError. The swept cases are validated one step later in the flow
+    (`cases.load_sweep`)."""
     path = Path(path)
     try:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: cannot read sweep file ({exc.__class__.__name__}: {exc})") from None
-    return parse_sweep(text, source=str(path), base_dir=path.parent)
+    return read_sweep_text(text, source=str(path), base_dir=path.parent)
 
 
-def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = None) -> Sweep:
-    """Validate sweep YAML text; errors are ``ConfigError('source:line: field: rule')``."""
+def read_sweep_text(text: str, source: str = "<string>", base_dir: Path | None = None) -> tuple[Sweep, Any]:
+    """Validate sweep YAML text: (Sweep, its YAML node); errors are ``ConfigError('source:line: field:
+    rule')``."""
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
         data = yaml.safe_load(text)
@@ -315,15 +318,9 @@ def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = Non
         try:
             sweep = sweep.model_copy(update={"case": resolve_initial(sweep.case, base_dir or Path("."))})
         except ConfigError as exc:
-            line = _line_of(node, ("case", "initial"))
+            line = line_of(node, ("case", "initial"))
             raise ConfigError(one_line(f"{source}{line}: {exc}")) from None
-    from .cases import expand  # every swept case must validate too (later in the flow; imported lazily)
-
-    try:
-        expand(sweep)
-    except ConfigError as exc:
-        raise ConfigError(one_line(f"{source}{_line_of(node, ('sweep',))}: {exc}")) from None
-    return sweep
+    return sweep, node
 
 
 def _first_duplicate_key(node, path: str = "", seen_nodes: set | None = None) -> tuple[str, int, int] | None:
@@ -427,7 +424,7 @@ def _describe(exc: ValidationError, node, source: str) -> str:
         got = f" (got {error['input']!r})"
     field = ".".join(_printable(part) for part in loc)
     prefix = f"{field}: " if field else ""
-    return one_line(f"{source}{_line_of(node, loc)}: {prefix}{message}{got}")
+    return one_line(f"{source}{line_of(node, loc)}: {prefix}{message}{got}")
 
 
 def _printable(text: str) -> str:
@@ -453,7 +450,7 @@ def _model_at(loc: tuple[str, ...]):
     return model
 
 
-def _line_of(node, loc: tuple[str, ...]) -> str:
+def line_of(node, loc: tuple[str, ...]) -> str:
     """':line' of the deepest YAML node along loc, or '' if the path is not in the file."""
     best = node
     current = node

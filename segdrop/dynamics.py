@@ -35,8 +35,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SolverError
-from .kernels import oseen as kernels
-from .kernels import oseen_convected, oseen_mixed, tree
+from .kernels import tree
+from .kernels.direct import PRECISION_OF, PairSumWorkspace, serial_dot
+from .kernels.fields import OSEEN_PARTICLE, OSEEN_SLIP, STOKES
+from .solvers import SolveReport, anderson, solve_slip
 
 ADDED_MASS_COEFFICIENT = 0.5
 GRAVITY = np.array([0.0, -1.0, 0.0])
@@ -74,41 +76,42 @@ MIXED_SOLVER_TOL_FLOOR = 1e-6  # `precision: mixed` rounds each evaluation to ~1
 
 
 class DirectSummation:
-    """The O(N²) sums of `kernels.oseen` / `kernels.oseen_convected` (exact; thread-count independent).
+    """The O(N²) sums of `kernels.direct` (exact; thread-count independent), one workspace per field.
 
-    ``precision``: ``double``, or ``mixed`` — the slip-Oseen and Stokes sums of `kernels.oseen_mixed`
-    (float32 pair terms, float64 totals, ~1e-7 relative); the particle-convected sum and the spin at
-    extra targets stay double."""
+    ``precision``: ``double``, or ``mixed`` — float32 pair terms with float64 totals (~1e-7 relative)
+    for the slip-Oseen and Stokes sums; the particle-convected sum and the spin at extra targets stay
+    double."""
 
     name = "direct"
 
     def __init__(self, hydro: Hydrodynamics, precision: str = "double"):
-        if precision not in ("double", "mixed"):
+        if precision not in PRECISION_OF:
             raise ValueError(f"precision must be double or mixed, not {precision!r}")
         self.hydro = hydro
         self.precision = precision
-        workspace = oseen_mixed.MixedPairSumWorkspace if precision == "mixed" else kernels.PairSumWorkspace
-        self.oseen = workspace(hydro.radius, hydro.nu, True) if hydro.oseen else None
-        self.stokes = workspace(hydro.radius, hydro.nu, False)
-        self.convected = oseen_convected.ConvectedWorkspace(hydro.radius, hydro.nu) if hydro.particle_convected else None
+        fields = [STOKES] + ([OSEEN_SLIP] if hydro.oseen else []) + ([OSEEN_PARTICLE] if hydro.particle_convected else [])
+        self.workspaces = {field: PairSumWorkspace(hydro.radius, hydro.nu, field,
+                                                   "float64" if field == OSEEN_PARTICLE else PRECISION_OF[precision])
+                           for field in fields}
+        self._double = {}  # float64 workspaces for the spin (the same objects when the sums are double)
 
     def take_error(self) -> float:
         return 0.0
 
     def velocity(self, kernel: int, x, slip, convection, out):
-        if kernel == tree.OSEEN_PARTICLE:
-            return self.convected.velocity(x, slip, convection, out)
-        return (self.oseen if kernel == tree.OSEEN_SLIP else self.stokes).velocity(x, slip, out)
+        return self.workspaces[kernel].velocity(x, slip, convection, out)
 
     def velocity_and_vorticity(self, kernel: int, x, slip, targets, out):
         """(u (N, 3), ω (M, 3) at targets): one pass for the slip-Oseen and Stokes fields."""
-        return (self.oseen if kernel == tree.OSEEN_SLIP else self.stokes).velocity_and_vorticity(x, slip, targets, out)
+        return self.workspaces[kernel].velocity_and_vorticity(x, slip, targets, out=out)
 
     def vorticity_at(self, kernel: int, targets, x, slip, convection):
-        hydro = self.hydro
-        if kernel == tree.OSEEN_PARTICLE:
-            return oseen_convected.induced_vorticity_at(targets, x, hydro.radius, slip, convection, hydro.nu)
-        return kernels.induced_vorticity_at(targets, x, hydro.radius, slip, hydro.nu, kernel == tree.OSEEN_SLIP)
+        workspace = self.workspaces[kernel]
+        if workspace.precision != "float64":
+            if kernel not in self._double:
+                self._double[kernel] = PairSumWorkspace(self.hydro.radius, self.hydro.nu, kernel)
+            workspace = self._double[kernel]
+        return workspace.vorticity_at(targets, x, slip, convection)
 
 
 class TreeSummation:
@@ -125,7 +128,7 @@ class TreeSummation:
         self.hydro = hydro
         self.tree_tol = tree_tol
         self.codes = {kernel: tree.Treecode.for_tolerance(hydro.radius, hydro.nu, kernel, tree_tol)
-                      for kernel in (tree.STOKES, tree.OSEEN_SLIP, tree.OSEEN_PARTICLE)}
+                      for kernel in (STOKES, OSEEN_SLIP, OSEEN_PARTICLE)}
         for code in self.codes.values():  # float32 terms where the tolerance allows them, unless refused
             code.single = code.single and float32
         n = hydro.radius.shape[0]
@@ -207,9 +210,9 @@ class PairSum:
         return self.summation.take_error()
 
     def _kernel(self, x, slip, convection) -> int:
-        """Which field this evaluation sums (tree.STOKES, OSEEN_SLIP, OSEEN_PARTICLE)."""
+        """Which field this evaluation sums (`kernels.fields`: STOKES, OSEEN_SLIP, OSEEN_PARTICLE)."""
         if not self.hydro.oseen:
-            return tree.STOKES
+            return STOKES
         convected = self.hydro.particle_convected
         if convected and convection is None:
             raise ValueError("the particle-convected pair sum needs the convection velocities")
@@ -219,8 +222,8 @@ class PairSum:
             speed = float(np.sqrt(np.max(np.sum(drive**2, axis=1))))
             if speed * extent / self.hydro.nu <= self.oseen_skip_tol:
                 self.stokes_skips += 1
-                return tree.STOKES
-        return tree.OSEEN_PARTICLE if convected else tree.OSEEN_SLIP
+                return STOKES
+        return OSEEN_PARTICLE if convected else OSEEN_SLIP
 
     def velocity_and_vorticity(self, x: np.ndarray, slip: np.ndarray, targets: np.ndarray,
                                out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -228,7 +231,7 @@ class PairSum:
         over the sources (counted as one evaluation), other summations and the Oseen → Stokes skip
         make them separately, so the result is always that of the two calls."""
         kernel = self._kernel(x, slip, None)
-        full = tree.STOKES if not self.hydro.oseen else tree.OSEEN_SLIP
+        full = STOKES if not self.hydro.oseen else OSEEN_SLIP
         if not isinstance(self.summation, DirectSummation) or kernel != full:
             return self(x, slip, out), self.vorticity_at(targets, x, slip)
         self.evaluations += 1
@@ -242,8 +245,8 @@ class PairSum:
                      convection: np.ndarray | None = None) -> np.ndarray:
         """ω (M, 3) at the particles targets (M,) from all others (no Oseen → Stokes skip)."""
         hydro = self.hydro
-        kernel = tree.STOKES if not hydro.oseen else (tree.OSEEN_PARTICLE if hydro.particle_convected
-                                                      else tree.OSEEN_SLIP)
+        kernel = STOKES if not hydro.oseen else (OSEEN_PARTICLE if hydro.particle_convected
+                                                      else OSEEN_SLIP)
         return self.summation.vorticity_at(kernel, targets, x, slip, convection)
 
     @property
@@ -256,14 +259,10 @@ class PairSum:
         if self.hydro.particle_convected:
             raise ValueError("Gauss-Seidel sweeps exist for the slip-convected kernel only")
         if self._sweep_workspace is None:
-            self._sweep_workspace = kernels.PairSumWorkspace(self.hydro.radius, self.hydro.nu, self.hydro.oseen)
-        ws = self._sweep_workspace
-        ws.load(x, slip)
-        rhs_soa = np.ascontiguousarray(rhs.T)
-        for _ in range(sweeps):
-            kernels.gauss_seidel_sweep(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, ws.nu, ws.oseen, rhs_soa, kappa)
-            self.evaluations += 1
-        return ws.slip.T.copy()
+            self._sweep_workspace = PairSumWorkspace(self.hydro.radius, self.hydro.nu,
+                                                     OSEEN_SLIP if self.hydro.oseen else STOKES)
+        self.evaluations += sweeps
+        return self._sweep_workspace.gauss_seidel(x, slip, rhs, kappa, sweeps)
 
 
 class _FixedConvection:
@@ -306,18 +305,18 @@ class FluidVelocity:
             return self.pair_sum(x, slip, out)
         guess = slip if self.convection is None else self.convection
         work = np.empty_like(slip)
-        scale = max(math.sqrt(kernels.serial_dot(slip, slip)), 1e-300)
+        scale = max(math.sqrt(serial_dot(slip, slip)), 1e-300)
 
         def residual_of(c):
             self.pair_sum(x, slip, work, convection=c)
             res = c - slip - work
-            return res, math.sqrt(kernels.serial_dot(res, res)) / scale
+            return res, math.sqrt(serial_dot(res, res)) / scale
 
         convection = np.ascontiguousarray(guess, dtype=float)
         res, rel = residual_of(convection)
         if rel > self.tol:
             try:
-                convection, report = _anderson(residual_of, convection, res, rel, self.tol, self.max_iter, self.depth)
+                convection, report = anderson(residual_of, convection, res, rel, self.tol, self.max_iter, self.depth)
             except SolverError as exc:
                 raise SolverError(f"particle convection: {exc}") from None
             self.iterations += report.iterations
@@ -360,7 +359,7 @@ class FluidVelocity:
             total += report.iterations + 1
             updated = self.pair_sum(x, slip, convection=convection) + slip
             change = updated - convection
-            rel = math.sqrt(kernels.serial_dot(change, change)) / max(math.sqrt(kernels.serial_dot(updated, updated)), 1e-300)
+            rel = math.sqrt(serial_dot(change, change)) / max(math.sqrt(serial_dot(updated, updated)), 1e-300)
             convection = updated
             if rel <= self.tol:
                 self.convection = convection
@@ -385,230 +384,6 @@ def gravity_slip(settling_speed: np.ndarray) -> np.ndarray:
 def relaxation_time(St: float, diameter: np.ndarray, density: np.ndarray, chi: float) -> np.ndarray:
     """τ_n = St d*² (ρ* + c_M χ): drag relaxation time of each particle, (N,)."""
     return St * diameter**2 * (density + ADDED_MASS_COEFFICIENT * chi)
-
-
-@dataclass
-class SolveReport:
-    iterations: int
-    residual: float
-    method: str
-
-
-def solve_slip(pair_sum: PairSum, x: np.ndarray, rhs: np.ndarray, kappa: np.ndarray, guess: np.ndarray,
-               method: str = "auto", tol: float = 1e-8, max_iter: int = 1000, depth: int = 8) -> tuple[np.ndarray, SolveReport]:
-    """Solve s = rhs − κ⊙U(s) at positions x. rhs, guess: (N, 3); kappa: (N,). Returns (s, report).
-
-    ``auto`` starts with Gauss–Seidel and hands over to Jacobian-free Newton–Krylov (GMRES) when
-    the residual falls by less than a factor 0.8 per sweep over the last 5 sweeps (or grows);
-    ``newton_krylov`` and ``anderson`` run those alone. Raises SolverError when the residual does not
-    reach ``tol`` within ``max_iter`` iterations (matrix-vector products) or stalls (ill-posed system).
-    """
-    scale = max(math.sqrt(kernels.serial_dot(rhs, rhs)), 1e-300)
-    slip = np.array(guess, dtype=float, copy=True)
-    work = np.empty_like(slip)
-    kappa_col = np.ascontiguousarray(kappa, dtype=float)[:, None]
-
-    def residual_of(s):
-        pair_sum(x, s, work)
-        res = s - rhs + kappa_col * work
-        return res, math.sqrt(kernels.serial_dot(res, res)) / scale
-
-    res, rel = residual_of(slip)
-    if not math.isfinite(rel):
-        raise SolverError("fluid solve: non-finite residual at the initial guess")
-    if rel <= tol:
-        # the warm start already satisfies tol: still take the free Jacobi update (U(guess) is
-        # computed), so that slowly drifting right-hand sides are tracked rather than frozen
-        return slip - res, SolveReport(0, rel, "none")
-    iterations = 0
-    history = [rel]
-    if method in ("auto", "gauss_seidel") and getattr(pair_sum, "gauss_seidel", None) is not None:
-        kappa_flat = kappa_col.ravel()
-        while iterations < max_iter:
-            slip = pair_sum.gauss_seidel(x, slip, rhs, kappa_flat)
-            iterations += 1
-            res, rel = residual_of(slip)
-            history.append(rel)
-            if not math.isfinite(rel):
-                raise SolverError(f"fluid solve: Gauss-Seidel diverged to a non-finite residual after {iterations} sweeps")
-            if rel <= tol:
-                return slip, SolveReport(iterations, rel, "gauss_seidel")
-            stalled = len(history) > 5 and history[-1] > 0.8 ** 5 * history[-6]
-            if stalled and method == "auto":
-                break
-            if method == "gauss_seidel" and len(history) > 20 and history[-1] > history[-21]:
-                raise SolverError(f"fluid solve: Gauss-Seidel diverges (residual {rel:.3g} after {iterations} sweeps); "
-                                  "use solver: anderson")
-        else:
-            raise SolverError(f"fluid solve: Gauss-Seidel did not reach tol={tol:g} in {max_iter} sweeps "
-                              f"(residual {rel:.3g}); use solver: anderson or raise solver_max_iter")
-    if method == "anderson":
-        slip, report = _anderson(residual_of, slip, res, rel, tol, max_iter - iterations, depth)
-    else:
-        def exact_product(d):
-            return d + kappa_col * pair_sum(x, d)
-
-        # the Stokes system is linear: exact Jacobian-vector products instead of differences
-        linear_op = exact_product if pair_sum.linear else None
-        slip, report = _newton_krylov(residual_of, slip, res, rel, tol, max_iter - iterations, linear_op)
-    report.iterations += iterations
-    if method == "auto" and iterations:
-        report.method = f"gauss_seidel+{report.method}"
-    return slip, report
-
-
-def _gmres(matvec, rhs, tol, max_iter, restart=60):
-    """Restarted GMRES (modified Gram–Schmidt, Givens) for J d = rhs, flattened arrays; fixed-order
-    inner products (bitwise reproducible). Returns (d, matvecs, relative residual reached)."""
-    shape = rhs.shape
-    b = rhs.ravel()
-    beta0 = math.sqrt(kernels.serial_dot(b, b))
-    d = np.zeros_like(b)
-    if beta0 == 0.0:
-        return d.reshape(shape), 0, 0.0
-    matvecs = 0
-    rel = 1.0
-    r = b.copy()
-    while matvecs < max_iter:
-        beta = math.sqrt(kernels.serial_dot(r, r))
-        basis = [r / beta]
-        hess = np.zeros((restart + 1, restart))
-        cs = np.zeros(restart)
-        sn = np.zeros(restart)
-        g = np.zeros(restart + 1)
-        g[0] = beta
-        k_used = 0
-        for k in range(restart):
-            w = matvec(basis[k].reshape(shape)).ravel()
-            matvecs += 1
-            for i in range(k + 1):
-                hess[i, k] = kernels.serial_dot(w, basis[i])
-                w = w - hess[i, k] * basis[i]
-            hess[k + 1, k] = math.sqrt(kernels.serial_dot(w, w))
-            for i in range(k):
-                temp = cs[i] * hess[i, k] + sn[i] * hess[i + 1, k]
-                hess[i + 1, k] = -sn[i] * hess[i, k] + cs[i] * hess[i + 1, k]
-                hess[i, k] = temp
-            denom = math.hypot(hess[k, k], hess[k + 1, k])
-            cs[k], sn[k] = (1.0, 0.0) if denom == 0 else (hess[k, k] / denom, hess[k + 1, k] / denom)
-            hess[k, k] = cs[k] * hess[k, k] + sn[k] * hess[k + 1, k]
-            hess[k + 1, k] = 0.0
-            g[k + 1] = -sn[k] * g[k]
-            g[k] = cs[k] * g[k]
-            k_used = k + 1
-            rel = abs(g[k + 1]) / beta0
-            if rel <= tol or matvecs >= max_iter or hess[k, k] == 0.0:
-                break
-            if w.any():
-                basis.append(w / math.sqrt(kernels.serial_dot(w, w)))
-            else:
-                break
-        y = np.zeros(k_used)
-        for i in range(k_used - 1, -1, -1):
-            y[i] = (g[i] - hess[i, i + 1:k_used] @ y[i + 1:]) / hess[i, i] if hess[i, i] != 0 else 0.0
-        for i in range(k_used):
-            d = d + y[i] * basis[i]
-        if rel <= tol or matvecs >= max_iter:
-            break
-        r = b - matvec(d.reshape(shape)).ravel()
-        matvecs += 1
-    return d.reshape(shape), matvecs, rel
-
-
-def _newton_krylov(residual_of, slip, res, rel, tol, max_iter, linear_op=None) -> tuple[np.ndarray, SolveReport]:
-    """Jacobian-free Newton–Krylov on F(s) = s − b + κ⊙U(s): GMRES on J d = −F with J v from a
-    directional finite difference (exact products for the linear Stokes system), backtracking when
-    the residual does not fall. Each matrix-vector product costs one pair sum (counted)."""
-    used = 0
-    stalls = 0
-    while used < max_iter:
-        norm_s = math.sqrt(kernels.serial_dot(slip, slip))
-
-        def matvec(v):
-            if linear_op is not None:
-                return linear_op(v)
-            norm_v = math.sqrt(kernels.serial_dot(v, v))
-            if norm_v == 0.0:
-                return np.zeros_like(v)
-            h = 1.5e-8 * (1.0 + norm_s) / norm_v
-            shifted, _ = residual_of(slip + h * v)
-            return (shifted - res) / h
-
-        if linear_op is not None:  # linear system: one Newton step solves it, so ask GMRES for all of it
-            inner_tol = 0.5 * tol / max(rel, 1e-300)
-        else:  # inexact Newton: loose early, tight near the solution
-            inner_tol = max(min(0.1, rel), 0.1 * tol / max(rel, 1e-300))
-        step, matvecs, _ = _gmres(matvec, -res, inner_tol, max_iter - used)
-        used += matvecs
-        scale = 1.0
-        while True:
-            trial = np.ascontiguousarray(slip + scale * step)
-            trial_res, trial_rel = residual_of(trial)
-            used += 1
-            if (math.isfinite(trial_rel) and trial_rel < rel) or scale < 1e-3:
-                break
-            scale *= 0.5
-        if not math.isfinite(trial_rel):
-            raise SolverError(f"fluid solve: Newton-Krylov diverged to a non-finite residual after {used} products")
-        stalls = stalls + 1 if trial_rel > 0.5 * rel else 0
-        slip, res, rel = trial, trial_res, trial_rel
-        if rel <= tol:
-            return slip, SolveReport(used, rel, "newton_krylov")
-        if stalls >= 4:
-            raise SolverError(f"fluid solve: Newton-Krylov stalled at residual {rel:.3g} after {used} products; "
-                              "the implicit system (I + W) is likely ill-posed at this concentration")
-    raise SolverError(f"fluid solve: Newton-Krylov did not reach tol={tol:g} in {max_iter} products (residual {rel:.3g})")
-
-
-def _anderson(residual_of, slip, res, rel, tol, max_iter, depth) -> tuple[np.ndarray, SolveReport]:
-    """Anderson acceleration (type II, mixing 1) of the Jacobi map g(s) = s − res(s)."""
-    g = slip - res
-    f_hist: list[np.ndarray] = []
-    g_hist: list[np.ndarray] = []
-    best = rel
-    since_best = 0
-    for iteration in range(1, max_iter + 1):
-        if f_hist:
-            df = [(-res) - f for f in f_hist]  # f_k − f_i with f = −res (f = g(s) − s)
-            dg = [g - gi for gi in g_hist]
-            m = len(df)
-            gram = np.empty((m, m))
-            rhs = np.empty(m)
-            for a in range(m):
-                rhs[a] = kernels.serial_dot(df[a], -res)
-                for b in range(a, m):
-                    gram[a, b] = gram[b, a] = kernels.serial_dot(df[a], df[b])
-            gram[np.diag_indices(m)] *= 1.0 + 1e-12
-            try:
-                gamma = np.linalg.solve(gram, rhs)
-            except np.linalg.LinAlgError:
-                gamma = np.zeros(m)
-                f_hist.clear()
-                g_hist.clear()
-            new_slip = g - sum(c * d for c, d in zip(gamma, dg)) if m else g
-        else:
-            new_slip = g
-        f_hist.append(-res)
-        g_hist.append(g)
-        if len(f_hist) > depth:
-            f_hist.pop(0)
-            g_hist.pop(0)
-        slip = np.ascontiguousarray(new_slip)
-        res, rel = residual_of(slip)
-        if not math.isfinite(rel):
-            raise SolverError(f"fluid solve: Anderson diverged to a non-finite residual after {iteration} iterations")
-        if rel <= tol:
-            return slip, SolveReport(iteration, rel, "anderson")
-        g = slip - res
-        if rel < 0.5 * best:
-            best = rel
-            since_best = 0
-        else:
-            since_best += 1
-        if since_best > 4 * depth + 10:
-            raise SolverError(f"fluid solve: Anderson stalled at residual {rel:.3g} after {iteration} iterations; "
-                              "the implicit system (I + W) is likely ill-posed at this concentration")
-    raise SolverError(f"fluid solve: Anderson did not reach tol={tol:g} in {max_iter} iterations (residual {rel:.3g})")
 
 
 def phi1(z: np.ndarray) -> np.ndarray:

@@ -19,3 +19,11 @@ class SolverError(SegdropError):
 
 class StoreError(SegdropError):
     """An output file or runs directory is unusable (unwritable, corrupt, foreign config)."""
+
+
+class JobLocked(SegdropError):
+    """Another live segdrop process is running this job."""
+
+    def __init__(self, message: str, pid: int | None = None):
+        super().__init__(message)
+        self.pid = pid

@@ -6,7 +6,7 @@ N², the cost of the direct sum), pair sums per step are those of the integrator
 euler: 1; inertial: 4, counting its solve) — but an overdamped droplet with contacts has a pair near
 contact in (nearly) every step, and a contact step costs those of `numerics.contact_steps` (heun: 2,
 ab2: 1) —, the direct pair sum is timed in the case's `numerics.precision` (mixed:
-`kernels.oseen_mixed`), the particle-convected variant costs ≈ 6 pair sums per evaluation (its
+`kernels.direct`), the particle-convected variant costs ≈ 6 pair sums per evaluation (its
 fixed point, measured: docs/decisions.md), and the overhead of contacts and I/O is that of the thesis case with
 contacts (`segdrop bench contacts`: wall / pair sums 1.78 with heun, 2.16 with ab2) and 1.2× without.
 With the treecode (``numerics.pair_sum``: tree, or auto from `dynamics.TREE_CROSSOVER` particles) a
@@ -23,7 +23,7 @@ import numpy as np
 
 from .cases import ResolvedCase
 from .dynamics import resolve_summation
-from .integrate import resolve_dynamics
+from .scene import resolve_dynamics
 from .params import derive
 
 CALIBRATION_CAP = 4000
@@ -41,7 +41,8 @@ TREE_PAIRS_PER_TARGET = ((1e-3, 3500.0), (1e-4, 4800.0), (1e-5, 10300.0), (1e-6,
 def seconds_per_pair_sum(n: int, kernel: str, precision: str = "double") -> float:
     """Measured wall time of one pair sum of n particles ('oseen', 'stokes' or 'particle'; the first
     two in ``numerics.precision`` double or mixed)."""
-    from .kernels import oseen, oseen_convected, oseen_mixed
+    from .kernels.direct import PRECISION_OF, PairSumWorkspace
+    from .kernels.fields import OSEEN_PARTICLE, OSEEN_SLIP, STOKES
 
     m = min(n, CALIBRATION_CAP)
     rng = np.random.default_rng(0)
@@ -49,11 +50,10 @@ def seconds_per_pair_sum(n: int, kernel: str, precision: str = "double") -> floa
     radius = np.full(m, 0.02)
     slip = np.tile([0.0, -1.0, 0.0], (m, 1))
     if kernel == "particle":
-        ws = oseen_convected.ConvectedWorkspace(radius, 1.44)
+        ws = PairSumWorkspace(radius, 1.44, OSEEN_PARTICLE)
         run = functools.partial(ws.velocity, x, slip, 10.0 * slip)
     else:
-        workspace = oseen_mixed.MixedPairSumWorkspace if precision == "mixed" else oseen.PairSumWorkspace
-        ws = workspace(radius, 1.44, kernel == "oseen")
+        ws = PairSumWorkspace(radius, 1.44, OSEEN_SLIP if kernel == "oseen" else STOKES, PRECISION_OF[precision])
         run = functools.partial(ws.velocity, x, slip)
     run()
     best = np.inf

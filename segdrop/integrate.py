@@ -27,15 +27,11 @@ from typing import Callable
 
 import numpy as np
 
-from .config import Case, Numerics
-from .dynamics import (ADDED_MASS_COEFFICIENT, MIXED_SOLVER_TOL_FLOOR, FluidVelocity, Hydrodynamics, PairSum,
-                       gravity_slip, phi1, relaxation_time, resolve_summation)
+from .contact_step import ContactState, HeldVelocityStep
+from .dynamics import ADDED_MASS_COEFFICIENT, FluidVelocity, PairSum, gravity_slip, phi1, relaxation_time
 from .errors import SegdropError
-from .kernels import contact_clusters as cluster_kernels
-from .kernels import contacts as contact_kernels
 from .kernels.geometry import nearest_gap
-from .params import DerivedParams, derive
-from .population import Population, initial_state
+from .scene import Scene
 
 # Butcher tableaux (c, A, b, b_embedded)
 _TABLEAUX = {
@@ -70,68 +66,6 @@ DIAGNOSTICS = {
 }
 
 
-@dataclass(frozen=True)
-class Scene:
-    """Everything the integrator needs for one run: frozen inputs, no I/O handles."""
-
-    positions: np.ndarray  # (N, 3) initial centres, units of L
-    population: Population
-    case: Case
-    numerics: Numerics
-
-    @property
-    def params(self) -> DerivedParams:
-        return derive(self.case.N0, self.case.eps, self.case.chi, self.case.Re_d,
-                      float(np.sum(self.population.diameter**3)))
-
-    @property
-    def dynamics(self) -> str:
-        return resolve_dynamics(self.case, self.numerics, self.params.St)
-
-    @property
-    def summation(self) -> str:
-        """How the pair sums are summed (``numerics.pair_sum`` with ``auto`` resolved for this N)."""
-        return resolve_summation(self.numerics.pair_sum, self.population.size)
-
-    @property
-    def solver_tol(self) -> float:
-        """Tolerance of the implicit fluid solve and of the particle-convection fixed point: the
-        configured solver_tol, but not below tree_tol with the treecode — the approximate field is
-        only that accurate and changes by that much when the tree changes, so a tighter residual
-        could not be reached reliably — and not below MIXED_SOLVER_TOL_FLOOR with ``precision:
-        mixed`` where it applies (its float32 pair terms round each evaluation to ~1e-7 relative)."""
-        tol = self.numerics.solver_tol
-        if self.summation == "tree":
-            return max(tol, self.numerics.tree_tol)
-        if self.pair_precision == "mixed":
-            return max(tol, MIXED_SOLVER_TOL_FLOOR)
-        return tol
-
-    @property
-    def differentiated_pair_sum(self) -> bool:
-        """Whether the run takes finite differences of the pair sum: the inertial Oseen solve's
-        Newton–Krylov products (step 1.5e-8 relative), which float32 rounding would swamp."""
-        return self.dynamics == "inertial" and self.case.interaction == "oseen"
-
-    @property
-    def pair_precision(self) -> str:
-        """The direct sums' arithmetic: ``numerics.precision``, but double where the run
-        differentiates the pair sum (`differentiated_pair_sum`)."""
-        return "double" if self.differentiated_pair_sum else self.numerics.precision
-
-    @property
-    def hydrodynamics(self) -> Hydrodynamics:
-        return Hydrodynamics(radius=0.5 * self.case.eps * self.population.diameter, nu=self.params.nu,
-                             oseen=self.case.interaction == "oseen", convection=self.case.oseen_velocity)
-
-
-def resolve_dynamics(case: Case, numerics: Numerics, St: float) -> str:
-    """``auto`` → overdamped when St < numerics.st_threshold, else inertial."""
-    if case.dynamics != "auto":
-        return case.dynamics
-    return "overdamped" if St < numerics.st_threshold else "inertial"
-
-
 @dataclass
 class Frame:
     """One output frame: time, positions (N, 3), velocities (N, 3), diagnostics."""
@@ -147,173 +81,13 @@ FrameSink = Callable[[Frame], None]
 
 
 class _Counters:
+    """The integrator's own per-frame counters (the contact step keeps its own: `ContactState`)."""
+
     def __init__(self):
         self.steps = 0
         self.rejected = 0
         self.solver_iterations = 0
         self.solver_residual = 0.0
-        self.substeps = 0
-        self.contact_steps = 0
-        self.max_overlap = 0.0
-
-
-def _reindexed(array: np.ndarray, index: np.ndarray, size: int) -> np.ndarray:
-    """Per-pair history (P_old, ...) moved to a new list of ``size`` pairs (index: old → new, −1 dropped)."""
-    out = np.zeros((size,) + array.shape[1:])
-    kept = index >= 0
-    out[index[kept]] = array[kept]
-    return out
-
-
-class ContactState:
-    """Neighbour pairs and per-pair spring histories carried across fluid steps; forces at a state.
-
-    Pairs within r_i + r_j + skin are listed each fluid step (cell list); springs of pairs that
-    persist are carried over, new pairs start at zero, vanished pairs are dropped.
-    """
-
-    def __init__(self, scene: "Scene", fluid: FluidVelocity):
-        case = scene.case
-        self.params = case.contact
-        self.enabled = case.contact.enabled and scene.population.size > 1
-        self.eps = case.eps
-        self.diameter = scene.population.diameter
-        self.radius = 0.5 * case.eps * scene.population.diameter
-        self.skin = case.contact.skin * case.eps
-        self.fluid = fluid
-        n = scene.population.size
-        self.pairs = np.empty((0, 2), np.int64)
-        self.spring = np.zeros((0, 3))
-        self.twist = np.zeros(0)
-        self.force = np.zeros((n, 3))
-        self.torque = np.zeros((n, 3))
-        self.omega = np.zeros((n, 3))
-        self.spins = case.contact.friction > 0.0  # nothing can spin a particle without friction
-        self.vorticity_targets = 0
-        self.cluster_substeps = 0  # clustered integrator: sub-steps summed over clusters since the last frame
-
-    def refresh(self, x: np.ndarray, v: np.ndarray | None = None, h: float = 0.0) -> bool:
-        """Rebuild the pair list: pairs within r_i + r_j + skin at x, or — given velocities v (N, 3)
-        and a step h — at any time of the straight motion x + t v, t ∈ [0, h] (swept, per pair).
-        Springs of pairs that persist are carried over. True when any pair is listed."""
-        if not self.enabled:
-            return False
-        if v is None or h == 0.0:
-            pairs = contact_kernels.neighbour_pairs(x, self.radius, self.skin)
-        else:
-            pairs = contact_kernels.swept_neighbour_pairs(x, np.ascontiguousarray(v), self.radius, h, self.skin)
-        self._adopt(pairs)
-        if not len(pairs):
-            self.force[:] = 0.0
-            self.torque[:] = 0.0
-        return bool(len(pairs))
-
-    def cover(self, x: np.ndarray, held: np.ndarray, h: float, *histories: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Add to the list every pair that comes within reach on the straight motion x + t·held over h
-        (a later pass of the same step may move particles differently from the velocities the list was
-        built with; no pair may pass through another unseen). Returns the spring/twist arrays given in
-        ``histories`` re-indexed to the extended list (new pairs start at zero)."""
-        extra = contact_kernels.swept_neighbour_pairs(x, np.ascontiguousarray(held), self.radius, h, self.skin)
-        n = x.shape[0]
-        keys = np.union1d(self.pairs[:, 0] * n + self.pairs[:, 1], extra[:, 0] * n + extra[:, 1])
-        if len(keys) == len(self.pairs):
-            return histories
-        union = np.stack([keys // n, keys % n], axis=1).astype(np.int64)
-        index = self._adopt(union)
-        return tuple(_reindexed(array, index, len(union)) for array in histories)
-
-    def _adopt(self, pairs: np.ndarray) -> np.ndarray:
-        """Make ``pairs`` (sorted) the list, carrying springs of persisting pairs. Returns, per old pair,
-        its index in the new list (−1: dropped)."""
-        n = len(self.force)
-        spring = np.zeros((len(pairs), 3))
-        twist = np.zeros(len(pairs))
-        index = -np.ones(len(self.pairs), np.int64)
-        if len(self.pairs) and len(pairs):
-            old = self.pairs[:, 0] * n + self.pairs[:, 1]
-            new = pairs[:, 0] * n + pairs[:, 1]
-            where = np.minimum(np.searchsorted(new, old), len(new) - 1)
-            kept = new[where] == old
-            index[kept] = where[kept]
-            spring[where[kept]] = self.spring[kept]
-            twist[where[kept]] = self.twist[kept]
-        self.pairs, self.spring, self.twist = pairs, spring, twist
-        return index
-
-    def spin_targets(self, x: np.ndarray, held: np.ndarray, h: float) -> np.ndarray:
-        """Particles whose spin can matter in this step: those of listed pairs (explicit integrator),
-        or of pairs that come within contact.cluster_margin during h at the held velocities (clustered:
-        no other pair can touch, `kernels.contact_clusters`)."""
-        if self.params.integrator != "clustered":
-            return np.unique(self.pairs)
-        active = np.zeros(len(self.pairs), np.bool_)
-        cluster_kernels.active_pairs(x, np.ascontiguousarray(held), self.radius, self.pairs, h,
-                                     self.params.cluster_margin * self.eps, active)
-        return np.unique(self.pairs[active])
-
-    def fluid_spin(self, x: np.ndarray, slip: np.ndarray, targets: np.ndarray | None = None) -> np.ndarray:
-        """ω/2 at the particles (N, 3): only at targets (default: every listed particle) and only when
-        friction can spin them."""
-        spin = np.zeros_like(x)
-        if not self.spins or not len(self.pairs):
-            return spin
-        targets = np.unique(self.pairs) if targets is None else targets  # only particles that can touch
-        if not len(targets):
-            return spin
-        spin[targets] = 0.5 * self.fluid.vorticity_at(targets, x, slip)
-        self.vorticity_targets += len(targets)
-        return spin
-
-    def fluid_spin_from(self, x: np.ndarray, slip: np.ndarray, spin: np.ndarray, done: np.ndarray,
-                        targets: np.ndarray) -> np.ndarray:
-        """`fluid_spin` at targets, given ``spin`` (N, 3) already evaluated at the same state at the
-        particles ``done``: only targets not in done are summed (each target's sum is its own, so the
-        result equals a full evaluation)."""
-        known = np.isin(targets, done)
-        out = self.fluid_spin(x, slip, targets[~known])
-        out[targets[known]] = spin[targets[known]]
-        return out
-
-    def evaluate(self, x: np.ndarray, v: np.ndarray, mass: np.ndarray) -> tuple[int, float, float]:
-        """Forces/torques at (x, v) with the current springs (no history update)."""
-        return contact_kernels.contact_forces(x, v, self.omega, self.radius, mass, self.pairs, self.spring, self.twist,
-                                              self.eps, self.params.elasticity, self.params.poisson,
-                                              self.params.friction, self.params.twisting, self.params.damping_ratio,
-                                              0.0, self.force, self.torque)
-
-    def substeps(self, x: np.ndarray, held: np.ndarray, spin: np.ndarray, h: float, spring: np.ndarray,
-                 twist: np.ndarray, t: float) -> tuple[np.ndarray, int, float]:
-        """Overdamped contact sub-steps over h from x with the fluid velocity held; springs updated in
-        place. ``contact.integrator``: ``explicit`` (one global sub-step, `kernels.contacts`) or
-        ``clustered`` (per contact cluster, `kernels.contact_clusters`). Returns (x_new, sub-steps, overlap)."""
-        held = np.ascontiguousarray(held)
-        spin = np.ascontiguousarray(spin)
-        p = self.params
-        if p.integrator == "clustered":
-            return self._clustered_substeps(x, held, spin, h, spring, twist, t)
-        x_new = np.array(x, dtype=float, copy=True)
-        steps, _, worst = contact_kernels.overdamped_substeps(
-            x_new, held, self.diameter, self.radius, spin, self.pairs,
-            spring, twist, self.eps, p.elasticity, p.poisson, p.friction, p.twisting, h, p.substep_safety,
-            p.max_substeps, self.force, self.torque, self.omega)
-        self._check_substeps(steps, worst, t)
-        return x_new, steps, worst
-
-    def _clustered_substeps(self, x, held, spin, h, spring, twist, t):
-        p = self.params
-        x_new, most, total, overlap, _ = cluster_kernels.clustered_substeps(
-            x, held, self.diameter, self.radius, spin, self.pairs, spring, twist, self.eps, p.elasticity, p.poisson,
-            p.friction, p.twisting, h, p.substep_safety, p.max_substeps, p.cluster_margin * self.eps, self.force,
-            self.torque, self.omega)
-        self._check_substeps(most, overlap, t)
-        self.cluster_substeps += total
-        return x_new, most, overlap
-
-    def _check_substeps(self, steps, worst, t):
-        p = self.params
-        if steps < 0:
-            raise SegdropError(f"contacts: more than contact.max_substeps={p.max_substeps} sub-steps in one fluid step "
-                               f"at t*={t:.6g} (overlap {worst:.3g} d_bar); lower contact.elasticity or numerics.dt")
 
 
 def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None = None,
@@ -340,10 +114,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         counters.rejected = int(resume["rejected"])
         pair_sum.evaluations = int(resume["evaluations"])
         pair_sum.seconds = float(resume.get("pair_sum_time", 0.0))
-        contact.pairs = np.asarray(resume["pairs"], dtype=np.int64).reshape(-1, 2)
-        contact.spring = np.array(resume["spring"], dtype=float).reshape(-1, 3)
-        contact.twist = np.array(resume["twist"], dtype=float).reshape(-1)
-        contact.omega[...] = resume["omega"]
+        contact.restore(resume)
         fluid.restore(resume)
         emitted[0] = int(resume["frame_index"]) + 1
 
@@ -361,20 +132,13 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         diagnostics = {"steps": counters.steps, "rejected_steps": counters.rejected,
                        "kernel_evaluations": pair_sum.evaluations, "solver_iterations": counters.solver_iterations,
                        "solver_residual": counters.solver_residual, "min_gap": gap, "contacts": in_contact,
-                       "max_overlap": counters.max_overlap, "substeps": counters.substeps,
-                       "cluster_substeps": contact.cluster_substeps,
-                       "contact_steps": counters.contact_steps, "tree_error": pair_sum.take_error()}
+                       **contact.take_diagnostics(), "tree_error": pair_sum.take_error()}
         counters.solver_iterations = 0
         counters.solver_residual = 0.0
-        counters.substeps = 0
-        contact.cluster_substeps = 0
-        counters.contact_steps = 0
-        counters.max_overlap = 0.0
         state = {"frame_index": np.int64(emitted[0]), "t": np.float64(t), "x": x.copy(), "v": v.copy(),
                  "steps": np.int64(counters.steps), "rejected": np.int64(counters.rejected),
                  "evaluations": np.int64(pair_sum.evaluations), "pair_sum_time": np.float64(pair_sum.seconds),
-                 "pairs": contact.pairs.copy(),
-                 "spring": contact.spring.copy(), "twist": contact.twist.copy(), "omega": contact.omega.copy()}
+                 **contact.state()}
         state.update({k: np.array(v_, copy=True) for k, v_ in (extra or {}).items()})
         state.update(fluid.state())
         emitted[0] += 1
@@ -413,86 +177,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         fluid(x, gravity, work)
         return work + gravity
 
-    def heun_held(x, h, t, slip0, u0, start_spin):
-        """Heun's held velocity: a predictor pass of sub-steps at u0, then the mean of both ends (one
-        more pair sum). ``start_spin(targets)``: the spin at x (N, 3) at those targets. Returns (held
-        (N, 3), spin, spin at x, spin targets, springs, twists), the springs/twists re-indexed to the
-        list that covers the held motion."""
-        spring0, twist0 = contact.cover(x, u0 + gravity, h, contact.spring, contact.twist)
-        targets0 = contact.spin_targets(x, u0 + gravity, h) if contact.spins else None
-        spin0 = start_spin(targets0)
-        x_pred, n1, worst1 = contact.substeps(x, u0 + gravity, spin0, h, spring0.copy(), twist0.copy(), t)
-        counters.substeps += n1
-        counters.max_overlap = max(counters.max_overlap, worst1)
-        slip1 = gravity + contact.force / diameter
-        u1 = fluid(x_pred, slip1)
-        held = 0.5 * (u0 + u1) + gravity
-        spring0, twist0 = contact.cover(x, held, h, spring0, twist0)
-        targets = contact.spin_targets(x, held, h) if contact.spins else None
-        spin1 = contact.fluid_spin(x_pred, slip1, targets)
-        if contact.spins and not np.array_equal(targets, targets0):  # the corrector touches other particles
-            spin0 = contact.fluid_spin_from(x, slip0, spin0, targets0, targets)
-        return held, 0.5 * (spin0 + spin1), spin0, targets, spring0, twist0
-
-    def ab2_held(x, h, t, slip0, u0, start_spin):
-        """Adams–Bashforth's held velocity u0 + (h/2h_prev)(u0 − u_prev) from the previous contact
-        step (no further pair sum), the spin likewise at particles that were targets then too.
-        Returns as `heun_held`."""
-        u_prev, h_prev, spin_prev, targets_prev = history
-        extrapolate = 0.5 * h / h_prev
-        held = u0 + extrapolate * (u0 - u_prev) + gravity
-        spring0, twist0 = contact.cover(x, held, h, contact.spring, contact.twist)
-        targets = contact.spin_targets(x, held, h) if contact.spins else None
-        spin0 = start_spin(targets)
-        spin = spin0.copy()
-        if contact.spins and targets_prev is not None:
-            known = targets[np.isin(targets, targets_prev)]
-            spin[known] += extrapolate * (spin0[known] - spin_prev[known])
-        return held, spin, spin0, targets, spring0, twist0
-
-    def contact_step(x, h, t, exact_end, v_hint):
-        """One overdamped step with sub-cycled contacts over h from x: the fluid velocity (and the fluid
-        spin ω/2) is held during the contact sub-steps at a second-order estimate of its mean over the
-        step — ``numerics.contact_steps``: heun (predictor pass with sub-steps, then the mean of both
-        ends: two pair sums) or ab2 (Adams–Bashforth extrapolation from this and the previous contact
-        step: one pair sum; the first step, and one after a contact-free step, is Heun).
-
-        Returns (x_new, v): v at x_new when ``exact_end`` (a frame, or the first stage of a contact-free
-        step, needs it), else the step's mean motion (x_new − x)/h — only the next step's swept contact
-        list uses it, and its later passes are covered by `ContactState.cover`.
-
-        The spin at x is summed in the pass that sums u0, at the targets predicted from ``v_hint``
-        (the velocity or last motion, (N, 3)); targets the held motion adds are summed after."""
-        contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
-        slip0 = gravity + contact.force / diameter
-        if contact.spins:
-            predicted = contact.spin_targets(x, v_hint, h)
-            u0, omega = fluid.velocity_and_vorticity(x, slip0, predicted)
-            known = np.zeros_like(x)
-            known[predicted] = 0.5 * omega
-
-            def start_spin(targets):
-                return contact.fluid_spin_from(x, slip0, known, predicted, targets)
-        else:
-            u0 = fluid(x, slip0)
-
-            def start_spin(targets):
-                return contact.fluid_spin(x, slip0, targets)
-        held, spin, spin0, targets, spring0, twist0 = (ab2_held if history else heun_held)(x, h, t, slip0, u0,
-                                                                                        start_spin)
-        if numerics.contact_steps == "ab2":
-            history[:] = [u0, h, spin0, targets]
-        spring, twist = spring0.copy(), twist0.copy()
-        x_new, n2, worst2 = contact.substeps(x, held, spin, h, spring, twist, t)
-        contact.spring, contact.twist = spring, twist
-        counters.substeps += n2
-        counters.contact_steps += 1
-        counters.max_overlap = max(counters.max_overlap, worst2)
-        if not exact_end:
-            return x_new, (x_new - x) / h
-        slip = gravity + contact.force / diameter
-        return x_new, fluid(x_new, slip) + slip
-
+    contact_step = HeldVelocityStep(contact, fluid, gravity, scene.population.diameter, numerics.contact_steps)
     h = numerics.dt
     if resume is None:
         x = np.array(scene.positions, dtype=float)
@@ -509,8 +194,8 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         x, v, t = np.array(resume["x"]), np.array(resume["v"]), float(resume["t"])
         h = float(resume["h"])
         frame = int(resume["frame_index"]) + 1
+        contact_step.restore(resume)
     v_exact = True  # v is the velocity at x (not a contact step's mean motion)
-    history = [] if resume is None else _history_from(resume, contact.spins)  # ab2: (u, h, spin, targets) of the last contact step
     for t_next in times[frame:]:
         while t < t_next:
             if numerics.integrator == "dp45":
@@ -530,7 +215,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
                 t = t_next if last else t + step
                 counters.steps += 1
             elif numerics.integrator == "dp45":
-                history.clear()
+                contact_step.forget()
                 x_new, v_new, err = _rk_step(velocity, x, v, step, c, a, b, b_low, fsal=True)
                 ratio = err / numerics.tol
                 if ratio <= 1.0 or step <= 1e-12:
@@ -542,29 +227,13 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
                 factor = 5.0 if ratio == 0 else min(5.0, max(0.2, 0.9 * ratio ** -0.2))
                 h = step * factor
             else:
-                history.clear()
+                contact_step.forget()
                 x, _, _ = _rk_step(velocity, x, v, step, c, a, b, None, fsal=False)
                 v = velocity(x).copy()
                 t = t_next if last else t + step
                 counters.steps += 1
             _check_finite(x, t)
-        emit(t, x, v, {"h": h, **_history_state(history)})
-
-
-def _history_state(history: list) -> dict:
-    """The ab2 contact steps' memory of the previous step as checkpoint arrays (empty: none)."""
-    if not history:
-        return {}
-    u_prev, h_prev, spin_prev, targets_prev = history
-    return {"ab2_u": u_prev, "ab2_h": np.float64(h_prev), "ab2_spin": spin_prev,
-            "ab2_targets": np.empty(0, np.int64) if targets_prev is None else targets_prev}
-
-
-def _history_from(resume: dict, spins: bool) -> list:
-    if "ab2_u" not in resume:
-        return []
-    return [np.array(resume["ab2_u"]), float(resume["ab2_h"]), np.array(resume["ab2_spin"]),
-            np.array(resume["ab2_targets"], dtype=np.int64) if spins else None]
+        emit(t, x, v, {"h": h, **contact_step.state()})
 
 
 def _run_lagged_fluid(scene: Scene, fluid: FluidVelocity, contact: ContactState, counters: _Counters,
@@ -614,9 +283,7 @@ def _run_lagged_fluid(scene: Scene, fluid: FluidVelocity, contact: ContactState,
                 spring, twist = contact.spring.copy(), contact.twist.copy()
                 x, n_steps, worst = contact.substeps(x, held, no_spin, step, spring, twist, t)
                 contact.spring, contact.twist = spring, twist
-                counters.substeps += n_steps
-                counters.contact_steps += 1
-                counters.max_overlap = max(counters.max_overlap, worst)
+                contact.record(n_steps, worst)
             else:
                 contact.force[:] = 0.0
                 x = x + step * held
@@ -707,23 +374,11 @@ def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactState, cou
             v_new = u_new + slip
             x_new = x + h * (v_new + (v - v_new) * relax)
             if near:
-                members = np.unique(contact.pairs)
-                x_sub, v_sub = x.copy(), v.copy()
                 held = u_new + gravity + added_mass * fluid_acceleration
-                spin = contact.fluid_spin(x_mid, slip)
-                p = contact.params
-                steps, _, worst = contact_kernels.inertial_substeps(
-                    x_sub, v_sub, held, tau[:, 0], pop.diameter, contact.radius, mass, spin, contact.pairs,
-                    contact.spring, contact.twist, case.eps, p.elasticity, p.poisson, p.friction, p.twisting,
-                    p.damping_ratio, h, p.substep_safety, p.max_substeps, contact.force, contact.torque, contact.omega)
-                if steps < 0:
-                    raise SegdropError(f"contacts: more than contact.max_substeps={p.max_substeps} sub-steps in one "
-                                       f"fluid step at t*={t:.6g}; lower contact.elasticity or numerics.dt")
+                x_sub, v_sub, members = contact.inertial_substeps(x, v, held, tau[:, 0], mass,
+                                                                  contact.fluid_spin(x_mid, slip), h, t)
                 x_new[members] = x_sub[members]
                 v_new[members] = v_sub[members]
-                counters.substeps += steps
-                counters.contact_steps += 1
-                counters.max_overlap = max(counters.max_overlap, worst)
             x = x_new
             fluid_acceleration = (u_new - u) / h
             u, v = u_new, v_new
@@ -731,9 +386,3 @@ def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactState, cou
         t = t_next
         _check_finite(x, t)
         emit(t, x, v, {"u": u, "fluid_acceleration": fluid_acceleration, "slip": slip})
-
-
-def build_scene(case, seed: int) -> Scene:
-    """Initial state of a resolved case (`cases.ResolvedCase`) for one seed: placement + population."""
-    positions, population = initial_state(case.case, case.seed_sequence(seed))
-    return Scene(positions=positions, population=population, case=case.case, numerics=case.numerics)

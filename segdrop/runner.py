@@ -28,9 +28,11 @@ import numpy as np
 import yaml
 
 from .cases import Job, ResolvedCase, expand, jobs as sweep_jobs
+from .cluster import make_client, run_on_dask
 from .config import Case, Numerics, Sweep
-from .errors import ConfigError, SegdropError, StoreError
-from .integrate import Frame, build_scene, integrate
+from .errors import ConfigError, JobLocked, SegdropError, StoreError
+from .integrate import Frame, integrate
+from .scene import build_scene
 from .store import (TrajectoryWriter, config_hash, config_yaml, dataset_from_frames, failure_path, finished_hash,
                     open_resume, partial_path, read_failure, write_failure)
 
@@ -151,14 +153,6 @@ def _atomic_write(path: Path, text: str) -> None:
 
 
 # ----------------------------------------------------------------------------- one job
-
-
-class JobLocked(SegdropError):
-    """Another live segdrop process is running this job."""
-
-    def __init__(self, message: str, pid: int | None = None):
-        super().__init__(message)
-        self.pid = pid
 
 
 def lock_path(final_path: Path) -> Path:
@@ -440,16 +434,12 @@ def run_sweep(sweep: Sweep, runs_dir: Path, n_jobs: int | None = None, force: bo
     threads = max(1, cores // workers)
     client = None
     if executor == "dask" and todo:
-        from .cluster import make_client
-
         client = make_client(workers, threads, scheduler, cluster, slurm)
     progress = Progress({s.job.key: s.job.case.numerics.t_end for s in todo}, stream)
     try:
         if client is not None:
-            from .cluster import run_on_dask
-
             try:
-                run_on_dask(todo, summary, progress, client)
+                run_on_dask(todo, summary, progress, client, execute_job)
             finally:
                 owned = client.cluster
                 client.close()

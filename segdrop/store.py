@@ -36,7 +36,8 @@ import yaml
 from . import __version__
 from .cases import ResolvedCase, canonical_json
 from .errors import StoreError
-from .integrate import DIAGNOSTICS, Frame, Scene
+from .integrate import DIAGNOSTICS, Frame
+from .scene import Scene
 
 POSITION_VARS = {"x": "x position", "y": "y position (gravity along -y)", "z": "z position"}
 VELOCITY_VARS = {"vx": "x velocity", "vy": "y velocity", "vz": "z velocity"}

@@ -103,8 +103,9 @@ def scene_dense(phi: float) -> Callable[[bool], SceneResult]:
         over = _simulate(Case(N0=n0, eps=eps, dynamics="overdamped"), Numerics(t_end=0.05, output_every=0.025))
         # the thesis's implicit system u = W(v − u) (κ = 1, the hard case) on this cloud
         from .cases import ResolvedCase
-        from .dynamics import PairSum, gravity_slip, solve_slip
-        from .integrate import build_scene
+        from .dynamics import PairSum, gravity_slip
+        from .solvers import solve_slip
+        from .scene import build_scene
 
         scene = build_scene(ResolvedCase(Case(N0=n0, eps=eps, interaction="stokes"), Numerics(), ()), 0)
         pair_sum = PairSum(scene.hydrodynamics)
@@ -156,7 +157,8 @@ def scene_tiny(n0: int) -> Callable[[bool], SceneResult]:
 
 def scene_long_tail(full: bool) -> SceneResult:
     """Particles spread over 1000 L: the relative geometry keeps full precision (translation test)."""
-    from .kernels.oseen import induced_velocity
+    from .kernels.direct import induced_velocity
+    from .kernels.fields import OSEEN_SLIP
 
     started = time.perf_counter()
     rng = np.random.default_rng(1)
@@ -165,8 +167,8 @@ def scene_long_tail(full: bool) -> SceneResult:
     x[: n0 // 3, 1] += np.linspace(1.0, 1000.0, n0 // 3)  # a third of them strung along a 1000 L tail
     radius = np.full(n0, 0.02)
     slip = np.tile([0.0, -1.0, 0.0], (n0, 1))
-    base = induced_velocity(x, radius, slip, 1.44, True)
-    shifted = induced_velocity(x + np.array([0.0, -5000.0, 0.0]), radius, slip, 1.44, True)
+    base = induced_velocity(x, radius, slip, 1.44, OSEEN_SLIP)
+    shifted = induced_velocity(x + np.array([0.0, -5000.0, 0.0]), radius, slip, 1.44, OSEEN_SLIP)
     rel = float(np.max(np.abs(shifted - base)) / np.max(np.abs(base)))
     case = Case(N0=n0, initial={"positions": x.tolist()}, dynamics="overdamped")
     ds = _simulate(case, Numerics(t_end=0.2, output_every=0.1))

@@ -18,7 +18,7 @@ from . import analysis, theory
 from .cases import ResolvedCase
 from .config import Case, Numerics
 from .dynamics import FluidVelocity, PairSum, gravity_slip
-from .integrate import build_scene
+from .scene import build_scene
 from .params import DROPLET_SPEEDUP, droplet_resolving_dt
 
 

@@ -11,7 +11,8 @@ import yaml
 from typer.testing import CliRunner
 
 from segdrop.cli import app
-from segdrop.config import Case, Numerics, parse_sweep
+from segdrop.cases import parse_sweep
+from segdrop.config import Case, Numerics
 from segdrop.cases import expand
 
 runner = CliRunner()

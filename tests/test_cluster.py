@@ -61,7 +61,7 @@ def test_failing_case_reported_others_finish(tmp_path):
 def test_killed_worker_is_retried_and_sweep_completes(tmp_path):
     from distributed import Client, LocalCluster
 
-    from segdrop.config import load_sweep
+    from segdrop.cases import load_sweep
     from segdrop.runner import run_sweep
 
     config = write(tmp_path, SWEEP.replace("t_end: 0.3", "t_end: 3.0").replace("seeds: 2", "seeds: 1"))

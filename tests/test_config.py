@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from segdrop.cases import expand, jobs
-from segdrop.config import load_sweep, parse_sweep
+from segdrop.cases import load_sweep, parse_sweep
 from segdrop.errors import ConfigError
 
 BASE = "name: t\ncase:\n  N0: 20\n"
@@ -71,7 +71,7 @@ seeds: 3
     assert len(set(ids)) == 6
     assert ids == [c.case_id for c in expand(sweep)]
     # stable across processes (no hash randomisation, no dict-order dependence)
-    code = ("from segdrop.config import parse_sweep; from segdrop.cases import expand; import sys; "
+    code = ("from segdrop.cases import expand, parse_sweep; import sys; "
             "print(' '.join(c.case_id for c in expand(parse_sweep(sys.stdin.read()))))")
     text = "name: s\ncase: {N0: 20, population: two_kinds}\nsweep:\n  beta: [0.0, 0.25, 0.5]\n  Re_d: [10, 58]\n" \
            "  numerics.dt: [0.01, 0.005]\nzip: [[Re_d, numerics.dt]]\nseeds: 3\n"
@@ -131,7 +131,7 @@ def test_readme_documents_every_config_field():
 
 
 def test_duplicate_keys_are_an_error_naming_both_lines(tmp_path):
-    from segdrop.config import parse_sweep
+    from segdrop.cases import parse_sweep
     from segdrop.errors import ConfigError
 
     text = "name: dup\ncase:\n  N0: 200\n  eps: 0.04\n  N0: 300\n"

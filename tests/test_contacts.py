@@ -8,6 +8,7 @@ from hypothesis import given, settings, strategies as st
 import segdrop
 from segdrop.config import Case, Numerics
 from segdrop.kernels import contacts as ck
+from segdrop.kernels import neighbours
 from segdrop.kernels.contacts import HERTZ_PREFACTOR
 
 
@@ -25,11 +26,11 @@ def test_neighbour_list_equals_brute_force(seed, n, spread, polydisperse):
     x = rng.uniform(-0.5, 0.5, (n, 3)) * np.array([1.0, spread, 1.0])  # spread: a tail along y
     radius = 0.02 * (rng.uniform(0.3, 1.7, n) if polydisperse else np.ones(n))
     skin = 0.01
-    assert [tuple(p) for p in ck.neighbour_pairs(x, radius, skin)] == brute_force_pairs(x, radius, skin)
+    assert [tuple(p) for p in neighbours.neighbour_pairs(x, radius, skin)] == brute_force_pairs(x, radius, skin)
 
 
 def forces_for(x, v, omega, radius, spring=None, twist=None, friction=0.3, dt=0.0, elasticity=1e5):
-    pairs = ck.neighbour_pairs(x, radius, 0.0)
+    pairs = neighbours.neighbour_pairs(x, radius, 0.0)
     spring = np.zeros((len(pairs), 3)) if spring is None else spring
     twist = np.zeros(len(pairs)) if twist is None else twist
     force = np.zeros_like(x)
@@ -47,7 +48,7 @@ def test_pressed_pair_settles_at_hertz_overlap():
     x = np.array([[0.0, 0.0, 0.0], [0.0, eps * 0.999, 0.0]])
     push = 0.8  # held velocities: the upper one pushed down, the lower one up, each at push/2
     held = np.array([[0.0, push / 2, 0.0], [0.0, -push / 2, 0.0]])
-    pairs = ck.neighbour_pairs(x, radius, 0.005)
+    pairs = neighbours.neighbour_pairs(x, radius, 0.005)
     spring = np.zeros((1, 3))
     twist = np.zeros(1)
     force = np.zeros((2, 3))
@@ -169,9 +170,9 @@ def test_swept_neighbour_list_equals_brute_force(seed, n, speed, spread, fall, f
     radius = 0.02 * rng.uniform(0.3, 1.7, n)
     h, skin = 0.005, 0.01
     expected = brute_force_swept_pairs(x, v, radius, h, skin)
-    for method in (ck.SWEPT_AUTO, ck.SWEPT_SWEEP, ck.SWEPT_GRID):
-        assert [tuple(p) for p in ck.swept_neighbour_pairs(x, v, radius, h, skin, method)] == expected
-    assert [tuple(p) for p in ck.swept_neighbour_pairs(x, v, radius, 0.0, skin)] == brute_force_pairs(x, radius, skin)
+    for method in (neighbours.SWEPT_AUTO, neighbours.SWEPT_SWEEP, neighbours.SWEPT_GRID):
+        assert [tuple(p) for p in neighbours.swept_neighbour_pairs(x, v, radius, h, skin, method)] == expected
+    assert [tuple(p) for p in neighbours.swept_neighbour_pairs(x, v, radius, 0.0, skin)] == brute_force_pairs(x, radius, skin)
 
 
 def test_clusters_are_the_connected_components_of_the_active_pairs():
@@ -223,7 +224,7 @@ def test_clustered_sub_steps_are_as_accurate_as_the_explicit_sub_stepper(frictio
     explicit one at the same safety; particles in no listed pair move exactly straight."""
     x, held, radius, eps = dense_scene(4)
     h = 0.002
-    pairs = ck.swept_neighbour_pairs(x, held, radius, h, 0.5 * eps)
+    pairs = neighbours.swept_neighbour_pairs(x, held, radius, h, 0.5 * eps)
     fine, _, _ = one_contact_step("explicit", x, held, radius, eps, pairs, h, friction, 0.025)
     explicit, _, _ = one_contact_step("explicit", x, held, radius, eps, pairs, h, friction, 0.5)
     clustered, most, total = one_contact_step("clustered", x, held, radius, eps, pairs, h, friction, 0.5)
@@ -241,7 +242,8 @@ def test_cover_adds_pairs_that_a_later_pass_would_cross_and_keeps_springs():
     list by its swept pairs; springs of listed pairs follow them to their new index."""
     from segdrop.cases import ResolvedCase
     from segdrop.dynamics import FluidVelocity, PairSum
-    from segdrop.integrate import ContactState, build_scene
+    from segdrop.contact_step import ContactState
+    from segdrop.scene import build_scene
 
     positions = [[0.0, 0.0, 0.0], [0.0, 0.0399, 0.0], [1.0, 0.0, 0.0], [1.0, 0.5, 0.0]]
     scene = build_scene(ResolvedCase(Case(N0=4, initial={"positions": positions}), Numerics(), ()), 0)

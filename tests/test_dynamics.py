@@ -5,10 +5,12 @@ import numpy as np
 import pytest
 
 from segdrop.config import Case, Numerics
-from segdrop.dynamics import PairSum, gravity_slip, relaxation_time, solve_slip
+from segdrop.dynamics import PairSum, gravity_slip, relaxation_time
+from segdrop.solvers import solve_slip
 from segdrop.params import derive
 from segdrop.errors import SolverError
-from segdrop.integrate import INTEGRATOR_ORDER, Scene, build_scene, integrate
+from segdrop.integrate import INTEGRATOR_ORDER, integrate
+from segdrop.scene import Scene, build_scene
 from segdrop.population import make_population
 
 from conftest import resolved
@@ -208,14 +210,15 @@ def test_oseen_to_stokes_skip_only_below_tolerance():
 def test_particle_convection_converges_its_fixed_point():
     """v = s + U(x; s, c = v) holds to the solver tolerance for the velocities the integrator uses."""
     from segdrop.dynamics import FluidVelocity
-    from segdrop.kernels import oseen_convected
+    from segdrop.kernels.direct import induced_velocity
+    from segdrop.kernels.fields import OSEEN_PARTICLE
 
     scene = build_scene(resolved(N0=200, Re_d=50.0, oseen_velocity="particle", contact={"enabled": False}), 1)
     fluid = FluidVelocity(PairSum(scene.hydrodynamics), tol=1e-10)
     slip = gravity_slip(scene.population.settling_speed)
     v = fluid(scene.positions, slip) + slip
     hydro = scene.hydrodynamics
-    again = oseen_convected.induced_velocity(scene.positions, hydro.radius, slip, v, hydro.nu) + slip
+    again = induced_velocity(scene.positions, hydro.radius, slip, hydro.nu, OSEEN_PARTICLE, v) + slip
     assert np.linalg.norm(again - v) <= 1e-9 * np.linalg.norm(slip)
     assert fluid.iterations > 1  # it really iterated: c enters the kernel
     slip_model = PairSum(Scene(**{**scene.__dict__, "case": scene.case.model_copy(update={"oseen_velocity": "slip"})}).hydrodynamics)

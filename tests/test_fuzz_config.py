@@ -10,7 +10,8 @@ from typer.testing import CliRunner
 
 from segdrop.cases import expand
 from segdrop.cli import app
-from segdrop.config import Case, Numerics, parse_sweep
+from segdrop.cases import parse_sweep
+from segdrop.config import Case, Numerics
 from segdrop.errors import ConfigError
 
 BASE = {"name": "fuzz", "case": {"N0": 20, "eps": 0.04, "chi": 1 / 3, "Re_d": 10, "beta": 0.5, "population": "two_kinds"},

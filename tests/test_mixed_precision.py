@@ -1,4 +1,4 @@
-"""``numerics.precision: mixed`` (kernels/oseen_mixed.py): float32 pair terms, float64 totals.
+"""``numerics.precision: mixed`` (kernels/direct.py, precision float32): float32 pair terms, float64 totals.
 
 Checked against the NumPy reference and the double kernel on random inputs in every exponent range,
 for Stokes and vorticity, far from the origin (the hi + lo offsets), and end to end: a run in mixed
@@ -12,10 +12,23 @@ import segdrop
 from segdrop.cases import ResolvedCase
 from segdrop.config import Case, Numerics
 from segdrop.dynamics import MIXED_SOLVER_TOL_FLOOR, DirectSummation, Hydrodynamics, PairSum
-from segdrop.kernels import oseen, oseen_mixed, reference
-from segdrop.kernels._jit import jit
+from segdrop.kernels import direct, reference
+from segdrop.kernels.fields import OSEEN_SLIP, STOKES
+from segdrop.kernels.special import EXP_FULL, EXP_MEDIUM, EXP_MEDIUM_MAX, EXP_SHORT, EXP_SHORT_MAX, exponential
 from segdrop.runner import build_scene
 
+
+
+def field(use_oseen):
+    return OSEEN_SLIP if use_oseen else STOKES
+
+
+def mixed_workspace(a, nu, use_oseen):
+    return direct.PairSumWorkspace(a, nu, field(use_oseen), "float32")
+
+
+def double_workspace(a, nu, use_oseen):
+    return direct.PairSumWorkspace(a, nu, field(use_oseen))
 
 
 def random_cloud(rng, n, spread=0.5, a_range=(0.005, 0.03)):
@@ -31,7 +44,7 @@ def test_mixed_equals_numpy_reference_to_float32_rounding(n, seed, log_nu, use_o
     rng = np.random.default_rng(seed)
     x, a, s = random_cloud(rng, n)
     nu = 10.0**log_nu
-    ws = oseen_mixed.MixedPairSumWorkspace(a, nu, use_oseen)
+    ws = mixed_workspace(a, nu, use_oseen)
     targets = rng.choice(n, size=rng.integers(0, n + 1), replace=False)
     u, omega = ws.velocity_and_vorticity(x, s, targets)
     slow = reference.induced_velocity(x, a, s, nu, use_oseen)
@@ -45,29 +58,31 @@ def test_mixed_equals_numpy_reference_to_float32_rounding(n, seed, log_nu, use_o
 
 @pytest.fixture(scope="module")
 def exp32_in_range():
-    @jit
-    def evaluate(y, exp_range, out_e, out_one_minus):
-        for i in range(y.shape[0]):
-            if exp_range == oseen.EXP_SHORT:
-                out_e[i], out_one_minus[i] = oseen_mixed._exp_neg_and_one_minus32(y[i], oseen.EXP_SHORT)
-            elif exp_range == oseen.EXP_MEDIUM:
-                out_e[i], out_one_minus[i] = oseen_mixed._exp_neg_and_one_minus32(y[i], oseen.EXP_MEDIUM)
-            else:
-                out_e[i], out_one_minus[i] = oseen_mixed._exp_neg_and_one_minus32(y[i], oseen.EXP_FULL)
+    def make(exp_range):
+        function = exponential("float32", exp_range)
+
+        @numba.njit
+        def evaluate(y, out_e, out_one_minus):
+            for i in range(y.shape[0]):
+                out_e[i], out_one_minus[i] = function(y[i])
+
+        return evaluate
+
+    evaluators = {r: make(r) for r in (EXP_SHORT, EXP_MEDIUM, EXP_FULL)}
 
     def run(y, exp_range):
         y32 = y.astype(np.float32)
         e = np.empty_like(y32)
         one_minus = np.empty_like(y32)
-        evaluate(y32, exp_range, e, one_minus)
+        evaluators[exp_range](y32, e, one_minus)
         return y32.astype(float), e.astype(float), one_minus.astype(float)
 
     return run
 
 
-@pytest.mark.parametrize("exp_range, top, rtol", [(oseen.EXP_SHORT, oseen.EXP_SHORT_MAX, 3e-7),
-                                                  (oseen.EXP_MEDIUM, oseen.EXP_MEDIUM_MAX, 5e-7),
-                                                  (oseen.EXP_FULL, 40.0, 1e-7)])
+@pytest.mark.parametrize("exp_range, top, rtol", [(EXP_SHORT, EXP_SHORT_MAX, 3e-7),
+                                                  (EXP_MEDIUM, EXP_MEDIUM_MAX, 5e-7),
+                                                  (EXP_FULL, 40.0, 1e-7)])
 def test_float32_exponential_ranges_equal_numpy(rng, exp32_in_range, exp_range, top, rtol):
     """Each range's e^{−y} and 1 − e^{−y} to float32 accuracy (the full range's seven squarings
     double the relative error each, ≈ 2^7 ε32/2 at the top); the complement keeps relative accuracy
@@ -91,8 +106,8 @@ def test_mixed_equals_double_kernel_in_every_range_and_far_from_the_origin(rng, 
     x[1] = x[0] + [a[0] + a[1], 0.0, 0.0]  # touching
     x[3] = x[2] + [0.0, 0.5 * a[2], 0.0]  # overlapping: the close-pair guard
     x += offset
-    double = oseen.PairSumWorkspace(a, nu, use_oseen)
-    mixed = oseen_mixed.MixedPairSumWorkspace(a, nu, use_oseen)
+    double = double_workspace(a, nu, use_oseen)
+    mixed = mixed_workspace(a, nu, use_oseen)
     targets = np.concatenate([[0, 1, 2, 3], rng.choice(np.arange(4, n), 300, replace=False)])
     u, w = double.velocity_and_vorticity(x, s, targets)
     um, wm = mixed.velocity_and_vorticity(x, s, targets)
@@ -100,22 +115,22 @@ def test_mixed_equals_double_kernel_in_every_range_and_far_from_the_origin(rng, 
     assert np.max(np.abs(um - u)) <= 2e-6 * np.max(np.abs(u))
     assert rel_rms(wm, w) <= 5e-6
     # the touching pair's mutual term alone, at float32 relative accuracy
-    pair_double = oseen.PairSumWorkspace(a[:2], nu, use_oseen).velocity(x[:2], s[:2])
-    pair_mixed = oseen_mixed.MixedPairSumWorkspace(a[:2], nu, use_oseen).velocity(x[:2], s[:2])
+    pair_double = double_workspace(a[:2], nu, use_oseen).velocity(x[:2], s[:2])
+    pair_mixed = mixed_workspace(a[:2], nu, use_oseen).velocity(x[:2], s[:2])
     assert np.max(np.abs(pair_mixed - pair_double)) <= 2e-6 * np.max(np.abs(pair_double))
 
 
 def test_mixed_zero_slip_gives_zero_and_self_is_excluded(rng):
     x, a, s = random_cloud(rng, 40)
-    ws = oseen_mixed.MixedPairSumWorkspace(a, 2.0, True)
+    ws = mixed_workspace(a, 2.0, True)
     assert np.all(ws.velocity(x, np.zeros_like(s)) == 0.0)
-    alone = oseen_mixed.MixedPairSumWorkspace(a[:1], 2.0, True).velocity(x[:1], s[:1])
+    alone = mixed_workspace(a[:1], 2.0, True).velocity(x[:1], s[:1])
     assert np.all(alone == 0.0)
 
 
 def test_mixed_is_thread_count_independent(rng):
     x, a, s = random_cloud(rng, 1500)
-    ws = oseen_mixed.MixedPairSumWorkspace(a, 10.0, True)
+    ws = mixed_workspace(a, 10.0, True)
     targets = rng.choice(1500, 200, replace=False)
     previous = numba.get_num_threads()
     try:
@@ -133,7 +148,7 @@ def test_mixed_is_thread_count_independent(rng):
 def test_direct_summation_precision_seam(rng):
     x, a, s = random_cloud(rng, 50)
     hydro = Hydrodynamics(radius=a, nu=2.0, oseen=True)
-    assert isinstance(DirectSummation(hydro, "mixed").oseen, oseen_mixed.MixedPairSumWorkspace)
+    assert DirectSummation(hydro, "mixed").workspaces[OSEEN_SLIP].precision == "float32"
     double = PairSum(hydro)(x, s)
     mixed = PairSum(hydro, precision="mixed")(x, s)
     assert 0.0 < rel_rms(mixed, double) <= 5e-7
@@ -157,7 +172,7 @@ def test_precision_config_rule_solver_floor_and_differentiated_runs():
                                       swept=()), 0)
     assert stokes.pair_precision == "mixed"  # linear: its products are exact sums, no differences
     hydro = Hydrodynamics(radius=np.full(30, 0.01), nu=2.0, oseen=True)
-    assert isinstance(PairSum(hydro, precision="mixed", differentiated=True).summation.oseen, oseen.PairSumWorkspace)
+    assert PairSum(hydro, precision="mixed", differentiated=True).summation.workspaces[OSEEN_SLIP].precision == "float64"
     tree_sum = PairSum(hydro, summation="tree", tree_tol=1e-4, differentiated=True).summation
     assert not any(code.single for code in tree_sum.codes.values())
     assert PairSum(hydro, summation="tree", tree_tol=1e-4).summation.codes[1].single

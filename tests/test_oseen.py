@@ -1,11 +1,19 @@
-"""Oseen-sphere kernel: analytic limits, invariances and Numba == NumPy reference (SPEC §4)."""
+"""The slip-Oseen and Stokes fields (kernels/fields.py) summed directly (kernels/direct.py): analytic
+limits, invariances and Numba == NumPy reference (SPEC §4)."""
 import math
 
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from segdrop.kernels import oseen, reference
+from segdrop.kernels import direct, reference
+from segdrop.kernels.fields import OSEEN_SLIP, STOKES
+from segdrop.kernels.special import (EXP_FULL, EXP_MEDIUM, EXP_MEDIUM_MAX, EXP_SHORT, EXP_SHORT_MAX,
+                                     exponential)
+
+
+def field(use_oseen):
+    return OSEEN_SLIP if use_oseen else STOKES
 
 
 def random_cloud(rng, n, spread=0.5, a_range=(0.005, 0.03)):
@@ -16,7 +24,7 @@ def random_cloud(rng, n, spread=0.5, a_range=(0.005, 0.03)):
 
 
 def single_sphere_field(points, a, slip, nu, oseen_flag=True):
-    return oseen.field_velocity(points, np.zeros((1, 3)), np.array([a]), np.asarray(slip, float)[None, :], nu, oseen_flag)
+    return direct.field_velocity(points, np.zeros((1, 3)), np.array([a]), np.asarray(slip, float)[None, :], nu, field(oseen_flag))
 
 
 @settings(max_examples=25, deadline=None)
@@ -25,10 +33,10 @@ def test_numba_equals_numpy_reference(n, seed, log_nu, use_oseen):
     rng = np.random.default_rng(seed)
     x, a, s = random_cloud(rng, n)
     nu = 10.0**log_nu
-    fast = oseen.induced_velocity(x, a, s, nu, use_oseen)
+    fast = direct.induced_velocity(x, a, s, nu, field(use_oseen))
     slow = reference.induced_velocity(x, a, s, nu, use_oseen)
     assert np.max(np.abs(fast - slow)) <= 1e-12 * np.max(np.abs(slow))
-    fast_w = oseen.induced_vorticity(x, a, s, nu, use_oseen)
+    fast_w = direct.induced_vorticity(x, a, s, nu, field(use_oseen))
     slow_w = reference.induced_vorticity(x, a, s, nu, use_oseen)
     assert np.max(np.abs(fast_w - slow_w)) <= 1e-12 * np.max(np.abs(slow_w))
 
@@ -69,14 +77,14 @@ def test_vorticity_equals_curl_of_velocity(rng):
     target = 0
     h = 1e-5
     def u_at(p):
-        return oseen.field_velocity(p[None, :], x[1:], a[1:], s[1:], nu, True)[0]
+        return direct.field_velocity(p[None, :], x[1:], a[1:], s[1:], nu, field(True))[0]
     grad = np.zeros((3, 3))
     for axis in range(3):
         step = np.zeros(3)
         step[axis] = h
         grad[:, axis] = (u_at(x[target] + step) - u_at(x[target] - step)) / (2 * h)
     curl = np.array([grad[2, 1] - grad[1, 2], grad[0, 2] - grad[2, 0], grad[1, 0] - grad[0, 1]])
-    omega = oseen.induced_vorticity(x, a, s, nu, True)[target]
+    omega = direct.induced_vorticity(x, a, s, nu, field(True))[target]
     np.testing.assert_allclose(omega, curl, rtol=1e-6, atol=1e-8 * np.abs(curl).max())
 
 
@@ -118,8 +126,8 @@ def test_wake_axis_equals_stokes():
 def test_zero_slip_gives_zero_field(rng):
     x, a, s = random_cloud(rng, 20)
     s[:] = 0.0
-    assert np.all(oseen.induced_velocity(x, a, s, 0.5, True) == 0.0)
-    assert np.all(oseen.induced_vorticity(x, a, s, 0.5, True) == 0.0)
+    assert np.all(direct.induced_velocity(x, a, s, 0.5, field(True)) == 0.0)
+    assert np.all(direct.induced_vorticity(x, a, s, 0.5, field(True)) == 0.0)
 
 
 def random_rotation(rng):
@@ -134,14 +142,14 @@ def random_rotation(rng):
 def test_rotation_translation_and_permutation_invariance(rng, use_oseen):
     x, a, s = random_cloud(rng, 40)
     nu = 0.7
-    base = oseen.induced_velocity(x, a, s, nu, use_oseen)
+    base = direct.induced_velocity(x, a, s, nu, field(use_oseen))
     rot = random_rotation(rng)
-    rotated = oseen.induced_velocity(x @ rot.T, a, s @ rot.T, nu, use_oseen)
+    rotated = direct.induced_velocity(x @ rot.T, a, s @ rot.T, nu, field(use_oseen))
     np.testing.assert_allclose(rotated, base @ rot.T, rtol=1e-11, atol=1e-12 * np.abs(base).max())
-    shifted = oseen.induced_velocity(x + np.array([3.0, -100.0, 7.0]), a, s, nu, use_oseen)
+    shifted = direct.induced_velocity(x + np.array([3.0, -100.0, 7.0]), a, s, nu, field(use_oseen))
     np.testing.assert_allclose(shifted, base, rtol=1e-9, atol=1e-10 * np.abs(base).max())
     perm = rng.permutation(len(x))
-    permuted = oseen.induced_velocity(x[perm], a[perm], s[perm], nu, use_oseen)
+    permuted = direct.induced_velocity(x[perm], a[perm], s[perm], nu, field(use_oseen))
     np.testing.assert_allclose(permuted, base[perm], rtol=1e-12, atol=1e-13 * np.abs(base).max())
 
 
@@ -149,7 +157,7 @@ def test_close_pairs_stay_finite():
     x = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1e-9, 0.0, 0.0], [0.0, 0.01, 0.0]])
     a = np.full(4, 0.02)
     s = np.tile([0.0, -1.0, 0.0], (4, 1))
-    u = oseen.induced_velocity(x, a, s, 1.0, True)
+    u = direct.induced_velocity(x, a, s, 1.0, field(True))
     assert np.all(np.isfinite(u))
     # inside the source sphere the field is capped at the sphere-surface value, i.e. about |s|
     assert np.max(np.abs(u)) < 4 * 1.5
@@ -183,31 +191,33 @@ def test_fig15_oseen_decays_faster_far_off_wake():
 
 @pytest.fixture(scope="module")
 def exp_in_range():
-    """A jitted (e^{−y}, 1 − e^{−y}) per exponent range, each range a literal as in the kernels."""
-    from segdrop.kernels._jit import jit
+    """(e^{−y}, 1 − e^{−y}) of `special.exponential` per exponent range, jitted as the kernels use it."""
+    import numba
 
-    @jit
-    def evaluate(y, exp_range, out_e, out_one_minus):
-        for i in range(y.shape[0]):
-            if exp_range == oseen.EXP_SHORT:
-                out_e[i], out_one_minus[i] = oseen.exp_neg_and_one_minus_in(y[i], oseen.EXP_SHORT)
-            elif exp_range == oseen.EXP_MEDIUM:
-                out_e[i], out_one_minus[i] = oseen.exp_neg_and_one_minus_in(y[i], oseen.EXP_MEDIUM)
-            else:
-                out_e[i], out_one_minus[i] = oseen.exp_neg_and_one_minus_in(y[i], oseen.EXP_FULL)
+    def make(exp_range):
+        function = exponential("float64", exp_range)
+
+        @numba.njit
+        def evaluate(y, out_e, out_one_minus):
+            for i in range(y.shape[0]):
+                out_e[i], out_one_minus[i] = function(y[i])
+
+        return evaluate
+
+    evaluators = {r: make(r) for r in (EXP_SHORT, EXP_MEDIUM, EXP_FULL)}
 
     def run(y, exp_range):
         e = np.empty_like(y)
         one_minus = np.empty_like(y)
-        evaluate(y, exp_range, e, one_minus)
+        evaluators[exp_range](y, e, one_minus)
         return e, one_minus
 
     return run
 
 
-@pytest.mark.parametrize("exp_range, top, rtol", [(oseen.EXP_SHORT, oseen.EXP_SHORT_MAX, 2e-15),
-                                                  (oseen.EXP_MEDIUM, oseen.EXP_MEDIUM_MAX, 2e-15),
-                                                  (oseen.EXP_FULL, 60.0, 2e-14)])
+@pytest.mark.parametrize("exp_range, top, rtol", [(EXP_SHORT, EXP_SHORT_MAX, 2e-15),
+                                                  (EXP_MEDIUM, EXP_MEDIUM_MAX, 2e-15),
+                                                  (EXP_FULL, 60.0, 2e-14)])
 def test_exponential_ranges_equal_numpy_to_full_relative_accuracy(rng, exp_in_range, exp_range, top, rtol):
     y = np.concatenate([rng.uniform(0.0, top, 4000), 10.0 ** rng.uniform(-300, 0, 200) * top, [0.0, top]])
     e, one_minus = exp_in_range(y, exp_range)
@@ -218,7 +228,7 @@ def test_exponential_ranges_equal_numpy_to_full_relative_accuracy(rng, exp_in_ra
 
 
 def test_exponent_range_bounds_every_pair(rng):
-    """`oseen_exp_range` bounds every pair's exponent (S + r̂·s) r_eval/2ν and picks the cheapest range."""
+    """`direct.exp_range_of` bounds every pair's exponent (S + r̂·s) r_eval/2ν and picks the cheapest range."""
     x, a, s = random_cloud(rng, 80)
     speed = np.linalg.norm(s, axis=1)
     r = x[:, None, :] - x[None, :, :]
@@ -227,29 +237,31 @@ def test_exponent_range_bounds_every_pair(rng):
     r_eval = np.maximum(dist, a[None, :])
     exponent_times_nu = (speed[None, :] + np.einsum("ijk,jk->ij", r, s) / dist) * r_eval / 2.0
     np.fill_diagonal(exponent_times_nu, 0.0)
-    tops = {oseen.EXP_SHORT: oseen.EXP_SHORT_MAX, oseen.EXP_MEDIUM: oseen.EXP_MEDIUM_MAX, oseen.EXP_FULL: np.inf}
+    tops = {EXP_SHORT: EXP_SHORT_MAX, EXP_MEDIUM: EXP_MEDIUM_MAX, EXP_FULL: np.inf}
     seen = set()
     for nu in (1e-2, 0.3, 1.0, 3.0, 30.0, 300.0):
-        chosen = oseen.oseen_exp_range(np.ascontiguousarray(x.T), a, speed, nu)
+        ws = direct.PairSumWorkspace(a, nu, OSEEN_SLIP)
+        ws.load(x, s)
+        chosen = ws.exp_range()
         seen.add(chosen)
         assert exponent_times_nu.max() / nu <= tops[chosen]
-    assert seen == {oseen.EXP_SHORT, oseen.EXP_MEDIUM, oseen.EXP_FULL}
+    assert seen == {EXP_SHORT, EXP_MEDIUM, EXP_FULL}
 
 
 @pytest.mark.parametrize("nu", [300.0, 10.0, 0.05])  # short, medium and full exponent ranges
 def test_direct_sum_in_its_exponent_range_equals_full_range_and_reference(rng, nu):
     x, a, s = random_cloud(rng, 300)
-    ws = oseen.PairSumWorkspace(a, nu, True)
+    ws = direct.PairSumWorkspace(a, nu, OSEEN_SLIP)
     ws.load(x, s)
-    chosen = oseen.oseen_exp_range(ws.x, ws.radius, ws.speed, nu)
-    assert chosen == {300.0: oseen.EXP_SHORT, 10.0: oseen.EXP_MEDIUM, 0.05: oseen.EXP_FULL}[nu]
+    chosen = ws.exp_range()
+    assert chosen == {300.0: EXP_SHORT, 10.0: EXP_MEDIUM, 0.05: EXP_FULL}[nu]
     out = {}
-    for exp_range in (chosen, oseen.EXP_FULL):
+    for exp_range in (chosen, EXP_FULL):
         out[exp_range] = np.empty((3, len(a)))
-        oseen.velocity_at_particles_oseen(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.speed, nu, out[exp_range],
-                                          exp_range)
-    scale = np.max(np.abs(out[oseen.EXP_FULL]))
-    assert np.max(np.abs(out[chosen] - out[oseen.EXP_FULL])) <= 1e-14 * scale
+        direct.velocity_and_vorticity_kernel(OSEEN_SLIP, "float64", exp_range)(
+            ws.sources, nu, np.arange(len(a)), 0, out[exp_range], np.empty((3, 0)))
+    scale = np.max(np.abs(out[EXP_FULL]))
+    assert np.max(np.abs(out[chosen] - out[EXP_FULL])) <= 1e-14 * scale
     slow = reference.induced_velocity(x, a, s, nu, True)
     assert np.max(np.abs(ws.velocity(x, s) - slow)) <= 1e-12 * np.max(np.abs(slow))
 
@@ -263,9 +275,9 @@ def test_vorticity_at_targets_in_its_exponent_range_equals_reference(rng, nu, us
     slow = reference.induced_vorticity(x, a, s, nu, use_oseen)
     scale = np.max(np.abs(slow))
     for targets in (np.array([7]), np.array([5, 3]), rng.choice(200, 37, replace=False), np.array([4, 4, 9])):
-        fast = oseen.induced_vorticity_at(targets, x, a, s, nu, use_oseen)
+        fast = direct.induced_vorticity_at(targets, x, a, s, nu, field(use_oseen))
         assert np.max(np.abs(fast - slow[targets])) <= 1e-12 * scale
-    assert oseen.induced_vorticity_at(np.array([], np.int64), x, a, s, nu, use_oseen).shape == (0, 3)
+    assert direct.induced_vorticity_at(np.array([], np.int64), x, a, s, nu, field(use_oseen)).shape == (0, 3)
 
 
 @pytest.mark.parametrize("nu", [300.0, 10.0, 0.05])  # short, medium and full exponent ranges
@@ -274,7 +286,7 @@ def test_velocity_and_vorticity_in_one_pass_equal_the_separate_sums(rng, nu, use
     """The fused pass (velocity everywhere, vorticity at some targets) equals the velocity and the
     vorticity-at-targets kernels, for odd/even/no/all targets; repeated targets are refused."""
     x, a, s = random_cloud(rng, 201)
-    ws = oseen.PairSumWorkspace(a, nu, use_oseen)
+    ws = direct.PairSumWorkspace(a, nu, field(use_oseen))
     u_ref = ws.velocity(x, s)
     scale_u = np.max(np.abs(u_ref))
     for targets in (np.array([], np.int64), np.array([17]), rng.choice(201, 40, replace=False),
@@ -282,7 +294,7 @@ def test_velocity_and_vorticity_in_one_pass_equal_the_separate_sums(rng, nu, use
         u, omega = ws.velocity_and_vorticity(x, s, targets)
         assert np.max(np.abs(u - u_ref)) <= 1e-13 * scale_u
         if len(targets):
-            w_ref = oseen.induced_vorticity_at(targets, x, a, s, nu, use_oseen)
+            w_ref = direct.induced_vorticity_at(targets, x, a, s, nu, field(use_oseen))
             assert np.max(np.abs(omega - w_ref)) <= 1e-13 * np.max(np.abs(w_ref))
     with pytest.raises(ValueError, match="distinct"):
         ws.velocity_and_vorticity(x, s, np.array([3, 3]))

@@ -4,12 +4,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from segdrop.kernels import oseen, oseen_convected, reference
+from segdrop.kernels import direct, reference
+from segdrop.kernels.fields import OSEEN_PARTICLE, OSEEN_SLIP
+from segdrop.kernels.special import EXP_FULL, EXP_MEDIUM, EXP_SHORT
 
 
 def field(points, a, slip, convection, nu):
-    return oseen_convected.field_velocity(points, np.zeros((1, 3)), np.array([a]), np.asarray(slip, float)[None],
-                                          np.asarray(convection, float)[None], nu)
+    return direct.field_velocity(points, np.zeros((1, 3)), np.array([a]), np.asarray(slip, float)[None], nu,
+                                 OSEEN_PARTICLE, np.asarray(convection, float)[None])
 
 
 def shell_points(rng, m, r_min, r_max):
@@ -26,7 +28,7 @@ def test_numba_equals_numpy_tensor_reference(n, seed, log_nu, log_c):
     s = rng.normal(size=(n, 3))
     c = rng.normal(size=(n, 3)) * 10.0**log_c
     c[0] = 0.0  # a source at rest: pure Stokes
-    fast = oseen_convected.induced_velocity(x, a, s, c, 10.0**log_nu)
+    fast = direct.induced_velocity(x, a, s, 10.0**log_nu, OSEEN_PARTICLE, c)
     slow = reference.convected_induced_velocity(x, a, s, c, 10.0**log_nu)
     assert np.max(np.abs(fast - slow)) <= 1e-11 * np.max(np.abs(slow))
 
@@ -38,12 +40,12 @@ def test_aligned_convection_is_the_slip_kernel_eq_3_1(rng, nu):
     x = rng.uniform(-0.5, 0.5, (n, 3))
     a = rng.uniform(0.005, 0.03, n)
     s = rng.normal(size=(n, 3))
-    slip_kernel = oseen.induced_velocity(x, a, s, nu, True)
-    tensor = oseen_convected.induced_velocity(x, a, s, s, nu)
+    slip_kernel = direct.induced_velocity(x, a, s, nu, OSEEN_SLIP)
+    tensor = direct.induced_velocity(x, a, s, nu, OSEEN_PARTICLE, s)
     assert np.max(np.abs(tensor - slip_kernel)) <= 1e-12 * np.max(np.abs(slip_kernel))
     # scaling c by λ along s is the slip kernel with ν/λ (same exponent), the doublet being unchanged
-    tensor2 = oseen_convected.induced_velocity(x, a, s, 3.0 * s, nu)
-    slip2 = oseen.induced_velocity(x, a, s, nu / 3.0, True)
+    tensor2 = direct.induced_velocity(x, a, s, nu, OSEEN_PARTICLE, 3.0 * s)
+    slip2 = direct.induced_velocity(x, a, s, nu / 3.0, OSEEN_SLIP)
     assert np.max(np.abs(tensor2 - slip2)) <= 1e-12 * np.max(np.abs(slip2))
 
 
@@ -126,14 +128,14 @@ def test_vorticity_equals_curl_of_velocity(rng):
     for axis in range(3):
         step = np.zeros(3)
         step[axis] = h
-        up = oseen_convected.field_velocity((x[0] + step)[None], x[1:], a[1:], s[1:], c[1:], nu)[0]
-        down = oseen_convected.field_velocity((x[0] - step)[None], x[1:], a[1:], s[1:], c[1:], nu)[0]
+        up = direct.field_velocity((x[0] + step)[None], x[1:], a[1:], s[1:], nu, OSEEN_PARTICLE, c[1:])[0]
+        down = direct.field_velocity((x[0] - step)[None], x[1:], a[1:], s[1:], nu, OSEEN_PARTICLE, c[1:])[0]
         grad[:, axis] = (up - down) / (2 * h)
     curl = np.array([grad[2, 1] - grad[1, 2], grad[0, 2] - grad[2, 0], grad[1, 0] - grad[0, 1]])
-    omega = oseen_convected.induced_vorticity_at(np.array([0]), x, a, s, c, nu)[0]
+    omega = direct.induced_vorticity_at(np.array([0]), x, a, s, nu, OSEEN_PARTICLE, c)[0]
     np.testing.assert_allclose(omega, curl, rtol=1e-6, atol=1e-8 * np.abs(curl).max())
-    aligned = oseen_convected.induced_vorticity_at(np.arange(n), x, a, s, s, nu)
-    np.testing.assert_allclose(aligned, oseen.induced_vorticity(x, a, s, nu, True), rtol=1e-11, atol=1e-14)
+    aligned = direct.induced_vorticity_at(np.arange(n), x, a, s, nu, OSEEN_PARTICLE, s)
+    np.testing.assert_allclose(aligned, direct.induced_vorticity(x, a, s, nu, OSEEN_SLIP), rtol=1e-11, atol=1e-14)
 
 
 @pytest.mark.parametrize("angle", [0.0, np.pi / 2, np.pi / 3])
@@ -163,16 +165,16 @@ def test_direct_sum_in_its_exponent_range_equals_full_range_and_reference(rng, n
     a = rng.uniform(0.005, 0.03, n)
     s = rng.normal(size=(n, 3))
     c = rng.normal(size=(n, 3))
-    ws = oseen_convected.ConvectedWorkspace(a, nu)
+    ws = direct.PairSumWorkspace(a, nu, OSEEN_PARTICLE)
     ws.load(x, s, c)
-    chosen = oseen_convected.convected_exp_range(ws.x, ws.radius, ws.k)
-    assert chosen == {300.0: oseen.EXP_SHORT, 10.0: oseen.EXP_MEDIUM, 0.05: oseen.EXP_FULL}[nu]
+    chosen = ws.exp_range()
+    assert chosen == {300.0: EXP_SHORT, 10.0: EXP_MEDIUM, 0.05: EXP_FULL}[nu]
     out = {}
-    for exp_range in (chosen, oseen.EXP_FULL):
+    for exp_range in (chosen, EXP_FULL):
         out[exp_range] = np.empty((3, n))
-        oseen_convected.velocity_at_particles(ws.x, ws.radius, ws.inv_radius, ws.slip, ws.direction, ws.k,
-                                              out[exp_range], exp_range)
-    scale = np.max(np.abs(out[oseen.EXP_FULL]))
-    assert np.max(np.abs(out[chosen] - out[oseen.EXP_FULL])) <= 1e-14 * scale
+        direct.velocity_and_vorticity_kernel(OSEEN_PARTICLE, "float64", exp_range)(
+            ws.sources, nu, np.arange(n), 0, out[exp_range], np.empty((3, 0)))
+    scale = np.max(np.abs(out[EXP_FULL]))
+    assert np.max(np.abs(out[chosen] - out[EXP_FULL])) <= 1e-14 * scale
     slow = reference.convected_induced_velocity(x, a, s, c, nu)
     assert np.max(np.abs(ws.velocity(x, s, c) - slow)) <= 1e-11 * np.max(np.abs(slow))

@@ -92,7 +92,7 @@ def test_placement_failure_is_a_clear_error(rng):
 
 
 def test_seed_reproducible_and_common_random_numbers():
-    from segdrop.integrate import build_scene
+    from segdrop.scene import build_scene
 
     a = build_scene(resolved(N0=50, Re_d=10), 3)
     b = build_scene(resolved(N0=50, Re_d=10), 3)

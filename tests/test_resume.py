@@ -11,7 +11,8 @@ import xarray as xr
 from typer.testing import CliRunner
 
 from segdrop.cli import app
-from segdrop.integrate import build_scene, integrate
+from segdrop.integrate import integrate
+from segdrop.scene import build_scene
 
 from conftest import resolved
 
@@ -103,7 +104,7 @@ def test_locked_job_is_skipped_and_stale_lock_taken_over(tmp_path):
     runs = tmp_path / "runs"
     runner.invoke(app, ["plan", str(config), "--runs-dir", str(runs)])
     from segdrop.cases import expand
-    from segdrop.config import load_sweep
+    from segdrop.cases import load_sweep
 
     case_id = expand(load_sweep(config))[0].case_id
     folder = runs / "s" / case_id

@@ -10,8 +10,12 @@ from segdrop.cases import ResolvedCase
 from segdrop.config import Case, Numerics
 from segdrop.dynamics import Hydrodynamics, PairSum, TreeSummation, resolve_summation
 from segdrop.errors import SolverError
-from segdrop.integrate import build_scene, integrate
-from segdrop.kernels import oseen, oseen_convected, reference, tree
+from segdrop.integrate import integrate
+from segdrop.scene import build_scene
+from segdrop.kernels import direct as direct_sums, reference, tree
+from segdrop.kernels.fields import CHARGE, DOUBLET, STRENGTH
+from segdrop.kernels.special import EXP_FULL, EXP_MEDIUM, EXP_SHORT
+from segdrop.kernels.tree.grids import _node_grid
 
 KERNELS = (tree.STOKES, tree.OSEEN_SLIP, tree.OSEEN_PARTICLE)
 
@@ -37,9 +41,7 @@ def cloud(rng, n, tail=0.0, sigma=0.0, outliers=0.0):
 
 
 def direct(kernel, x, radius, slip, convection, nu):
-    if kernel == tree.OSEEN_PARTICLE:
-        return oseen_convected.induced_velocity(x, radius, slip, convection, nu)
-    return oseen.induced_velocity(x, radius, slip, nu, kernel == tree.OSEEN_SLIP)
+    return direct_sums.induced_velocity(x, radius, slip, nu, kernel, convection)
 
 
 def relative_rms(a, b):
@@ -120,10 +122,7 @@ def test_vorticity_within_tolerance():
     for kernel in KERNELS:
         code = tree.Treecode.for_tolerance(radius, 2.0, kernel, 1e-5)
         w = code.vorticity_at(targets, x, slip, convection)
-        if kernel == tree.OSEEN_PARTICLE:
-            exact = oseen_convected.induced_vorticity_at(targets, x, radius, slip, convection, 2.0)
-        else:
-            exact = oseen.induced_vorticity_at(targets, x, radius, slip, 2.0, kernel == tree.OSEEN_SLIP)
+        exact = direct_sums.induced_vorticity_at(targets, x, radius, slip, 2.0, kernel, convection)
         assert relative_rms(w, exact) <= 1e-5
 
 
@@ -171,7 +170,7 @@ def test_upward_pass_charges_equal_the_sums_over_the_sources(kernel, sigma, outl
     checked = exact = 0
     for node in np.flatnonzero(b["proxy_count"] > 0):
         counts, lows, highs, points = np.empty(6, np.int64), np.empty(6), np.empty(6), np.empty((6, width))
-        tree._node_grid(node, b["bmin"], b["bmax"], b["wmin"], b["wmax"], b["degree"], kernel != tree.STOKES,
+        _node_grid(node, b["bmin"], b["bmax"], b["wmin"], b["wmax"], b["degree"], kernel != tree.STOKES,
                         b["sensitivity"], b["reach"], code.param_tol, counts, lows, highs, points)
         members = b["perm"][b["lo"][node]:b["hi"][node]]
         basis = [lagrange_basis(coords[members, d], points[d, :counts[d]]) for d in range(6)]
@@ -179,12 +178,12 @@ def test_upward_pass_charges_equal_the_sums_over_the_sources(kernel, sigma, outl
         a = radius[members]
         first, last = b["proxy_offset"][node], b["proxy_offset"][node + 1]
         assert weight.shape[1] == last - first
-        np.testing.assert_allclose(p["strength"][first:last], weight.T @ a, rtol=1e-9, atol=1e-12 * a.sum())
-        for name, power in (("charge", 1), ("doublet", 3)):
+        np.testing.assert_allclose(p[STRENGTH][first:last], weight.T @ a, rtol=1e-9, atol=1e-12 * a.sum())
+        for row, power in ((CHARGE, 1), (DOUBLET, 3)):
             moment = (a**power)[:, None] * slip[members]
             expected = weight.T @ moment
             scale = np.abs(moment).sum()
-            np.testing.assert_allclose(p[name][:, first:last].T, expected, rtol=1e-9, atol=1e-12 * scale)
+            np.testing.assert_allclose(p[row:row + 3, first:last].T, expected, rtol=1e-9, atol=1e-12 * scale)
         checked += 1
         exact += b["left"][node] >= 0 and all(b["proxy_count"][c] > 0 for c in (b["left"][node], b["right"][node]))
     assert checked >= 18 and exact >= 4  # (nodes whose charges came from both children's proxies)
@@ -292,10 +291,10 @@ def test_cheaper_exponential_range_changes_nothing_but_rounding(monkeypatch, ker
     convection = slip + np.array([0.3, -2.0, 0.1])  # one stream: the particle field's proxies compress too
     code = tree.Treecode.for_tolerance(radius, nu, kernel, 1e-4)
     code.single = False  # (the float32 terms: test_float32_tree_equals_the_double_tree_to_rounding)
-    assert code._build(x, slip, convection)["exp_range"] == (oseen.EXP_SHORT if nu > 10.0 else oseen.EXP_MEDIUM)
+    assert code._build(x, slip, convection)["exp_range"] == (EXP_SHORT if nu > 10.0 else EXP_MEDIUM)
     u = code.velocity(x, slip, convection)
-    monkeypatch.setattr(tree, "exp_range_for", lambda bound: oseen.EXP_FULL)
-    assert code._build(x, slip, convection)["exp_range"] == oseen.EXP_FULL
+    monkeypatch.setattr(tree, "exp_range_for", lambda bound: EXP_FULL)
+    assert code._build(x, slip, convection)["exp_range"] == EXP_FULL
     full = code.velocity(x, slip, convection)
     assert code.stats["cc"] + code.stats["pc"] > 0, code.stats
     assert np.max(np.abs(u - full)) <= 1e-13 * np.max(np.abs(full))

@@ -7,6 +7,7 @@ that ``math.isfinite`` / NaN checks in the integrator and solver keep working (w
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import subprocess
@@ -49,6 +50,7 @@ def _prefer_full_vector_width() -> None:
 _prefer_full_vector_width()
 
 import numba  # noqa: E402  (after the feature string is set: Numba reads it on import)
+from numba.core.caching import FunctionCache  # noqa: E402
 
 if os.environ.get("NUMBA_CPU_FEATURES") and numba.config.CPU_FEATURES is None:
     # Numba was imported before segdrop: its config missed the variable; it has compiled nothing for
@@ -70,6 +72,61 @@ def jit(*args, parallel: bool = False, inline: str = "never", **kwargs):
 prange = numba.prange
 
 
+# ----------------------------------------------------------------------------------------------
+# kernel factories: one source, one compiled specialisation per (precision, field, range, ...)
+
+
+@functools.cache
+def kernel_source_digest() -> str:
+    """SHA-256 (16 hex) of every kernel source file: part of each factory kernel's cache key, so that
+    a change in any kernel module (the inlined helpers a specialisation calls live in several files)
+    recompiles every specialisation instead of loading stale machine code."""
+    kernels = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for path in sorted(kernels.rglob("*.py")):
+        digest.update(path.relative_to(kernels).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+class _KeyedFunctionCache(FunctionCache):
+    """Numba's on-disk cache for a factory-made closure, indexed by the factory's key.
+
+    Numba keys a closure's cache entry on the pickled contents of its cells; a cell holding another
+    jitted function pickles differently in every process (measured: a new key each run), so the
+    cached machine code was never found again. Here the cells are replaced in the key by the
+    factory's ``key`` (its name and arguments, e.g. ``("near_pair_loop", "float32", "oseen_slip",
+    "short")``) and the digest of the kernel sources."""
+
+    def __init__(self, py_func, key: tuple):
+        self._segdrop_key = repr(key)
+        super().__init__(py_func)
+
+    def _index_key(self, sig, codegen):
+        code = hashlib.sha256(self._py_func.__code__.co_code).hexdigest()
+        key = hashlib.sha256(f"{self._segdrop_key} {kernel_source_digest()}".encode()).hexdigest()
+        return (sig, codegen.magic_tuple(), (code, key))
+
+
+def specialise(key: tuple, *, parallel: bool = False, inline: str = "never", **kwargs):
+    """Decorator for a kernel that a factory makes: `jit` with the project's flags, its captured
+    values (precision constants, other specialisations) frozen as compile-time constants by Numba,
+    and its on-disk cache keyed by ``key`` (`_KeyedFunctionCache`). Factories are memoised
+    (functools.cache), so each specialisation is built once per process, and only when first asked
+    for: a scene compiles the kernels it reaches and no others."""
+
+    def decorate(func):
+        if inline == "always":  # LLVM inlines it (Numba's IR-level inlining costs ~10x the compile time)
+            dispatcher = jit(func, parallel=parallel, forceinline=True, **kwargs)
+        else:
+            dispatcher = jit(func, parallel=parallel, inline=inline, **kwargs)
+        dispatcher._cache = _KeyedFunctionCache(dispatcher.py_func, key)
+        dispatcher.segdrop_key = key
+        return dispatcher
+
+    return decorate
+
+
 WARMUP_ENV = "SEGDROP_KERNEL_WARMUP"
 
 
@@ -88,7 +145,7 @@ def _source_key() -> str:
     kernels = Path(__file__).resolve().parent
     features = os.environ.get("NUMBA_CPU_FEATURES", "")  # the vector width: one warm-up per width
     digest = hashlib.sha256(f"{numba.__version__} {sys.version} {sys.executable} {features}".encode())
-    for path in sorted(kernels.glob("*.py")) + [kernels.parent / "_warmup.py"]:
+    for path in sorted(kernels.rglob("*.py")) + [kernels.parent / "_warmup.py"]:
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 

@@ -27,7 +27,8 @@ import math
 import numpy as np
 
 from ._jit import jit, prange
-from .contacts import closest_approach_squared, overdamped_substeps
+from .contacts import overdamped_substeps
+from .neighbours import closest_approach_squared
 
 
 @jit(inline="always")

@@ -81,7 +81,7 @@ def induced_vorticity(x: np.ndarray, radius: np.ndarray, slip: np.ndarray, nu: f
 def convected_oseenlet_velocity(r_vec: np.ndarray, a: float, slip: np.ndarray, convection: np.ndarray,
                                 nu: float) -> np.ndarray:
     """Particle-convected Oseenlet + doublet (M, 3) at offsets r_vec (M, 3), written as the tensor
-    u = 6πa [I ∇²χ − ∇∇χ]·s + (a³/4)(I − 3r̂r̂)/r³·s with χ = g(X)/(8πk) (see `oseen_convected`),
+    u = 6πa [I ∇²χ − ∇∇χ]·s + (a³/4)(I − 3r̂r̂)/r³·s with χ = g(X)/(8πk) (see `kernels.fields`),
     built from the 3 × 3 matrices with expm1 and short series near X = 0. Same close-pair rule."""
     r_vec = np.atleast_2d(np.asarray(r_vec, dtype=float))
     slip = np.asarray(slip, dtype=float)

@@ -1,0 +1,160 @@
+"""The special functions of the Oseen fields, per precision and exponent range: (e^{−y}, 1 − e^{−y})
+and the Oseen tensor's m(X) = −(1 − (1 + X)e^{−X})/X² — branch-free, vectorisable, no division.
+
+Why not ``math.exp``: it does not vectorise with the PyPI llvmlite (no SVML), and 1 − e^{−y} must
+keep its *relative* accuracy for tiny y (S = 0 gives exactly zero field, small Re loses nothing).
+
+How. Take z = y/2^q, evaluate p(z) = (1 − e^{−z})/z by its Taylor series Σ_n (−z)^n/(n + 1)! by
+Horner, set w = e^{−z} = 1 − z p(z), then square w q times. The complement comes from the
+telescoping product 1 − w^{2^q} = (1 − w) Π_{k<q} (1 + w^{2^k}) with 1 − w = z p(z), so it keeps
+full relative accuracy for tiny y and needs no division.
+
+Exponent ranges. How far an evaluation's exponents reach decides how much of that work it needs:
+every pair's y = (S + r̂·s) r_eval/2ν is at most S_max max(D, a_max)/ν (D the diagonal of the
+particles' bounding box), bounded once per evaluation by `exp_range_for`. A compact droplet's
+evaluations stay below 0.125 (the 10^5 droplet: 0.017), the thesis case's near 1, where the full
+form wastes most of its work (the 33 flops of the exponential were 60% of an Oseen pair):
+
+=========  ===========  ===============================  ===============================
+range      y            float64                          float32
+=========  ===========  ===============================  ===============================
+SHORT      ≤ 1/8        series to degree 10, q = 0       degree 5 (< 8e-10), q = 0
+MEDIUM     ≤ 1          degree 10 at y/8, q = 3          degree 5 at y/8, q = 3 (8 × 3e-8)
+FULL       any          y clamped to 40, degree 11, q=7  the float64 form, rounded
+=========  ===========  ===============================  ===============================
+
+Truncation: degree 10 leaves < z^11/12! < 1.5e-18 at z ≤ 1/8; degree 11 < 2e-16 at z ≤ 0.3125. In
+float32 seven squarings would grow the rounding of e^{−y/128} 128-fold (to 4e-6), so the full range
+is the float64 form. Clamping at 40 is harmless: e^{−40} = 4e-18 is below every term's precision. A
+y slightly beyond its range (rounding in the caller's bound) loses nothing measurable: the
+series' truncation grows as y^11.
+
+m(X) (the particle-convected field): −m(X) = Σ_{n≥0} (−X)^n (n + 1)/(n + 2)! by Horner — degree 9
+in SHORT (truncation < X^10 11/12! < 2e-17 for X ≤ 1/8), degree 18 in MEDIUM (= SERIES_LIMIT, < 1e-17
+below X = 1); FULL computes both the series and the direct form (X e^{−X} − (1 − e^{−X}))/X² and
+selects by X < SERIES_LIMIT, branch-free.
+
+Each function is made by a factory (`exponential(precision, exp_range)`, `oseen_m(...)`) that
+returns an inlined closure with its coefficients and constants frozen in the precision's type.
+"""
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from ._jit import specialise
+
+EXP_SHORT = 0  # y ≤ EXP_SHORT_MAX
+EXP_MEDIUM = 1  # y ≤ EXP_MEDIUM_MAX
+EXP_FULL = 2  # any y
+EXP_RANGES = (EXP_SHORT, EXP_MEDIUM, EXP_FULL)
+EXP_RANGE_NAMES = {EXP_SHORT: "short", EXP_MEDIUM: "medium", EXP_FULL: "full"}
+EXP_SHORT_MAX = 0.125
+EXP_MEDIUM_MAX = 8.0 * EXP_SHORT_MAX
+EXP_ARG_MAX = 40.0  # exp(−40) = 4e-18: beyond this E is below double precision of every term
+SERIES_LIMIT = 1.0  # below this X, m(X) from its Taylor series
+
+PRECISIONS = ("float64", "float32")
+_SERIES_DEGREE = {"float64": 10, "float32": 5}  # (1 − e^{−z})/z in the SHORT and MEDIUM ranges
+
+
+def exp_range_for(bound: float) -> int:
+    """The cheapest exponential range (EXP_SHORT, EXP_MEDIUM, EXP_FULL) that covers exponents up to
+    ``bound`` (e.g. S_max max(D, a_max)/ν for an Oseen evaluation)."""
+    if bound <= EXP_SHORT_MAX:
+        return EXP_SHORT
+    if bound <= EXP_MEDIUM_MAX:
+        return EXP_MEDIUM
+    return EXP_FULL
+
+
+@functools.cache
+def _horner(coefficients: tuple, key: tuple):
+    """p(z) = Σ_n c_n (−z)^n, ``coefficients`` lowest first, by Horner from the highest: a chain of
+    inlined closures p_k(z) = p_{k+1}(z)·(−z) + c_k, p_n = c_n — the operation order of the hand-written
+    form. (A loop over the coefficient tuple is not unrolled by LLVM beyond ~12 steps, and the pair loop
+    around it then stops vectorising: measured 8x slower for the degree-18 series.)"""
+    top = coefficients[-1]
+    if len(coefficients) == 1:
+
+        @specialise(("horner",) + key + (len(coefficients),), inline="always")
+        def constant(z):
+            return top
+
+        return constant
+    higher = _horner(coefficients[1:], key)
+    lowest = coefficients[0]
+
+    @specialise(("horner",) + key + (len(coefficients),), inline="always")
+    def step(z):
+        return higher(z) * -z + lowest
+
+    return step
+
+
+@functools.cache
+def exponential(precision: str, exp_range: int):
+    """Inlined ``f(y) -> (e^{−y}, 1 − e^{−y})`` for 0 ≤ y within ``exp_range``, in ``precision``
+    (module docstring: series degree and squarings per range)."""
+    dtype = np.dtype(precision).type
+    if precision == "float32" and exp_range == EXP_FULL:
+        wide = exponential("float64", EXP_FULL)
+
+        @specialise(("exponential", precision, exp_range), inline="always")
+        def rounded(y):
+            e, one_minus = wide(np.float64(y))
+            return dtype(e), dtype(one_minus)
+
+        return rounded
+    degree = 11 if exp_range == EXP_FULL else _SERIES_DEGREE[precision]
+    squarings = {EXP_SHORT: 0, EXP_MEDIUM: 3, EXP_FULL: 7}[exp_range]
+    ratio = _horner(tuple(dtype(1.0 / math.factorial(n + 1)) for n in range(degree + 1)),
+                    ("exp", precision, exp_range))
+    zero = dtype(0.0)
+    one = dtype(1.0)
+    clamp = dtype(EXP_ARG_MAX)
+    scale = dtype(1.0 / 2**squarings)
+    clamped = exp_range == EXP_FULL
+
+    @specialise(("exponential", precision, exp_range), inline="always")
+    def exp_neg_and_one_minus(y):
+        if squarings == 0:
+            z = max(y, zero)
+            one_minus = z * ratio(z)
+            return one - one_minus, one_minus
+        z = (min(max(y, zero), clamp) if clamped else max(y, zero)) * scale
+        one_minus_w = z * ratio(z)
+        w = one - one_minus_w
+        product = one + w
+        w = w * w
+        for _ in range(squarings - 1):
+            product *= one + w
+            w = w * w
+        return w, one_minus_w * product
+
+    return exp_neg_and_one_minus
+
+
+@functools.cache
+def oseen_m(precision: str, exp_range: int):
+    """Inlined ``m(X, e, one_minus_e)``: m(X) = −(1 − (1 + X) e^{−X})/X² for 0 ≤ X within
+    ``exp_range``, given e = e^{−X} and 1 − e (module docstring)."""
+    dtype = np.dtype(precision).type
+    degree = 9 if exp_range == EXP_SHORT else 18
+    series = _horner(tuple(dtype((n + 1) / math.factorial(n + 2)) for n in range(degree + 1)),
+                     ("m", precision, exp_range))
+    limit = dtype(SERIES_LIMIT)
+    direct = exp_range == EXP_FULL
+
+    @specialise(("oseen_m", precision, exp_range), inline="always")
+    def m_of(x, e, one_minus_e):
+        p = series(x)
+        if not direct:
+            return -p
+        xs = max(x, limit)
+        value = (xs * e - one_minus_e) / (xs * xs)
+        return -p if x < limit else value
+
+    return m_of

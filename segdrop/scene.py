@@ -1,0 +1,82 @@
+"""The initial state of one run: a resolved case's particles placed for one seed, with everything the
+integrator derives from the case (dynamics, summation, precision, the hydrodynamics' radii and ν*).
+Config → case expansion → **initial state** → integrator; no I/O here.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import Case, Numerics
+from .dynamics import MIXED_SOLVER_TOL_FLOOR, Hydrodynamics, resolve_summation
+from .params import DerivedParams, derive
+from .population import Population, initial_state
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything the integrator needs for one run: frozen inputs, no I/O handles."""
+
+    positions: np.ndarray  # (N, 3) initial centres, units of L
+    population: Population
+    case: Case
+    numerics: Numerics
+
+    @property
+    def params(self) -> DerivedParams:
+        return derive(self.case.N0, self.case.eps, self.case.chi, self.case.Re_d,
+                      float(np.sum(self.population.diameter**3)))
+
+    @property
+    def dynamics(self) -> str:
+        return resolve_dynamics(self.case, self.numerics, self.params.St)
+
+    @property
+    def summation(self) -> str:
+        """How the pair sums are summed (``numerics.pair_sum`` with ``auto`` resolved for this N)."""
+        return resolve_summation(self.numerics.pair_sum, self.population.size)
+
+    @property
+    def solver_tol(self) -> float:
+        """Tolerance of the implicit fluid solve and of the particle-convection fixed point: the
+        configured solver_tol, but not below tree_tol with the treecode — the approximate field is
+        only that accurate and changes by that much when the tree changes, so a tighter residual
+        could not be reached reliably — and not below MIXED_SOLVER_TOL_FLOOR with ``precision:
+        mixed`` where it applies (its float32 pair terms round each evaluation to ~1e-7 relative)."""
+        tol = self.numerics.solver_tol
+        if self.summation == "tree":
+            return max(tol, self.numerics.tree_tol)
+        if self.pair_precision == "mixed":
+            return max(tol, MIXED_SOLVER_TOL_FLOOR)
+        return tol
+
+    @property
+    def differentiated_pair_sum(self) -> bool:
+        """Whether the run takes finite differences of the pair sum: the inertial Oseen solve's
+        Newton–Krylov products (step 1.5e-8 relative), which float32 rounding would swamp."""
+        return self.dynamics == "inertial" and self.case.interaction == "oseen"
+
+    @property
+    def pair_precision(self) -> str:
+        """The direct sums' arithmetic: ``numerics.precision``, but double where the run
+        differentiates the pair sum (`differentiated_pair_sum`)."""
+        return "double" if self.differentiated_pair_sum else self.numerics.precision
+
+    @property
+    def hydrodynamics(self) -> Hydrodynamics:
+        return Hydrodynamics(radius=0.5 * self.case.eps * self.population.diameter, nu=self.params.nu,
+                             oseen=self.case.interaction == "oseen", convection=self.case.oseen_velocity)
+
+
+def resolve_dynamics(case: Case, numerics: Numerics, St: float) -> str:
+    """``auto`` → overdamped when St < numerics.st_threshold, else inertial."""
+    if case.dynamics != "auto":
+        return case.dynamics
+    return "overdamped" if St < numerics.st_threshold else "inertial"
+
+
+def build_scene(case, seed: int) -> Scene:
+    """Initial state of a resolved case (`cases.ResolvedCase`) for one seed: placement + population."""
+    positions, population = initial_state(case.case, case.seed_sequence(seed))
+    return Scene(positions=positions, population=population, case=case.case, numerics=case.numerics)
