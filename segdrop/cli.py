@@ -15,7 +15,7 @@ import typer
 
 from .cases import canonical_json, expand, load_sweep
 from .config import one_line
-from .errors import ConfigError, SegdropError
+from .errors import ConfigError, JobLocked, SegdropError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -146,6 +146,7 @@ def run_case(file: Path = typer.Argument(..., help="sweep YAML file"),
     from .cases import jobs as sweep_jobs
     from .runner import execute_job, job_path, write_sweep_records
     from .store import config_hash, finished_hash
+    from .warmup import prepare
 
     try:
         sweep = load_sweep(file)
@@ -158,9 +159,10 @@ def run_case(file: Path = typer.Argument(..., help="sweep YAML file"),
             typer.echo(f"{job.key}: already done")
             raise typer.Exit(EXIT_OK)
         write_sweep_records(sweep, runs_dir)
+        prepare([job.case])
         execute_job(job, path)
     except SegdropError as exc:
-        if exc.__class__.__name__ == "JobLocked":
+        if isinstance(exc, JobLocked):
             typer.echo(f"{job.key}: running elsewhere, skipped")
             raise typer.Exit(EXIT_OK)
         if isinstance(exc, ConfigError):

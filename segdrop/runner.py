@@ -33,6 +33,7 @@ from .config import Case, Numerics, Sweep
 from .errors import ConfigError, JobLocked, SegdropError, StoreError
 from .integrate import Frame, integrate
 from .scene import build_scene
+from .warmup import prepare
 from .store import (TrajectoryWriter, config_hash, config_yaml, dataset_from_frames, failure_path, finished_hash,
                     open_resume, partial_path, read_failure, write_failure)
 
@@ -432,6 +433,8 @@ def run_sweep(sweep: Sweep, runs_dir: Path, n_jobs: int | None = None, force: bo
     cores = cpu_count()
     workers = max(1, min(n_jobs or cores, len(todo) or 1))
     threads = max(1, cores // workers)
+    if todo and scheduler is None and cluster is None:  # workers on this machine share its kernel cache
+        prepare([state.job.case for state in todo], stream)
     client = None
     if executor == "dask" and todo:
         client = make_client(workers, threads, scheduler, cluster, slurm)

@@ -53,7 +53,9 @@ def test_mixed_equals_numpy_reference_to_float32_rounding(n, seed, log_nu, use_o
     assert np.max(np.abs(ws.velocity(x, s) - u)) <= 5e-7 * np.max(np.abs(slow))
     if len(targets):
         slow_w = reference.induced_vorticity(x, a, s, nu, use_oseen)[targets]
-        assert np.max(np.abs(omega - slow_w)) <= 1e-5 * np.max(np.abs(slow_w))
+        # (+ the exponential clamp's absolute floor: tests/test_oseen.py::exp_clamp_floor)
+        floor = 1e-15 * np.max(np.abs(reference.induced_vorticity(x, a, s, 1.0, False)))
+        assert np.max(np.abs(omega - slow_w)) <= 1e-5 * np.max(np.abs(slow_w)) + floor
 
 
 @pytest.fixture(scope="module")

@@ -23,6 +23,15 @@ def random_cloud(rng, n, spread=0.5, a_range=(0.005, 0.03)):
     return x, a, s
 
 
+def exp_clamp_floor(x, a, s):
+    """The absolute error the exponential's clamp at y = EXP_ARG_MAX = 40 allows (kernels.special: e^{-y}
+    is taken as e^{-40} ≈ 4e-18 beyond it): a vorticity ∝ E, so in a cloud whose every pair lies that
+    deep in the exponential tail (hypothesis found n = 2 at ν* = 0.01: ω ~ 1e-24, computed 2e-17) the
+    relative comparison alone would judge the clamp, not the sum. 1e-15 of the cloud's Stokes
+    vorticity covers e^{-40} times the Oseen prefactor (2 + S r/ν) for S r/ν up to ~200."""
+    return 1e-15 * np.max(np.abs(reference.induced_vorticity(x, a, s, 1.0, False)))
+
+
 def single_sphere_field(points, a, slip, nu, oseen_flag=True):
     return direct.field_velocity(points, np.zeros((1, 3)), np.array([a]), np.asarray(slip, float)[None, :], nu, field(oseen_flag))
 
@@ -38,7 +47,7 @@ def test_numba_equals_numpy_reference(n, seed, log_nu, use_oseen):
     assert np.max(np.abs(fast - slow)) <= 1e-12 * np.max(np.abs(slow))
     fast_w = direct.induced_vorticity(x, a, s, nu, field(use_oseen))
     slow_w = reference.induced_vorticity(x, a, s, nu, use_oseen)
-    assert np.max(np.abs(fast_w - slow_w)) <= 1e-12 * np.max(np.abs(slow_w))
+    assert np.max(np.abs(fast_w - slow_w)) <= 1e-12 * np.max(np.abs(slow_w)) + exp_clamp_floor(x, a, s)
 
 
 def test_small_reynolds_limit_is_stokes_field(rng):

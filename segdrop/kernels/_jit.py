@@ -10,8 +10,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 VECTOR_WIDTH_ENV = "SEGDROP_VECTOR_WIDTH"
@@ -28,7 +26,7 @@ def _prefer_full_vector_width() -> None:
     at start-up changes (NUMBA_CPU_FEATURES = the host's features + "-prefer-256-bit"); a CPU without
     AVX-512, a NUMBA_CPU_FEATURES / NUMBA_CPU_NAME already set by the user, or
     SEGDROP_VECTOR_WIDTH=256 leave Numba's choice alone. Results stay bitwise reproducible on one
-    machine (every process loads the same cached code, see `segdrop._warmup`); the cache keys on
+    machine (compiled and cached code are the same, see `specialise`); the cache keys on
     the feature string, so code for either width is never mixed. (A process that compiled Numba
     code of its own before importing segdrop keeps Numba's default width; its kernels then differ
     in the last bits from those of processes that imported segdrop first.)
@@ -125,49 +123,3 @@ def specialise(key: tuple, *, parallel: bool = False, inline: str = "never", **k
         return dispatcher
 
     return decorate
-
-
-WARMUP_ENV = "SEGDROP_KERNEL_WARMUP"
-
-
-def _cache_dir() -> Path | None:
-    """Where Numba caches these kernels (NUMBA_CACHE_DIR or the package's __pycache__), if writable."""
-    base = os.environ.get("NUMBA_CACHE_DIR")
-    folder = Path(base) if base else Path(__file__).resolve().parent / "__pycache__"
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return None
-    return folder if os.access(folder, os.W_OK) else None
-
-
-def _source_key() -> str:
-    kernels = Path(__file__).resolve().parent
-    features = os.environ.get("NUMBA_CPU_FEATURES", "")  # the vector width: one warm-up per width
-    digest = hashlib.sha256(f"{numba.__version__} {sys.version} {sys.executable} {features}".encode())
-    for path in sorted(kernels.rglob("*.py")) + [kernels.parent / "_warmup.py"]:
-        digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
-
-
-def ensure_cached() -> None:
-    """Compile every kernel once in a subprocess (file-locked, once per source version) so that
-    this and every other process load identical cached machine code (see `segdrop._warmup`)."""
-    if os.environ.get(WARMUP_ENV) or os.environ.get("NUMBA_DISABLE_JIT") == "1":
-        return
-    folder = _cache_dir()
-    if folder is None:
-        return
-    marker = folder / f"segdrop-kernels-{_source_key()}.warm"
-    if marker.exists():
-        return
-    import fcntl
-
-    with open(folder / "segdrop-kernels.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # concurrent processes wait for the one that compiles
-        if marker.exists():
-            return
-        env = dict(os.environ, **{WARMUP_ENV: "1"})
-        result = subprocess.run([sys.executable, "-m", "segdrop._warmup"], env=env, capture_output=True, text=True)
-        if result.returncode == 0:
-            marker.write_text("ok\n")
