@@ -21,11 +21,12 @@ run: $(STAMP)
 	$(BIN)/segdrop figures runs/quickstart
 	@echo "trajectories: runs/quickstart/<case_id>/seed-<k>.nc; analysis: runs/quickstart/analysis.nc; figure: runs/quickstart/figures/summary.png"
 
+# -n auto: the tests (and the kernels they compile on a fresh install) spread over every core
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist worksteal
 
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/python -m pytest -q -n auto --dist worksteal -m slow
 
 bench: $(STAMP)
 	mkdir -p bench

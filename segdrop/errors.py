@@ -21,6 +21,11 @@ class StoreError(SegdropError):
     """An output file or runs directory is unusable (unwritable, corrupt, foreign config)."""
 
 
+class DiskError(StoreError):
+    """Writing a trajectory or checkpoint failed for want of room or by an I/O error (ENOSPC, EDQUOT,
+    EIO): the job keeps its partial file and last checkpoint and resumes once the disk is usable."""
+
+
 class JobLocked(SegdropError):
     """Another live segdrop process is running this job."""
 

@@ -30,7 +30,8 @@ import yaml
 from .cases import Job, ResolvedCase, expand, jobs as sweep_jobs
 from .cluster import make_client, run_on_dask
 from .config import Case, Numerics, Sweep
-from .errors import ConfigError, JobLocked, SegdropError, StoreError
+from .errors import ConfigError, DiskError, JobLocked, SegdropError, StoreError
+from .locks import JobLock, LockLost, lock_path, lock_timeout, read_lock
 from .integrate import Frame, integrate
 from .scene import build_scene
 from .warmup import prepare
@@ -67,7 +68,7 @@ class JobState:
     job: Job
     path: Path
     status: str  # done | pending | failed | partial | running
-    error: str | None = None  # failure message, or "pid N" for a running job
+    error: str | None = None  # failure message, the owner of a running job, or a stale lock
 
     @property
     def label(self) -> str:
@@ -79,17 +80,20 @@ JOB_STATES = ("done", "running", "partial", "pending", "failed")
 
 def job_status(path: Path, digest: str) -> tuple[str, str | None]:
     """(state, detail) of the job whose output is path and whose resolved config hashes to digest:
-    done; running ("pid N": a live process holds its lock); failed (the message); partial (an
-    interrupted run that the next `run` resumes); pending."""
+    done; running (a live owner holds its lock: detail "host pid N, heartbeat S s ago"); failed (the
+    message); partial (an interrupted run that the next `run` resumes); pending. A stale lock (its
+    owner gone) is named in the detail of partial and pending."""
     if finished_hash(path) == digest:
         return "done", None
-    if (pid := lock_owner(lock_path(path))) is not None:
-        return "running", f"pid {pid}"
+    lock = read_lock(lock_path(path))
+    if lock is not None and lock.is_live(lock_timeout()):
+        return "running", lock.describe()
     if (error := read_failure(path)) is not None:
         return "failed", error
+    stale = f"stale lock: {lock.describe()}" if lock is not None else None
     if partial_path(path).exists():
-        return "partial", None
-    return "pending", None
+        return "partial", stale
+    return "pending", stale
 
 
 def job_states(sweep: Sweep, runs_dir: Path) -> list[JobState]:
@@ -156,98 +160,49 @@ def _atomic_write(path: Path, text: str) -> None:
 # ----------------------------------------------------------------------------- one job
 
 
-def lock_path(final_path: Path) -> Path:
-    return Path(final_path).with_name(Path(final_path).stem + ".lock")
-
-
-def lock_owner(path: Path) -> int | None:
-    """pid of the live process (not this one) that holds the lock file, or None."""
-    try:
-        pid = int(Path(path).read_text().split()[0])
-    except (OSError, ValueError, IndexError):
-        return None
-    if pid == os.getpid():
-        return None
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return None
-    except PermissionError:
-        return pid
-    return pid
-
-
-class JobLock:
-    """``seed-<k>.lock`` created with O_EXCL holding the owner's pid: one runner per job at a time.
-
-    A second `segdrop run` on the same sweep skips jobs locked by a live process (they are reported
-    as skipped, not failed) and takes over a lock whose process is gone (a killed run).
-    """
-
-    def __init__(self, final_path: Path):
-        self.path = lock_path(final_path)
-        self.held = False
-
-    def __enter__(self):
-        for _ in range(2):
-            try:
-                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                if (pid := lock_owner(self.path)) is not None:
-                    raise JobLocked(f"{self.path.parent.name}/{self.path.stem}: running in another process (pid {pid})",
-                                    pid) from None
-                self.path.unlink(missing_ok=True)
-                continue
-            with os.fdopen(fd, "w") as handle:
-                handle.write(f"{os.getpid()}\n")
-            self.held = True
-            return self
-        raise JobLocked(f"{self.path}: could not take the lock")
-
-    def __exit__(self, *exc):
-        if self.held:
-            self.path.unlink(missing_ok=True)
-        return False
-
-
 def execute_job(job: Job, path: Path, on_progress: Callable[..., None] | None = None) -> Path:
     """Run one (case, seed) and write its trajectory atomically. Failure → marker file, re-raised.
 
     ``on_progress(key, t, note=None)`` is called after every frame (t*), and once with a note when
     the job resumes an interrupted run."""
-    with JobLock(path):
-        return _execute_locked(job, path, on_progress)
+    with JobLock(path) as lock:
+        return _execute_locked(job, path, on_progress, lock)
 
 
-def _execute_locked(job: Job, path: Path, on_progress) -> Path:
+def _execute_locked(job: Job, path: Path, on_progress, lock: JobLock) -> Path:
     if finished_hash(path) == config_hash(job.case):  # finished by another run meanwhile
         return path
     failure_path(path).unlink(missing_ok=True)
     writer = None
     try:
         scene = build_scene(job.case, job.seed)
-        resumed = open_resume(path, job.case, job.seed, scene)
+        resumed = open_resume(path, job.case, job.seed, scene,
+                              note=None if on_progress is None else (lambda text: on_progress(job.key, 0.0, text)))
         writer, state = resumed if resumed is not None else (TrajectoryWriter(path, job.case, job.seed, scene), None)
         if state is not None and on_progress is not None:
             on_progress(job.key, float(state["t"]), f"resumed from t* = {float(state['t']):.4g}")
         started = time.perf_counter()
 
         def sink(frame: Frame):
+            lock.verify()  # an owner whose lock was taken over writes nothing more
             if frame.state is not None:
                 frame.state["wall_time"] = np.float64(writer.elapsed_before + time.perf_counter() - started)
             writer.write(frame)
+            lock.touch()  # the heartbeat at every checkpoint
             if on_progress is not None:
                 on_progress(job.key, frame.t)
 
         totals = integrate(scene, sink, resume=state)
+        lock.verify()
         return writer.finalize(totals)
     except BaseException as exc:
+        keep = not isinstance(exc, Exception) or isinstance(exc, (LockLost, DiskError))
         if writer is not None:
-            if isinstance(exc, Exception):
-                writer.abort()
-            else:  # interrupted: keep the partial file and checkpoint for a resume
+            if keep:  # interrupted, the disk full, or the job taken over: files stay for a resume
                 writer.close()
-        if isinstance(exc, Exception):
+            else:
+                writer.abort()
+        if isinstance(exc, Exception) and not keep:
             message = str(exc).splitlines()[0] if isinstance(exc, SegdropError) else f"{exc.__class__.__name__}: {exc}"
             try:
                 write_failure(path, message)

@@ -16,15 +16,18 @@ droplet diameter L, velocities in units of U, time in L/U)::
     (time)            steps, rejected_steps, kernel_evaluations, solver_iterations, solver_residual, min_gap
     global attrs      Conventions, title, source, history, segdrop_version, git_commit, config (resolved
                       YAML), config_hash, case_id, seed, dynamics, derived parameters, wall_time, pair_sum_time (seconds in
-                      pair sums, whole run), complete
+                      pair sums, whole run), resumed_from (t* of each resume after an interruption), complete
 """
 from __future__ import annotations
 
 import datetime as _dt
+import errno
 import functools
 import json
 import os
 import subprocess
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +38,7 @@ import yaml
 
 from . import __version__
 from .cases import ResolvedCase, canonical_json
-from .errors import StoreError
+from .errors import DiskError, StoreError
 from .integrate import DIAGNOSTICS, Frame
 from .scene import Scene
 
@@ -158,6 +161,7 @@ class TrajectoryWriter:
         self.partial_path = partial_path(self.final_path)
         self.checkpoint_path = checkpoint_path(self.final_path)
         self.elapsed_before = 0.0
+        self.resumed_from: list[str] = []  # t* of every resume of this job (provenance)
         self.final_path.parent.mkdir(parents=True, exist_ok=True)
         try:
             self.partial_path.unlink(missing_ok=True)
@@ -204,10 +208,17 @@ class TrajectoryWriter:
         ds.sync()
 
     def write(self, frame: Frame) -> None:
+        """Append a frame (flushed), then checkpoint its state. A failed write raises DiskError naming
+        the file; the partial file and the previous checkpoint are left as they were for a resume."""
         try:
             self._write(frame)
-        except OSError as exc:  # disk full, quota, vanished directory...
-            raise StoreError(f"cannot write {self.partial_path}: {exc.strerror or exc}") from None
+        except (OSError, RuntimeError) as exc:  # netCDF/HDF5 report a full disk as RuntimeError
+            raise _disk_error(self.partial_path, exc) from None
+        if frame.state is not None:
+            try:
+                self._checkpoint(frame.state)
+            except OSError as exc:
+                raise _disk_error(self.checkpoint_path, exc) from None
 
     def _write(self, frame: Frame) -> None:
         k = self.n_frames
@@ -221,20 +232,25 @@ class TrajectoryWriter:
             ds[name][k] = frame.diagnostics.get(name, np.nan)
         self.n_frames += 1
         ds.sync()
-        if frame.state is not None:
-            self._checkpoint(frame.state)
 
     def _checkpoint(self, state: dict) -> None:
+        """Write the state to a temporary file and rename it over the checkpoint: a failure at any
+        point leaves the previous checkpoint whole."""
         tmp = self.checkpoint_path.with_name(self.checkpoint_path.name + ".tmp.npz")
-        with open(tmp, "wb") as handle:
-            np.savez(handle, **state)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, self.checkpoint_path)
+        try:
+            with open(tmp, "wb") as handle:
+                np.savez(handle, **state, **checkpoint_identity(), resumed_from=np.str_(" ".join(self.resumed_from)))
+                handle.flush()
+                os.fsync(handle.fileno())
+            os.replace(tmp, self.checkpoint_path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
 
     def finalize(self, totals: dict[str, float]) -> Path:
         self.ds.setncattr("wall_time", float(totals["wall_time"]) + self.elapsed_before)
         self.ds.setncattr("pair_sum_time", float(totals.get("pair_sum_time", 0.0)))
+        self.ds.setncattr("resumed_from", " ".join(self.resumed_from))  # t* of each resume ("" if none)
         self.ds.setncattr("complete", 1)
         self.ds.close()
         os.replace(self.partial_path, self.final_path)
@@ -256,16 +272,48 @@ class TrajectoryWriter:
             self.ds.close()
 
 
-def open_resume(final_path: Path, case: ResolvedCase, seed: int, scene: Scene) -> tuple[TrajectoryWriter, dict] | None:
+def checkpoint_identity() -> dict[str, np.ndarray]:
+    """What a checkpoint must share with the code that resumes it: the checkpoint layout, segdrop's
+    version and commit (another version may step differently: its state is not this one's)."""
+    return {"checkpoint_format": np.int64(CHECKPOINT_FORMAT), "segdrop_version": np.str_(__version__),
+            "segdrop_commit": np.str_(git_commit())}
+
+
+CHECKPOINT_FORMAT = 1
+
+
+def _disk_error(path: Path, exc: Exception) -> DiskError:
+    reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        reason += " (the partial file and the last checkpoint are kept: `segdrop run` resumes once there is room)"
+    return DiskError(f"cannot write {path}: {reason}")
+
+
+def open_resume(final_path: Path, case: ResolvedCase, seed: int, scene: Scene,
+                note=None) -> tuple[TrajectoryWriter, dict] | None:
     """(writer appending after the checkpointed frame, integrator state) for an interrupted job, or
-    None when there is nothing usable to resume (no checkpoint, another config, unreadable file)."""
+    None when there is nothing usable to resume (no checkpoint, another config, an unreadable or
+    truncated file, a checkpoint of another segdrop version): the job then starts from t* = 0, and
+    ``note(text)`` (if given) is told why."""
     final_path = Path(final_path)
     partial, checkpoint = partial_path(final_path), checkpoint_path(final_path)
     if not (partial.is_file() and checkpoint.is_file()):
         return None
+    say = note or (lambda text: None)
     try:
         with np.load(checkpoint, allow_pickle=False) as data:
             state = {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:  # truncated, not a checkpoint
+        say(f"checkpoint {checkpoint.name} unreadable ({exc.__class__.__name__}): rerun from t* = 0")
+        return None
+    identity = checkpoint_identity()
+    found = {k: state.pop(k).item() if k in state else None for k in identity}
+    expected = {k: v.item() for k, v in identity.items()}
+    if found != expected:
+        say(f"checkpoint {checkpoint.name} is from segdrop {found['segdrop_version']} ({found['segdrop_commit']}), "
+            f"not {expected['segdrop_version']} ({expected['segdrop_commit']}): rerun from t* = 0")
+        return None
+    try:
         with netCDF4.Dataset(partial) as ds:
             if str(ds.getncattr("config_hash")) != config_hash(case) or int(ds.getncattr("seed")) != int(seed):
                 return None
@@ -273,6 +321,7 @@ def open_resume(final_path: Path, case: ResolvedCase, seed: int, scene: Scene) -
             if len(ds.dimensions["time"]) < frames:
                 return None
     except (OSError, ValueError, KeyError, RuntimeError, AttributeError):
+        say(f"partial file {partial.name} unreadable: rerun from t* = 0")
         return None
     # The finished frames are copied into a fresh partial file rather than appended to in place: an
     # HDF5 file killed mid-write can read back fine yet fail on the next write ("HDF error").
@@ -287,6 +336,7 @@ def open_resume(final_path: Path, case: ResolvedCase, seed: int, scene: Scene) -
     finally:
         stale.unlink(missing_ok=True)
     writer.elapsed_before = float(state.get("wall_time", 0.0))
+    writer.resumed_from = str(state.pop("resumed_from", np.str_(""))).split() + [f"{float(state['t']):.6g}"]
     return writer, state
 
 
@@ -320,7 +370,8 @@ def dataset_from_frames(frames: list[Frame], case: ResolvedCase, seed: int, scen
                            {"long_name": long_name, "units": "1"})
     coords = {"time": ("time", times, TIME_ATTRS), "particle": ("particle", np.arange(n, dtype=np.int32), PARTICLE_ATTRS)}
     attrs = global_attrs(case, seed, scene)
-    attrs.update(complete=1, wall_time=float(totals["wall_time"]), pair_sum_time=float(totals.get("pair_sum_time", 0.0)))
+    attrs.update(complete=1, wall_time=float(totals["wall_time"]), pair_sum_time=float(totals.get("pair_sum_time", 0.0)),
+                 resumed_from="")
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
 

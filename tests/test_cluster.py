@@ -58,7 +58,10 @@ def test_failing_case_reported_others_finish(tmp_path):
     assert len(list(runs.glob("dsk/*/seed-*.nc"))) == 2
 
 
-def test_killed_worker_is_retried_and_sweep_completes(tmp_path):
+def test_killed_worker_job_resumes_elsewhere_from_its_checkpoint(tmp_path):
+    """The worker running a job is killed (SIGKILL) after the job's first checkpoints: Dask reruns the
+    job on another worker, which takes over the dead process's lock, resumes from the checkpoint
+    (recorded in the file's ``resumed_from``) and finishes with data equal to an undisturbed run."""
     from distributed import Client, LocalCluster
 
     from segdrop.cases import load_sweep
@@ -70,17 +73,19 @@ def test_killed_worker_is_retried_and_sweep_completes(tmp_path):
     client = Client(cluster)
     killed = []
 
-    def kill_one_worker():  # bounded: one kill, loopback only
-        deadline = time.monotonic() + 60
+    def kill_the_busy_worker():  # bounded: one kill, loopback only
+        deadline = time.monotonic() + 120
         while time.monotonic() < deadline and not killed:
-            if list(runs.glob("dsk/*/seed-0.checkpoint.npz")):
-                worker_pids = client.run(os.getpid)  # {worker address: pid}
-                pid = next(iter(worker_pids.values()))
-                os.kill(pid, signal.SIGKILL)
-                killed.append(pid)
+            checkpoints = list(runs.glob("dsk/*/seed-0.checkpoint.npz"))
+            if checkpoints and all(np.load(c)["frame_index"] >= 3 for c in checkpoints):
+                busy = [address for address, keys in client.processing().items() if keys]
+                pids = client.run(os.getpid)  # {worker address: pid}
+                if busy:
+                    os.kill(pids[busy[0]], signal.SIGKILL)
+                    killed.append(busy[0])
             time.sleep(0.05)
 
-    killer = threading.Thread(target=kill_one_worker)
+    killer = threading.Thread(target=kill_the_busy_worker)
     killer.start()
     try:
         summary = run_sweep(load_sweep(config), runs, executor="dask", scheduler=cluster.scheduler_address)
@@ -90,7 +95,15 @@ def test_killed_worker_is_retried_and_sweep_completes(tmp_path):
         cluster.close()
     assert killed, "no worker was killed (the jobs finished too fast)"
     assert not summary.failed and len(summary.done) == 2
-    assert len(list(runs.glob("dsk/*/seed-0.nc"))) == 2
+    finished = sorted(runs.glob("dsk/*/seed-0.nc"))
+    assert len(finished) == 2 and not list(runs.glob("dsk/*/*.lock*"))
+    resumed = [f for f in finished if xr.open_dataset(f).attrs["resumed_from"]]
+    assert len(resumed) >= 1  # the killed job went on from its checkpoint, not from t* = 0
+    clean = tmp_path / "clean"
+    run_sweep(load_sweep(config), clean, n_jobs=1)
+    for path in finished:
+        with xr.open_dataset(path) as a, xr.open_dataset(clean / path.relative_to(runs)) as b:
+            assert all(np.array_equal(a[k].values, b[k].values) for k in ("x", "y", "z", "vx", "vy", "vz"))
 
 
 def test_missing_extra_message(tmp_path, monkeypatch):
@@ -118,3 +131,13 @@ def test_export_slurm_and_run_case(tmp_path):
     assert len(list(runs.glob("dsk/*/seed-*.nc"))) == 1
     assert "already done" in runner.invoke(app, argv[1:]).stdout
     assert runner.invoke(app, ["run-case", str(config), "--index", "9", "--runs-dir", str(runs)]).exit_code == 2
+
+
+def test_chaos_benchmark_loses_nothing(tmp_path):
+    """A small `segdrop stress --chaos`: workers killed at random while the sweep runs; no job lost,
+    every output bitwise equal to the undisturbed run."""
+    from segdrop.chaos import chaos
+
+    result = chaos(jobs=8, kills=2, t_end=1.0, folder=tmp_path)
+    assert result["jobs"] == 8 and result["kills"] == 2
+    assert result["jobs_lost"] == 0 and result["failed"] == 0 and result["bitwise_equal"]

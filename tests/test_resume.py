@@ -103,21 +103,23 @@ def test_locked_job_is_skipped_and_stale_lock_taken_over(tmp_path):
     config.write_text("name: s\ncase: {N0: 10}\nnumerics: {t_end: 0.1, output_every: 0.1}\nseeds: 2\n")
     runs = tmp_path / "runs"
     runner.invoke(app, ["plan", str(config), "--runs-dir", str(runs)])
-    from segdrop.cases import expand
-    from segdrop.cases import load_sweep
+    from segdrop.cases import expand, load_sweep
+    from segdrop.locks import host_name
 
     case_id = expand(load_sweep(config))[0].case_id
     folder = runs / "s" / case_id
     folder.mkdir(parents=True)
+    # locks in the format of an older segdrop (a pid only, always this host's)
     (folder / "seed-0.lock").write_text(f"{os.getppid()}\n")  # a live process (pytest's parent) holds seed 0
     (folder / "seed-1.lock").write_text("999999999\n")  # a dead one held seed 1
     result = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", "1"])
     assert result.exit_code == 0, result.output
-    assert "1 job(s) run, 0 already done, 1 running in another process (pid " in result.stdout
+    owner = f"{host_name()} pid {os.getppid()}, heartbeat "
+    assert f"1 job(s) run, 0 already done, 1 running in another process ({owner}" in result.stdout
     status = runner.invoke(app, ["status", str(runs)])
-    assert "running=1" in status.stdout and f"running {case_id}/seed-0 (pid {os.getppid()})" in status.stdout
+    assert "running=1" in status.stdout and f"running {case_id}/seed-0 ({owner}" in status.stdout
     plan = runner.invoke(app, ["plan", str(config), "--runs-dir", str(runs)])
-    assert f"running (pid {os.getppid()})" in plan.stdout
+    assert f"running ({owner}" in plan.stdout
     assert not (folder / "seed-0.nc").exists() and (folder / "seed-1.nc").exists()
     (folder / "seed-0.lock").unlink()
     assert "1 job(s) run" in runner.invoke(app, ["run", str(config), "--runs-dir", str(runs)]).stdout
@@ -138,7 +140,9 @@ def test_truncated_output_is_redone(tmp_path):
 
 
 def test_failing_writer_is_a_clear_error_and_leaves_nothing_finished(tmp_path, monkeypatch):
-    """A full disk, simulated by a writer whose frame write raises ENOSPC."""
+    """A full disk, simulated by a writer whose frame write raises ENOSPC: exit 1 with the file named,
+    nothing finished, and the job left resumable — its partial file is kept, it is not marked failed
+    (tests/test_locks.py resumes such a job to a clean run's bits)."""
     import errno
 
     from segdrop import store
@@ -152,6 +156,7 @@ def test_failing_writer_is_a_clear_error_and_leaves_nothing_finished(tmp_path, m
     runs = tmp_path / "runs"
     result = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", "1"])
     assert result.exit_code == 1
-    assert "No space left on device" in result.stderr
-    assert not list(runs.rglob("seed-0.nc")) and not list(runs.rglob("*.partial.nc"))
-    assert list(runs.rglob("seed-0.failed.json"))
+    assert "No space left on device" in result.stderr and "seed-0.partial.nc" in result.stderr
+    assert not list(runs.rglob("seed-0.nc")) and list(runs.rglob("*.partial.nc"))
+    assert not list(runs.rglob("seed-0.failed.json"))
+    assert "partial=1" in runner.invoke(app, ["status", str(runs)]).stdout

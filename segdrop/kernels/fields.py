@@ -253,6 +253,13 @@ def pair_field(field: int, precision: str, exp_range: int = EXP_FULL) -> SimpleN
         return coef * (s1 * hz - s2 * hy), coef * (s2 * hx - s0 * hz), coef * (s0 * hy - s1 * hx)
 
     @specialise(key, inline="always")
+    def far_geometry(rx, ry, rz):
+        """r, 1/r and r̂ of the offset r to a proxy (no guard: far clusters are farther than any radius)."""
+        r2 = max(rx * rx + ry * ry + rz * rz, tiny)
+        inv_r = one / math.sqrt(r2)
+        return r2 * inv_r, inv_r, rx * inv_r, ry * inv_r, rz * inv_r
+
+    @specialise(key, inline="always")
     def far_velocity(rx, ry, rz, pv, f, nu, inv_two_nu):
         dx = pv[DOUBLET][f]
         dy = pv[DOUBLET + 1][f]
@@ -260,12 +267,7 @@ def pair_field(field: int, precision: str, exp_range: int = EXP_FULL) -> SimpleN
         qx = pv[CHARGE][f]
         qy = pv[CHARGE + 1][f]
         qz = pv[CHARGE + 2][f]
-        r2 = max(rx * rx + ry * ry + rz * rz, tiny)
-        inv_r = one / math.sqrt(r2)
-        r = r2 * inv_r
-        hx = rx * inv_r
-        hy = ry * inv_r
-        hz = rz * inv_r
+        r, inv_r, hx, hy, hz = far_geometry(rx, ry, rz)
         inv_r3 = inv_r * inv_r * inv_r
         rd = three * (hx * dx + hy * dy + hz * dz)
         ux = quarter * inv_r3 * (dx - rd * hx)
@@ -309,12 +311,7 @@ def pair_field(field: int, precision: str, exp_range: int = EXP_FULL) -> SimpleN
         qx = pv[CHARGE][f]
         qy = pv[CHARGE + 1][f]
         qz = pv[CHARGE + 2][f]
-        r2 = max(rx * rx + ry * ry + rz * rz, tiny)
-        inv_r = one / math.sqrt(r2)
-        r = r2 * inv_r
-        hx = rx * inv_r
-        hy = ry * inv_r
-        hz = rz * inv_r
+        r, inv_r, hx, hy, hz = far_geometry(rx, ry, rz)
         wx = pv[PARAMETER][f]
         wy = pv[PARAMETER + 1][f]
         wz = pv[PARAMETER + 2][f]

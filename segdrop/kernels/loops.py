@@ -58,6 +58,11 @@ def near_pair_loop(field: int, precision: str, exp_range: int, mode: int, lanes:
     key = _key("near_pair_loop", field, precision, exp_range, mode, lanes)
 
     @specialise(key, inline="always")
+    def masked_add(a0, a1, a2, b0, b1, b2, m1, m2, u, w):
+        """(a + m1 u, b + m2 w) for the two targets' running sums a, b and terms u, w (3 each)."""
+        return a0 + m1 * u[0], a1 + m1 * u[1], a2 + m1 * u[2], b0 + m2 * w[0], b1 + m2 * w[1], b2 + m2 * w[2]
+
+    @specialise(key, inline="always")
     def accumulate(acc, p1, own1, p2, own2, v, t, count, nu, inv_two_nu):
         a0, a1, a2, b0, b1, b2, c0, c1, c2, d0, d1, d2 = acc
         r10, r11, r12 = offset(p1, v, t)
@@ -69,23 +74,13 @@ def near_pair_loop(field: int, precision: str, exp_range: int, mode: int, lanes:
             m1 = zero if t == own1 else one
             m2 = zero if t == own2 else one
         if with_velocity:
-            u0, u1, u2 = velocity(r10, r11, r12, v, t, nu, inv_two_nu)
-            w0, w1, w2 = velocity(r20, r21, r22, v, t, nu, inv_two_nu)
-            a0 += m1 * u0
-            a1 += m1 * u1
-            a2 += m1 * u2
-            b0 += m2 * w0
-            b1 += m2 * w1
-            b2 += m2 * w2
+            a0, a1, a2, b0, b1, b2 = masked_add(a0, a1, a2, b0, b1, b2, m1, m2,
+                                                velocity(r10, r11, r12, v, t, nu, inv_two_nu),
+                                                velocity(r20, r21, r22, v, t, nu, inv_two_nu))
         if with_vorticity:
-            u0, u1, u2 = vorticity(r10, r11, r12, v, t, nu, inv_two_nu)
-            w0, w1, w2 = vorticity(r20, r21, r22, v, t, nu, inv_two_nu)
-            c0 += m1 * u0
-            c1 += m1 * u1
-            c2 += m1 * u2
-            d0 += m2 * w0
-            d1 += m2 * w1
-            d2 += m2 * w2
+            c0, c1, c2, d0, d1, d2 = masked_add(c0, c1, c2, d0, d1, d2, m1, m2,
+                                                vorticity(r10, r11, r12, v, t, nu, inv_two_nu),
+                                                vorticity(r20, r21, r22, v, t, nu, inv_two_nu))
         return a0, a1, a2, b0, b1, b2, c0, c1, c2, d0, d1, d2
 
     @specialise(key, inline="always")

@@ -1,0 +1,200 @@
+"""`segdrop bench …`: the benchmark sub-commands of the Typer app (`cli`). They print numbers and
+assert nothing; the work is in `bench` and `bench_tree`."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from .cli_exits import fail as _fail
+
+bench_app = typer.Typer(help="Benchmarks: they print numbers and assert nothing.", no_args_is_help=True)
+
+
+def _int_list(text: str, name: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        _fail(f"{name}: expected comma-separated integers, got {text!r}")
+    if not values or any(v < 1 for v in values):
+        _fail(f"{name}: values must be >= 1, got {text!r}")
+    return values
+
+
+@bench_app.command("kernel")
+def bench_kernel_cmd(sizes: str = typer.Option("300,3000,10000", help="comma-separated N"),
+                     threads: str = typer.Option("1,2", help="comma-separated thread counts"),
+                     json_out: bool = typer.Option(False, "--json", help="print JSON records instead of a table"),
+                     out: Optional[Path] = typer.Option(None, "--out", help="also write the table to this folder")):
+    """Pair interactions per second (Oseen, Stokes) vs NumPy and the CPU's arithmetic limit."""
+    from .bench import bench_kernel, kernel_table, records_json
+
+    records = bench_kernel(tuple(_int_list(sizes, "--sizes")), tuple(_int_list(threads, "--threads")))
+    text = records_json(records) if json_out else kernel_table(records)
+    typer.echo(text)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "kernel.md").write_text(kernel_table(records) + "\n")
+
+
+@bench_app.command("accuracy")
+def bench_accuracy_cmd(seeds: int = typer.Option(5, min=2, max=100, help="seeds per setting"),
+                       t_end: float = typer.Option(10.0, "--t-end", min=0.1, max=100.0, help="end time t*"),
+                       quick: bool = typer.Option(False, "--quick", help="only the first three settings"),
+                       n0: int = typer.Option(300, "--n0", min=2, max=20000, help="particles (300: the thesis case)"),
+                       out: Path = typer.Option(Path("bench"), "--out", help="folder for accuracy.md/.json and pareto.png")):
+    """Run time against error for the thesis case: reference vs a ladder of cheaper settings."""
+    import json
+
+    from .bench import accuracy_table, bench_accuracy
+    from .figures import pareto_plot
+
+    result = bench_accuracy(seeds=seeds, t_end=t_end, short=min(0.5, t_end), quick=quick, n0=n0)
+    table = accuracy_table(result)
+    typer.echo(table)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "accuracy.md").write_text(table + "\n")
+    (out / "accuracy.json").write_text(json.dumps(result, indent=1))
+    pareto_plot(result, out / "pareto.png")
+
+
+@bench_app.command("contacts")
+def bench_contacts_cmd(seeds: int = typer.Option(5, min=2, max=100, help="seeds per setting"),
+                       t_end: float = typer.Option(10.0, "--t-end", min=0.05, max=100.0, help="end time t*"),
+                       sizes: str = typer.Option("300,1000", help="comma-separated N0 (explicit settings at N0 = 300 only)"),
+                       out: Path = typer.Option(Path("bench"), "--out", help="folder for contacts.md/.json")):
+    """Contact integrators: wall time against the pair sums, overlaps, statistics against a fine reference."""
+    import json
+
+    from .bench import bench_contacts, contacts_table
+
+    result = bench_contacts(seeds=seeds, t_end=t_end, n0_list=tuple(_int_list(sizes, "--sizes")))
+    table = contacts_table(result)
+    typer.echo(table)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "contacts.md").write_text(table + "\n")
+    (out / "contacts.json").write_text(json.dumps(result, indent=1))
+
+
+@bench_app.command("large")
+def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, help="particles"),
+                    eps: float = typer.Option(0.02, "--eps", min=1e-4, max=0.2, help="ε = d̄/L"),
+                    t_end: float = typer.Option(1.0, "--t-end", min=1e-6, max=100.0, help="end time t*"),
+                    dt: Optional[float] = typer.Option(None, "--dt", min=1e-7, max=1.0,
+                                                       help="fluid step (default: 0.005 × 14.4/U_d,HR, the thesis case's "
+                                                            "resolution of L/U_d, at most 0.005)"),
+                    contact_steps: str = typer.Option("heun", "--contact-steps",
+                                                      help="numerics.contact_steps: heun or ab2"),
+                    precision: str = typer.Option("double", "--precision", help="numerics.precision: double or mixed"),
+                    elasticity: Optional[float] = typer.Option(None, "--elasticity", min=1.0, max=1e12,
+                                                               help="contact.elasticity (default: the case default)")):
+    """One large droplet (thesis parameters, contacts on) end to end: wall, pair sums, overlaps."""
+    import json
+
+    from .bench import end_to_end_rate, machine_description
+    from .params import resolving_dt
+
+    dt = dt or resolving_dt(n0, eps)
+    steps = max(1, round(t_end / dt))
+    if contact_steps not in ("heun", "ab2"):
+        raise typer.BadParameter("--contact-steps: heun or ab2")
+    if precision not in ("double", "mixed"):
+        raise typer.BadParameter("--precision: double or mixed")
+    result = end_to_end_rate(n0, steps, eps, progress=True, dt=dt, contact_steps=contact_steps, precision=precision,
+                             elasticity=elasticity)
+    result.update(n0=n0, t_end=steps * dt, dt=dt, machine=machine_description())
+    typer.echo(json.dumps(result, indent=1))
+
+
+@bench_app.command("tree")
+def bench_tree_cmd(sizes: str = typer.Option("10000,30000,100000", help="comma-separated N"),
+                   tols: str = typer.Option("1e-3,1e-4,1e-5,1e-6", help="comma-separated tree_tol values"),
+                   fields: str = typer.Option("oseen", "--fields", help="comma-separated: oseen, stokes, oseen_particle"),
+                   clouds: str = typer.Option("compact", help="comma-separated: compact, tail (10% of the particles "
+                                              "strung out to 1000 diameters)"),
+                   sigmas: str = typer.Option("0", help="comma-separated lognormal size spreads σ"),
+                   eps: float = typer.Option(0.005, min=1e-5, max=0.2, help="ε = d̄/L of the random cloud"),
+                   targets: int = typer.Option(2000, min=10, help="random particles at which the error is measured"),
+                   direct_max: int = typer.Option(30000, "--direct-max", min=1,
+                                                  help="largest N whose direct sum is timed (above: extrapolated)"),
+                   as_json: bool = typer.Option(False, "--json", help="print one JSON record per measurement"),
+                   out: Path = typer.Option(Path("bench"), "--out", help="folder for tree.md, tree.json and figures")):
+    """Treecode against the direct sum: seconds, error and speed-up per N and tree_tol; Pareto and scaling plots."""
+    import json
+
+    from .bench import machine_description
+    from .bench_tree import bench_tree, tree_fit, tree_table
+    from .figures import tree_plots
+
+    try:
+        tol_values = [float(v) for v in tols.split(",") if v.strip()]
+        sigma_values = [float(v) for v in sigmas.split(",") if v.strip()]
+    except ValueError:
+        _fail(f"--tols/--sigmas: expected comma-separated numbers, got {tols!r} / {sigmas!r}")
+    if not tol_values or any(not 1e-12 <= t <= 1e-2 for t in tol_values):
+        _fail(f"--tols: values must lie in [1e-12, 1e-2], got {tols!r}")
+    if any(not 0 <= s_ <= 2 for s_ in sigma_values):
+        _fail(f"--sigmas: values must lie in [0, 2], got {sigmas!r}")
+    field_list = [f.strip() for f in fields.split(",") if f.strip()]
+    cloud_list = [c.strip() for c in clouds.split(",") if c.strip()]
+    for name in field_list:
+        if name not in ("oseen", "stokes", "oseen_particle"):
+            _fail(f"--fields: unknown field {name!r} (oseen, stokes, oseen_particle)")
+    for name in cloud_list:
+        if name not in ("compact", "tail"):
+            _fail(f"--clouds: unknown cloud {name!r} (compact, tail)")
+
+    def report(record):
+        if as_json:
+            typer.echo(json.dumps({k: record[k] for k in ("kernel", "n", "tree_tol", "seconds", "direct_seconds",
+                                                          "rms_rel_err", "cloud", "sigma", "direct_measured")}))
+        else:
+            typer.echo(f"{record['kernel']} {record['cloud']} σ={record['sigma']:g} N={record['n']} "
+                       f"tol={record['tree_tol']:g}: {record['seconds']:.3g} s (direct {record['direct_seconds']:.3g} s), "
+                       f"error {record['rms_rel_err']:.2e}", err=True)
+
+    records = bench_tree(tuple(_int_list(sizes, "--sizes")), tuple(tol_values), tuple(field_list), tuple(cloud_list),
+                         tuple(sigma_values), targets, direct_max, eps, progress=report)
+    out.mkdir(parents=True, exist_ok=True)
+    table = tree_table(records)
+    (out / "tree.md").write_text(f"Machine: {machine_description()}\n\n{table}\n")
+    (out / "tree.json").write_text(json.dumps({"machine": machine_description(), "records": records,
+                                               **tree_fit(records)}, indent=1))
+    tree_plots(records, out)
+    if not as_json:
+        typer.echo(table)
+
+
+@bench_app.command("tree-ensemble")
+def bench_tree_ensemble_cmd(n0: int = typer.Option(3000, "--n0", min=10, max=100000, help="particles"),
+                            seeds: int = typer.Option(4, min=2, max=100, help="seeds per method"),
+                            t_end: float = typer.Option(0.5, "--t-end", min=1e-3, max=100.0, help="end time t*"),
+                            tree_tol: float = typer.Option(1e-5, "--tree-tol", min=1e-12, max=1e-2, help="treecode tolerance"),
+                            out: Path = typer.Option(Path("bench"), "--out", help="folder for tree_ensemble.json")):
+    """Ensemble statistics of a droplet with the treecode against the direct sum, and its bitwise reproducibility."""
+    import json
+
+    from .bench_tree import bench_tree_ensemble
+
+    result = bench_tree_ensemble(n0, seeds, t_end, tree_tol, progress=lambda line: typer.echo(line, err=True))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "tree_ensemble.json").write_text(json.dumps(result, indent=1))
+    typer.echo(json.dumps(result, indent=1))
+
+
+@bench_app.command("scaling")
+def bench_scaling_cmd(sizes: str = typer.Option("300,1000,3000,10000,20000", help="comma-separated N"),
+                      out: Path = typer.Option(Path("bench"), "--out", help="folder for scaling.md and scaling.png")):
+    """Seconds per kernel evaluation and per unit t* against N, with the fitted log-log slope."""
+    from .bench import bench_scaling, scaling_table
+    from .figures import scaling_plot
+
+    result = bench_scaling(tuple(_int_list(sizes, "--sizes")))
+    table = scaling_table(result)
+    typer.echo(table)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scaling.md").write_text(table + "\n")
+    scaling_plot(result, out / "scaling.png")
+
+
