@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: run test test-slow bench stress figures validation clean install
+.PHONY: run test test-slow bench stress figures validation experiments clean install
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -49,6 +49,10 @@ figures: $(STAMP)
 validation: $(STAMP)
 	@start=$$(date +%s); $(BIN)/segdrop validation --out . || exit $$?; \
 	echo "make validation: $$(( $$(date +%s) - start )) s wall"
+
+experiments: $(STAMP)
+	@start=$$(date +%s); $(BIN)/segdrop experiments --out . || exit $$?; \
+	echo "make experiments: $$(( $$(date +%s) - start )) s wall"
 
 stress: $(STAMP)
 	mkdir -p bench

@@ -23,7 +23,9 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from .config import Case, Numerics, Sweep, line_of, one_line, read_sweep_file, read_sweep_text
+from .config import (Case, Numerics, Sweep, line_of, one_line, read_sweep_file, read_sweep_text,
+                     with_experiment_values)
+from .experiment import case_fields, numerics_fields
 from .errors import ConfigError
 
 
@@ -119,7 +121,16 @@ def expand(sweep: Sweep) -> list[ResolvedCase]:
         swept = tuple(item for part in combo for item in part)
         case_data = dict(base_case)
         numerics_data = dict(base_numerics)
+        if sweep.experiment is not None:  # physical units → the dimensionless case (segdrop.experiment)
+            try:
+                experiment = with_experiment_values(sweep.experiment, dict(k for k in swept if k[0].startswith("experiment.")))
+            except ValidationError as exc:
+                raise ConfigError(one_line(f"{', '.join(f'{k}={v!r}' for k, v in swept)}: {exc.errors()[0]['msg']}")) from None
+            case_data.update(case_fields(experiment))
+            numerics_data.update(numerics_fields(experiment))
         for key, value in swept:
+            if key.startswith("experiment."):
+                continue
             if key.startswith("numerics."):
                 numerics_data[key.removeprefix("numerics.")] = value
             elif key.startswith("contact."):
@@ -135,6 +146,10 @@ def expand(sweep: Sweep) -> list[ResolvedCase]:
             loc = ".".join(str(p) for p in error["loc"])
             msg = error["msg"].removeprefix("Value error, ")
             where = f"{loc}: " if loc else ""
+            if not label:  # the base case made from an experiment block: name the case field itself
+                section = "numerics" if error["loc"] and error["loc"][0] in Numerics.model_fields and \
+                    error["loc"][0] not in Case.model_fields else "case"
+                raise ConfigError(f"{section}.{where}{msg}") from None  # model rules start with their field
             raise ConfigError(f"sweep: case {label}: {where}{msg}") from None
         resolved = ResolvedCase(case=case, numerics=numerics, swept=swept)
         if resolved.case_id in seen:

@@ -48,6 +48,20 @@ def validate(file: Path = typer.Argument(..., help="sweep YAML file")):
         _fail(str(exc))
     typer.echo(f"{file}: ok — sweep {sweep.name!r}: {len(cases)} case(s) x {len(sweep.seed_list)} seed(s) = "
                f"{len(cases) * len(sweep.seed_list)} job(s)")
+    _experiment_summary(sweep, cases)
+
+
+def _experiment_summary(sweep, cases) -> None:
+    """For a sweep given in physical units: each case's resolved dimensionless parameters."""
+    if sweep.experiment is None:
+        return
+    from .config import with_experiment_values
+    from .experiment import summary
+
+    for case in cases:
+        typer.echo(f"case {case.case_id} ({case.label}):")
+        values = {k: v for k, v in case.swept if k.startswith("experiment.")}
+        typer.echo(summary(with_experiment_values(sweep.experiment, values)))
 
 
 @app.command()
@@ -65,6 +79,7 @@ def plan(file: Path = typer.Argument(..., help="sweep YAML file"),
         change = sweep_change(sweep, runs_dir)
     except SegdropError as exc:
         _fail(str(exc))
+    _experiment_summary(sweep, expand(sweep))
     costs = {}
     typer.echo(f"{'job':<24} {'state':<18} {'est. wall':>10}  parameters")
     for state in states:
@@ -324,7 +339,9 @@ app.add_typer(bench_app, name="bench")
 def export(run_file: Path = typer.Argument(..., help="a trajectory file seed-<k>.nc"),
            fmt: str = typer.Option("xyz", "--format", "-f", help="xyz (extended XYZ: OVITO, ASE) or vtu (ParaView; alias vtk)"),
            frames: str = typer.Option("all", "--frames", help="'all', 'start:stop[:step]' or comma-separated frame indices"),
-           out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default: beside RUN_FILE, <stem>-<format>/)")):
+           out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default: beside RUN_FILE, <stem>-<format>/)"),
+           units: str = typer.Option("scaled", "--units", help="scaled (lengths / L, time t*) or physical (mm, mm/s, s: "
+                                     "cases given as an experiment)")):
     """Write a trajectory's particles (size, density, kind, velocity, droplet membership) for ParaView or OVITO."""
     from .export import FORMAT_ALIASES, export as write_export
 
@@ -332,7 +349,7 @@ def export(run_file: Path = typer.Argument(..., help="a trajectory file seed-<k>
         _fail(f"run_file: {run_file} does not exist")
     name = FORMAT_ALIASES.get(fmt, fmt)
     try:
-        written = write_export(run_file, fmt, out or run_file.with_name(f"{run_file.stem}-{name}"), frames)
+        written = write_export(run_file, fmt, out or run_file.with_name(f"{run_file.stem}-{name}"), frames, units)
     except SegdropError as exc:
         _fail(str(exc))
     typer.echo(f"{len(written)} file(s) -> {written[0].parent}" + (f" (ParaView: open {written[-1].name})"
@@ -370,6 +387,23 @@ def movie(run_file: Path = typer.Argument(..., help="a trajectory file seed-<k>.
     if note:
         typer.echo(note, err=True)
     typer.echo(f"movie -> {path}")
+
+
+@app.command()
+def experiments(out: Path = typer.Option(Path("."), "--out", help="folder that receives docs/experiments.md and "
+                                          "experiments/*.png"),
+                runs_dir: Path = typer.Option(Path("runs") / "experiments", "--runs-dir", help="where the runs go"),
+                seeds: Optional[int] = typer.Option(None, "--seeds", min=1, max=100, help="seeds per set and model "
+                                                    "(default: the configs' 8)")):
+    """The thesis's experiments (Chapter 5) simulated with every model and compared with the measurements
+    (segdrop/lab.py: the rules) → docs/experiments.md and experiments/*.png."""
+    from .lab_report import build
+
+    try:
+        path = build(out, runs_dir, seeds, say=lambda line: typer.echo(line, err=True))
+    except SegdropError as exc:
+        _fail(str(exc))
+    typer.echo(f"report -> {path}")
 
 
 @app.command()

@@ -16,9 +16,10 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import ConfigError
+from .experiment import EXPERIMENT_CASE_FIELDS, Experiment
 
 MAX_N0 = 100_000
-MAX_PLACEABLE_PHI = 0.35  # random sequential addition jams near 0.38; keep a margin
+MAX_PLACEABLE_PHI = 0.64  # the densest random packing of centres in the droplet sphere that placement reaches
 ALPHA_MAX = 1.0 / math.sqrt(2.0)
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}$"
 
@@ -74,6 +75,31 @@ class Contact(_Model):
                                   "within this many d_bar during the fluid step")
 
 
+class Kind(_Model):
+    """One particle kind of the ``kinds`` population (a measured mixture), dimensionless: diameters in
+    units of d̄, densities in units of ρ̄ (the mixture's RMS diameter and mean density, eq. 4.2);
+    each particle's d* and ρ* are drawn from N(mean, sd²) (draws ≤ DRAW_FLOOR redrawn)."""
+
+    label: str = Field(..., pattern=NAME_PATTERN)
+    fraction: float = Field(..., gt=0, le=1, description="share of the particles of this kind")
+    diameter: float = Field(..., gt=0, le=100)
+    diameter_sd: float = Field(0.0, ge=0, le=10)
+    density: float = Field(..., gt=0, le=100)
+    density_sd: float = Field(0.0, ge=0, le=10)
+
+
+class PhysicalScales(_Model):
+    """The physical units of a case made from an experiment (`segdrop.experiment`): L in metres, U in
+    metres per second (time in L/U seconds). Labels only: the dynamics never reads them."""
+
+    length_m: float = Field(..., gt=0)
+    velocity_m_s: float = Field(..., gt=0)
+    velocity_scale: Literal["stokes", "measured"] = "stokes"
+
+
+FAR_FIELD_PHI_MAX = 0.35  # the far-field point-particle model's limit (neighbours several radii apart)
+
+
 class Case(_Model):
     """Physical parameters of one case (SPEC §2–3); all dimensionless."""
 
@@ -85,7 +111,9 @@ class Case(_Model):
     alpha: float = Field(0.0, ge=0, lt=ALPHA_MAX, description="size contrast |r2 − r1| / d̄")
     sigma: float = Field(0.0, ge=0, le=1, description="std. dev. of Gaussian ρ* and d*")
     bins: int = Field(1, ge=1, le=1000, description="equal-count bins by U_n* (σ > 0 only)")
-    population: Literal["auto", "uniform", "two_kinds", "distribution"] = "auto"
+    population: Literal["auto", "uniform", "two_kinds", "distribution", "kinds"] = "auto"
+    kinds: Optional[tuple[Kind, ...]] = Field(None, description="the kinds population: per-kind size and density")
+    N0_sd: float = Field(0.0, ge=0, description="spread of N0 over seeds (each seed draws N0 ~ N(N0, N0_sd²))")
     buoyancy: Literal["nominal", "archimedes"] = "nominal"
     dynamics: Literal["auto", "overdamped", "inertial"] = "auto"
     interaction: Literal["oseen", "stokes"] = "oseen"
@@ -93,12 +121,17 @@ class Case(_Model):
         "slip", description="what convects each Oseenlet: its slip (thesis eq. 3.1) or the particle's own velocity")
     initial: Optional[InitialState] = None
     contact: Contact = Contact()
+    dense_far_field: bool = Field(False, description="allow the far-field model beyond its phi limit (a documented "
+                                  "extrapolation, for comparisons: the output carries a warning)")
+    physical: Optional[PhysicalScales] = None
 
     @property
     def resolved_population(self) -> str:
         """The population kind after ``auto``: σ > 0 → distribution; β or α > 0 → two_kinds."""
         if self.population != "auto":
             return self.population
+        if self.kinds is not None:
+            return "kinds"
         if self.sigma > 0:
             return "distribution"
         if self.beta > 0 or self.alpha > 0:
@@ -124,19 +157,35 @@ class Case(_Model):
             raise ValueError("oseen_velocity: 'particle' convects Oseenlets and needs interaction: oseen")
         if self.N0 % self.bins:
             raise ValueError(f"bins: N0={self.N0} is not divisible by bins={self.bins} (bins must have equal counts)")
+        if (population == "kinds") != (self.kinds is not None):
+            raise ValueError("kinds: the 'kinds' population needs a list of kinds, and only it takes one")
+        if self.kinds is not None:
+            if abs(sum(k.fraction for k in self.kinds) - 1.0) > 1e-9:
+                raise ValueError(f"kinds: the fractions must add up to 1, got {sum(k.fraction for k in self.kinds):.6g}")
+            if len({k.label for k in self.kinds}) != len(self.kinds):
+                raise ValueError("kinds: labels must be distinct")
+            if self.beta > 0 or self.alpha > 0 or self.sigma > 0:
+                raise ValueError("kinds: a kinds population takes no beta, alpha or sigma (each kind has its own)")
+        if self.N0_sd > 0 and self.initial is not None:
+            raise ValueError("N0_sd: a spread of N0 over seeds cannot go with explicit initial positions")
         if self.initial is not None and isinstance(self.initial.positions, list) and len(self.initial.positions) != self.N0:
             raise ValueError(f"initial.positions: N0={self.N0} but {len(self.initial.positions)} positions given")
-        if self.initial is None:
-            phi = self.N0 * self.eps**3 * _mean_cube_diameter(self)
-            if phi > MAX_PLACEABLE_PHI:
-                raise ValueError(
-                    f"N0: volume fraction phi = N0 eps^3 <d^3> = {phi:.3g} cannot be placed without overlap "
-                    f"(limit {MAX_PLACEABLE_PHI})")
+        phi = self.N0 * self.eps**3 * _mean_cube_diameter(self)
+        if phi > MAX_PLACEABLE_PHI:
+            raise ValueError(f"N0: volume fraction phi = N0 eps^3 <d^3> = {phi:.3g} is beyond random close packing "
+                             f"of the droplet (limit {MAX_PLACEABLE_PHI})")
+        if phi > FAR_FIELD_PHI_MAX and not self.dense_far_field:
+            raise ValueError(f"N0: volume fraction phi = {phi:.3g} is beyond the far-field model's limit "
+                             f"{FAR_FIELD_PHI_MAX} (neighbours closer than a few radii): set dense_far_field: true to "
+                             "run it anyway, as a documented extrapolation")
         return self
 
 
 def _mean_cube_diameter(case: Case) -> float:
-    """⟨d*³⟩ of the population (exact for two kinds, Gaussian moment for σ) to check φ up front."""
+    """⟨d*³⟩ of the population (exact for two kinds, Gaussian moments for σ and for kinds) to check φ up
+    front."""
+    if case.resolved_population == "kinds":
+        return sum(k.fraction * (k.diameter**3 + 3 * k.diameter * k.diameter_sd**2) for k in case.kinds)
     if case.resolved_population == "two_kinds":
         root = math.sqrt(1 - case.alpha**2)
         return 0.5 * ((root - case.alpha) ** 3 + (root + case.alpha) ** 3)
@@ -223,6 +272,8 @@ class Sweep(_Model):
     name: str = Field(pattern=NAME_PATTERN, description="output folder name under the runs directory")
     case: Case = Case()
     numerics: Numerics = Numerics()
+    experiment: Optional[Experiment] = Field(None, description="a laboratory droplet in physical units, from which "
+                                             "the case's N0, eps, chi, Re_d and kinds are derived (segdrop.experiment)")
     sweep: dict[str, list[Any]] = Field(default_factory=dict)
     zip: list[list[str]] = Field(default_factory=list)
     seeds: Union[int, list[int]] = 1
@@ -249,7 +300,22 @@ class Sweep(_Model):
         case_keys = set(Case.model_fields) - {"initial", "contact"}
         case_keys |= {f"contact.{k}" for k in Contact.model_fields}
         numerics_keys = {f"numerics.{k}" for k in Numerics.model_fields}
+        if self.experiment is not None:
+            given = sorted(set(self.case.model_fields_set) & set(EXPERIMENT_CASE_FIELDS))
+            if given:
+                raise ValueError(f"case.{given[0]}: set by the experiment (remove it, or drop the experiment block)")
+            if self.experiment.duration is not None and "t_end" in self.numerics.model_fields_set:
+                raise ValueError("numerics.t_end: set by experiment.duration (give one of them)")
+            if self.experiment.frame_interval is not None and "output_every" in self.numerics.model_fields_set:
+                raise ValueError("numerics.output_every: set by experiment.frame_interval (give one of them)")
         for key, values in self.sweep.items():
+            if key.startswith("experiment."):
+                if self.experiment is None:
+                    raise ValueError(f"sweep.{key}: there is no experiment block to sweep")
+                _check_experiment_path(self.experiment.model_dump(), key)
+                if not values:
+                    raise ValueError(f"sweep.{key}: needs at least one value")
+                continue
             if key not in case_keys and key not in numerics_keys:
                 hint = difflib.get_close_matches(key, sorted(case_keys | numerics_keys), n=1)
                 raise ValueError(f"sweep.{key}: unknown sweep key" + (f" (did you mean {hint[0]!r}?)" if hint else ""))
@@ -271,6 +337,35 @@ class Sweep(_Model):
     @property
     def seed_list(self) -> list[int]:
         return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
+
+
+def _check_experiment_path(data: dict, key: str) -> None:
+    """A sweep key ``experiment.a.b`` (list items by index: ``experiment.particles.0.density``) must name
+    a field of the experiment."""
+    node: Any = data
+    for part in key.split(".")[1:]:
+        if isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]
+        elif isinstance(node, dict) and part in node:
+            node = node[part]
+        else:
+            raise ValueError(f"sweep.{key}: no such experiment field")
+
+
+def with_experiment_values(experiment: Experiment, values: dict[str, Any]) -> Experiment:
+    """The experiment with ``values`` ({"experiment.a.b": value}) put in place, validated again."""
+    data = experiment.model_dump()
+    for key, value in values.items():
+        parts = key.split(".")[1:]
+        node: Any = data
+        for part in parts[:-1]:
+            node = node[int(part)] if isinstance(node, list) else node[part]
+        last = parts[-1]
+        if isinstance(node, list):
+            node[int(last)] = value
+        else:
+            node[last] = value
+    return Experiment.model_validate(data)
 
 
 # ---------------------------------------------------------------- loading with file:line errors

@@ -67,6 +67,22 @@ class Snapshot:
         self.centres, self.inside = droplet_centre(self.positions)
         self.attrs = dict(trajectory.attrs)
 
+        self.units = {"length": "L", "velocity": "U", "time": "L/U"}
+
+    def to_physical(self, path) -> None:
+        """Lengths in mm, velocities in mm/s, times in s (from the trajectory's ``physical_*`` scales)."""
+        if "physical_length_m" not in self.attrs:
+            raise SegdropError(f"--units physical: {path} has no physical scales (its case was not given as an "
+                               "experiment)")
+        length_mm = 1e3 * float(self.attrs["physical_length_m"])
+        speed_mm_s = 1e3 * float(self.attrs["physical_velocity_m_s"])
+        self.positions = self.positions * length_mm
+        self.centres = self.centres * length_mm
+        self.diameter = self.diameter * length_mm
+        self.velocities = self.velocities * speed_mm_s
+        self.time = self.time * float(self.attrs["physical_time_s"])
+        self.units = {"length": "mm", "velocity": "mm/s", "time": "s"}
+
     @property
     def P(self) -> np.ndarray:
         return 100.0 * self.inside.mean(axis=1)
@@ -76,16 +92,25 @@ class Snapshot:
                 "density": self.density, "kind": self.kind, "in_droplet": self.inside[k].astype(np.int32)}
 
 
-def export(path: Path, fmt: str, out_dir: Path, frames: str | None = None) -> list[Path]:
-    """Write the selected frames of a trajectory file in one format; returns the files written."""
+UNITS = ("scaled", "physical")
+
+
+def export(path: Path, fmt: str, out_dir: Path, frames: str | None = None, units: str = "scaled") -> list[Path]:
+    """Write the selected frames of a trajectory file in one format; returns the files written.
+    ``units``: ``scaled`` (lengths / L, time t*) or ``physical`` (mm, mm/s, s; only for a case made from an
+    experiment, whose trajectory carries ``physical_*`` scales)."""
     fmt = FORMAT_ALIASES.get(fmt, fmt)
     if fmt not in FORMATS:
         raise SegdropError(f"--format: must be one of {', '.join(FORMATS)} (or vtk, extxyz), got {fmt!r}")
+    if units not in UNITS:
+        raise SegdropError(f"--units: must be one of {', '.join(UNITS)}, got {units!r}")
     try:
         trajectory = read_trajectory(path)
     except (OSError, ValueError) as exc:
         raise SegdropError(f"{path}: cannot read trajectory ({exc.__class__.__name__})") from None
     snap = Snapshot(trajectory)
+    if units == "physical":
+        snap.to_physical(path)
     indices = parse_frames(frames, len(snap.time))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -104,7 +129,9 @@ def _write_xyz(snap: Snapshot, indices, out_dir: Path, stem: str) -> list[Path]:
         for name, values in snap.point_data(k).items():
             atoms.new_array(name, np.ascontiguousarray(values))
         atoms.info.update(time=float(snap.time[k]), P=float(snap.P[k]), frame=int(k),
-                          droplet_centre=snap.centres[k].tolist(), kinds=" ".join(snap.kind_labels))
+                          droplet_centre=snap.centres[k].tolist(), kinds=" ".join(snap.kind_labels),
+                          length_unit=snap.units["length"], velocity_unit=snap.units["velocity"],
+                          time_unit=snap.units["time"])
         images.append(atoms)
     target = out_dir / f"{stem}.extxyz"
     _atomic(target, lambda tmp: write(tmp, images, format="extxyz"))
@@ -120,6 +147,7 @@ def _write_vtu(snap: Snapshot, indices, out_dir: Path, stem: str) -> list[Path]:
     for k in indices:
         mesh = meshio.Mesh(snap.positions[k], cells, point_data=snap.point_data(k),
                            field_data={"time": np.array([snap.time[k]]), "P": np.array([snap.P[k]])})
+        # VTU field data holds numbers only: the units are the ones asked for (--units), not stored
         target = out_dir / f"{stem}_{int(k):0{width}d}.vtu"
         _atomic(target, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
         written.append(target)

@@ -511,3 +511,41 @@ def validation_shape_plot(rows: list[dict], key: str, path: Path, title: str) ->
     axes[1].legend(fontsize=7)
     fig.suptitle(title)
     return _save(fig, path)
+
+
+# ------------------------------------------------------------------------------------- laboratory
+
+LAB_STYLES = ("-", "--", ":")
+
+
+def lab_figure(results: dict, measured: dict, derived, path: Path) -> Path:
+    """One experiment set (`lab`): (a) the droplet's fall velocity over eq. 2.9 against time in seconds,
+    per model (seed mean, ±1 sd band) with the measured value and its uncertainty; (b) each kind's tail
+    percentage against time, per model. ``derived``: the experiment's `experiment.Derived` (time scale)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    seconds = derived.L / derived.U
+    for style, (model, r) in zip(LAB_STYLES, results.items()):
+        t = r["series"][0].t
+        n = min(len(s.t) for s in r["series"])
+        ratio = np.array([s.ratio[:n] for s in r["series"]])
+        mean, sd = np.nanmean(ratio, axis=0), np.nanstd(ratio, axis=0)
+        axes[0].plot(t[:n] * seconds, mean, style, color="k", label=model)
+        axes[0].fill_between(t[:n] * seconds, mean - sd, mean + sd, color="k", alpha=0.08)
+        tail = np.array([s.tail[:n] for s in r["series"]])
+        for j, colour in enumerate(("tab:blue", "tab:red")):
+            if j < tail.shape[2]:
+                axes[1].plot(t[:n] * seconds, np.nanmean(tail[:, :, j], axis=0), style, color=colour,
+                             label=f"{r['series'][0].kind_labels[j]}, {model}")
+    axes[0].axhspan(measured["ratio"] - measured["uncertainty"], measured["ratio"] + measured["uncertainty"],
+                    color="tab:green", alpha=0.15, label="measured (thesis Fig. 41) ± uncertainty")
+    axes[0].axhline(measured["ratio"], color="tab:green")
+    axes[0].set_xlabel("t [s]")
+    axes[0].set_ylabel("U_d / (6/5 N ε U)  (unbounded; wall factor not applied)")
+    axes[0].set_ylim(0, 3)
+    axes[0].legend(fontsize=7)
+    axes[1].set_xlabel("t [s]")
+    axes[1].set_ylabel("particles of the kind in the tail [%]")
+    axes[1].legend(fontsize=6)
+    fig.suptitle(measured["title"])
+    return _save(fig, path)

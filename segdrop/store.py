@@ -145,7 +145,18 @@ def global_attrs(case: ResolvedCase, seed: int, scene: Scene) -> dict[str, Any]:
         "scaling": SCALING,
         "kind_labels": " ".join(scene.population.kind_labels),
         **{f"param_{k}": float(v) for k, v in params.items()},
+        **physical_attrs(case.case),
     }
+
+
+def physical_attrs(case) -> dict[str, float]:
+    """The physical scales of a case made from an experiment (README "experiment"): L in m, U in m/s and
+    the time unit L/U in s, for figures and exports in mm and s; empty for a dimensionless case."""
+    if case.physical is None:
+        return {}
+    scale = case.physical
+    return {"physical_length_m": float(scale.length_m), "physical_velocity_m_s": float(scale.velocity_m_s),
+            "physical_time_s": float(scale.length_m / scale.velocity_m_s)}
 
 
 class TrajectoryWriter:

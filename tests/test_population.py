@@ -87,8 +87,23 @@ def test_placement_is_inside_and_non_overlapping(rng):
 
 
 def test_placement_failure_is_a_clear_error(rng):
-    with pytest.raises(PlacementError, match="cannot place"):
-        place_particles(np.ones(500), 0.1, rng)  # phi = 0.5
+    with pytest.raises(PlacementError, match="cannot place 1000 particles .* jammed"):
+        place_particles(np.ones(1000), 0.1, rng)  # phi = 1: beyond any packing
+
+
+@pytest.mark.parametrize("n", [500, 640])
+def test_dense_placement_is_inside_and_non_overlapping(n):
+    """phi = 0.5 and 0.64 (the experiments' and the limit), past where sequential addition jams: the
+    relaxed placement still leaves no pair overlapping and every centre inside."""
+    rng = np.random.default_rng(n)
+    d = rng.normal(1.0, 0.1, n)
+    eps = 0.1 / np.cbrt(np.mean(d**3))
+    x = place_particles(d, eps, rng)
+    assert np.all(np.linalg.norm(x, axis=1) <= 0.5 + 1e-12)
+    r = 0.5 * eps * d
+    dist = np.linalg.norm(x[:, None] - x[None], axis=2)
+    np.fill_diagonal(dist, np.inf)
+    assert np.all(dist >= r[:, None] + r[None, :])
 
 
 def test_seed_reproducible_and_common_random_numbers():
