@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: run test test-slow bench stress figures validation experiments clean install
+.PHONY: run test test-slow bench stress figures validation experiments pignatel docs clean install
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -21,9 +21,16 @@ run: $(STAMP)
 	$(BIN)/segdrop figures runs/quickstart
 	@echo "trajectories: runs/quickstart/<case_id>/seed-<k>.nc; analysis: runs/quickstart/analysis.nc; figure: runs/quickstart/figures/summary.png"
 
-# -n auto: the tests (and the kernels they compile on a fresh install) spread over every core
+# -n auto: the tests (and the kernels they compile on a fresh install) spread over every core;
+# the tutorial notebooks (examples/, nbmake) and the docs build (tests/test_docs.py) run with them
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --dist worksteal
+	$(BIN)/python -m pytest -q -n auto --dist worksteal tests examples --nbmake
+
+# the documentation site: sources assembled by segdrop/docgen.py, built by mkdocs with warnings as errors
+docs: $(STAMP)
+	$(BIN)/python -m segdrop.docgen
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+	@echo "site: build/site/index.html"
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto --dist worksteal -m slow
@@ -53,6 +60,10 @@ validation: $(STAMP)
 experiments: $(STAMP)
 	@start=$$(date +%s); $(BIN)/segdrop experiments --out . || exit $$?; \
 	echo "make experiments: $$(( $$(date +%s) - start )) s wall"
+
+pignatel: $(STAMP)
+	@start=$$(date +%s); $(BIN)/segdrop experiments --pignatel --out . || exit $$?; \
+	echo "make pignatel: $$(( $$(date +%s) - start )) s wall"
 
 stress: $(STAMP)
 	mkdir -p bench

@@ -1,7 +1,7 @@
 """segdrop: Oseen-dynamics simulator and sweep runner for falling suspension droplets.
 
 Public API: ``load_sweep`` (validate a sweep file), ``expand`` (cases), ``simulate`` (one case
-and seed → xarray.Dataset).
+and seed → xarray.Dataset), ``view`` (an interactive 3D view of a trajectory, for notebooks).
 """
 __version__ = "0.1.0"
 
@@ -16,4 +16,12 @@ def simulate(case, seed: int = 0, numerics=None, progress: bool = False):
     return _simulate(case, seed, numerics, progress)
 
 
-__all__ = ["__version__", "load_sweep", "expand", "simulate"]
+def view(source, **options):
+    """An interactive 3D view of a trajectory (a path, an ``xarray.Dataset`` or an `export.Snapshot`) for
+    notebooks: returns a plotly Figure with a time slider (`segdrop.view.figure` for the options)."""
+    from .view import view as _view
+
+    return _view(source, **options)
+
+
+__all__ = ["__version__", "load_sweep", "expand", "simulate", "view"]

@@ -127,7 +127,10 @@ def expand(sweep: Sweep) -> list[ResolvedCase]:
             except ValidationError as exc:
                 raise ConfigError(one_line(f"{', '.join(f'{k}={v!r}' for k, v in swept)}: {exc.errors()[0]['msg']}")) from None
             case_data.update(case_fields(experiment))
-            numerics_data.update(numerics_fields(experiment))
+            derived_numerics = numerics_fields(experiment, Numerics.model_fields["dt"].default)
+            if "dt" in sweep.numerics.model_fields_set or any(k == "numerics.dt" for k, _ in swept):
+                derived_numerics.pop("dt")  # the sweep file's own step wins
+            numerics_data.update(derived_numerics)
         for key, value in swept:
             if key.startswith("experiment."):
                 continue

@@ -390,17 +390,46 @@ def movie(run_file: Path = typer.Argument(..., help="a trajectory file seed-<k>.
 
 
 @app.command()
+def view(run_file: Path = typer.Argument(..., help="a trajectory file seed-<k>.nc"),
+         out: Optional[Path] = typer.Option(None, "--out", "-o", help="the HTML page (default: <stem>.html beside RUN_FILE)"),
+         frames: Optional[str] = typer.Option(None, "--frames", help="'all', 'start:stop[:step]' or comma-separated frame "
+                                              "indices (default: at most 400, evenly spaced)"),
+         colour: str = typer.Option("kind", "--colour", help="kind or density"),
+         units: str = typer.Option("scaled", "--units", help="scaled (L, t*) or physical (mm, s: cases given as an experiment)"),
+         width: float = typer.Option(3.0, "--width", min=0.1, max=1000.0, help="box shown, in L around the droplet")):
+    """Write an interactive 3D view (time slider, particles sized and coloured, the droplet sphere) as one
+    self-contained HTML page to open in any browser or share."""
+    from .view import write_html
+
+    target = out or run_file.with_suffix(".html")
+    if target.suffix.lower() not in (".html", ".htm"):
+        _fail(f"--out: must end in .html, got {target.name!r}")
+    try:
+        path = write_html(run_file, target, frames=frames, colour=colour, units=units, width_L=width)
+    except (SegdropError, OSError, ValueError) as exc:
+        _fail(str(exc))
+    typer.echo(f"view -> {path}")
+
+
+@app.command()
 def experiments(out: Path = typer.Option(Path("."), "--out", help="folder that receives docs/experiments.md and "
                                           "experiments/*.png"),
                 runs_dir: Path = typer.Option(Path("runs") / "experiments", "--runs-dir", help="where the runs go"),
                 seeds: Optional[int] = typer.Option(None, "--seeds", min=1, max=100, help="seeds per set and model "
-                                                    "(default: the configs' 8)")):
+                                                    "(default: the configs' 8)"),
+                pignatel: bool = typer.Option(False, "--pignatel", help="Pignatel et al. (2011)'s two clouds instead "
+                                              "→ docs/experiments-pignatel.md (the macro cloud, N0 = 16000, is long)"),
+                skip_macro: bool = typer.Option(False, "--skip-macro", help="with --pignatel: the micro cloud only")):
     """The thesis's experiments (Chapter 5) simulated with every model and compared with the measurements
     (segdrop/lab.py: the rules) → docs/experiments.md and experiments/*.png."""
-    from .lab_report import build
+    from .lab_report import build, build_pignatel
 
+    say = lambda line: typer.echo(line, err=True)  # noqa: E731
     try:
-        path = build(out, runs_dir, seeds, say=lambda line: typer.echo(line, err=True))
+        if pignatel:
+            path = build_pignatel(out, runs_dir, say=say, macro=not skip_macro)
+        else:
+            path = build(out, runs_dir, seeds, say=say)
     except SegdropError as exc:
         _fail(str(exc))
     typer.echo(f"report -> {path}")

@@ -209,6 +209,11 @@ class Numerics(_Model):
     tol: float = Field(1e-6, gt=0, lt=1, description="dp45: local position error per step, units of L")
     solver: Literal["auto", "gauss_seidel", "newton_krylov", "anderson"] = "auto"
     solver_tol: float = Field(1e-8, gt=0, lt=1, description="relative residual of the implicit fluid solve")
+    convection_tol: Optional[float] = Field(None, gt=0, lt=1, description="particle convection: relative residual of "
+                                            "the fixed point c = s + U(x; s, c) per evaluation; default (none): "
+                                            "0.02 h² with h = dt (6/5) N0 ε the droplet's travel per step (at most "
+                                            "1e-2; dp45: 100 tol; never below solver_tol), so that its error stays "
+                                            "far below the time step's own (docs/performance.md)")
     solver_max_iter: int = Field(1000, ge=1, le=100_000)
     anderson_depth: int = Field(8, ge=1, le=50)
     st_threshold: float = Field(1e-3, gt=0, lt=1, description="dynamics auto: overdamped when St below this")
@@ -274,9 +279,10 @@ class Sweep(_Model):
     numerics: Numerics = Numerics()
     experiment: Optional[Experiment] = Field(None, description="a laboratory droplet in physical units, from which "
                                              "the case's N0, eps, chi, Re_d and kinds are derived (segdrop.experiment)")
-    sweep: dict[str, list[Any]] = Field(default_factory=dict)
-    zip: list[list[str]] = Field(default_factory=list)
-    seeds: Union[int, list[int]] = 1
+    sweep: dict[str, list[Any]] = Field(default_factory=dict, description="swept keys (case fields, numerics.*, "
+                                        "contact.*, experiment.*) and their values: the Cartesian product")
+    zip: list[list[str]] = Field(default_factory=list, description="groups of swept keys varied together instead")
+    seeds: Union[int, list[int]] = Field(1, description="a count (seeds 0..n−1) or a list of distinct seeds")
 
     @field_validator("seeds")
     @classmethod

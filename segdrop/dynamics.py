@@ -279,14 +279,79 @@ class _FixedConvection:
         return self.pair_sum(x, slip, out, convection=self.convection)
 
 
+class ConvectionPredictor:
+    """The particle velocities c at new positions, predicted from the run's own last converged
+    evaluations (x_j, c_j), j = 1..m (m ≤ ``depth``, newest last): c ≈ c_m + Σ_j γ_j (c_j − c_m) with γ the
+    least-squares coefficients of x − x_m in the span of the x_j − x_m — a multi-secant (first-order
+    Taylor) model of c(x) along the trajectory, which the integrator's stages sample densely. It needs no
+    knowledge of the stage pattern (RK4, Heun, dp45, contact sub-steps alike); |γ| is capped at
+    GAMMA_MAX so that a configuration far from the history falls back towards c_m. Deterministic
+    (serial dots), and part of the run's state.
+    """
+
+    GAMMA_MAX = 4.0
+
+    def __init__(self, depth: int = 3):
+        self.depth = depth
+        self.positions: list[np.ndarray] = []
+        self.velocities: list[np.ndarray] = []
+
+    def predict(self, x: np.ndarray) -> np.ndarray | None:
+        """The predicted c (N, 3) at positions x (N, 3), or None before the first evaluation."""
+        if not self.positions:
+            return None
+        x_m, c_m = self.positions[-1], self.velocities[-1]
+        m = len(self.positions) - 1
+        if m == 0 or x_m.shape != x.shape:
+            return c_m.copy()
+        dx = [x_j - x_m for x_j in self.positions[:-1]]
+        target = x - x_m
+        gram = np.empty((m, m))
+        rhs = np.empty(m)
+        for a in range(m):
+            rhs[a] = serial_dot(dx[a], target)
+            for b in range(a, m):
+                gram[a, b] = gram[b, a] = serial_dot(dx[a], dx[b])
+        scale = max(float(np.max(np.diag(gram))), 1e-300)
+        gram[np.diag_indices(m)] += 1e-10 * scale  # the history points are nearly collinear at times
+        try:
+            gamma = np.linalg.solve(gram, rhs)
+        except np.linalg.LinAlgError:
+            return c_m.copy()
+        gamma = np.clip(gamma, -self.GAMMA_MAX, self.GAMMA_MAX)
+        predicted = c_m.copy()
+        for g, c_j in zip(gamma, self.velocities[:-1]):
+            predicted += g * (c_j - c_m)
+        return predicted
+
+    def record(self, x: np.ndarray, c: np.ndarray) -> None:
+        self.positions.append(np.array(x, dtype=float))
+        self.velocities.append(np.array(c, dtype=float))
+        if len(self.positions) > self.depth:
+            self.positions.pop(0)
+            self.velocities.pop(0)
+
+    def state(self) -> dict[str, np.ndarray]:
+        if not self.positions:
+            return {}
+        return {"predictor_positions": np.stack(self.positions), "predictor_velocities": np.stack(self.velocities)}
+
+    def restore(self, state) -> None:
+        if "predictor_positions" in state:
+            self.positions = [np.array(p, dtype=float) for p in state["predictor_positions"]]
+            self.velocities = [np.array(v, dtype=float) for v in state["predictor_velocities"]]
+
+
 class FluidVelocity:
     """The fluid velocity at the particles for given slips — the one call both dynamics make.
 
     ``slip`` convection: u = U(x; s), one pair sum. ``particle`` convection: u = U(x; s, c) where the
     Oseenlets are convected by the particles' own velocities c = u + s, so each call converges that
-    fixed point: Anderson acceleration of c ← s + U(x; s, c) from the last converged c (or from s
-    on the first call), until ‖c − s − U(x; s, c)‖ ≤ tol ‖s‖; SolverError otherwise. The warm start
-    is part of the run's state (`state`/`restore`), so a resumed run is bitwise identical.
+    fixed point: Anderson acceleration of c ← s + U(x; s, c), until ‖c − s − U(x; s, c)‖ ≤ tol ‖s‖;
+    SolverError otherwise. It starts from c predicted by `ConvectionPredictor` from the run's last
+    converged evaluations (the first call from s), which leaves the fixed point a fraction of the
+    iterations a start from the last c needs. The history is part of the run's state
+    (`state`/`restore`), so a resumed run is bitwise identical.
     """
 
     def __init__(self, pair_sum: PairSum, tol: float = 1e-10, max_iter: int = 200, depth: int = 8):
@@ -297,13 +362,16 @@ class FluidVelocity:
         self.max_iter = max_iter
         self.depth = depth
         self.convection: np.ndarray | None = None  # last converged particle velocities (N, 3)
+        self.predictor = ConvectionPredictor()
         self.iterations = 0  # fixed-point iterations, total
 
     def __call__(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """u (N, 3) at positions x (N, 3) for slips (N, 3)."""
         if not self.convected:
             return self.pair_sum(x, slip, out)
-        guess = slip if self.convection is None else self.convection
+        guess = self.predictor.predict(x)
+        if guess is None:
+            guess = slip if self.convection is None else self.convection
         work = np.empty_like(slip)
         scale = max(math.sqrt(serial_dot(slip, slip)), 1e-300)
 
@@ -322,6 +390,7 @@ class FluidVelocity:
             self.iterations += report.iterations
         u = work.copy()  # U(x; s, c) at the accepted c: the velocity that goes with it
         self.convection = u + slip
+        self.predictor.record(x, self.convection)
         if out is None:
             return u
         out[...] = u
@@ -347,10 +416,14 @@ class FluidVelocity:
                    tol: float = 1e-8, max_iter: int = 1000, depth: int = 8) -> tuple[np.ndarray, "SolveReport"]:
         """The inertial slip system s = rhs − κ⊙u(s) (see `solve_slip`). Particle convection: the
         system is linear in s for held c, so alternate an exact GMRES solve for s at fixed c with the
-        update c = s + U(x; s, c) until c changes by less than ``self.tol`` relative."""
+        update c = s + U(x; s, c) until c changes by less than ``self.tol`` relative, from c predicted by
+        `ConvectionPredictor`."""
         if not self.convected:
             return solve_slip(self.pair_sum, x, rhs, kappa, guess, method, tol, max_iter, depth)
-        convection = np.ascontiguousarray(guess if self.convection is None else self.convection, dtype=float)
+        predicted = self.predictor.predict(x)
+        if predicted is None:
+            predicted = guess if self.convection is None else self.convection
+        convection = np.ascontiguousarray(predicted, dtype=float)
         slip = guess
         total = 0
         for _ in range(self.max_iter):
@@ -363,17 +436,21 @@ class FluidVelocity:
             convection = updated
             if rel <= self.tol:
                 self.convection = convection
+                self.predictor.record(x, convection)
                 return slip, SolveReport(total, report.residual, "newton_krylov+convection")
         raise SolverError(f"particle convection: the inertial fixed point did not converge in {self.max_iter} "
                           f"updates (relative change {rel:.3g})")
 
     def state(self) -> dict[str, np.ndarray]:
         """What a resumed run needs to continue bit for bit."""
-        return {} if not self.convected or self.convection is None else {"convection": self.convection.copy()}
+        if not self.convected or self.convection is None:
+            return {}
+        return {"convection": self.convection.copy(), **self.predictor.state()}
 
     def restore(self, state) -> None:
         if self.convected and "convection" in state:
             self.convection = np.array(state["convection"], dtype=float)
+            self.predictor.restore(state)
 
 
 def gravity_slip(settling_speed: np.ndarray) -> np.ndarray:

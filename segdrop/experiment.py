@@ -16,7 +16,8 @@ The conversion rules, each written once here, with their definitions in the thes
   measured isolated settling speeds (what the thesis used for Table 3's Re_d and Fig. 41);
 * Re_d = L U_d,HR/ν with U_d,HR = (6/5) N0 ε U (eq. 2.9), hence Re_p = 5 Re_d/(6 N0) (§2);
 * St = Re_p ε/(18 χ) (§2; eq. 4.3 prints ε², one power too many), φ = N0 ε³ ⟨d*³⟩;
-* time: t* = t U/L, so a duration of t seconds is t_end = t U/L.
+* time: t* = t U/L, so a duration of t seconds is t_end = t U/L; the step keeps the droplet's travel
+  per step at most STEP_TRAVEL = 0.05 L (`numerics_fields`).
 
 The case keeps its physical scales (`config.PhysicalScales`: L in m, U in m/s) so that figures and
 exports can label axes in millimetres and seconds.
@@ -268,10 +269,17 @@ def case_fields(experiment: Experiment) -> dict:
                                                   "velocity_scale": experiment.velocity_scale}}
 
 
-def numerics_fields(experiment: Experiment) -> dict:
-    """numerics.t_end and output_every from the experiment's duration and frame interval (if given)."""
+STEP_TRAVEL = 0.05  # the droplet moves at most this many L per step at its speed (6/5) N0 ε U (eq. 2.9)
+
+
+def numerics_fields(experiment: Experiment, default_dt: float) -> dict:
+    """numerics.t_end and output_every from the experiment's duration and frame interval (if given), and
+    the step: ``default_dt``, or smaller where the droplet would move more than STEP_TRAVEL L per step —
+    a laboratory droplet of few large particles falls fast in units of U (set 1: 28 U), and the default
+    step (made for the thesis's droplets, 0.07 L per step) is not converged for it (docs/experiments.md,
+    the time-step check). A ``numerics.dt`` given in the sweep file wins (`cases.expand`)."""
     d = derive(experiment)
-    out = {}
+    out = {"dt": min(default_dt, STEP_TRAVEL / (1.2 * d.N0 * d.eps))}
     if d.t_end is not None:
         out["t_end"] = d.t_end
     if d.output_every is not None:

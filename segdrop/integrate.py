@@ -102,7 +102,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     hydro = scene.hydrodynamics
     pair_sum = PairSum(hydro, scene.numerics.oseen_skip_tol, scene.summation, scene.numerics.tree_tol,
                        scene.pair_precision, scene.differentiated_pair_sum)
-    fluid = FluidVelocity(pair_sum, scene.solver_tol, scene.numerics.solver_max_iter,
+    fluid = FluidVelocity(pair_sum, scene.convection_tol, scene.numerics.solver_max_iter,
                           scene.numerics.anderson_depth)
     counters = _Counters()
     contact = ContactState(scene, fluid)

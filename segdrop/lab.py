@@ -45,6 +45,8 @@ MODELS = {  # label → case overrides
     "Stokes": {"interaction": "stokes"},
 }
 FLUID_DENSITIES = ("1.00 g/cm^3", "1.10 g/cm^3")
+TIME_STEP_CHECK = (2,)  # the default model rerun at dt / 2 ...
+TIME_STEP_SEEDS = 2  # ... with this many seeds, to show how much the step moves the results
 
 
 def droplet_groups(x: np.ndarray, radius: np.ndarray, eps: float) -> np.ndarray:
@@ -71,11 +73,12 @@ class LabSeries:
     tail: np.ndarray  # (T, kinds): % of each kind separated from the droplet group, above it
     ahead: np.ndarray  # (T, kinds): % of each kind separated from the droplet group, below it
     kind_labels: tuple[str, ...]
+    P: np.ndarray  # % of the particles within the thesis's droplet sphere (`analysis.droplet_centre`, 1.25 L)
 
 
 def reduce_lab(trajectory) -> LabSeries:
     """`LabSeries` of one trajectory (xarray Dataset of the trajectory layout)."""
-    from .analysis import eps_of, smooth_derivative
+    from .analysis import droplet_centre, eps_of, smooth_derivative
 
     eps = eps_of(trajectory)
     t = trajectory["time"].values
@@ -97,7 +100,9 @@ def reduce_lab(trajectory) -> LabSeries:
             tail[k, j] = 100.0 * np.mean(~member[mine] & above[mine]) if mine.any() else np.nan
             ahead[k, j] = 100.0 * np.mean(~member[mine] & ~above[mine]) if mine.any() else np.nan
     u_d = -smooth_derivative(t, y_c)
-    return LabSeries(t=t, ratio=u_d / (1.2 * n_drop * eps), tail=tail, ahead=ahead, kind_labels=labels)
+    _, inside = droplet_centre(positions)
+    return LabSeries(t=t, ratio=u_d / (1.2 * n_drop * eps), tail=tail, ahead=ahead, kind_labels=labels,
+                     P=100.0 * inside.mean(axis=1))
 
 
 def summarise(series: list[LabSeries], wall: float) -> dict:
@@ -117,6 +122,7 @@ def summarise(series: list[LabSeries], wall: float) -> dict:
     return {"ratio_mean": float(np.mean(ratios)), "ratio_sd": float(np.std(ratios, ddof=1)) if len(ratios) > 1 else 0.0,
             "tail_final": np.mean(final_tails, axis=0), "tail_final_sd": sd(final_tails),
             "ahead_final": np.mean(final_ahead, axis=0), "tail_late": late, "dominant": int(np.argmax(late)),
+            "P_final": float(np.mean([s.P[-1] for s in series])),
             "seeds": len(series), "series": series}
 
 
@@ -171,3 +177,90 @@ def fmt(value, digits: int = 3) -> str:
 
 def config_path(name: str) -> Path:
     return Path(__file__).resolve().parent.parent / "configs" / "experiments" / f"{name}.yaml"
+
+
+# ------------------------------------------------------------------ an analytic dense-droplet reference
+
+KRIEGER_PHI_MAX = 0.64  # random close packing
+KRIEGER_INTRINSIC = 2.5  # Einstein's intrinsic viscosity
+
+
+def effective_viscosity_ratio(phi: float) -> float:
+    """μ_eff/μ of a suspension at volume fraction φ (Krieger & Dougherty 1959, φ_m = 0.64, [η] = 2.5)."""
+    if phi >= KRIEGER_PHI_MAX:
+        return math.inf
+    return (1.0 - phi / KRIEGER_PHI_MAX) ** (-KRIEGER_INTRINSIC * KRIEGER_PHI_MAX)
+
+
+def effective_medium_ratio(phi: float) -> float:
+    """U_d/U_d,HR of the droplet treated as a drop of the suspension's effective viscosity λ μ falling
+    through the liquid (Hadamard 1911, Rybczynski 1911): U ∝ (1 + λ)/(2 + 3λ), and eq. 2.9's U_d,HR is
+    the λ = 1 drop, so the ratio is 5(1 + λ)/(2(2 + 3λ)) — 1 for a dilute cloud, 5/6 for a rigid one.
+    No parameter is fitted: φ is the experiment's, λ Krieger–Dougherty's."""
+    lam = effective_viscosity_ratio(phi)
+    return 5.0 / 6.0 if math.isinf(lam) else 5.0 * (1.0 + lam) / (2.0 * (2.0 + 3.0 * lam))
+
+
+# ------------------------------------------------------------------ Pignatel, Nicolas & Guazzelli (2011)
+
+LEAK_HEIGHT = 1.0  # a particle has leaked when it lies more than this (in L) above the cloud's median height
+SIGNIFICANT_LEAK = 10.0  # % of the particles leaked by the end: "significant leakage"
+FLAT_ASPECT = 0.8  # the cloud has flattened when its vertical over horizontal RMS extent falls below this
+TORUS_HOLE = 0.5  # a torus: the cloud's share near its axis below this fraction of a uniform sphere's
+HOLE_RADIUS = 0.3  # "near its axis": horizontal distance below this fraction of the RMS horizontal distance
+PIGNATEL = {  # their observations, and the configs (configs/pignatel/*.yaml)
+    "pignatel_macro": dict(title="macro-scale inertia: Re_c = 0.7, N0 = 16000, ℓ/R0 = 179, φ = 6%",
+                           leaks=False, torus=True, Re_c=0.7),
+    "pignatel_micro": dict(title="micro-scale inertia: Re_c = 15, N0 = 600, ℓ/R0 = 0.65, φ = 50%",
+                           leaks=False, torus=None, Re_c=15.0),
+}
+
+
+def uniform_sphere_hole_share() -> float:
+    """The share of a uniform sphere's particles within HOLE_RADIUS × (RMS horizontal distance) of its
+    vertical axis: 1 − (1 − a²/R²)^{3/2} with a = HOLE_RADIUS √(2/5) R."""
+    a2 = HOLE_RADIUS**2 * 0.4
+    return 1.0 - (1.0 - a2) ** 1.5
+
+
+@dataclass
+class CloudSeries:
+    """A cloud's shape over time (rules above). Arrays (T,)."""
+
+    t: np.ndarray
+    fallen: np.ndarray  # distance the cloud's median height has fallen, in L
+    leaked: np.ndarray  # % of the particles more than LEAK_HEIGHT above the median height
+    aspect: np.ndarray  # RMS vertical / RMS horizontal (per axis) extent of the cloud proper
+    hole: np.ndarray  # the cloud's share near its axis / a uniform sphere's
+
+
+def reduce_cloud(trajectory) -> CloudSeries:
+    t = trajectory["time"].values
+    x, y, z = (trajectory[k].values for k in ("x", "y", "z"))
+    median = np.median(y, axis=1)
+    leaked_mask = y - median[:, None] > LEAK_HEIGHT
+    aspect, hole = np.empty(len(t)), np.empty(len(t))
+    uniform = uniform_sphere_hole_share()
+    for k in range(len(t)):
+        keep = ~leaked_mask[k]
+        cx, cz = x[k, keep].mean(), z[k, keep].mean()
+        r2 = (x[k, keep] - cx) ** 2 + (z[k, keep] - cz) ** 2
+        vertical = np.sqrt(np.mean((y[k, keep] - y[k, keep].mean()) ** 2))
+        horizontal = np.sqrt(0.5 * np.mean(r2))
+        aspect[k] = vertical / horizontal
+        hole[k] = np.mean(r2 < (HOLE_RADIUS**2) * np.mean(r2)) / uniform
+    return CloudSeries(t=t, fallen=median[0] - median, leaked=100.0 * leaked_mask.mean(axis=1), aspect=aspect,
+                       hole=hole)
+
+
+def cloud_verdicts(observed: dict, series: list[CloudSeries]) -> dict:
+    """The end-of-run leakage, aspect and hole (mean over seeds) and whether they match the observations."""
+    leaked = float(np.mean([s.leaked[-1] for s in series]))
+    aspect = float(np.mean([s.aspect[-1] for s in series]))
+    hole = float(np.mean([s.hole[-1] for s in series]))
+    out = {"leaked": leaked, "aspect": aspect, "hole": hole, "fallen": float(np.mean([s.fallen[-1] for s in series])),
+           "leaks": leaked > SIGNIFICANT_LEAK, "flat": aspect < FLAT_ASPECT, "torus": hole < TORUS_HOLE}
+    out["leak_verdict"] = "agrees" if out["leaks"] == observed["leaks"] else "disagrees"
+    out["torus_verdict"] = "–" if observed["torus"] is None else (
+        "agrees" if out["torus"] == observed["torus"] else "disagrees")
+    return out

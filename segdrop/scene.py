@@ -13,6 +13,11 @@ from .dynamics import MIXED_SOLVER_TOL_FLOOR, Hydrodynamics, resolve_summation
 from .params import DerivedParams, derive
 from .population import Population, initial_state
 
+# the particle-convection fixed point's default tolerance (`Scene.convection_tol`)
+CONVECTION_TOL_MAX = 1e-2
+CONVECTION_TOL_PER_TRAVEL2 = 0.02  # × (dt U_d,HR)²: 1e-4 for the thesis case at the default dt (0.07 L per step)
+CONVECTION_TOL_PER_DP45_TOL = 100.0
+
 
 @dataclass(frozen=True)
 class Scene:
@@ -50,6 +55,26 @@ class Scene:
         if self.pair_precision == "mixed":
             return max(tol, MIXED_SOLVER_TOL_FLOOR)
         return tol
+
+    @property
+    def convection_tol(self) -> float:
+        """Tolerance of the particle-convection fixed point: ``numerics.convection_tol``, or by default
+        CONVECTION_TOL_PER_TRAVEL2 × h² with h = dt U_d,HR the droplet's travel per step in L (at most
+        CONVECTION_TOL_MAX; dp45: CONVECTION_TOL_PER_DP45_TOL × tol), never below `solver_tol`. Why:
+        the fixed point's error enters the trajectory like any other error of the velocity, and the
+        step's own error grows as h² (contact steps are second order). Measured on the particle model
+        (docs/performance.md, "Particle convection"): the thesis case (h = 0.07, tolerance 1e-4) moves
+        its particles by 4e-5 d̄ at t* = 0.5 for the fixed point, 0.08 d̄ for halving the step; N0 = 3000
+        (h = 0.72, tolerance 1e-2) by 0.08 d̄ at t* = 0.1 against 6.7 d̄."""
+        numerics = self.numerics
+        if numerics.convection_tol is not None:
+            tol = numerics.convection_tol
+        elif numerics.integrator == "dp45":
+            tol = min(CONVECTION_TOL_MAX, CONVECTION_TOL_PER_DP45_TOL * numerics.tol)
+        else:
+            travel = numerics.dt * self.params.U_d_HR
+            tol = min(CONVECTION_TOL_MAX, CONVECTION_TOL_PER_TRAVEL2 * travel**2)
+        return max(tol, self.solver_tol)
 
     @property
     def differentiated_pair_sum(self) -> bool:

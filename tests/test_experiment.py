@@ -235,3 +235,89 @@ def test_figure_and_export_in_physical_units(tmp_path):
     assert atoms.info["length_unit"] == "mm"
     assert np.allclose(atoms.positions[:, 1], ds["y"].values[0] * 1e3 * d.L)
     assert np.abs(atoms.positions).max() < 0.5 * d.L * 1e3 + 1e-9
+
+
+def test_effective_medium_limits():
+    from segdrop.lab import effective_medium_ratio, effective_viscosity_ratio
+
+    assert effective_viscosity_ratio(0.0) == 1.0
+    assert effective_medium_ratio(0.0) == pytest.approx(1.0, rel=1e-12)  # λ = 1: eq. 2.9 itself
+    assert effective_medium_ratio(0.64) == pytest.approx(5 / 6, rel=1e-12)  # rigid
+    assert effective_viscosity_ratio(0.01) == pytest.approx(1 + 2.5 * 0.01, rel=1e-3)  # Einstein
+    phis = np.linspace(0, 0.63, 30)
+    assert np.all(np.diff([effective_medium_ratio(p) for p in phis]) < 0)
+
+
+def _cloud_dataset(positions: np.ndarray):
+    import xarray as xr
+
+    t = np.arange(len(positions), dtype=float)
+    return xr.Dataset({k: (("time", "particle"), positions[..., i]) for i, k in enumerate("xyz")},
+                      coords={"time": t})
+
+
+def test_cloud_shape_rules_on_made_shapes():
+    """The Pignatel rules (lab.reduce_cloud) on shapes made by hand: a uniform sphere (aspect 1, hole 1,
+    nothing leaked), a flat disc, a torus (a hole), and a sphere with a fifth of it left 2 L behind."""
+    from segdrop.lab import reduce_cloud
+
+    rng = np.random.default_rng(0)
+    n = 20000
+    sphere = rng.normal(size=(n, 3))
+    sphere *= (0.5 * rng.uniform(size=n) ** (1 / 3) / np.linalg.norm(sphere, axis=1))[:, None]
+    disc = sphere * np.array([1.5, 0.3, 1.5])
+    angle = rng.uniform(0, 2 * np.pi, n)
+    tube = rng.normal(scale=0.08, size=(n, 3))
+    torus = np.stack([0.6 * np.cos(angle), np.zeros(n), 0.6 * np.sin(angle)], axis=1) + tube
+    leaky = sphere.copy()
+    leaky[: n // 5, 1] += 2.0
+    s = reduce_cloud(_cloud_dataset(np.stack([sphere, disc, torus, leaky])))
+    assert s.aspect[0] == pytest.approx(1.0, abs=0.03) and s.hole[0] == pytest.approx(1.0, abs=0.1)
+    assert s.leaked[0] == 0 and s.leaked[3] == pytest.approx(20.0, abs=0.5)
+    assert s.aspect[1] < 0.8 and s.hole[1] > 0.5  # flat, no hole
+    assert s.hole[2] < 0.5  # a torus
+    assert s.aspect[3] == pytest.approx(1.0, abs=0.05)  # the leaked part is not the cloud
+
+
+def test_experiment_step_rule_and_explicit_step(tmp_path):
+    """The step keeps the droplet's travel per step at STEP_TRAVEL L (set 1 falls at 28 U); a numerics.dt
+    in the sweep file wins."""
+    from segdrop.experiment import STEP_TRAVEL
+
+    (case,) = expand(load_sweep(CONFIGS / "faletra_set1.yaml"))
+    assert case.numerics.dt == pytest.approx(STEP_TRAVEL / (1.2 * 156 * case.case.eps), rel=1e-12)
+    path = _experiment_file(tmp_path)
+    path.write_text(path.read_text() + "numerics: {dt: 0.004}\n")
+    (case,) = expand(load_sweep(path))
+    assert case.numerics.dt == 0.004
+
+
+def test_lab_report_from_made_results():
+    """The report's tables and reading from hand-made reductions, one model failing: every set and model
+    appears, the failure is reported as such, the verdicts follow the rules."""
+    from segdrop.lab import MODELS, SETS, TIME_STEP_CHECK, LabSeries, summarise
+    from segdrop.lab_report import report
+
+    t = np.linspace(0, 1, 21)
+
+    def series(ratio):
+        return LabSeries(t=t, ratio=np.full_like(t, ratio), tail=np.tile([30.0, 10.0], (len(t), 1)),
+                         ahead=np.zeros((len(t), 2)), kind_labels=("a", "b"), P=np.full_like(t, 80.0))
+
+    experiments = {name: load_sweep(CONFIGS / f"{name}.yaml").experiment for name in SETS}
+    results, sensitivity, timestep = {}, {}, {}
+    for name in SETS:
+        for k, model in enumerate(MODELS):
+            results[name, model] = summarise([series(SETS[name]["ratio"] + 0.01 * k)] * 2, 1.0)
+        for rho in ("1.00 g/cm^3", "1.10 g/cm^3"):
+            sensitivity[name, rho] = summarise([series(1.0)], 1.0)
+        for divisor in (1, *TIME_STEP_CHECK):
+            timestep[name, divisor] = summarise([series(1.0)], 1.0)
+    results["faletra_set3", "Stokes"] = {"error": "fluid solve: did not converge"}
+    text = report(results, sensitivity, timestep, experiments, 60.0)
+    assert text.count("agrees (+0.00") >= 3  # the first model sits on each measured value
+    assert "cannot run: fluid solve: did not converge" in text
+    assert "Could not run: set 3 Stokes" in text
+    for heading in ("## Conversions", "## The settling speeds", "## Fall velocity", "## The tail",
+                    "## How much the unknown fluid density", "## How much the time step"):
+        assert heading in text

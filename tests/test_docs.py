@@ -1,0 +1,53 @@
+"""The documentation site: assembled from the repository (segdrop/docgen.py) and built by mkdocs with
+warnings as errors — what `make docs` does; the generated reference pages hold every config key and
+every CLI command, so they cannot drift from the code."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytest.importorskip("mkdocs")
+pytest.importorskip("mkdocstrings")
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_reference_pages_cover_the_schema_and_the_cli():
+    from segdrop.config import Case, Numerics, Sweep
+    from segdrop.docgen import cli_reference, config_reference
+    from segdrop.experiment import Experiment
+
+    config = config_reference()
+    for model in (Sweep, Case, Numerics, Experiment):
+        assert f"## {model.__name__}" in config
+        for field in model.model_fields:
+            assert f"| `{field}` |" in config, (model.__name__, field)
+    cli = cli_reference()
+    for command in ("run", "plan", "validate", "view", "experiments", "export", "unlock", "analyze"):
+        assert f"## `segdrop {command}`" in cli, command
+    assert "`--units`" in cli and "&lt;k&gt;" in cli  # options listed, angle brackets escaped
+
+
+def test_site_builds_strict(tmp_path):
+    from segdrop.docgen import assemble
+
+    source = assemble(tmp_path / "site-src")
+    config = yaml.safe_load((ROOT / "mkdocs.yml").read_text())
+    config["docs_dir"] = str(source)
+    config["site_dir"] = str(tmp_path / "site")
+    config["plugins"][1]["mkdocstrings"]["handlers"]["python"]["paths"] = [str(ROOT)]
+    (tmp_path / "mkdocs.yml").write_text(yaml.safe_dump(config, allow_unicode=True))
+    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-f", str(tmp_path / "mkdocs.yml")],
+                          capture_output=True, text=True, env={"NO_MKDOCS_2_WARNING": "1", "PATH": "/usr/bin:/bin",
+                                                               "HOME": str(tmp_path)})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    site = tmp_path / "site"
+    for page in ("index.html", "reference/config/index.html", "reference/cli/index.html", "reference/api/index.html",
+                 "experiments/index.html", "tutorials/index.html"):
+        assert (site / page).is_file(), page
+    api = (site / "reference/api/index.html").read_text()
+    assert "simulate" in api and "parse_quantity" in api  # rendered from the docstrings
