@@ -35,14 +35,14 @@ from .errors import ConfigError
 
 G_STANDARD = "9.80665 m/s^2"
 
-DIMENSIONS = {  # name → (pint dimensionality string, SI unit for the message)
-    "length": ("[length]", "m"),
-    "density": ("[mass] / [length] ** 3", "kg/m^3"),
-    "kinematic viscosity": ("[length] ** 2 / [time]", "m^2/s"),
-    "dynamic viscosity": ("[mass] / [length] / [time]", "Pa s"),
-    "acceleration": ("[length] / [time] ** 2", "m/s^2"),
-    "velocity": ("[length] / [time]", "m/s"),
-    "time": ("[time]", "s"),
+SI_UNITS = {  # quantity → its SI unit (the dimension it must have, and the unit of the values derived)
+    "length": "m",
+    "density": "kg/m^3",
+    "kinematic viscosity": "m^2/s",
+    "dynamic viscosity": "Pa s",
+    "acceleration": "m/s^2",
+    "velocity": "m/s",
+    "time": "s",
 }
 
 
@@ -55,15 +55,15 @@ def units():
 
 
 def _dimension_name(quantity) -> str:
-    for name, (dims, _) in DIMENSIONS.items():
-        if quantity.dimensionality == units().parse_expression("1 " + DIMENSIONS[name][1]).dimensionality:
+    for name, si in SI_UNITS.items():
+        if quantity.dimensionality == units().parse_expression("1 " + si).dimensionality:
             return f"a {name}"
     return f"dimension {quantity.dimensionality}"
 
 
 def parse_quantity(text: Any, dimension: str, field: str) -> tuple[float, float]:
     """(value, sd) in SI units of ``text`` — ``"<value> [± <sd>] <unit>"`` — checked to have
-    ``dimension`` (a key of DIMENSIONS). Raises ConfigError naming ``field``."""
+    ``dimension`` (a key of SI_UNITS). Raises ConfigError naming ``field``."""
     if not isinstance(text, str):
         raise ConfigError(f"{field}: give a value with its unit, e.g. '0.36 mm' (got {text!r})")
     import pint
@@ -71,7 +71,7 @@ def parse_quantity(text: Any, dimension: str, field: str) -> tuple[float, float]
     parts = re.split(r"\s*(?:±|\+/-)\s*", text.strip())
     if len(parts) > 2:
         raise ConfigError(f"{field}: {text!r}: one '±' at most")
-    si = DIMENSIONS[dimension][1]
+    si = SI_UNITS[dimension]
     values = []
     unit_text = None
     if len(parts) == 2:  # "0.36 ± 0.03 mm": the unit at the end applies to both

@@ -74,6 +74,7 @@ class LabSeries:
     ahead: np.ndarray  # (T, kinds): % of each kind separated from the droplet group, below it
     kind_labels: tuple[str, ...]
     P: np.ndarray  # % of the particles within the thesis's droplet sphere (`analysis.droplet_centre`, 1.25 L)
+    wall: float = 0.0  # the run's own integration time, s (the trajectory's wall_time)
 
 
 def reduce_lab(trajectory) -> LabSeries:
@@ -102,27 +103,28 @@ def reduce_lab(trajectory) -> LabSeries:
     u_d = -smooth_derivative(t, y_c)
     _, inside = droplet_centre(positions)
     return LabSeries(t=t, ratio=u_d / (1.2 * n_drop * eps), tail=tail, ahead=ahead, kind_labels=labels,
-                     P=100.0 * inside.mean(axis=1))
+                     P=100.0 * inside.mean(axis=1), wall=float(trajectory.attrs.get("wall_time", 0.0)))
 
 
 def summarise(series: list[LabSeries], wall: float) -> dict:
     """Ensemble figures of a case's seeds: the ratio (wall-corrected) averaged over the run after
-    SKIP_FRACTION, its seed mean ± sd; the tail fraction of each kind at the end and averaged over the
+    SKIP_FRACTION, its seed mean ± sd (and, reported beside it, its mean over the first SKIP_FRACTION); the tail fraction of each kind at the end and averaged over the
     second half; the dominant tail kind."""
-    ratios, late_tails, final_tails, final_ahead = [], [], [], []
+    ratios, starts, late_tails, final_tails, final_ahead = [], [], [], [], []
     for s in series:
         keep = s.t >= SKIP_FRACTION * s.t[-1]
         ratios.append(wall * float(np.nanmean(s.ratio[keep])))
+        starts.append(wall * float(np.nanmean(s.ratio[~keep])))  # reported beside, not judged
         late = s.t >= 0.5 * s.t[-1]
         late_tails.append(np.nanmean(s.tail[late], axis=0))
         final_tails.append(s.tail[-1])
         final_ahead.append(s.ahead[-1])
     late = np.mean(late_tails, axis=0)
     sd = (lambda values: np.std(values, axis=0, ddof=1)) if len(series) > 1 else (lambda values: np.zeros(len(late)))
-    return {"ratio_mean": float(np.mean(ratios)), "ratio_sd": float(np.std(ratios, ddof=1)) if len(ratios) > 1 else 0.0,
+    return {"ratio_mean": float(np.mean(ratios)), "ratio_start": float(np.mean(starts)), "ratio_sd": float(np.std(ratios, ddof=1)) if len(ratios) > 1 else 0.0,
             "tail_final": np.mean(final_tails, axis=0), "tail_final_sd": sd(final_tails),
             "ahead_final": np.mean(final_ahead, axis=0), "tail_late": late, "dominant": int(np.argmax(late)),
-            "P_final": float(np.mean([s.P[-1] for s in series])),
+            "P_final": float(np.mean([s.P[-1] for s in series])), "wall": float(sum(s.wall for s in series)),
             "seeds": len(series), "series": series}
 
 
@@ -137,13 +139,15 @@ def verdicts(measured: dict, result: dict) -> tuple[str, str]:
 
 def stokes_check(experiment) -> list[dict]:
     """Each particle type's measured settling speed against Stokes's law in the stated liquid."""
-    from .experiment import derive
+    from .experiment import derive, haberman_sayre, parse_quantity
 
     d = derive(experiment)
+    width = None if experiment.vessel is None else parse_quantity(experiment.vessel.width, "length", "experiment.vessel.width")[0]
     rows = []
     for t in d.particles:
         ratio = None if t["speed"] is None else t["speed"] / t["stokes"]
         rows.append({"label": t["label"], "d": t["d"], "measured": t["speed"], "stokes": t["stokes"], "ratio": ratio,
+                     "wall": 1.0 if width is None else haberman_sayre(t["d"] / width),  # the particle's own wall factor
                      # the kinematic viscosity, or (at 174 cSt) the fluid density, that would make Stokes's law
                      # U = d² (ρ − ρ_f) g / (18 ν ρ_f) give the measured speed
                      "nu_implied": None if ratio is None else d.nu / ratio,
@@ -175,8 +179,9 @@ def fmt(value, digits: int = 3) -> str:
     return f"{value:.{digits}g}"
 
 
-def config_path(name: str) -> Path:
-    return Path(__file__).resolve().parent.parent / "configs" / "experiments" / f"{name}.yaml"
+def config_path(name: str, folder: str = "experiments") -> Path:
+    """configs/<folder>/<name>.yaml of the repository (the thesis's sets; ``folder="pignatel"``: their clouds)."""
+    return Path(__file__).resolve().parent.parent / "configs" / folder / f"{name}.yaml"
 
 
 # ------------------------------------------------------------------ an analytic dense-droplet reference

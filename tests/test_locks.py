@@ -191,7 +191,7 @@ def test_disk_full_in_the_writer_and_the_checkpoint_keeps_the_last_checkpoint_an
         message = summary.failed[0][1]
         expected_file = "checkpoint.npz" if target == "savez" else "partial.nc"
         assert message.startswith("cannot write ") and expected_file in message and "No space left" in message
-        final = next(runs.glob("locks/*")) / "seed-0.nc"
+        final = next(p for p in runs.glob("locks/*") if p.is_dir()) / "seed-0.nc"  # the case folder, not sweep.yaml
         assert not final.exists() and partial_path(final).exists() and checkpoint_path(final).exists()
         assert not list(final.parent.glob("*.failed.json"))  # not a failure of the job: it resumes
         assert not list(final.parent.glob("*.tmp.npz"))
@@ -219,7 +219,7 @@ def test_broken_or_foreign_checkpoint_reruns_from_the_start(tmp_path, clean_run,
     with pytest.raises(KeyboardInterrupt):
         run_sweep(load_sweep(config), runs, n_jobs=1)
     monkeypatch.setattr(TrajectoryWriter, "write", original)
-    final = next(runs.glob("locks/*")) / "seed-0.nc"
+    final = next(p for p in runs.glob("locks/*") if p.is_dir()) / "seed-0.nc"  # the case folder, not sweep.yaml
     checkpoint = checkpoint_path(final)
     if damage == "truncated":
         checkpoint.write_bytes(checkpoint.read_bytes()[:200])
@@ -286,7 +286,7 @@ def test_status_names_owners_and_unlock_removes_stale_locks_only_unless_forced(t
     sweep = load_sweep(config)
     runs = tmp_path / "runs"
     run_sweep(sweep, runs, n_jobs=1)
-    folder = next(runs.glob("locks/*"))
+    folder = next(p for p in runs.glob("locks/*") if p.is_dir())  # the case folder, not sweep.yaml
     only_trajectory(runs).unlink()  # the job is pending again
     foreign_lock(folder / "seed-0.lock", age=2.0)  # live (fresh heartbeat from node-b)
     status = runner.invoke(app, ["status", str(runs)])
