@@ -107,6 +107,39 @@ def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, hel
     typer.echo(json.dumps(result, indent=1))
 
 
+@bench_app.command("convection")
+def bench_convection_cmd(n0: int = typer.Option(300, "--n0", min=2, max=100000, help="particles"),
+                         t_end: float = typer.Option(10.0, "--t-end", min=1e-6, max=100.0, help="end time t*"),
+                         dynamics: str = typer.Option("auto", "--dynamics", help="auto, overdamped or inertial"),
+                         convection_tol: Optional[float] = typer.Option(None, "--convection-tol", min=1e-12, max=0.5,
+                                                                        help="numerics.convection_tol (default: its rule)")):
+    """Slip against particle convection on one droplet (thesis parameters β = 0.5, Re_d = 10, seed 0, whole
+    simulate calls, after a warm-up): wall, pair-sum time, pair sums per step, and the particle/slip ratio."""
+    import json
+    import time
+
+    from . import simulate
+    from .bench import machine_description
+    from .config import Case, Numerics
+
+    if dynamics not in ("auto", "overdamped", "inertial"):
+        raise typer.BadParameter("--dynamics: auto, overdamped or inertial")
+    numerics = Numerics(t_end=t_end, output_every=t_end, convection_tol=convection_tol)
+    result = {"n0": n0, "t_end": t_end, "machine": machine_description()}
+    for convection in ("slip", "particle"):
+        case = Case(N0=n0, beta=0.5, Re_d=10.0, dynamics=dynamics, oseen_velocity=convection)
+        simulate(case, 0, Numerics(t_end=min(t_end, 0.01), output_every=min(t_end, 0.01)))  # load the kernels
+        started = time.perf_counter()
+        ds = simulate(case, 0, numerics)
+        steps = max(int(ds["steps"][-1]), 1)
+        result[convection] = {"wall_s": round(time.perf_counter() - started, 3),
+                              "pair_sum_s": round(float(ds.attrs["pair_sum_time"]), 3),
+                              "pair_sums_per_step": round(float(ds["kernel_evaluations"][-1]) / steps, 3),
+                              "dynamics": ds.attrs["dynamics"]}
+    result["particle_over_slip"] = round(result["particle"]["wall_s"] / result["slip"]["wall_s"], 3)
+    typer.echo(json.dumps(result, indent=1))
+
+
 @bench_app.command("tree")
 def bench_tree_cmd(sizes: str = typer.Option("10000,30000,100000", help="comma-separated N"),
                    tols: str = typer.Option("1e-3,1e-4,1e-5,1e-6", help="comma-separated tree_tol values"),

@@ -71,3 +71,19 @@ def test_bench_tree_ensemble_tiny(tmp_path):
     summary = json.loads((tmp_path / "tree_ensemble.json").read_text())
     assert summary["bitwise_run_to_run"] and summary["bitwise_1_thread_vs_all"]
     assert summary["noise_floor_rms"] == 1.0 and set(summary["tree_vs_direct_over_spread"]) >= {"P", "y_rms", "G_light"}
+
+
+def test_bench_convection_prints_both_models():
+    import json
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "segdrop", "bench", "convection", "--n0", "20", "--t-end", "0.02",
+                           "--dynamics", "overdamped"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    record = json.loads(proc.stdout)
+    for model in ("slip", "particle"):
+        assert record[model]["dynamics"] == "overdamped" and record[model]["pair_sums_per_step"] >= 1
+    # the particle model converges a fixed point per evaluation: never fewer pair sums than the slip model
+    assert record["particle"]["pair_sums_per_step"] >= record["slip"]["pair_sums_per_step"]
+    assert record["particle_over_slip"] > 0
