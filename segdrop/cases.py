@@ -25,7 +25,7 @@ from pydantic import ValidationError
 
 from .config import (Case, Numerics, Sweep, line_of, one_line, read_sweep_file, read_sweep_text,
                      with_experiment_values)
-from .experiment import case_fields, numerics_fields
+from .experiment import case_fields, derive, numerics_fields
 from .errors import ConfigError
 
 
@@ -126,8 +126,9 @@ def expand(sweep: Sweep) -> list[ResolvedCase]:
                 experiment = with_experiment_values(sweep.experiment, dict(k for k in swept if k[0].startswith("experiment.")))
             except ValidationError as exc:
                 raise ConfigError(one_line(f"{', '.join(f'{k}={v!r}' for k, v in swept)}: {exc.errors()[0]['msg']}")) from None
-            case_data.update(case_fields(experiment))
-            derived_numerics = numerics_fields(experiment, Numerics.model_fields["dt"].default)
+            derived = derive(experiment)  # parsed and converted once for both sets of fields
+            case_data.update(case_fields(experiment, derived))
+            derived_numerics = numerics_fields(derived, Numerics.model_fields["dt"].default)
             if "dt" in sweep.numerics.model_fields_set or any(k == "numerics.dt" for k, _ in swept):
                 derived_numerics.pop("dt")  # the sweep file's own step wins
             numerics_data.update(derived_numerics)

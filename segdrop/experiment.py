@@ -261,9 +261,8 @@ def derive(experiment: Experiment) -> Derived:
 EXPERIMENT_CASE_FIELDS = ("N0", "N0_sd", "eps", "chi", "Re_d", "population", "kinds", "physical")
 
 
-def case_fields(experiment: Experiment) -> dict:
-    """The dimensionless case fields (EXPERIMENT_CASE_FIELDS) of an experiment."""
-    d = derive(experiment)
+def case_fields(experiment: Experiment, d: Derived) -> dict:
+    """The dimensionless case fields (EXPERIMENT_CASE_FIELDS) of an experiment, from its `derive`."""
     return {"N0": d.N0, "N0_sd": d.N0_sd, "eps": d.eps, "chi": d.chi, "Re_d": d.Re_d, "population": "kinds",
             "kinds": tuple(d.kinds), "physical": {"length_m": d.L, "velocity_m_s": d.U,
                                                   "velocity_scale": experiment.velocity_scale}}
@@ -272,13 +271,13 @@ def case_fields(experiment: Experiment) -> dict:
 STEP_TRAVEL = 0.05  # the droplet moves at most this many L per step at its speed (6/5) N0 ε U (eq. 2.9)
 
 
-def numerics_fields(experiment: Experiment, default_dt: float) -> dict:
-    """numerics.t_end and output_every from the experiment's duration and frame interval (if given), and
+def numerics_fields(d: Derived, default_dt: float) -> dict:
+    """numerics.t_end and output_every from the experiment's duration and frame interval (if given, in its
+    `derive` ``d``), and
     the step: ``default_dt``, or smaller where the droplet would move more than STEP_TRAVEL L per step —
     a laboratory droplet of few large particles falls fast in units of U (set 1: 28 U), and the default
     step (made for the thesis's droplets, 0.07 L per step) is not converged for it (docs/experiments.md,
     the time-step check). A ``numerics.dt`` given in the sweep file wins (`cases.expand`)."""
-    d = derive(experiment)
     out = {"dt": min(default_dt, STEP_TRAVEL / (1.2 * d.N0 * d.eps))}
     if d.t_end is not None:
         out["t_end"] = d.t_end

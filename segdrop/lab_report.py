@@ -13,8 +13,9 @@ from .lab import (FLUID_DENSITIES, MODELS, SETS, TABLE3, TIME_STEP_CHECK, TIME_S
 
 
 def _variant(sweep, name: str, case_overrides: dict | None = None, seeds: int | None = None,
-             fluid_density: str | None = None):
-    """A copy of an experiment sweep under another name, with case overrides, seeds or fluid density."""
+             fluid_density: str | None = None, numerics_overrides: dict | None = None):
+    """A copy of an experiment sweep under another name, with case or numerics overrides, seeds or fluid
+    density (validated as any sweep file)."""
     from .config import Sweep
 
     experiment = sweep.experiment.model_dump()
@@ -22,7 +23,7 @@ def _variant(sweep, name: str, case_overrides: dict | None = None, seeds: int | 
         experiment["fluid"] = {**experiment["fluid"], "density": fluid_density}
     data = {"name": name, "experiment": experiment,
             "case": {**sweep.case.model_dump(exclude_unset=True, mode="json"), **(case_overrides or {})},
-            "numerics": sweep.numerics.model_dump(exclude_unset=True, mode="json"),
+            "numerics": {**sweep.numerics.model_dump(exclude_unset=True, mode="json"), **(numerics_overrides or {})},
             "seeds": seeds if seeds is not None else sweep.seeds}
     return Sweep.model_validate(data)
 
@@ -84,9 +85,9 @@ def build(out: Path, runs_dir: Path, seeds: int | None = None, stream=None, say=
         if "error" not in results[name, default]:
             timestep[name, 1] = summarise(results[name, default]["series"][:TIME_STEP_SEEDS], wall)
         for divisor in TIME_STEP_CHECK:
-            variant = _variant(sweep, f"{name}-dt-over-{divisor}", MODELS[default], min(seeds or 99, TIME_STEP_SEEDS))
-            variant = variant.model_copy(update={"numerics": variant.numerics.model_copy(
-                update={"dt": variant.numerics.dt / divisor})})
+            # the experiment's own step (`experiment.numerics_fields`), divided
+            variant = _variant(sweep, f"{name}-dt-over-{divisor}", MODELS[default], min(seeds or 99, TIME_STEP_SEEDS),
+                               numerics_overrides={"dt": _default_dt(name) / divisor})
             say(f"{name}, time step dt/{divisor}")
             try:
                 timestep[name, divisor] = summarise(run_variant(variant, runs_dir, stream), wall)
