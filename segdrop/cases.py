@@ -58,6 +58,21 @@ def short_hash(data: Any, digits: int = 12) -> str:
     return hashlib.sha256(canonical_json(data).encode()).hexdigest()[:digits]
 
 
+# Fields added after runs existed, left out of the case_id while they hold their default: a far-field
+# run keeps its id (and its runs directory) when the schema grows a model it does not use.
+HASH_NEUTRAL_DEFAULTS = {("case", "hydrodynamics"): "far_field", ("numerics", "lubrication_cutoff"): 8.0,
+                         ("numerics", "lubrication_min_gap"): 1e-5}
+
+
+def hash_view(resolved: dict) -> dict:
+    """The resolved config as the case_id sees it (`HASH_NEUTRAL_DEFAULTS` dropped at their defaults)."""
+    view = {section: dict(values) for section, values in resolved.items()}
+    for (section, key), default in HASH_NEUTRAL_DEFAULTS.items():
+        if section in view and view[section].get(key, object()) == default:
+            view[section].pop(key)
+    return view
+
+
 @dataclass(frozen=True)
 class ResolvedCase:
     """One point of a sweep: validated Case and Numerics plus the values that were swept."""
@@ -72,7 +87,7 @@ class ResolvedCase:
 
     @property
     def case_id(self) -> str:
-        return short_hash(self.resolved)
+        return short_hash(hash_view(self.resolved))
 
     @property
     def population_key(self) -> str:

@@ -123,6 +123,9 @@ class Case(_Model):
     contact: Contact = Contact()
     dense_far_field: bool = Field(False, description="allow the far-field model beyond its phi limit (a documented "
                                   "extrapolation, for comparisons: the output carries a warning)")
+    hydrodynamics: Literal["far_field", "stokesian"] = Field(
+        "far_field", description="far_field: point particles (the thesis's model); stokesian: Stokesian dynamics "
+        "(RPY far field + Jeffrey-Onishi lubrication, FT) under the far field's Oseen part, for dense droplets")
     physical: Optional[PhysicalScales] = None
 
     @property
@@ -174,10 +177,13 @@ class Case(_Model):
         if phi > MAX_PLACEABLE_PHI:
             raise ValueError(f"N0: volume fraction phi = N0 eps^3 <d^3> = {phi:.3g} is beyond random close packing "
                              f"of the droplet (limit {MAX_PLACEABLE_PHI})")
-        if phi > FAR_FIELD_PHI_MAX and not self.dense_far_field:
+        if phi > FAR_FIELD_PHI_MAX and self.hydrodynamics == "far_field" and not self.dense_far_field:
             raise ValueError(f"N0: volume fraction phi = {phi:.3g} is beyond the far-field model's limit "
-                             f"{FAR_FIELD_PHI_MAX} (neighbours closer than a few radii): set dense_far_field: true to "
-                             "run it anyway, as a documented extrapolation")
+                             f"{FAR_FIELD_PHI_MAX} (neighbours closer than a few radii): use hydrodynamics: stokesian "
+                             "for a dense droplet, or set dense_far_field: true to run the far-field model anyway, as "
+                             "a documented extrapolation")
+        if self.hydrodynamics == "stokesian" and self.dense_far_field:
+            raise ValueError("dense_far_field: only the far_field hydrodynamics takes this override")
         return self
 
 
@@ -216,6 +222,10 @@ class Numerics(_Model):
                                             "far below the time step's own (docs/performance.md)")
     solver_max_iter: int = Field(1000, ge=1, le=100_000)
     anderson_depth: int = Field(8, ge=1, le=50)
+    lubrication_cutoff: float = Field(8.0, gt=2, le=8, description="stokesian: pairs closer than this s' = 2r/(a1+a2) "
+                                      "get the exact two-sphere correction")
+    lubrication_min_gap: float = Field(1e-5, gt=0, le=0.1, description="stokesian: the gap xi = s' - 2 below which "
+                                       "lubrication stops growing (contacts take over)")
     st_threshold: float = Field(1e-3, gt=0, lt=1, description="dynamics auto: overdamped when St below this")
     oseen_skip_tol: float = Field(1e-6, ge=0, lt=1, description="use the Stokes kernel when every pair's Oseen exponent is below this (0: never)")
     pair_sum: Literal["auto", "direct", "tree"] = Field(

@@ -102,10 +102,19 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     hydro = scene.hydrodynamics
     pair_sum = PairSum(hydro, scene.numerics.oseen_skip_tol, scene.summation, scene.numerics.tree_tol,
                        scene.pair_precision, scene.differentiated_pair_sum)
+    repulsion = None
+    if scene.case.hydrodynamics == "stokesian":  # the near field as a layer over the far field
+        from .stokesian.layer import NormalRepulsion, StokesianPairSum
+
+        pair_sum = StokesianPairSum(pair_sum, scene.numerics.lubrication_cutoff, scene.numerics.lubrication_min_gap)
+        repulsion = NormalRepulsion(hydro.radius, scene.population.diameter, scene.case.eps,
+                                    scene.case.contact.elasticity, scene.case.contact.enabled)
     fluid = FluidVelocity(pair_sum, scene.convection_tol, scene.numerics.solver_max_iter,
                           scene.numerics.anderson_depth)
     counters = _Counters()
     contact = ContactState(scene, fluid)
+    if repulsion is not None:
+        contact.enabled = False  # contacts are the repulsion inside each velocity evaluation
     d_bar_gap = np.empty(scene.population.size)
     started = time.perf_counter()
     emitted = [0]
@@ -127,12 +136,16 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         in_contact = int(np.sum(contact.radius[contact.pairs[:, 0]] + contact.radius[contact.pairs[:, 1]]
                                 > np.linalg.norm(x[contact.pairs[:, 1]] - x[contact.pairs[:, 0]], axis=1))) \
             if len(contact.pairs) else 0
+        if repulsion is not None:
+            repulsion.slip(x)
+            in_contact = repulsion.contacts
         counters.solver_iterations += fluid.iterations  # particle convection: fixed-point iterations
         fluid.iterations = 0
         diagnostics = {"steps": counters.steps, "rejected_steps": counters.rejected,
                        "kernel_evaluations": pair_sum.evaluations, "solver_iterations": counters.solver_iterations,
                        "solver_residual": counters.solver_residual, "min_gap": gap, "contacts": in_contact,
-                       **contact.take_diagnostics(), "tree_error": pair_sum.take_error()}
+                       **(contact if repulsion is None else repulsion).take_diagnostics(),
+                       "tree_error": pair_sum.take_error()}
         counters.solver_iterations = 0
         counters.solver_residual = 0.0
         state = {"frame_index": np.int64(emitted[0]), "t": np.float64(t), "x": x.copy(), "v": v.copy(),
@@ -149,9 +162,9 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
             raise SegdropError("numerics.fluid_step: the coarse-fluid-step reproduction exists for overdamped dynamics only")
         _run_lagged_fluid(scene, fluid, contact, counters, times, emit, resume)
     elif scene.dynamics == "overdamped":
-        _run_overdamped(scene, fluid, contact, counters, times, emit, resume)
+        _run_overdamped(scene, fluid, contact, counters, times, emit, resume, repulsion)
     else:
-        _run_inertial(scene, fluid, contact, counters, times, emit, resume)
+        _run_inertial(scene, fluid, contact, counters, times, emit, resume, repulsion)
     return {"wall_time": time.perf_counter() - started, "steps": counters.steps,
             "kernel_evaluations": pair_sum.evaluations, "rejected_steps": counters.rejected,
             "pair_sum_time": pair_sum.seconds, "pair_sum": pair_sum.summation.name}
@@ -163,10 +176,11 @@ def _check_finite(x: np.ndarray, t: float):
 
 
 def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, counters: _Counters,
-                    times: np.ndarray, emit, resume=None):
+                    times: np.ndarray, emit, resume=None, repulsion=None):
     """Overdamped stepping. Steps with no pair near contact use the configured RK scheme and do no
     contact work; steps with listed pairs use Heun on the hydrodynamics with contact sub-steps
-    (fluid velocity held within each Heun pass; `ContactState.substeps`)."""
+    (fluid velocity held within each Heun pass; `ContactState.substeps`). Under Stokesian dynamics
+    (``repulsion``) every step is the RK scheme, the contact force part of each evaluation."""
     gravity = gravity_slip(scene.population.settling_speed)
     diameter = scene.population.diameter[:, None]
     numerics = scene.numerics
@@ -174,6 +188,10 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
     work = np.empty_like(gravity)
 
     def velocity(x):
+        if repulsion is not None:
+            slip = gravity + repulsion.slip(x)
+            fluid(x, slip, work)
+            return work + slip
         fluid(x, gravity, work)
         return work + gravity
 
@@ -185,7 +203,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         if contact.refresh(x):
             contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
         slip = gravity + contact.force / diameter
-        v = fluid(x, slip) + slip
+        v = fluid(x, slip) + slip if repulsion is None else velocity(x).copy()
         frame = 0
         if times[0] <= 0.0:
             emit(0.0, x, v, {"h": h})
@@ -322,7 +340,7 @@ def _rk_step(velocity, x, v0, h, c, a, b, b_low, fsal):
 
 
 def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactState, counters: _Counters,
-                  times: np.ndarray, emit, resume=None):
+                  times: np.ndarray, emit, resume=None, repulsion=None):
     """Exponential-midpoint stepping (module doc). Particles in near-contact pairs are instead
     sub-cycled over the fluid step with the fluid velocity from the step's solve held
     (`kernels.contacts.inertial_substeps`): the thesis's multiple time steps Δt > Δt_c."""
@@ -364,6 +382,8 @@ def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactState, cou
                 contact.evaluate(x, v, mass)
                 contact_force = contact.force / diameter
             x_mid = x + 0.5 * h * v
+            if repulsion is not None:  # Stokesian dynamics: the contact force at the midpoint, in the solve
+                contact_force = repulsion.slip(x_mid)
             forcing = gravity + added_mass * fluid_acceleration + contact_force
             rhs = (h * forcing + tau * v) / (h + tau)
             slip, report = fluid.solve_slip(x_mid, rhs, kappa, slip, numerics.solver, scene.solver_tol,

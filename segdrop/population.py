@@ -169,12 +169,18 @@ RELAX_ITERATIONS = 20_000
 RELAX_STALL_PASSES = 1_000  # the relaxation gives up when the worst overlap has not halved over this many passes
 
 
-def place_particles(diameter: np.ndarray, eps: float, rng: np.random.Generator) -> np.ndarray:
-    """Centres (N, 3) random in the unit-diameter sphere, no two spheres overlapping.
+STOKESIAN_PLACEMENT_GAP = 0.01  # d̄: the smallest initial surface gap of a `hydrodynamics: stokesian` droplet
+
+
+def place_particles(diameter: np.ndarray, eps: float, rng: np.random.Generator, gap: float = 0.0) -> np.ndarray:
+    """Centres (N, 3) random in the unit-diameter sphere, no two spheres overlapping, every surface gap
+    at least ``gap`` (units of d̄; the spheres are placed with diameters d + gap).
 
     Up to φ = RSA_PHI_MAX by random sequential addition (`_sequential_placement`: uniform and
     independent); denser droplets, where addition jams, by relaxing random centres apart
     (`_relaxed_placement`). Raises PlacementError when neither can place them."""
+    if gap > 0.0:
+        diameter = diameter + gap
     phi = float(np.sum(diameter**3) * eps**3)
     if phi <= RSA_PHI_MAX:
         return _sequential_placement(diameter, eps, rng)
@@ -278,5 +284,8 @@ def initial_state(case: Case, seed_sequence: np.random.SeedSequence) -> tuple[np
     if case.initial is not None:
         positions = np.asarray(case.initial.positions, dtype=float).reshape(-1, 3)
     else:
-        positions = place_particles(population.diameter, case.eps, placement_rng)
+        # Stokesian dynamics resolves gaps: a droplet starts with none closer than the placement gap,
+        # instead of the relaxation's touching pairs (which would start in the lubrication cut-off)
+        gap = STOKESIAN_PLACEMENT_GAP if case.hydrodynamics == "stokesian" else 0.0
+        positions = place_particles(population.diameter, case.eps, placement_rng, gap)
     return positions, population

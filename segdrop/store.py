@@ -123,7 +123,9 @@ def config_hash(case: ResolvedCase) -> str:
     """Full SHA-256 of the canonical resolved case + numerics (its first 12 digits are the case_id)."""
     import hashlib
 
-    return hashlib.sha256(canonical_json(case.resolved).encode()).hexdigest()
+    from .cases import hash_view
+
+    return hashlib.sha256(canonical_json(hash_view(case.resolved)).encode()).hexdigest()
 
 
 def global_attrs(case: ResolvedCase, seed: int, scene: Scene) -> dict[str, Any]:

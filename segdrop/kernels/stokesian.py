@@ -1,0 +1,347 @@
+"""Stokesian-dynamics kernels (FT level, spheres of unequal size): the Rotne–Prager–Yamakawa grand
+mobility with its overlap regularisation, the list of near pairs, and the pairwise lubrication
+correction R2B_exact − (M2B_RPY)⁻¹ added to the resistance matrix. No I/O; NumPy references in
+`segdrop.stokesian.reference` (tests compare the two on random inputs).
+
+Units: 6πμ = 1 (forces in 6πμ L U, torques in 6πμ L² U), lengths in L, so a sphere's self mobility is
+1/a and its drag a (SPEC §4's slip s = F/(6πμa)). Ordering of the 6N unknowns: U₁..U_N (3N) then
+Ω₁..Ω_N (3N).
+
+Scalars (Kim & Karrila 1991 §11.3): for a pair with d the unit vector from sphere 1 to sphere 2,
+λ = a₂/a₁, ξ = 2r/(a₁ + a₂) − 2, the '1' rows of the 12 × 12 two-sphere resistance are
+
+    A₁β = a₁ (X₁βA dd + Y₁βA (I − dd)),  B₁β = (2/3) a₁² Y₁βB ε·d,  C₁β = (4/3) a₁³ (X₁βC dd + Y₁βC (I − dd))
+
+(T₁ = B₁β U_β + C₁β Ω_β, F₁ = A₁β U_β + B_β₁ᵀ Ω_β) and the '2' rows the same with λ → 1/λ, a₁ → a₂,
+d → −d. The ten scalars per frame are read, in the order of `SCALARS`, from a table of their regular
+parts over (ln λ, ln ξ) plus the singular parts g₁/ξ + g₂ ln(1/ξ) + g₃ ξ ln(1/ξ) in closed form.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import jit, prange
+
+SCALARS = ("X11A", "X12A", "Y11A", "Y12A", "Y11B", "Y12B", "X11C", "X12C", "Y11C", "Y12C")
+
+
+@jit(fastmath=False)
+def singular_coefficients(lam, g):
+    """g (10, 3): (g₁, g₂, g₃) of each scalar in `SCALARS` at size ratio λ (Jeffrey & Onishi 1984
+    eqs. 3.19, 4.16, 5.6, 7.10; Townsend 2023 eqs. 10–12, 30)."""
+    l = lam
+    l2 = l * l
+    p3 = (1.0 + l) ** 3
+    p2 = (1.0 + l) ** 2
+    xa = (2.0 * l2 / p3, l * (1.0 + 7.0 * l + l2) / (5.0 * p3),
+          (1.0 + 18.0 * l - 29.0 * l2 + 18.0 * l2 * l + l2 * l2) / (42.0 * p3))
+    ya = (0.0, 4.0 * l * (2.0 + l + 2.0 * l2) / (15.0 * p3),
+          2.0 * (16.0 - 45.0 * l + 58.0 * l2 - 45.0 * l2 * l + 16.0 * l2 * l2) / (375.0 * p3))
+    yb = (0.0, -l * (4.0 + l) / (5.0 * p2), -(32.0 - 33.0 * l + 83.0 * l2 + 43.0 * l2 * l) / (250.0 * p2))
+    xc = (0.0, 0.0, -l2 / (4.0 * (1.0 + l)))
+    y11c = (0.0, 2.0 * l / (5.0 * (1.0 + l)), (8.0 + 6.0 * l + 33.0 * l2) / (125.0 * (1.0 + l)))
+    y12c = (0.0, l2 / (10.0 * (1.0 + l)), l * (43.0 - 24.0 * l + 43.0 * l2) / (500.0 * (1.0 + l)))
+    for k in range(3):
+        g[0, k] = xa[k]
+        g[1, k] = -xa[k]
+        g[2, k] = ya[k]
+        g[3, k] = -ya[k]
+        g[4, k] = yb[k]
+        g[5, k] = -yb[k]
+        g[6, k] = xc[k]
+        g[7, k] = -xc[k]
+        g[8, k] = y11c[k]
+        g[9, k] = y12c[k]
+
+
+@jit(fastmath=False)
+def _lagrange4(t, w):
+    """Cubic Lagrange weights for nodes −1, 0, 1, 2 at offset t ∈ [0, 1]."""
+    w[0] = -t * (t - 1.0) * (t - 2.0) / 6.0
+    w[1] = (t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0
+    w[2] = -(t + 1.0) * t * (t - 2.0) / 2.0
+    w[3] = (t + 1.0) * t * (t - 1.0) / 6.0
+
+
+@jit(fastmath=False)
+def correction_scalars(lam, xi, table, v0, dv, u0, du, out, g, wv, wu):
+    """The ten lubrication-correction scalars (exact − RPY two-body) at (λ, ξ) into out (10,).
+
+    table (10, n_v, n_u): regular parts on v = ln λ = v0 + i dv, u = ln ξ = u0 + k du (cubic
+    interpolation in both); below the table ξ is the table's first node (the regular part is flat
+    there) while the singular part is evaluated at the given ξ."""
+    n_v = table.shape[1]
+    n_u = table.shape[2]
+    fv = (math.log(lam) - v0) / dv
+    iv = min(max(int(math.floor(fv)), 1), n_v - 3)
+    _lagrange4(min(max(fv - iv, -1.0), 2.0), wv)
+    fu = (math.log(xi) - u0) / du
+    if fu < 0.0:
+        fu = 0.0
+    iu = min(max(int(math.floor(fu)), 1), n_u - 3)
+    _lagrange4(min(max(fu - iu, -1.0), 2.0), wu)
+    singular_coefficients(lam, g)
+    inv = 1.0 / xi
+    log_inv = math.log(inv)
+    for f in range(10):
+        acc = 0.0
+        for a in range(4):
+            row = 0.0
+            for b in range(4):
+                row += wu[b] * table[f, iv - 1 + a, iu - 1 + b]
+            acc += wv[a] * row
+        out[f] = acc + g[f, 0] * inv + g[f, 1] * log_inv + g[f, 2] * xi * log_inv
+
+
+@jit(fastmath=False)
+def _rpy_block(rx, ry, rz, ai, aj, blk):
+    """blk (4, 3, 3): tt, rr, rt (Ω_i from F_j), tr (U_i from T_j) of the RPY mobility for the pair
+    (i, j), r = x_i − x_j, in 6πμ = 1 units. Overlapping spheres: the Rotne–Prager–Yamakawa
+    regularisation (translation: Zuk, Wajnryb, Mizerski & Szymczak 2014 for unequal radii; rotation
+    and coupling: Wajnryb et al. 2013's equal-sphere forms at the mean radius, which join the
+    non-overlapping forms continuously at contact)."""
+    r = math.sqrt(rx * rx + ry * ry + rz * rz)
+    e = (rx / r, ry / r, rz / r)
+    asum = ai + aj
+    if r >= asum:
+        s2 = ai * ai + aj * aj
+        c_i = 0.75 / r * (1.0 + s2 / (3.0 * r * r))
+        c_r = 0.75 / r * (1.0 - s2 / (r * r))
+        rr_i = -0.375 / r**3
+        rr_r = 1.125 / r**3
+        rt = 0.75 / (r * r)
+    else:
+        big = max(ai, aj)
+        diff = ai - aj
+        if r <= abs(diff):
+            c_i = 1.0 / big
+            c_r = 0.0
+        else:
+            c_i = (16.0 * r**3 * asum - (diff * diff + 3.0 * r * r) ** 2) / (32.0 * r**3) / (ai * aj)
+            c_r = 3.0 * (diff * diff - r * r) ** 2 / (32.0 * r**3) / (ai * aj)
+        a = 0.5 * asum
+        q = r / a
+        rr_i = 0.75 / a**3 * (1.0 - 27.0 * q / 32.0 + 5.0 * q**3 / 64.0)
+        rr_r = 0.75 / a**3 * (9.0 * q / 32.0 - 3.0 * q**3 / 64.0)
+        rt = 0.375 / (a * a) * (q - 3.0 * q * q / 8.0)
+    for m in range(3):
+        for n in range(3):
+            ee = e[m] * e[n]
+            delta = 1.0 if m == n else 0.0
+            blk[0, m, n] = c_i * delta + c_r * ee
+            blk[1, m, n] = rr_i * delta + rr_r * ee
+    # Ω_i = rt F_j × ê = −rt [ê]× F_j ; U_i = rt T_j × ê likewise
+    blk[2, 0, 0] = 0.0
+    blk[2, 0, 1] = rt * e[2]
+    blk[2, 0, 2] = -rt * e[1]
+    blk[2, 1, 0] = -rt * e[2]
+    blk[2, 1, 1] = 0.0
+    blk[2, 1, 2] = rt * e[0]
+    blk[2, 2, 0] = rt * e[1]
+    blk[2, 2, 1] = -rt * e[0]
+    blk[2, 2, 2] = 0.0
+    for m in range(3):
+        for n in range(3):
+            blk[3, m, n] = blk[2, m, n]
+
+
+@jit(fastmath=False, parallel=True)
+def rpy_mobility(x, a, M):
+    """M (6N, 6N) ← the FT grand mobility of spheres at x (N, 3) with radii a (N,). Rows of i written
+    by one thread in a fixed order: independent of the thread count."""
+    n = x.shape[0]
+    for i in prange(n):
+        blk = np.empty((4, 3, 3))
+        for j in range(n):
+            if j == i:
+                for m in range(3):
+                    for k in range(3):
+                        M[3 * i + m, 3 * j + k] = (1.0 / a[i]) if m == k else 0.0
+                        M[3 * n + 3 * i + m, 3 * n + 3 * j + k] = (0.75 / a[i] ** 3) if m == k else 0.0
+                        M[3 * i + m, 3 * n + 3 * j + k] = 0.0
+                        M[3 * n + 3 * i + m, 3 * j + k] = 0.0
+                continue
+            _rpy_block(x[i, 0] - x[j, 0], x[i, 1] - x[j, 1], x[i, 2] - x[j, 2], a[i], a[j], blk)
+            for m in range(3):
+                for k in range(3):
+                    M[3 * i + m, 3 * j + k] = blk[0, m, k]
+                    M[3 * n + 3 * i + m, 3 * n + 3 * j + k] = blk[1, m, k]
+                    M[3 * n + 3 * i + m, 3 * j + k] = blk[2, m, k]
+                    M[3 * i + m, 3 * n + 3 * j + k] = blk[3, m, k]
+
+
+@jit(fastmath=False)
+def near_pairs(x, a, s_cut):
+    """(P, 2) int64: pairs i < j with 2r/(a_i + a_j) < s_cut, in lexicographic order."""
+    n = x.shape[0]
+    count = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            d2 = (x[j, 0] - x[i, 0]) ** 2 + (x[j, 1] - x[i, 1]) ** 2 + (x[j, 2] - x[i, 2]) ** 2
+            lim = 0.5 * s_cut * (a[i] + a[j])
+            if d2 < lim * lim:
+                count += 1
+    out = np.empty((count, 2), dtype=np.int64)
+    k = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            d2 = (x[j, 0] - x[i, 0]) ** 2 + (x[j, 1] - x[i, 1]) ** 2 + (x[j, 2] - x[i, 2]) ** 2
+            lim = 0.5 * s_cut * (a[i] + a[j])
+            if d2 < lim * lim:
+                out[k, 0] = i
+                out[k, 1] = j
+                k += 1
+    return out
+
+
+@jit(fastmath=False)
+def _frame_blocks(sc, a1, d, sign, A, B, C):
+    """One frame's rows: A, B, C (2, 3, 3) [self, other] from the scalars sc (10,), radius a1 and the
+    direction sign·d towards the other sphere."""
+    e = (sign * d[0], sign * d[1], sign * d[2])
+    for beta in range(2):
+        xa = sc[0 + beta]
+        ya = sc[2 + beta]
+        yb = sc[4 + beta]
+        xc = sc[6 + beta]
+        yc = sc[8 + beta]
+        for m in range(3):
+            for n in range(3):
+                ee = e[m] * e[n]
+                delta = 1.0 if m == n else 0.0
+                A[beta, m, n] = a1 * (xa * ee + ya * (delta - ee))
+                C[beta, m, n] = (4.0 / 3.0) * a1**3 * (xc * ee + yc * (delta - ee))
+        b = (2.0 / 3.0) * a1 * a1 * yb
+        # (ε·e)_mn = ε_mnk e_k
+        B[beta, 0, 0] = 0.0
+        B[beta, 0, 1] = b * e[2]
+        B[beta, 0, 2] = -b * e[1]
+        B[beta, 1, 0] = -b * e[2]
+        B[beta, 1, 1] = 0.0
+        B[beta, 1, 2] = b * e[0]
+        B[beta, 2, 0] = b * e[1]
+        B[beta, 2, 1] = -b * e[0]
+        B[beta, 2, 2] = 0.0
+
+
+@jit(fastmath=False)
+def pair_resistance(sc1, sc2, a1, a2, d, R):
+    """R (12, 12) ← the two-sphere FT resistance [U₁ U₂ Ω₁ Ω₂] → [F₁ F₂ T₁ T₂] from the scalars of
+    frame 1 (sc1, at λ = a₂/a₁) and frame 2 (sc2, at 1/λ); d (3,) the unit vector from 1 to 2."""
+    A1 = np.empty((2, 3, 3))
+    B1 = np.empty((2, 3, 3))
+    C1 = np.empty((2, 3, 3))
+    A2 = np.empty((2, 3, 3))
+    B2 = np.empty((2, 3, 3))
+    C2 = np.empty((2, 3, 3))
+    _frame_blocks(sc1, a1, d, 1.0, A1, B1, C1)
+    _frame_blocks(sc2, a2, d, -1.0, A2, B2, C2)
+    for m in range(3):
+        for n in range(3):
+            R[m, n] = A1[0, m, n]
+            R[m, 3 + n] = A1[1, m, n]
+            R[3 + m, 3 + n] = A2[0, m, n]
+            R[3 + m, n] = A2[1, m, n]
+            R[6 + m, n] = B1[0, m, n]
+            R[6 + m, 3 + n] = B1[1, m, n]
+            R[9 + m, 3 + n] = B2[0, m, n]
+            R[9 + m, n] = B2[1, m, n]
+            R[6 + m, 6 + n] = C1[0, m, n]
+            R[6 + m, 9 + n] = C1[1, m, n]
+            R[9 + m, 9 + n] = C2[0, m, n]
+            R[9 + m, 6 + n] = C2[1, m, n]
+    for m in range(3):
+        for n in range(3):
+            R[m, 6 + n] = R[6 + n, m]
+            R[m, 9 + n] = R[9 + n, m]
+            R[3 + m, 6 + n] = R[6 + n, 3 + m]
+            R[3 + m, 9 + n] = R[9 + n, 3 + m]
+
+
+@jit(fastmath=False)
+def add_lubrication(R, x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max):
+    """R (6N, 6N) += Σ over pairs (P, 2) of the correction R2B_exact − (M2B_RPY)⁻¹ for each pair with
+    xi_min clamped below (the gap at which lubrication stops growing) and nothing past xi_max.
+    Returns the number of pairs added."""
+    n = x.shape[0]
+    sc1 = np.empty(10)
+    sc2 = np.empty(10)
+    g = np.empty((10, 3))
+    wv = np.empty(4)
+    wu = np.empty(4)
+    blk = np.empty((12, 12))
+    d = np.empty(3)
+    idx = np.empty(12, dtype=np.int64)
+    added = 0
+    for p in range(pairs.shape[0]):
+        i = pairs[p, 0]
+        j = pairs[p, 1]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        dz = x[j, 2] - x[i, 2]
+        r = math.sqrt(dx * dx + dy * dy + dz * dz)
+        xi = 2.0 * r / (a[i] + a[j]) - 2.0
+        if xi >= xi_max:
+            continue
+        xi = max(xi, xi_min)
+        d[0] = dx / r
+        d[1] = dy / r
+        d[2] = dz / r
+        lam = a[j] / a[i]
+        correction_scalars(lam, xi, table, v0, dv, u0, du, sc1, g, wv, wu)
+        correction_scalars(1.0 / lam, xi, table, v0, dv, u0, du, sc2, g, wv, wu)
+        pair_resistance(sc1, sc2, a[i], a[j], d, blk)
+        for m in range(3):
+            idx[m] = 3 * i + m
+            idx[3 + m] = 3 * j + m
+            idx[6 + m] = 3 * n + 3 * i + m
+            idx[9 + m] = 3 * n + 3 * j + m
+        for m in range(12):
+            for k in range(12):
+                R[idx[m], idx[k]] += blk[m, k]
+        added += 1
+    return added
+
+
+@jit(fastmath=False, parallel=True)
+def symmetrise_from_lower(A):
+    """A[j, i] ← A[i, j] for i > j (LAPACK's dpotri leaves the inverse in the lower triangle)."""
+    n = A.shape[0]
+    for j in prange(n):
+        for i in range(j + 1, n):
+            A[j, i] = A[i, j]
+
+
+@jit(fastmath=False)
+def normal_contact_forces(x, radius, pairs, eps, elasticity, force):
+    """Frictionless Hertz repulsion of overlapping pairs (the normal law of `kernels.contacts`,
+    F* = (4Ê/9π) √R̂ δ̂^{3/2} in units of 3πμd̄U) into force (N, 3); a function of the positions only.
+    Returns (pairs in contact, largest overlap / d̄)."""
+    force[:, :] = 0.0
+    contacts = 0
+    worst = 0.0
+    prefactor = 4.0 / (9.0 * math.pi) * elasticity
+    for p in range(pairs.shape[0]):
+        i = pairs[p, 0]
+        j = pairs[p, 1]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        dz = x[j, 2] - x[i, 2]
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        overlap = radius[i] + radius[j] - dist
+        if overlap <= 0.0 or dist == 0.0:
+            continue
+        contacts += 1
+        overlap_hat = overlap / eps
+        worst = max(worst, overlap_hat)
+        reduced = radius[i] * radius[j] / (radius[i] + radius[j]) / eps
+        f = prefactor * math.sqrt(reduced * overlap_hat) * overlap_hat / dist
+        force[i, 0] -= f * dx
+        force[i, 1] -= f * dy
+        force[i, 2] -= f * dz
+        force[j, 0] += f * dx
+        force[j, 1] += f * dy
+        force[j, 2] += f * dz
+    return contacts, worst

@@ -1,0 +1,150 @@
+"""The near field as a layer over the far field (`case.hydrodynamics: stokesian`).
+
+The far-field model gives each particle the fluid velocity u = U_far(x; s) of the other particles'
+Oseen (or Stokes) fields driven by their slips s, and moves it with v = u + s (SPEC §4). Stokesian
+dynamics replaces the Stokes part of that by the FT resistance problem, with the forces F = a s
+(6πμ = 1; a the radius in L), no torques, and the far field's inertial part as an ambient flow
+
+    u'(x) = U_far(x; s, c) − U_Stokes(x; s),     R [U; Ω] = [a s; 0] + (M∞)⁻¹ [u'; 0],    v = U,
+
+U_far the Oseen field the case asks for (slip- or particle-convected), U_Stokes the Stokes field of the
+same point forces, both summed by the far-field code; u' = 0 for ``interaction: stokes``. Why u'
+enters through the far-field resistance (M∞)⁻¹ only (docs/decisions.md, "Dense droplets"): in the
+dilute limit this is v = u' + M∞ a s, the far-field model itself (to the Faxén terms of RPY); near
+contact, the singular lubrication forces depend on the two surfaces' relative velocity and not on the
+ambient flow, so a pair that u' strains together is resisted like any approaching pair. (Adding u' to
+the velocities instead — tried first — lets the cloud-scale Oseen strain close gaps at its own rate,
+0.2 d̄ per t* at φ = 0.47, Re_d = 1, through lubrication and into 0.9 d̄ overlaps.) The ambient
+vorticity is left out: it is O(Re_d U/L) and its lubrication (the C functions) only logarithmic.
+
+The layer has the pair sum's interface (`dynamics.PairSum`): ``u = v − s``, so every integrator
+(overdamped RK, the inertial slip solve) runs on it unchanged. In the inertial dynamics the
+hydrodynamic force a·(−s) then equals the quasi-steady SD resistance force.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..dynamics import PairSum
+from ..kernels.direct import PairSumWorkspace
+from ..kernels.fields import STOKES
+from .solver import StokesianResistance
+
+
+class StokesianPairSum:
+    """u (N, 3) = U_SD(x; a s, u') − s with u' = far(x; s, c) − Stokes(x; s); the far-field `PairSum` is
+    kept for u', the vorticity and the counters."""
+
+    gauss_seidel = None  # the SD solve is not a pair sum: the inertial solver uses Krylov
+
+    def __init__(self, far: PairSum, cutoff: float, xi_min: float):
+        self.far = far
+        self.hydro = far.hydro
+        self.summation = far.summation
+        self.resistance = StokesianResistance(self.hydro.radius, cutoff, xi_min)
+        self._stokes = PairSumWorkspace(self.hydro.radius, self.hydro.nu, STOKES) if self.hydro.oseen else None
+        self._cache_key = None
+        self._cache = None
+
+    # counters shared with the far-field sum (integrate reads and restores them)
+    @property
+    def evaluations(self) -> int:
+        return self.far.evaluations
+
+    @evaluations.setter
+    def evaluations(self, value: int) -> None:
+        self.far.evaluations = value
+
+    @property
+    def seconds(self) -> float:
+        return self.far.seconds
+
+    @seconds.setter
+    def seconds(self, value: float) -> None:
+        self.far.seconds = value
+
+    @property
+    def linear(self) -> bool:
+        return self.far.linear
+
+    def take_error(self) -> float:
+        return self.far.take_error()
+
+    def stokesian_velocity(self, x: np.ndarray, slip: np.ndarray, ambient: np.ndarray | None) -> np.ndarray:
+        """U_SD (N, 3) for forces a s and ambient flow u'; the last call is remembered (the
+        inertial solve and resumed evaluations call again with the same arguments)."""
+        key = (x.tobytes(), slip.tobytes(), None if ambient is None else ambient.tobytes())
+        if key != self._cache_key:
+            velocity, _ = self.resistance.solve(x, self.hydro.radius[:, None] * slip, ambient=ambient)
+            self._cache_key, self._cache = key, velocity
+        return self._cache
+
+    def __call__(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None,
+                 convection: np.ndarray | None = None) -> np.ndarray:
+        x = np.ascontiguousarray(x, dtype=float)
+        slip = np.ascontiguousarray(slip, dtype=float)
+        ambient = None
+        if self._stokes is not None:
+            ambient = self.far(x, slip, convection=convection) - self._stokes.velocity(x, slip)
+        else:
+            self.far.evaluations += 1
+        started = time.perf_counter()
+        u = self.stokesian_velocity(x, slip, ambient) - slip
+        self.far.seconds += time.perf_counter() - started
+        if out is None:
+            return u
+        out[...] = u
+        return out
+
+    def velocity_and_vorticity(self, x, slip, targets, out=None):
+        return self(x, slip, out), self.vorticity_at(targets, x, slip)
+
+    def vorticity_at(self, targets, x, slip, convection=None):
+        """The far field's vorticity (the contact model's free spin): the particles' own SD spins
+        differ from it only within lubrication range, where contacts roll with the spring model."""
+        return self.far.vorticity_at(targets, x, slip, convection)
+
+
+class NormalRepulsion:
+    """Contacts under Stokesian dynamics: the Hertz normal force of overlapping pairs, evaluated from
+    the positions inside every velocity evaluation and solved for with the resistance problem.
+
+    Why not the far-field model's contact sub-steps: they move a particle by its contact force with
+    the isolated mobility while the fluid velocity is held, but under lubrication the same force moves
+    a touching pair ~1/ξ_min times less — holding that inconsistency let overlaps grow by a constant
+    increment every step (measured: 0.85% d̄ after t* = 0.5 at φ = 0.47). Solved together with the
+    resistance, the spring is no longer stiff (its rate is the lubricated mobility × the stiffness), an
+    explicit step integrates it. Friction and twisting springs are not modelled here: tangential
+    motion of a near pair is resisted by the Y lubrication functions instead (docs/decisions.md)."""
+
+    def __init__(self, radius: np.ndarray, diameter: np.ndarray, eps: float, elasticity: float, enabled: bool):
+        from ..kernels import neighbours
+
+        self._neighbours = neighbours
+        self.radius = np.ascontiguousarray(radius, dtype=float)
+        self.diameter = np.ascontiguousarray(diameter, dtype=float)
+        self.eps = float(eps)
+        self.elasticity = float(elasticity)
+        self.enabled = enabled and len(radius) > 1
+        self.force = np.zeros((len(radius), 3))
+        self.contacts = 0
+        self.max_overlap = 0.0
+
+    def slip(self, x: np.ndarray) -> np.ndarray:
+        """The contact slip F*/d* (N, 3) at positions x (N, 3)."""
+        from ..kernels.stokesian import normal_contact_forces
+
+        if not self.enabled:
+            return np.zeros_like(x)
+        pairs = self._neighbours.neighbour_pairs(np.ascontiguousarray(x), self.radius, 0.0)
+        self.contacts, worst = normal_contact_forces(np.ascontiguousarray(x), self.radius, pairs, self.eps,
+                                                     self.elasticity, self.force)
+        self.max_overlap = max(self.max_overlap, worst)
+        return self.force / self.diameter[:, None]
+
+    def take_diagnostics(self) -> dict[str, float]:
+        out = {"max_overlap": self.max_overlap, "substeps": 0, "cluster_substeps": 0, "contact_steps": 0}
+        self.max_overlap = 0.0
+        return out

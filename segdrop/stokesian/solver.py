@@ -1,0 +1,130 @@
+"""The FT resistance problem of Stokesian dynamics (Durlofsky, Brady & Bossis 1987; Brady & Bossis
+1988) for spheres of unequal size, solved densely:
+
+    R = (M∞)⁻¹ + Σ_pairs [R2B_exact − (M2B∞)⁻¹],    R [U; Ω] = [F; T] + (M∞)⁻¹ [u'; 0]
+
+M∞ the RPY grand mobility (positive definite for every configuration, overlaps included), the pair
+sum over pairs closer than ``cutoff`` (s' = 2r/(a₁ + a₂)), with the gap clamped at ``xi_min`` below.
+Rigid, torque-free particles: T = 0. u' (optional) is an ambient flow at the particle centres (the
+far field's inertial part, `layer`) seen by the many-body far field but not by lubrication: the
+singular gap forces depend on the surfaces' own relative velocity only, so a near pair resists being
+strained together by u' as it resists any approach (module doc of `layer`). Both factorisations are LAPACK Cholesky (dpotrf; the inverse by
+dpotri): R is symmetric positive definite, which the factorisation checks on every call — a failure
+is a SolverError naming the configuration, not a wrong answer.
+
+Determinism: LAPACK's blocked Cholesky on OpenBLAS rounds differently with the number of BLAS
+threads (measured: 1e-11 relative between 1 and 2 threads at N = 600), so every factorisation runs
+on exactly BLAS_THREADS threads (threadpoolctl), whatever the machine or OPENBLAS_NUM_THREADS says:
+the same config and seed give the same bits. SEGDROP_BLAS_THREADS changes the count (and the last
+bits) for a machine with more cores.
+"""
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+from scipy.linalg import lapack
+from threadpoolctl import ThreadpoolController
+
+from ..errors import SolverError
+from ..kernels.stokesian import add_lubrication, near_pairs, rpy_mobility, symmetrise_from_lower
+from .tables import RATIO_MAX, S_DASH_MAX_TABLE, correction_table
+
+DEFAULT_CUTOFF = 8.0  # s': the FT correction is 1e-3 of X11A there (equal spheres), 2e-2 at s' = 4
+BLAS_THREADS = int(os.environ.get("SEGDROP_BLAS_THREADS", "2"))
+_BLAS = ThreadpoolController()  # after scipy.linalg is loaded, so that it sees scipy's OpenBLAS
+DEFAULT_XI_MIN = 1e-5  # the gap ξ = s' − 2 below which lubrication stops growing (contacts take over)
+
+
+def check_ratio(radius: np.ndarray) -> None:
+    ratio = float(radius.max() / radius.min())
+    if ratio > RATIO_MAX * (1 + 1e-12):
+        raise SolverError(f"hydrodynamics: stokesian covers size ratios up to {RATIO_MAX:g}, this droplet has {ratio:.3g}")
+
+
+class StokesianResistance:
+    """Factorises R at a configuration and solves for velocities. radius (N,) in units of L."""
+
+    def __init__(self, radius: np.ndarray, cutoff: float = DEFAULT_CUTOFF, xi_min: float = DEFAULT_XI_MIN):
+        if not 2.0 < cutoff <= S_DASH_MAX_TABLE:
+            raise ValueError(f"cutoff must be in (2, {S_DASH_MAX_TABLE}], not {cutoff}")
+        self.radius = np.ascontiguousarray(radius, dtype=float)
+        check_ratio(self.radius)
+        self.cutoff = float(cutoff)
+        self.xi_min = float(xi_min)
+        self.table = correction_table()
+        n = len(self.radius)
+        self._M = np.empty((6 * n, 6 * n), order="F")
+        self._x = None
+        self._chol = None
+        self._chol_mobility = None  # Cholesky factor of M∞ (for the ambient-flow term)
+        self.pairs = 0
+        self.factorisations = 0
+        self.seconds = 0.0
+
+    def resistance(self, x: np.ndarray) -> np.ndarray:
+        """R (6N, 6N) at x (N, 3) (a new array; for tests and diagnostics)."""
+        with _BLAS.limit(limits=BLAS_THREADS, user_api="blas"):
+            R = self._assemble(np.ascontiguousarray(x, dtype=float))
+        return R.copy()
+
+    def _assemble(self, x: np.ndarray, keep_mobility: bool = False) -> np.ndarray:
+        """R at x in the one (6N, 6N) Fortran-ordered buffer (M∞, then its inverse, then R); with
+        keep_mobility the Cholesky factor of M∞ is kept (a copy) for `solve`'s ambient flow."""
+        M = self._M
+        rpy_mobility(x, self.radius, M)
+        c, info = lapack.dpotrf(M, lower=True, overwrite_a=True)
+        if info != 0:
+            raise SolverError(f"stokesian: the RPY mobility is not positive definite (LAPACK info {info})")
+        if keep_mobility:
+            self._chol_mobility = np.array(c, order="F", copy=True)
+        inv, info = lapack.dpotri(c, lower=True, overwrite_c=True)
+        if info != 0:
+            raise SolverError(f"stokesian: inverting the RPY mobility failed (LAPACK info {info})")
+        symmetrise_from_lower(inv)
+        table = self.table
+        pairs = near_pairs(x, self.radius, self.cutoff)
+        self.pairs = add_lubrication(inv, x, self.radius, pairs, table.values, table.v0, table.dv, table.u0,
+                                     table.du, self.xi_min, self.cutoff - 2.0)
+        return inv
+
+    def factor(self, x: np.ndarray) -> None:
+        """Cholesky of R at x, kept until x changes."""
+        x = np.ascontiguousarray(x, dtype=float)
+        if self._x is not None and np.array_equal(self._x, x):
+            return
+        started = time.perf_counter()
+        with _BLAS.limit(limits=BLAS_THREADS, user_api="blas"):
+            R = self._assemble(x, keep_mobility=True)
+            chol, info = lapack.dpotrf(R, lower=True, overwrite_a=True)
+        if info != 0:
+            raise SolverError(f"stokesian: the resistance matrix is not positive definite (LAPACK info {info}); "
+                              "overlapping particles beyond the contact model's reach?")
+        self._chol = chol
+        self._x = x.copy()
+        self.factorisations += 1
+        self.seconds += time.perf_counter() - started
+
+    def solve(self, x: np.ndarray, force: np.ndarray, torque: np.ndarray | None = None,
+              ambient: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(U (N, 3), Ω (N, 3)) for forces (N, 3), torques (N, 3; default none) and an ambient velocity
+        u' (N, 3; default none) at the centres, at positions x (N, 3)."""
+        self.factor(x)
+        n = len(self.radius)
+        rhs = np.zeros(6 * n)
+        rhs[:3 * n] = np.asarray(force, dtype=float).reshape(-1)
+        if torque is not None:
+            rhs[3 * n:] = np.asarray(torque, dtype=float).reshape(-1)
+        with _BLAS.limit(limits=BLAS_THREADS, user_api="blas"):
+            if ambient is not None:
+                flow = np.zeros(6 * n)
+                flow[:3 * n] = np.asarray(ambient, dtype=float).reshape(-1)
+                drag, info = lapack.dpotrs(self._chol_mobility, flow, lower=True)
+                if info != 0:
+                    raise SolverError(f"stokesian: back substitution failed (LAPACK info {info})")
+                rhs += drag
+            y, info = lapack.dpotrs(self._chol, rhs, lower=True)
+        if info != 0:
+            raise SolverError(f"stokesian: back substitution failed (LAPACK info {info})")
+        return y[:3 * n].reshape(n, 3), y[3 * n:].reshape(n, 3)
