@@ -229,7 +229,8 @@ def _frame_blocks(sc, a1, d, sign, A, B, C):
 @jit(fastmath=False)
 def pair_resistance(sc1, sc2, a1, a2, d, R):
     """R (12, 12) ← the two-sphere FT resistance [U₁ U₂ Ω₁ Ω₂] → [F₁ F₂ T₁ T₂] from the scalars of
-    frame 1 (sc1, at λ = a₂/a₁) and frame 2 (sc2, at 1/λ); d (3,) the unit vector from 1 to 2."""
+    frame 1 (sc1, at λ = a₂/a₁) and frame 2 (sc2, at 1/λ; its '12' A and C scalars unused); d (3,) the
+    unit vector from 1 to 2."""
     A1 = np.empty((2, 3, 3))
     B1 = np.empty((2, 3, 3))
     C1 = np.empty((2, 3, 3))
@@ -238,12 +239,14 @@ def pair_resistance(sc1, sc2, a1, a2, d, R):
     C2 = np.empty((2, 3, 3))
     _frame_blocks(sc1, a1, d, 1.0, A1, B1, C1)
     _frame_blocks(sc2, a2, d, -1.0, A2, B2, C2)
+    # the 2 → 1 couplings A₂₁, C₂₁ are the transposes of frame 1's A₁₂, C₁₂ (reciprocity, a₁X₁₂(λ) =
+    # a₂X₁₂(1/λ)): exactly symmetric whatever the table's interpolation error in the two frames
     for m in range(3):
         for n in range(3):
             R[m, n] = A1[0, m, n]
             R[m, 3 + n] = A1[1, m, n]
             R[3 + m, 3 + n] = A2[0, m, n]
-            R[3 + m, n] = A2[1, m, n]
+            R[3 + m, n] = A1[1, n, m]
             R[6 + m, n] = B1[0, m, n]
             R[6 + m, 3 + n] = B1[1, m, n]
             R[9 + m, 3 + n] = B2[0, m, n]
@@ -251,7 +254,7 @@ def pair_resistance(sc1, sc2, a1, a2, d, R):
             R[6 + m, 6 + n] = C1[0, m, n]
             R[6 + m, 9 + n] = C1[1, m, n]
             R[9 + m, 9 + n] = C2[0, m, n]
-            R[9 + m, 6 + n] = C2[1, m, n]
+            R[9 + m, 6 + n] = C1[1, n, m]
     for m in range(3):
         for n in range(3):
             R[m, 6 + n] = R[6 + n, m]
@@ -278,6 +281,8 @@ def add_lubrication(R, x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max):
     for p in range(pairs.shape[0]):
         i = pairs[p, 0]
         j = pairs[p, 1]
+        if a[j] > a[i]:  # frame 1 is the larger sphere: the pair's blocks do not depend on the ordering
+            i, j = j, i
         dx = x[j, 0] - x[i, 0]
         dy = x[j, 1] - x[i, 1]
         dz = x[j, 2] - x[i, 2]
@@ -326,6 +331,8 @@ def normal_contact_forces(x, radius, pairs, eps, elasticity, force):
     for p in range(pairs.shape[0]):
         i = pairs[p, 0]
         j = pairs[p, 1]
+        if a[j] > a[i]:  # frame 1 is the larger sphere: the pair's blocks do not depend on the ordering
+            i, j = j, i
         dx = x[j, 0] - x[i, 0]
         dy = x[j, 1] - x[i, 1]
         dz = x[j, 2] - x[i, 2]

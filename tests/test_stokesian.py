@@ -1,0 +1,304 @@
+"""Stokesian dynamics (`segdrop.stokesian`, `kernels.stokesian`) against published values — Wilson's
+(2013) two-sphere resistance and mobility functions, Stimson & Jeffery's (1926) exact solution, the
+far-field reflection series — and against its own invariants (symmetric positive definite resistance,
+dissipation ≥ 0, ordering), the far-field model in the dilute limit, and NumPy references."""
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from segdrop.config import Case
+from segdrop.kernels.stokesian import SCALARS, add_lubrication, correction_scalars, near_pairs, pair_resistance, \
+    rpy_mobility
+from segdrop.population import initial_state
+from segdrop.stokesian import reference, series, tables
+from segdrop.stokesian.solver import StokesianResistance
+
+DATA = Path(__file__).parent / "data"
+
+
+def _two(lam: float, s_dash: float, perpendicular: bool = False):
+    """Spheres 1 and λ at separation s', along z (or x)."""
+    r = 0.5 * (1.0 + lam) * s_dash
+    x = np.zeros((2, 3))
+    x[1, 0 if perpendicular else 2] = r
+    return x, np.array([1.0, lam])
+
+
+# --- the two-sphere functions ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("lam", [1.0, 0.1, 10.0])
+def test_series_match_wilsons_resistance_functions(lam):
+    """X^A, Y^A, Y^B, X^C, Y^C (11 and 12) from Jeffrey & Onishi's recurrences against Wilson's
+    independent Lamb's-method values, s' = 2.025–4.5, size ratios 1 and 10 both ways: ≤ 1e-3."""
+    data = np.loadtxt(DATA / "wilson2013_resistance_midfield.txt")
+    for gamma in (0, 1):
+        rows = data[(data[:, 1] == lam) & (data[:, 2] == gamma)]
+        assert len(rows) == 27
+        for col, family in enumerate(("XA", "YA", "YB", "XC", "YC")):
+            name = f"{family[0]}1{gamma + 1}{family[1]}"
+            value = series.evaluate(name, lam, rows[:, 0])
+            reference_value = rows[:, 3 + col]
+            scale = np.maximum(np.abs(reference_value), 1e-3)
+            assert np.max(np.abs(value - reference_value) / scale) < 1e-3, name
+
+
+@pytest.mark.parametrize("name", SCALARS)
+@pytest.mark.parametrize("lam", [0.25, 1.0, 3.0])
+def test_the_published_near_field_forms_are_the_series_singularities(name, lam):
+    """Jeffrey & Onishi's near-contact forms g₁/ξ + g₂ ln(1/ξ) + g₃ ξ ln(1/ξ) are those of the exact
+    far-field series: subtracting their Taylor coefficients leaves a remainder whose coefficients
+    fall like m⁻³ (a wrong g would leave them O(1/m) or O(1)), and the two evaluations of the
+    function (plain series, singular form) agree where both converge."""
+    a = series.coefficients(name, lam)
+    m = np.arange(len(a))
+    odd = name in ("X12A", "Y12A", "Y11B", "X12C", "Y12C")
+    h1, h2, h3 = series._singular_series(m, odd)
+    g1, g2, g3 = series.singular(name, lam)
+    rest = np.abs(a - g1 * h1 - g2 * h2 - g3 * h3)
+    tail = rest[150:][np.nonzero(rest[150:])]
+    scale = max(abs(g1), abs(g2), abs(g3), np.max(np.abs(a[1:20])))
+    assert np.max(tail * (m[150:][np.nonzero(rest[150:])] / 150.0) ** 2) < 1e-5 * scale * 150, name
+    s = np.array([2.7, 3.0])
+    plain = (2.0 / s)[:, None] ** m[None, :] @ a
+    H = series._singular_functions(s - 2.0, odd)
+    singular_form = (2.0 / s)[:, None] ** m[None, :] @ (a - g1 * h1 - g2 * h2 - g3 * h3) \
+        + g1 * H[0] + g2 * H[1] + g3 * H[2]
+    assert np.allclose(plain, singular_form, rtol=1e-9, atol=1e-12)
+
+
+def test_reciprocity_of_the_two_frames():
+    """a₁ X₁₂(λ) = a₂ X₁₂(1/λ) and the like (Jeffrey & Onishi 1984 eq. 1.7): the assembled
+    two-sphere resistance is symmetric at every gap, for unequal spheres."""
+    for lam in (0.5, 2.0, 1 / 3):
+        for s in (2.0005, 2.05, 2.5, 4.0):
+            sc1 = np.array([series.evaluate(n, lam, s)[0] for n in SCALARS])
+            sc2 = np.array([series.evaluate(n, 1 / lam, s)[0] for n in SCALARS])
+            R = np.empty((12, 12))
+            pair_resistance(sc1, sc2, 1.0, lam, np.array([0.6, 0.0, 0.8]), R)
+            assert np.allclose(R, R.T, rtol=1e-9, atol=1e-9 * np.abs(R).max())
+            assert np.allclose(R, reference.pair_resistance(sc1, sc2, 1.0, lam, np.array([0.6, 0.0, 0.8])))
+            assert np.all(np.linalg.eigvalsh(R) > 0)
+
+
+def test_correction_table_interpolates_the_exact_functions():
+    """Between the table's nodes (ln λ, ln ξ) the interpolated correction equals exact − RPY to 1e-5
+    of the scalars; the shipped table was built from the current sources."""
+    table = tables.correction_table()
+    assert str(np.load(tables.TABLE_FILE)["digest"]) == tables.source_digest()
+    rng = np.random.default_rng(4)
+    out, g, wv, wu = np.empty(10), np.empty((10, 3)), np.empty(4), np.empty(4)
+    for lam, xi in zip(np.exp(rng.uniform(-np.log(4), np.log(4), 6)), np.exp(rng.uniform(np.log(1e-5), np.log(5), 6))):
+        exact = tables.exact_scalars(lam, np.array([2 + xi]))[0] - tables.rpy_inverse_scalars(lam, np.array([2 + xi]))[0]
+        correction_scalars(lam, xi, table.values, table.v0, table.dv, table.u0, table.du, out, g, wv, wu)
+        # ≤ 1e-5 absolute (measured ≤ 3e-6; the scalars are O(0.01–1); the validations ask for 1e-3)
+        assert np.allclose(out, exact, rtol=1e-6, atol=1e-5), (lam, xi)
+
+
+# --- the solver against exact two-sphere motion --------------------------------------------------------
+
+def stimson_jeffery(alpha: float, terms: int = 6000) -> float:
+    """Stimson & Jeffery (1926): F/(6πμaU) of two equal spheres falling along their line of centres,
+    centre distance 2a cosh α (the bispherical series, written to avoid overflow)."""
+    total = 0.0
+    for n in range(1, terms):
+        k = 2 * n + 1
+        # 4 sinh²((n+½)α) / (2 sinh(kα)) → 1 for large kα; keep the ratio finite
+        num = 4 * math.sinh((n + 0.5) * alpha) ** 2 - k**2 * math.sinh(alpha) ** 2
+        den = 2 * math.sinh(k * alpha) + k * math.sinh(2 * alpha)
+        if k * alpha > 600:
+            ratio = 1.0
+        else:
+            ratio = num / den
+        term = n * (n + 1) / ((2 * n - 1) * (2 * n + 3)) * (1 - ratio)
+        total += term
+        if n > 50 and abs(term) < 1e-16 * abs(total):
+            break
+    return 4.0 / 3.0 * math.sinh(alpha) * total
+
+
+@pytest.mark.parametrize("gap", [1e-4, 1e-3, 1e-2, 0.1, 0.5, 1.0, 3.0, 10.0])
+def test_two_equal_spheres_along_their_line_of_centres_fall_as_stimson_and_jeffery(gap):
+    solver = StokesianResistance(np.array([1.0, 1.0]))
+    x, _ = _two(1.0, 2.0 + gap)
+    velocity, spin = solver.solve(x, np.array([[0.0, 0.0, -1.0], [0.0, 0.0, -1.0]]))
+    exact = 1.0 / stimson_jeffery(math.acosh(1.0 + gap / 2.0))
+    assert abs(-velocity[0, 2] / exact - 1.0) < 1e-3
+    assert np.allclose(velocity[0], velocity[1]) and np.allclose(spin, 0.0, atol=1e-12)
+
+
+def test_two_equal_spheres_match_wilsons_mobility_functions():
+    """Velocities and spins of two equal spheres for a force along and across the line of centres,
+    and for a torque (the mobility scalars x^a, y^a, y^b, x^c, y^c, 11 and 12), s' = 2.025–4.5: ≤ 1e-3."""
+    data = np.loadtxt(DATA / "wilson2013_mobility_equal_midfield.txt")
+    solver = StokesianResistance(np.array([1.0, 1.0]))
+    for row in data:
+        x, _ = _two(1.0, row[0])
+        mobility = np.linalg.inv(solver.resistance(x))
+        gamma = int(row[2])
+        if gamma == 0:
+            mine = [mobility[2, 2], mobility[0, 0], mobility[6, 1] / 1.5, mobility[8, 8] / 0.75, mobility[6, 6] / 0.75]
+        else:
+            mine = [mobility[2, 5], mobility[0, 3], mobility[6, 4] / 1.5, mobility[8, 11] / 0.75, mobility[6, 9] / 0.75]
+        assert np.all(np.abs(np.array(mine) - row[3:8]) <= 1e-3 * np.maximum(np.abs(row[3:8]), 1e-3)), row
+
+
+def test_far_field_mobility_follows_the_reflection_series():
+    """Equal spheres far apart (s' = r/a = 6, 7): Jeffrey & Onishi's (1984) mobility series at λ = 1,
+    x₁₁ᵃ = 1 − 15/4 s⁻⁴ + 11/2 s⁻⁶ and x₁₂ᵃ = 3/2 s⁻¹ − s⁻³ + 75/4 s⁻⁷, to the next order."""
+    solver = StokesianResistance(np.array([1.0, 1.0]))
+    for s in (6.0, 7.0):
+        x, _ = _two(1.0, s)
+        mobility = np.linalg.inv(solver.resistance(x))
+        assert abs(mobility[2, 2] - (1 - 15 / 4 / s**4 + 5.5 / s**6)) < 20 / s**8
+        assert abs(mobility[2, 5] - (1.5 / s - 1 / s**3 + 18.75 / s**7)) < 50 / s**9
+
+
+@pytest.mark.parametrize("lam", [0.5, 2.0])
+@pytest.mark.parametrize("perpendicular", [False, True])
+def test_size_ratio_two_equals_the_exact_two_sphere_problem(lam, perpendicular):
+    """Spheres of size ratio 2 sedimenting along / across their line of centres, gaps 1e-4 to 10
+    (in units of the smaller radius): the solver (table, frames, RPY subtraction) gives the velocities
+    of the exact two-sphere resistance built straight from Jeffrey & Onishi's functions to ≤ 1e-3."""
+    a = np.array([1.0, lam])
+    solver = StokesianResistance(a)
+    small = min(1.0, lam)
+    for gap in (1e-4, 1e-3, 1e-2, 0.1, 1.0, 3.0, 10.0):
+        s = 2.0 + 2.0 * gap * small / (1.0 + lam)
+        x, _ = _two(lam, s, perpendicular)
+        d = (x[1] - x[0]) / np.linalg.norm(x[1] - x[0])
+        sc1 = np.array([series.evaluate(n, lam, s)[0] for n in SCALARS])
+        sc2 = np.array([series.evaluate(n, 1 / lam, s)[0] for n in SCALARS])
+        exact = reference.pair_resistance(sc1, sc2, 1.0, lam, d)
+        force = np.zeros(12)
+        force[1] = -a[0] ** 3  # gravity ∝ volume, along −y: across (along z) or along x … either way
+        force[4] = -a[1] ** 3
+        if not perpendicular:
+            force[1], force[4], force[2], force[5] = 0.0, 0.0, -a[0] ** 3, -a[1] ** 3
+        if s - 2.0 >= solver.cutoff - 2.0:  # beyond the cut-off the model is RPY by design
+            continue
+        want = np.linalg.solve(exact, force)
+        got_u, got_w = solver.solve(x, force[:6].reshape(2, 3))
+        got = np.concatenate([got_u.ravel(), got_w.ravel()])
+        assert np.allclose(got, want, rtol=1e-3, atol=1e-3 * np.abs(want).max()), gap
+
+
+# --- many spheres ------------------------------------------------------------------------------------
+
+def _dense(n: int, phi: float, seed: int, alpha: float = 0.0):
+    eps = (phi / n) ** (1 / 3)
+    case = Case(N0=n, eps=eps, hydrodynamics="stokesian", Re_d=1.0, alpha=alpha)
+    x, population = initial_state(case, np.random.SeedSequence(seed))
+    return x, 0.5 * eps * population.diameter
+
+
+@pytest.mark.parametrize("phi", [0.1, 0.35, 0.6])
+def test_dense_resistance_is_symmetric_positive_definite_and_dissipates(phi):
+    x, a = _dense(80, phi, 2)
+    solver = StokesianResistance(a)
+    R = solver.resistance(x)
+    assert np.allclose(R, R.T, rtol=0, atol=1e-10 * np.abs(R).max())
+    assert np.linalg.eigvalsh(R).min() > 0
+    force = np.random.default_rng(1).normal(size=(len(a), 3))
+    velocity, spin = solver.solve(x, force)
+    assert np.sum(force * velocity) > 0  # dissipation F·U = [U Ω]ᵀ R [U Ω] ≥ 0 with T = 0
+    # touching and slightly overlapping pairs keep it positive definite (contacts allow ≤ 1% overlaps)
+    squeezed = x * (1 - 0.004)
+    assert np.linalg.eigvalsh(solver.resistance(squeezed)).min() > 0
+
+
+def test_results_do_not_depend_on_particle_order():
+    x, a = _dense(60, 0.45, 3, alpha=0.2)
+    force = np.random.default_rng(2).normal(size=(len(a), 3))
+    u, w = StokesianResistance(a).solve(x, force)
+    order = np.random.default_rng(3).permutation(len(a))
+    u2, w2 = StokesianResistance(a[order]).solve(x[order], force[order])
+    assert np.allclose(u2, u[order], rtol=1e-10, atol=1e-12)
+    assert np.allclose(w2, w[order], rtol=1e-10, atol=1e-12)
+
+
+def test_dilute_limit_is_the_far_field_model():
+    """φ = 1e-3 with every pair beyond the lubrication cut-off: the Stokesian velocities equal the
+    far-field Stokes model's (SPEC §4 point particles) to ≤ 1e-3 of the droplet's speed (what differs
+    is RPY's Faxén term a_i²∇²u/6). With random close pairs the two differ by the exact two-body
+    interaction the far-field model lacks (docs/validation.md, "Dense droplets")."""
+    from segdrop.kernels.reference import induced_velocity
+
+    n = 200
+    eps = (1e-3 / n) ** (1 / 3)
+    rng = np.random.default_rng(5)
+    diameter = rng.normal(1.0, 0.1, n)
+    a = 0.5 * eps * diameter
+    x = np.zeros((n, 3))
+    placed = 0
+    while placed < n:
+        c = rng.uniform(-0.5, 0.5, 3)
+        if c @ c < 0.25 and all(np.linalg.norm(c - x[k]) > 4.2 * (a[placed] + a[k]) for k in range(placed)):
+            x[placed] = c
+            placed += 1
+    slip = np.zeros((n, 3))
+    slip[:, 1] = -diameter**2  # Stokes settling ∝ d² at equal densities
+    far = induced_velocity(x, a, slip, 1.0, oseen=False) + slip
+    solver = StokesianResistance(a)
+    velocity, _ = solver.solve(x, a[:, None] * slip)
+    assert solver.pairs == 0  # every pair beyond s' = 8.4
+    assert np.max(np.abs(velocity - far)) < 1e-3 * np.abs(far[:, 1]).mean()
+
+
+def test_kernels_match_numpy_references():
+    rng = np.random.default_rng(7)
+    n = 12
+    a = rng.uniform(0.05, 0.12, n)
+    x = np.zeros((n, 3))
+    placed = 0
+    while placed < n:  # non-overlapping random spheres (the reference is the non-overlapping RPY)
+        c = rng.uniform(-0.5, 0.5, 3)
+        if all(np.linalg.norm(c - x[k]) > a[placed] + a[k] for k in range(placed)):
+            x[placed] = c
+            placed += 1
+    M = np.empty((6 * n, 6 * n))
+    rpy_mobility(x, a, M)
+    assert np.allclose(M, reference.rpy_mobility(x, a), rtol=1e-12, atol=1e-12)
+    # the lubrication sum against pair blocks built from the exact functions
+    R = np.zeros((6 * n, 6 * n))
+    pairs = near_pairs(x, a, 8.0)
+    table = tables.correction_table()
+    added = add_lubrication(R, x, a, pairs, table.values, table.v0, table.dv, table.u0, table.du, 1e-5, 6.0)
+    want = np.zeros_like(R)
+    for i, j in pairs:
+        r = np.linalg.norm(x[j] - x[i])
+        s = 2 * r / (a[i] + a[j])
+        lam = a[j] / a[i]
+        d = (x[j] - x[i]) / r
+        exact = [tables.exact_scalars(l, np.array([s]))[0] - tables.rpy_inverse_scalars(l, np.array([s]))[0]
+                 for l in (lam, 1 / lam)]
+        blk = reference.pair_resistance(exact[0], exact[1], a[i], a[j], d)
+        idx = np.r_[3 * i:3 * i + 3, 3 * j:3 * j + 3, 3 * n + 3 * i:3 * n + 3 * i + 3, 3 * n + 3 * j:3 * n + 3 * j + 3]
+        want[np.ix_(idx, idx)] += blk
+    assert added == len(pairs) > 0
+    # the table's interpolation error (≤ 1e-5 of a scalar, × the radius scale of each block)
+    assert np.allclose(R, want, rtol=0, atol=2e-5 * np.abs(want).max())
+
+
+def test_bits_do_not_depend_on_the_blas_thread_count(tmp_path):
+    script = ("import numpy as np, sys\n"
+              "from segdrop.config import Case\n"
+              "from segdrop.population import initial_state\n"
+              "from segdrop.stokesian.solver import StokesianResistance\n"
+              "eps = (0.5 / 150) ** (1 / 3)\n"
+              "x, p = initial_state(Case(N0=150, eps=eps, hydrodynamics='stokesian'), np.random.SeedSequence(1))\n"
+              "a = 0.5 * eps * p.diameter\n"
+              "u, w = StokesianResistance(a).solve(x, a[:, None] * np.array([0.0, -1.0, 0.0]))\n"
+              "np.save(sys.argv[1], u)\n")
+    root = Path(__file__).resolve().parent.parent
+    results = []
+    for threads in ("1", "2"):
+        out = tmp_path / f"u{threads}.npy"
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, PYTHONPATH=str(root))
+        subprocess.run([sys.executable, "-c", script, str(out)], check=True, env=env, cwd=root)
+        results.append(np.load(out))
+    assert np.array_equal(results[0], results[1])
