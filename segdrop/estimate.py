@@ -12,7 +12,11 @@ contacts (`segdrop bench contacts`: wall / pair sums 1.78 with heun, 2.16 with a
 With the treecode (``numerics.pair_sum``: tree, or auto from `dynamics.TREE_CROSSOVER` particles) a
 pair sum costs as many direct pairs per particle as `segdrop bench tree` measured for its tree_tol
 on a compact one-kind cloud (TREE_PAIRS_PER_TARGET at N = 10^5, growing as N^0.2), at most 1.5 N
-(the tree's direct pairs run slower than the direct sum's).
+(the tree's direct pairs run slower than the direct sum's). Stokesian dynamics
+(``case.hydrodynamics: stokesian``): every step is the RK scheme's evaluations, each one factorisation
+of the resistance matrix timed here once per N on a random φ = 0.3 cloud (N capped at
+STOKESIAN_CALIBRATION_CAP, then scaled by N³, the Cholesky's cost), plus the far field's Oseen and
+Stokes sums for the ambient flow, overhead 1.1.
 """
 from __future__ import annotations
 
@@ -64,6 +68,30 @@ def seconds_per_pair_sum(n: int, kernel: str, precision: str = "double") -> floa
     return float(best * (n / m) ** 2)
 
 
+STOKESIAN_CALIBRATION_CAP = 400
+
+
+@functools.lru_cache(maxsize=64)
+def seconds_per_stokesian_evaluation(n: int) -> float:
+    """Measured wall time of one Stokesian-dynamics evaluation (assembly, factorisations, solve) of n
+    particles at φ = 0.3."""
+    from .stokesian.solver import StokesianResistance
+
+    m = min(n, STOKESIAN_CALIBRATION_CAP)
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-0.5, 0.5, (4 * m, 3))
+    x = x[np.einsum("ij,ij->i", x, x) <= 0.25][:m]
+    radius = np.full(len(x), 0.5 * (0.3 / len(x)) ** (1 / 3))
+    solver = StokesianResistance(radius)
+    force = np.tile([0.0, -1.0, 0.0], (len(x), 1)) * radius[:, None]
+    best = np.inf
+    for k in range(2):
+        start = time.perf_counter()
+        solver.solve(x + 1e-9 * k, force)
+        best = min(best, time.perf_counter() - start)
+    return float(best * (n / len(x)) ** 3) if n > len(x) else float(best)
+
+
 def tree_pairs_per_target(n: int, tol: float) -> float:
     """Direct-pair equivalents per particle of one treecode evaluation (see the module doc)."""
     per_target = next(value for bound, value in TREE_PAIRS_PER_TARGET if tol >= bound)
@@ -92,6 +120,10 @@ def job_seconds(case: ResolvedCase) -> float:
         seconds = seconds_per_pair_sum(c.N0, "particle") * PARTICLE_CONVECTION_FACTOR
     if summation == "tree":
         seconds *= tree_pairs_per_target(c.N0, numerics.tree_tol) / c.N0
+    if c.hydrodynamics == "stokesian":
+        per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
+        far = 2.0 * seconds if c.interaction == "oseen" else 0.0  # the ambient flow's two far-field sums
+        seconds, overhead = seconds_per_stokesian_evaluation(c.N0) + far, 1.1
     return float(steps * per_step * seconds * overhead)
 
 

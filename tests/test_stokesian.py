@@ -249,6 +249,19 @@ def test_dilute_limit_is_the_far_field_model():
     assert np.max(np.abs(velocity - far)) < 1e-3 * np.abs(far[:, 1]).mean()
 
 
+@pytest.mark.parametrize("phi", [0.1, 0.5])
+def test_a_dense_cloud_falls_no_slower_than_a_rigid_sphere(phi):
+    """A random cloud is a porous sphere: it falls at least as fast as the solid sphere of its size,
+    5/6 of eq. 2.9's U_d,HR (Hadamard–Rybczynski, infinite viscosity ratio), and at φ = 0.1 within 5%
+    of the far-field model. (Pair corrections acting on absolute velocities gave 0.59 and 0.16.)"""
+    from segdrop.validation_dense import initial_speeds
+
+    speeds = initial_speeds(156, phi, 0)
+    assert speeds["stokesian"] > 5.0 / 6.0
+    if phi <= 0.1:
+        assert abs(speeds["stokesian"] / speeds["far_field"] - 1.0) < 0.05
+
+
 def test_kernels_match_numpy_references():
     rng = np.random.default_rng(7)
     n = 12
@@ -267,7 +280,8 @@ def test_kernels_match_numpy_references():
     R = np.zeros((6 * n, 6 * n))
     pairs = near_pairs(x, a, 8.0)
     table = tables.correction_table()
-    added = add_lubrication(R, x, a, pairs, table.values, table.v0, table.dv, table.u0, table.du, 1e-5, 6.0)
+    added = add_lubrication(R, x, a, pairs, table.values, table.v0, table.dv, table.u0, table.du, 1e-5, 6.0,
+                            np.empty((len(pairs), 12, 12)), np.empty((len(pairs), 2), dtype=np.int64))
     want = np.zeros_like(R)
     for i, j in pairs:
         r = np.linalg.norm(x[j] - x[i])

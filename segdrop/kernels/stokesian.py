@@ -264,17 +264,17 @@ def pair_resistance(sc1, sc2, a1, a2, d, R):
 
 
 @jit(fastmath=False)
-def add_lubrication(R, x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max):
+def add_lubrication(R, x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max, blocks, oriented):
     """R (6N, 6N) += Σ over pairs (P, 2) of the correction R2B_exact − (M2B_RPY)⁻¹ for each pair with
     xi_min clamped below (the gap at which lubrication stops growing) and nothing past xi_max.
-    Returns the number of pairs added."""
+    Each pair's block goes to blocks (P, 12, 12) and its (frame 1, frame 2) particles to oriented
+    (P, 2) (−1 for a pair past xi_max), for `background_drive`. Returns the number of pairs added."""
     n = x.shape[0]
     sc1 = np.empty(10)
     sc2 = np.empty(10)
     g = np.empty((10, 3))
     wv = np.empty(4)
     wu = np.empty(4)
-    blk = np.empty((12, 12))
     d = np.empty(3)
     idx = np.empty(12, dtype=np.int64)
     added = 0
@@ -283,6 +283,8 @@ def add_lubrication(R, x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max):
         j = pairs[p, 1]
         if a[j] > a[i]:  # frame 1 is the larger sphere: the pair's blocks do not depend on the ordering
             i, j = j, i
+        oriented[p, 0] = -1
+        oriented[p, 1] = -1
         dx = x[j, 0] - x[i, 0]
         dy = x[j, 1] - x[i, 1]
         dz = x[j, 2] - x[i, 2]
@@ -297,7 +299,10 @@ def add_lubrication(R, x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max):
         lam = a[j] / a[i]
         correction_scalars(lam, xi, table, v0, dv, u0, du, sc1, g, wv, wu)
         correction_scalars(1.0 / lam, xi, table, v0, dv, u0, du, sc2, g, wv, wu)
+        blk = blocks[p]
         pair_resistance(sc1, sc2, a[i], a[j], d, blk)
+        oriented[p, 0] = i
+        oriented[p, 1] = j
         for m in range(3):
             idx[m] = 3 * i + m
             idx[3 + m] = 3 * j + m
@@ -308,6 +313,45 @@ def add_lubrication(R, x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max):
                 R[idx[m], idx[k]] += blk[m, k]
         added += 1
     return added
+
+
+@jit(fastmath=False)
+def background_drive(x, a, oriented, blocks, mobility_force, force, ambient, rhs):
+    """rhs (6N,) += Σ_pairs Δ_pair [ū; ū; 0; 0]: each pair's correction acts on its velocity relative to
+    the flow ū it sits in — the mean over the pair of the far-field velocity the *other* particles
+    induce at its two centres, (M∞F)_i − F_i/a_i − M_ij F_j, plus the ambient flow. mobility_force
+    (N, 3) = M∞F (translations, T = 0), force and ambient (N, 3). See `stokesian.solver`."""
+    n = x.shape[0]
+    blk3 = np.empty((4, 3, 3))
+    v = np.zeros(12)
+    idx = np.empty(12, dtype=np.int64)
+    for p in range(oriented.shape[0]):
+        i = oriented[p, 0]
+        j = oriented[p, 1]
+        if i < 0:
+            continue
+        _rpy_block(x[i, 0] - x[j, 0], x[i, 1] - x[j, 1], x[i, 2] - x[j, 2], a[i], a[j], blk3)
+        for m in range(3):
+            by_j = 0.0
+            by_i = 0.0
+            for k in range(3):
+                by_j += blk3[0, m, k] * force[j, k]
+                by_i += blk3[0, k, m] * force[i, k]
+            ui = mobility_force[i, m] - force[i, m] / a[i] - by_j + ambient[i, m]
+            uj = mobility_force[j, m] - force[j, m] / a[j] - by_i + ambient[j, m]
+            v[m] = 0.5 * (ui + uj)
+            v[3 + m] = v[m]
+        for m in range(3):
+            idx[m] = 3 * i + m
+            idx[3 + m] = 3 * j + m
+            idx[6 + m] = 3 * n + 3 * i + m
+            idx[9 + m] = 3 * n + 3 * j + m
+        blk = blocks[p]
+        for m in range(12):
+            acc = 0.0
+            for k in range(6):
+                acc += blk[m, k] * v[k]
+            rhs[idx[m]] += acc
 
 
 @jit(fastmath=False, parallel=True)

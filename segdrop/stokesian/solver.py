@@ -5,6 +5,17 @@
 
 M∞ the RPY grand mobility (positive definite for every configuration, overlaps included), the pair
 sum over pairs closer than ``cutoff`` (s' = 2r/(a₁ + a₂)), with the gap clamped at ``xi_min`` below.
+Each pair's correction acts on the pair's velocity *relative to the flow it sits in*: the right-hand
+side gains Σ_pairs Δ_pair [ū; ū; 0; 0], ū the mean over the pair of the far-field velocity that the
+other particles' forces induce at its centres, (M∞F)_i − F_i/a_i − M_ij F_j (+ the ambient u'). For an
+isolated pair ū = 0 and the two-sphere problem stays exact; relative motion (lubrication) is untouched.
+Why: Δ is not only the singular gap forces but also the pair's co-translation correction, O(s'⁻⁴) at the
+FT level — per particle a few % of its drag, applied to its absolute velocity. Inside a cloud, where every
+particle moves with the cloud's flow, those few % of the isolated drag outweigh the cloud's collective
+drag per particle (~1/(1.2 N0 ε) of it): measured, a random φ = 0.1 cloud of 156 then fell at 0.59 U_d,HR
+(0.16 at φ = 0.5), slower than the rigid sphere's 5/6 — impossible; with the relative velocity, 1.02
+(0.91 at φ = 0.5). docs/decisions.md, "Dense droplets".
+
 Rigid, torque-free particles: T = 0. u' (optional) is an ambient flow at the particle centres (the
 far field's inertial part, `layer`) seen by the many-body far field but not by lubrication: the
 singular gap forces depend on the surfaces' own relative velocity only, so a near pair resists being
@@ -24,11 +35,11 @@ import os
 import time
 
 import numpy as np
-from scipy.linalg import lapack
+from scipy.linalg import blas, lapack
 from threadpoolctl import ThreadpoolController
 
 from ..errors import SolverError
-from ..kernels.stokesian import add_lubrication, near_pairs, rpy_mobility, symmetrise_from_lower
+from ..kernels.stokesian import add_lubrication, background_drive, near_pairs, rpy_mobility, symmetrise_from_lower
 from .tables import RATIO_MAX, S_DASH_MAX_TABLE, correction_table
 
 DEFAULT_CUTOFF = 8.0  # s': the FT correction is 1e-3 of X11A there (equal spheres), 2e-2 at s' = 4
@@ -85,8 +96,10 @@ class StokesianResistance:
         symmetrise_from_lower(inv)
         table = self.table
         pairs = near_pairs(x, self.radius, self.cutoff)
+        self._blocks = np.empty((len(pairs), 12, 12))
+        self._oriented = np.empty((len(pairs), 2), dtype=np.int64)
         self.pairs = add_lubrication(inv, x, self.radius, pairs, table.values, table.v0, table.dv, table.u0,
-                                     table.du, self.xi_min, self.cutoff - 2.0)
+                                     table.du, self.xi_min, self.cutoff - 2.0, self._blocks, self._oriented)
         return inv
 
     def factor(self, x: np.ndarray) -> None:
@@ -116,14 +129,20 @@ class StokesianResistance:
         rhs[:3 * n] = np.asarray(force, dtype=float).reshape(-1)
         if torque is not None:
             rhs[3 * n:] = np.asarray(torque, dtype=float).reshape(-1)
+        flow = np.zeros((n, 3)) if ambient is None else np.ascontiguousarray(ambient, dtype=float)
+        external = np.ascontiguousarray(rhs[:3 * n].reshape(n, 3).copy())
         with _BLAS.limit(limits=BLAS_THREADS, user_api="blas"):
+            L = self._chol_mobility
+            mobility_force = blas.dtrmv(L, blas.dtrmv(L, rhs, lower=1, trans=1), lower=1)[:3 * n].reshape(n, 3)
             if ambient is not None:
-                flow = np.zeros(6 * n)
-                flow[:3 * n] = np.asarray(ambient, dtype=float).reshape(-1)
-                drag, info = lapack.dpotrs(self._chol_mobility, flow, lower=True)
+                drive = np.zeros(6 * n)
+                drive[:3 * n] = flow.reshape(-1)
+                drag, info = lapack.dpotrs(L, drive, lower=True)
                 if info != 0:
                     raise SolverError(f"stokesian: back substitution failed (LAPACK info {info})")
                 rhs += drag
+            background_drive(self._x, self.radius, self._oriented, self._blocks, np.ascontiguousarray(mobility_force),
+                             external, flow, rhs)
             y, info = lapack.dpotrs(self._chol, rhs, lower=True)
         if info != 0:
             raise SolverError(f"stokesian: back substitution failed (LAPACK info {info})")
