@@ -57,6 +57,10 @@ validation: $(STAMP)
 	@start=$$(date +%s); $(BIN)/segdrop validation --out . || exit $$?; \
 	echo "make validation: $$(( $$(date +%s) - start )) s wall"
 
+validation-dense: $(STAMP)
+	@start=$$(date +%s); $(BIN)/segdrop validation-dense --out . || exit $$?; \
+	echo "make validation-dense: $$(( $$(date +%s) - start )) s wall"
+
 experiments: $(STAMP)
 	@start=$$(date +%s); $(BIN)/segdrop experiments --out . || exit $$?; \
 	echo "make experiments: $$(( $$(date +%s) - start )) s wall"

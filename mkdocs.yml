@@ -42,6 +42,7 @@ nav:
       - Decisions: decisions.md
       - Numerics: numerics.md
       - Validation: validation.md
+      - Dense droplets: validation-dense.md
       - Reproduction of the thesis: reproduction.md
       - The thesis's experiments: experiments.md
       - Pignatel et al.: experiments-pignatel.md

@@ -444,6 +444,18 @@ def validation(out: Path = typer.Option(Path("."), "--out", help="folder that re
     typer.echo(f"wrote {run_validation(out, smoke=smoke)}")
 
 
+@app.command("validation-dense")
+def validation_dense(out: Path = typer.Option(Path("."), "--out", help="folder that receives docs/validation-dense.md "
+                                              "and validation/dense_evolution.png"),
+                     runs_dir: Path = typer.Option(Path("runs"), "--runs-dir", help="where the φ = 0.5 droplet's runs go"),
+                     smoke: bool = typer.Option(False, "--smoke", help="tiny sizes (seconds): what CI runs")):
+    """Dense droplets: the far-field model against Stokesian dynamics (fall speed against φ, cost, a φ = 0.5
+    droplet to t* = 10); write docs/validation-dense.md."""
+    from .validation_dense import run
+
+    typer.echo(f"wrote {run(out, runs_dir, smoke=smoke, stream=sys.stderr)}")
+
+
 @app.command()
 def stress(full: bool = typer.Option(False, "--full", help="full sizes (N0 = 300) instead of the small CI sizes"),
            only: Optional[str] = typer.Option(None, "--only", help="comma-separated scene names"),

@@ -183,6 +183,39 @@ def scene_long_run(full: bool) -> SceneResult:
     return _basic_checks("t*=50 long run", ds, n0, started, f"y_ave(50) = {float(ds['y'].values[-1].mean()):.1f}")
 
 
+def scene_stokesian(label: str, n0_full: int, n0_small: int, phi: float, t_end: float, touching: bool = False,
+                    **case) -> Callable[[bool], SceneResult]:
+    """A dense droplet under Stokesian dynamics: overlaps stay ≤ 1% d̄, the state finite; ``touching``:
+    half the particles start in touching pairs (gap 1e-6 d̄, inside the lubrication floor) and half of
+    those overlapping by 0.5% d̄ — pushed apart, never deeper."""
+    def run(full: bool) -> SceneResult:
+        started = time.perf_counter()
+        n0 = n0_full if full else n0_small
+        eps = (phi / n0) ** (1 / 3)
+        extra = {}
+        if touching:
+            rng = np.random.default_rng(11)
+            n_pairs = n0 // 2
+            centres = place_particles(np.full(n_pairs, 2.3), eps, rng)
+            axis = rng.normal(size=(n_pairs, 3))
+            axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+            half = 0.5 * eps * (1.0 + 1e-6) * np.ones(n_pairs)
+            half[: n_pairs // 2] = 0.5 * eps * (1.0 - 0.005)
+            positions = np.concatenate([centres - half[:, None] * axis, centres + half[:, None] * axis])
+            extra["initial"] = {"positions": positions.tolist()}
+            n0 = 2 * n_pairs
+        ds = _simulate(Case(N0=n0, eps=eps, hydrodynamics="stokesian", **extra, **case),
+                       Numerics(t_end=t_end, output_every=t_end / 2))
+        gaps = ds["min_gap"].values
+        note = f"min gap {gaps[0]:.2g} -> {gaps[-1]:.2g} d"
+        ok = True
+        if touching:
+            ok = bool(gaps[-1] >= gaps[0] - 1e-9)
+        return _basic_checks(label, ds, n0, started, note, ok, overlap_limit=0.01)
+
+    return run
+
+
 SCENES = [
     StressScene("stiff_inertial", scene_stiff_inertial),
     StressScene("overlapping_pairs", scene_overlapping_pairs),
@@ -199,6 +232,13 @@ SCENES = [
     StressScene("n0_2", scene_tiny(2)),
     StressScene("long_tail", scene_long_tail),
     StressScene("long_run", scene_long_run),
+    StressScene("stokesian_0.6", scene_stokesian("Stokesian dynamics, phi=0.6", 300, 80, 0.6, 0.05, Re_d=1.0)),
+    StressScene("stokesian_touching", scene_stokesian("Stokesian dynamics, touching/overlapping pairs", 200, 40, 0.2,
+                                                       0.05, touching=True, Re_d=1.0)),
+    StressScene("stokesian_ratio_4", scene_stokesian("Stokesian dynamics, size ratio 4", 200, 60, 0.3, 0.05,
+                                                      alpha=0.5145, population="two_kinds", Re_d=1.0)),
+    StressScene("stokesian_inertial", scene_stokesian("Stokesian dynamics, inertial (St ~ 0.01)", 100, 30, 0.3, 0.02,
+                                                       dynamics="inertial", Re_d=50.0)),
 ]
 
 

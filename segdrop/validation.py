@@ -323,7 +323,9 @@ def report(law: dict, clouds: list, regimes: list, thesis: dict, segregation: di
              f"Written by `make validation` (`segdrop validation`) on {machine}; {wall / 60:.1f} min wall. Every "
              f"number is an ensemble over seeds (mean ± standard error; {scale.seeds} seeds unless noted). "
              "Nothing here was tuned: each variant runs with the defaults and the verdict rules below were "
-             "fixed in `segdrop/validation.py` before the runs.", ""]
+             "fixed in `segdrop/validation.py` before the runs.", "",
+             "Dense droplets (φ to 0.6, Stokesian dynamics against the far-field model): "
+             "[validation-dense.md](validation-dense.md), `make validation-dense`.", ""]
     lines += ["## Verdicts", "", "| case | literature / analytic | slip | particle |", "|---|---|---|---|"]
     law_ok = {v: all(r["worst_seed"] < 0.02 for r in law["slopes"] if r["variant"] == v) for v in ("slip", "particle")}
     lines.append("| (a) O(Re_d) cloud-speed law | slope derived from the uniform O(k) Oseenlet term; drop: −(5/32)U_d "

@@ -117,3 +117,90 @@ def evolution(root: Path, runs_dir: Path, stream=None) -> dict:
             "min_gap": ds["min_gap"].values, "max_overlap": ds["max_overlap"].values,
             "wall": float(ds.attrs.get("wall_time", math.nan)), "U_d_ratio": reduced["U_d_ratio"].sel(group="all").values}
     return out
+
+
+def _machine() -> str:
+    from .bench import machine_description  # the CPU name the other reports print
+
+    return machine_description()
+
+
+def _figure(evo: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    for model, style in (("far_field", "--"), ("stokesian", "-")):
+        series = evo[model]
+        label = "far field (extrapolated)" if model == "far_field" else "Stokesian dynamics"
+        axes[0].plot(series["time"], series["P"], style, label=label)
+        axes[1].plot(series["time"], series["aspect"], style, label=label)
+    axes[0].set(xlabel="t*", ylabel="P (%)", title="particles within the droplet")
+    axes[1].set(xlabel="t*", ylabel="horizontal / vertical RMS extent", title="shape of the main cloud")
+    axes[0].legend()
+    fig.suptitle("φ = 0.5, N0 = 156, Re_d = 0.69 (configs/dense/dense_156.yaml)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def report(speeds: list[dict], costs: list, evo: dict | None, wall: float) -> str:
+    lines = ["# Dense droplets: far field against Stokesian dynamics", "",
+             f"Written by `make validation-dense` (`segdrop validation-dense`) on {_machine()}; {wall / 60:.1f} min "
+             "wall. The rules are fixed in `segdrop/validation_dense.py`; nothing is tuned. The models: "
+             "docs/decisions.md, \"Dense droplets\".", "",
+             "## Initial fall speed of random clouds", "",
+             f"Stokes flow, one kind, {SEEDS} seeds (mean ± standard error), the same positions for both models "
+             "(every gap ≥ 0.01 d̄). U/U_d,HR with eq. 2.9's U_d,HR = (6/5) N0 ε. Beside them the Hadamard–"
+             "Rybczynski drop of effective viscosity κμ, U/U_d,HR = 5(1 + κ)/(2(2 + 3κ)): eq. 2.8's Einstein "
+             "κ = 1 + 5φ/2 (the thesis's), Krieger & Dougherty's κ = (1 − φ/0.64)^(−1.6), and the rigid sphere "
+             "(κ → ∞) 5/6 = 0.833. The far-field model past φ = 0.35 runs as an extrapolation.", "",
+             "| N0 | φ | far field | Stokesian | Einstein drop | Krieger–Dougherty drop | rigid sphere |",
+             "|---|---|---|---|---|---|---|"]
+    for row in speeds:
+        ff, sd = row["far_field"], row["stokesian"]
+        lines.append(f"| {row['N0']} | {row['phi']:g} | {ff[0]:.3f} ± {ff[1]:.3f} | {sd[0]:.3f} ± {sd[1]:.3f} | "
+                     f"{row['einstein']:.3f} | {row['krieger']:.3f} | 0.833 |")
+    lines += ["", "## Cost of one Stokesian evaluation", "",
+              "Assembly (RPY mobility, its Cholesky and inverse, the pair corrections), the Cholesky of R and the "
+              "solve, at φ = 0.3, best of 2, BLAS on 2 threads. The dense solver grows as (6N)³; an iterative "
+              "solver is not built yet.", "", "| N | seconds | pairs within the cut-off |", "|---|---|---|"]
+    lines += [f"| {n} | {s:.3f} | {p} |" for n, s, p in costs]
+    if evo is not None:
+        lines += ["", "## A φ = 0.5 droplet to t* = 10", "",
+                  "`configs/dense/dense_156.yaml`: N0 = 156, φ = 0.499, χ = 0.4, Re_d = 0.69 (set 1's), Oseen slip "
+                  "far field, one seed, both models from the same start (every gap ≥ 0.01 d̄). "
+                  "P: share of the particles within the effective diameter (thesis §4); aspect: horizontal over "
+                  "vertical RMS extent of the main cloud (linked within one diameter).", "",
+                  "![P and shape](../validation/dense_evolution.png)", "",
+                  "| model | P at t* = 1 | 2.5 | 5 | 10 | aspect at 10 | smallest gap / d̄ | largest overlap / d̄ | wall |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for model in ("far_field", "stokesian"):
+            s = evo[model]
+            at = {t: float(np.interp(t, s["time"], s["P"])) for t in (1.0, 2.5, 5.0, 10.0)}
+            lines.append(f"| {model} | {at[1.0]:.1f}% | {at[2.5]:.1f}% | {at[5.0]:.1f}% | {at[10.0]:.1f}% | "
+                         f"{s['aspect'][-1]:.2f} | {np.nanmin(s['min_gap']):.2g} | {np.nanmax(s['max_overlap']):.2g} | "
+                         f"{s['wall'] / 60:.1f} min |")
+    return "\n".join(lines) + "\n"
+
+
+def run(root: Path, runs_dir: Path | None = None, smoke: bool = False, stream=None) -> Path:
+    """Measure and write root/docs/validation-dense.md (and validation/dense_evolution.png)."""
+    started = time.perf_counter()
+    if smoke:
+        speeds = speed_table(sizes=(40,), phis=(0.05, 0.5), seeds=2)
+        costs = cost_table(sizes=(20, 40))
+        evo = None
+    else:
+        speeds = speed_table()
+        costs = cost_table()
+        evo = evolution(Path(root), Path(runs_dir or Path(root) / "runs"), stream)
+        (Path(root) / "validation").mkdir(exist_ok=True)
+        _figure(evo, Path(root) / "validation" / "dense_evolution.png")
+    text = report(speeds, costs, evo, time.perf_counter() - started)
+    path = Path(root) / "docs" / ("validation-dense.md" if not smoke else "validation-dense-smoke.md")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path

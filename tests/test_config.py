@@ -97,6 +97,9 @@ def _pinned():
     from segdrop.config import Case, Numerics
 
     resolved = {"case": Case(N0=20).model_dump(mode="json"), "numerics": Numerics().model_dump(mode="json")}
+    # fields added after runs existed are left out at their defaults (cases.HASH_NEUTRAL_DEFAULTS)
+    del resolved["case"]["hydrodynamics"]
+    del resolved["numerics"]["lubrication_cutoff"], resolved["numerics"]["lubrication_min_gap"]
     text = json.dumps(resolved, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 

@@ -263,56 +263,83 @@ def pair_resistance(sc1, sc2, a1, a2, d, R):
             R[3 + m, 9 + n] = R[9 + n, 3 + m]
 
 
+LUBRICATION_CHUNKS = 64  # pairs are split into this many chunks over the threads (scratch per chunk)
+
+
+@jit(fastmath=False, parallel=True)
+def lubrication_blocks(x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max, blocks, oriented):
+    """Each pair's correction R2B_exact − (M2B_RPY)⁻¹ (12 × 12, [U₁ U₂ Ω₁ Ω₂] of frame 1 = the larger
+    sphere) into blocks (P, 12, 12) and its (frame 1, frame 2) particles into oriented (P, 2); −1 for a
+    pair past xi_max. The gap is clamped at xi_min below. Pairs are independent: computed in parallel,
+    each by one thread — the result does not depend on the thread count. Returns the pairs kept."""
+    n_pairs = pairs.shape[0]
+    chunk = (n_pairs + LUBRICATION_CHUNKS - 1) // LUBRICATION_CHUNKS
+    for c in prange(LUBRICATION_CHUNKS):
+        sc1 = np.empty(10)
+        sc2 = np.empty(10)
+        g = np.empty((10, 3))
+        wv = np.empty(4)
+        wu = np.empty(4)
+        d = np.empty(3)
+        for p in range(c * chunk, min((c + 1) * chunk, n_pairs)):
+            i = pairs[p, 0]
+            j = pairs[p, 1]
+            if a[j] > a[i]:  # frame 1 is the larger sphere: the pair's blocks do not depend on the ordering
+                i, j = j, i
+            oriented[p, 0] = -1
+            oriented[p, 1] = -1
+            dx = x[j, 0] - x[i, 0]
+            dy = x[j, 1] - x[i, 1]
+            dz = x[j, 2] - x[i, 2]
+            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            xi = 2.0 * r / (a[i] + a[j]) - 2.0
+            if xi >= xi_max:
+                continue
+            xi = max(xi, xi_min)
+            d[0] = dx / r
+            d[1] = dy / r
+            d[2] = dz / r
+            lam = a[j] / a[i]
+            correction_scalars(lam, xi, table, v0, dv, u0, du, sc1, g, wv, wu)
+            correction_scalars(1.0 / lam, xi, table, v0, dv, u0, du, sc2, g, wv, wu)
+            pair_resistance(sc1, sc2, a[i], a[j], d, blocks[p])
+            oriented[p, 0] = i
+            oriented[p, 1] = j
+    kept = 0
+    for p in range(n_pairs):
+        if oriented[p, 0] >= 0:
+            kept += 1
+    return kept
+
+
 @jit(fastmath=False)
-def add_lubrication(R, x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max, blocks, oriented):
-    """R (6N, 6N) += Σ over pairs (P, 2) of the correction R2B_exact − (M2B_RPY)⁻¹ for each pair with
-    xi_min clamped below (the gap at which lubrication stops growing) and nothing past xi_max.
-    Each pair's block goes to blocks (P, 12, 12) and its (frame 1, frame 2) particles to oriented
-    (P, 2) (−1 for a pair past xi_max), for `background_drive`. Returns the number of pairs added."""
-    n = x.shape[0]
-    sc1 = np.empty(10)
-    sc2 = np.empty(10)
-    g = np.empty((10, 3))
-    wv = np.empty(4)
-    wu = np.empty(4)
-    d = np.empty(3)
+def scatter_blocks(R, blocks, oriented):
+    """R (6N, 6N) += every kept pair's block, in pair order (serial: pairs share rows)."""
+    n = R.shape[0] // 6
     idx = np.empty(12, dtype=np.int64)
-    added = 0
-    for p in range(pairs.shape[0]):
-        i = pairs[p, 0]
-        j = pairs[p, 1]
-        if a[j] > a[i]:  # frame 1 is the larger sphere: the pair's blocks do not depend on the ordering
-            i, j = j, i
-        oriented[p, 0] = -1
-        oriented[p, 1] = -1
-        dx = x[j, 0] - x[i, 0]
-        dy = x[j, 1] - x[i, 1]
-        dz = x[j, 2] - x[i, 2]
-        r = math.sqrt(dx * dx + dy * dy + dz * dz)
-        xi = 2.0 * r / (a[i] + a[j]) - 2.0
-        if xi >= xi_max:
+    for p in range(oriented.shape[0]):
+        i = oriented[p, 0]
+        j = oriented[p, 1]
+        if i < 0:
             continue
-        xi = max(xi, xi_min)
-        d[0] = dx / r
-        d[1] = dy / r
-        d[2] = dz / r
-        lam = a[j] / a[i]
-        correction_scalars(lam, xi, table, v0, dv, u0, du, sc1, g, wv, wu)
-        correction_scalars(1.0 / lam, xi, table, v0, dv, u0, du, sc2, g, wv, wu)
-        blk = blocks[p]
-        pair_resistance(sc1, sc2, a[i], a[j], d, blk)
-        oriented[p, 0] = i
-        oriented[p, 1] = j
         for m in range(3):
             idx[m] = 3 * i + m
             idx[3 + m] = 3 * j + m
             idx[6 + m] = 3 * n + 3 * i + m
             idx[9 + m] = 3 * n + 3 * j + m
-        for m in range(12):
-            for k in range(12):
-                R[idx[m], idx[k]] += blk[m, k]
-        added += 1
-    return added
+        blk = blocks[p]
+        for k in range(12):
+            col = idx[k]
+            for m in range(12):
+                R[idx[m], col] += blk[m, k]
+
+
+def add_lubrication(R, x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max, blocks, oriented):
+    """R (6N, 6N) += Σ over pairs (P, 2) of the correction R2B_exact − (M2B_RPY)⁻¹ (`lubrication_blocks`,
+    then `scatter_blocks`); blocks and oriented as there. Returns the number of pairs added."""
+    kept = lubrication_blocks(x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max, blocks, oriented)
+    scatter_blocks(R, blocks, oriented)
+    return kept
 
 
 @jit(fastmath=False)
@@ -375,8 +402,6 @@ def normal_contact_forces(x, radius, pairs, eps, elasticity, force):
     for p in range(pairs.shape[0]):
         i = pairs[p, 0]
         j = pairs[p, 1]
-        if a[j] > a[i]:  # frame 1 is the larger sphere: the pair's blocks do not depend on the ordering
-            i, j = j, i
         dx = x[j, 0] - x[i, 0]
         dy = x[j, 1] - x[i, 1]
         dz = x[j, 2] - x[i, 2]

@@ -1,0 +1,98 @@
+"""`hydrodynamics: stokesian` through the whole pipeline like any other case: segdrop run, resume from any
+frame bit for bit, analyze, export; the far-field runs untouched; bad input."""
+import numpy as np
+import pytest
+import xarray as xr
+from typer.testing import CliRunner
+
+from segdrop.cli import app
+from segdrop.config import Numerics
+from segdrop.integrate import integrate
+from segdrop.scene import build_scene
+
+from conftest import resolved
+
+runner = CliRunner()
+
+CONFIG = """name: sd
+seeds: 2
+case: {N0: 40, eps: 0.2, Re_d: 1.0, chi: 0.4, hydrodynamics: stokesian}
+numerics: {t_end: 0.1, output_every: 0.02}
+"""
+
+
+def frames_of(scene, resume=None):
+    frames = []
+    integrate(scene, frames.append, resume=resume)
+    return frames
+
+
+@pytest.mark.parametrize("dynamics,oseen_velocity", [("overdamped", "slip"), ("overdamped", "particle"),
+                                                     ("inertial", "slip")])
+def test_stokesian_resume_from_any_frame_is_bitwise_identical(dynamics, oseen_velocity):
+    case = resolved(N0=40, eps=0.2, Re_d=1.0 if dynamics == "overdamped" else 50.0, dynamics=dynamics,
+                    oseen_velocity=oseen_velocity, hydrodynamics="stokesian",
+                    numerics=Numerics(t_end=0.06, output_every=0.01, dt=0.005))
+    scene = build_scene(case, 0)
+    assert scene.case.N0 * scene.case.eps**3 > 0.3  # a dense droplet
+    full = frames_of(scene)
+    k = 2
+    resumed = frames_of(scene, resume=full[k].state)
+    assert len(resumed) == len(full) - k - 1
+    for a, b in zip(full[k + 1:], resumed):
+        assert a.t == b.t
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
+        assert a.diagnostics == b.diagnostics
+    assert all(np.isfinite(f.x).all() for f in full)
+    assert max(f.diagnostics["max_overlap"] for f in full) <= 0.01
+
+
+def test_stokesian_runs_analyzes_and_exports(tmp_path):
+    config = tmp_path / "sd.yaml"
+    config.write_text(CONFIG)
+    runs = tmp_path / "runs"
+    result = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", "1"])
+    assert result.exit_code == 0, result.output
+    paths = sorted(runs.glob("sd/*/seed-*.nc"))
+    assert len(paths) == 2
+    with xr.open_dataset(paths[0]) as ds:
+        assert "hydrodynamics: stokesian" in ds.attrs["config"]
+        assert float(np.nanmax(ds["max_overlap"].values)) <= 0.01
+        # the droplet falls, no slower than a rigid sphere of its size (5/6 of eq. 2.9 at t* = 0)
+        speed = -float(ds["vy"].values[0].mean()) / (1.2 * 40 * 0.2)
+        assert speed > 5 / 6
+    again = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", "1"])
+    assert again.exit_code == 0 and "2 already done" in again.output
+    analyzed = runner.invoke(app, ["analyze", str(runs / "sd")])
+    assert analyzed.exit_code == 0, analyzed.output
+    exported = runner.invoke(app, ["export", str(paths[0]), "--format", "xyz", "-o", str(tmp_path / "csv")])
+    assert exported.exit_code == 0, exported.output
+    assert any((tmp_path / "csv").iterdir())
+
+
+def test_far_field_case_ids_do_not_see_the_new_fields():
+    from segdrop.cases import ResolvedCase, hash_view
+    from segdrop.config import Case
+
+    plain = ResolvedCase(Case(), Numerics(), ())
+    view = hash_view(plain.resolved)
+    assert "hydrodynamics" not in view["case"] and "lubrication_cutoff" not in view["numerics"]
+    dense = ResolvedCase(Case(hydrodynamics="stokesian"), Numerics(), ())
+    assert dense.case_id != plain.case_id
+
+
+@pytest.mark.parametrize("case,field", [
+    ("{N0: 300, eps: 0.12}", "case.N0"),  # phi = 0.52 with far_field: names stokesian
+    ("{N0: 300, eps: 0.14, hydrodynamics: stokesian}", "case.N0"),  # phi = 0.82: beyond random close packing
+    ("{N0: 30, eps: 0.2, hydrodynamics: stokesian, dense_far_field: true}", "case.dense_far_field"),
+    ("{N0: 30, eps: 0.1, hydrodynamics: lubricated}", "case.hydrodynamics"),
+])
+def test_bad_dense_input_is_one_line_exit_2(tmp_path, case, field):
+    config = tmp_path / "bad.yaml"
+    config.write_text(f"name: bad\ncase: {case}\n")
+    result = runner.invoke(app, ["validate", str(config)])
+    assert result.exit_code == 2
+    message = result.output.strip().splitlines()
+    assert len(message) == 1 and field.split(".")[-1] in message[0], result.output
+    if "eps: 0.12" in case:
+        assert "stokesian" in message[0]
