@@ -119,6 +119,36 @@ def evolution(root: Path, runs_dir: Path, stream=None) -> dict:
     return out
 
 
+DT_CHECK = (0.01, 0.005, 0.0025, 0.00125)
+
+
+def dt_check(t_short: float = 0.1, t_long: float = 0.5) -> dict:
+    """The φ = 0.5 droplet (Stokesian) at halving time steps: RMS / largest position difference in d̄
+    between successive steps at t_short, and between dt = 0.005 and 0.0025 at t_long."""
+    from .cases import ResolvedCase
+    from .config import Case, Numerics
+    from .integrate import integrate
+    from .scene import build_scene
+
+    case = Case(N0=156, eps=0.14736, chi=0.4, Re_d=0.69, hydrodynamics="stokesian")
+
+    def end(dt, t_end):
+        frames = []
+        integrate(build_scene(ResolvedCase(case, Numerics(t_end=t_end, output_every=t_end, dt=dt), ()), 0),
+                  frames.append)
+        return frames[-1].x
+
+    def diff(a, b):
+        d = np.linalg.norm(a - b, axis=1) / case.eps
+        return float(np.sqrt(np.mean(d**2))), float(d.max())
+
+    short = {dt: end(dt, t_short) for dt in DT_CHECK}
+    rows = [(DT_CHECK[k], DT_CHECK[k + 1], *diff(short[DT_CHECK[k]], short[DT_CHECK[k + 1]]), t_short)
+            for k in range(len(DT_CHECK) - 1)]
+    rows.append((0.005, 0.0025, *diff(end(0.005, t_long), end(0.0025, t_long)), t_long))
+    return {"rows": rows}
+
+
 def _machine() -> str:
     from .bench import machine_description  # the CPU name the other reports print
 
@@ -146,7 +176,7 @@ def _figure(evo: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def report(speeds: list[dict], costs: list, evo: dict | None, wall: float) -> str:
+def report(speeds: list[dict], costs: list, evo: dict | None, wall: float, steps: dict | None = None) -> str:
     lines = ["# Dense droplets: far field against Stokesian dynamics", "",
              f"Written by `make validation-dense` (`segdrop validation-dense`) on {_machine()}; {wall / 60:.1f} min "
              "wall. The rules are fixed in `segdrop/validation_dense.py`; nothing is tuned. The models: "
@@ -171,7 +201,8 @@ def report(speeds: list[dict], costs: list, evo: dict | None, wall: float) -> st
     if evo is not None:
         lines += ["", "## A φ = 0.5 droplet to t* = 10", "",
                   "`configs/dense/dense_156.yaml`: N0 = 156, φ = 0.499, χ = 0.4, Re_d = 0.69 (set 1's), Oseen slip "
-                  "far field, one seed, both models from the same start (every gap ≥ 0.01 d̄). "
+                  "far field, one seed: the Stokesian droplet placed with every gap ≥ 0.01 d̄, the far-field one by "
+                  "the relaxation (touching pairs), as each model places a droplet. "
                   "P: share of the particles within the effective diameter (thesis §4); aspect: horizontal over "
                   "vertical RMS extent of the main cloud (linked within one diameter).", "",
                   "![P and shape](../validation/dense_evolution.png)", "",
@@ -183,6 +214,17 @@ def report(speeds: list[dict], costs: list, evo: dict | None, wall: float) -> st
             lines.append(f"| {model} | {at[1.0]:.1f}% | {at[2.5]:.1f}% | {at[5.0]:.1f}% | {at[10.0]:.1f}% | "
                          f"{s['aspect'][-1]:.2f} | {np.nanmin(s['min_gap']):.2g} | {np.nanmax(s['max_overlap']):.2g} | "
                          f"{s['wall'] / 60:.1f} min |")
+    if steps is not None:
+        lines += ["", "## Time step and chaos", "",
+                  "The same droplet (Stokesian, seed 0) at halved steps: the positions' difference between "
+                  "successive steps. Over t* = 0.1 it falls with the step (RK4, limited to about first order by "
+                  "the non-smooth parts: contact onset, the gap floor, the cut-off); over t* = 0.5 the difference "
+                  "at dt = 0.005 against 0.0025 has grown by two orders — the dense droplet is chaotic (the growth "
+                  "rate matches its strain rate, ~14 per t*), so single trajectories are not converged past "
+                  "t* ≈ 0.3 at any step and only statistics (P, shape, over seeds) are compared. The configs keep "
+                  "the default dt = 0.005.", "",
+                  "| dt | against | at t* | RMS / d̄ | largest / d̄ |", "|---|---|---|---|---|"]
+        lines += [f"| {a:g} | {b:g} | {t:g} | {rms:.2g} | {worst:.2g} |" for a, b, rms, worst, t in steps["rows"]]
     return "\n".join(lines) + "\n"
 
 
@@ -193,13 +235,15 @@ def run(root: Path, runs_dir: Path | None = None, smoke: bool = False, stream=No
         speeds = speed_table(sizes=(40,), phis=(0.05, 0.5), seeds=2)
         costs = cost_table(sizes=(20, 40))
         evo = None
+        steps = None
     else:
         speeds = speed_table()
         costs = cost_table()
+        steps = dt_check()
         evo = evolution(Path(root), Path(runs_dir or Path(root) / "runs"), stream)
         (Path(root) / "validation").mkdir(exist_ok=True)
         _figure(evo, Path(root) / "validation" / "dense_evolution.png")
-    text = report(speeds, costs, evo, time.perf_counter() - started)
+    text = report(speeds, costs, evo, time.perf_counter() - started, steps)
     path = Path(root) / "docs" / ("validation-dense.md" if not smoke else "validation-dense-smoke.md")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)

@@ -96,3 +96,11 @@ def test_bad_dense_input_is_one_line_exit_2(tmp_path, case, field):
     assert len(message) == 1 and field.split(".")[-1] in message[0], result.output
     if "eps: 0.12" in case:
         assert "stokesian" in message[0]
+
+
+def test_validation_dense_smoke(tmp_path):
+    from segdrop.validation_dense import run
+
+    path = run(tmp_path, smoke=True)
+    text = path.read_text()
+    assert "| 40 | 0.5 |" in text and "Krieger" in text and "| 20 |" in text

@@ -263,15 +263,16 @@ def pair_resistance(sc1, sc2, a1, a2, d, R):
             R[3 + m, 9 + n] = R[9 + n, 3 + m]
 
 
-LUBRICATION_CHUNKS = 64  # pairs are split into this many chunks over the threads (scratch per chunk)
+LUBRICATION_CHUNKS = 64  # pairs in this many chunks (scratch per chunk; the loop is serial, see below)
 
 
-@jit(fastmath=False, parallel=True)
+@jit(fastmath=False)
 def lubrication_blocks(x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max, blocks, oriented):
     """Each pair's correction R2B_exact − (M2B_RPY)⁻¹ (12 × 12, [U₁ U₂ Ω₁ Ω₂] of frame 1 = the larger
     sphere) into blocks (P, 12, 12) and its (frame 1, frame 2) particles into oriented (P, 2); −1 for a
-    pair past xi_max. The gap is clamped at xi_min below. Pairs are independent: computed in parallel,
-    each by one thread — the result does not depend on the thread count. Returns the pairs kept."""
+    pair past xi_max. The gap is clamped at xi_min below. Serial: in a whole run a parallel version was
+    no faster (88 ms per evaluation at N = 156 either way: Numba's threads then compete with OpenBLAS's
+    for the 2 cores). Returns the pairs kept."""
     n_pairs = pairs.shape[0]
     chunk = (n_pairs + LUBRICATION_CHUNKS - 1) // LUBRICATION_CHUNKS
     for c in prange(LUBRICATION_CHUNKS):
