@@ -13,7 +13,7 @@ from typing import Optional
 import numpy as np
 import typer
 
-from .cases import canonical_json, expand, load_sweep
+from .cases import canonical_json, expand, hash_view, load_sweep
 from .config import one_line
 from .errors import ConfigError, JobLocked, SegdropError
 
@@ -226,7 +226,7 @@ def status(runs_dir: Path = typer.Argument(Path("runs"), help="runs directory or
             _fail(str(exc))
         counts = {state: 0 for state in JOB_STATES}
         for case_id, resolved in record["cases"].items():
-            digest = hashlib.sha256(canonical_json(resolved).encode()).hexdigest()
+            digest = hashlib.sha256(canonical_json(hash_view(resolved)).encode()).hexdigest()
             for seed in record["seeds"]:
                 state, error = job_status(folder / case_id / f"seed-{seed}.nc", digest)
                 counts[state] += 1

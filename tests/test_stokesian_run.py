@@ -63,6 +63,7 @@ def test_stokesian_runs_analyzes_and_exports(tmp_path):
         assert speed > 5 / 6
     again = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", "1"])
     assert again.exit_code == 0 and "2 already done" in again.output
+    assert "done=2 running=0 partial=0 pending=0" in runner.invoke(app, ["status", str(runs)]).stdout
     analyzed = runner.invoke(app, ["analyze", str(runs / "sd")])
     assert analyzed.exit_code == 0, analyzed.output
     exported = runner.invoke(app, ["export", str(paths[0]), "--format", "xyz", "-o", str(tmp_path / "csv")])
