@@ -71,6 +71,18 @@ def test_the_published_near_field_forms_are_the_series_singularities(name, lam):
     assert np.allclose(plain, singular_form, rtol=1e-9, atol=1e-12)
 
 
+def test_the_two_forms_of_the_near_field_coefficients_agree():
+    """`series.singular` (Python, builds the table) and `kernels.stokesian.singular_coefficients` (Numba,
+    read per pair) are the same published formulas."""
+    from segdrop.kernels.stokesian import singular_coefficients
+
+    g = np.empty((10, 3))
+    for lam in (0.125, 0.3, 1.0, 2.5, 8.0):
+        singular_coefficients(lam, g)
+        for k, name in enumerate(SCALARS):
+            assert np.allclose(series.singular(name, lam), g[k], rtol=1e-14, atol=1e-15), (name, lam)
+
+
 def test_reciprocity_of_the_two_frames():
     """a₁ X₁₂(λ) = a₂ X₁₂(1/λ) and the like (Jeffrey & Onishi 1984 eq. 1.7): the assembled
     two-sphere resistance is symmetric at every gap, for unequal spheres."""

@@ -7,10 +7,10 @@ from typer.testing import CliRunner
 
 from segdrop.cli import app
 from segdrop.config import Numerics
-from segdrop.integrate import integrate
 from segdrop.scene import build_scene
 
 from conftest import resolved
+from test_resume import frames_of
 
 runner = CliRunner()
 
@@ -19,12 +19,6 @@ seeds: 2
 case: {N0: 40, eps: 0.2, Re_d: 1.0, chi: 0.4, hydrodynamics: stokesian}
 numerics: {t_end: 0.1, output_every: 0.02}
 """
-
-
-def frames_of(scene, resume=None):
-    frames = []
-    integrate(scene, frames.append, resume=resume)
-    return frames
 
 
 @pytest.mark.parametrize("dynamics,oseen_velocity", [("overdamped", "slip"), ("overdamped", "particle"),

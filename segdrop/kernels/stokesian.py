@@ -314,6 +314,16 @@ def lubrication_blocks(x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max, block
 
 
 @jit(fastmath=False)
+def _pair_indices(i, j, n, idx):
+    """idx (12,) ← the rows of [U_i U_j Ω_i Ω_j] among the 6N unknowns."""
+    for m in range(3):
+        idx[m] = 3 * i + m
+        idx[3 + m] = 3 * j + m
+        idx[6 + m] = 3 * n + 3 * i + m
+        idx[9 + m] = 3 * n + 3 * j + m
+
+
+@jit(fastmath=False)
 def scatter_blocks(R, blocks, oriented):
     """R (6N, 6N) += every kept pair's block, in pair order (serial: pairs share rows)."""
     n = R.shape[0] // 6
@@ -323,11 +333,7 @@ def scatter_blocks(R, blocks, oriented):
         j = oriented[p, 1]
         if i < 0:
             continue
-        for m in range(3):
-            idx[m] = 3 * i + m
-            idx[3 + m] = 3 * j + m
-            idx[6 + m] = 3 * n + 3 * i + m
-            idx[9 + m] = 3 * n + 3 * j + m
+        _pair_indices(i, j, n, idx)
         blk = blocks[p]
         for k in range(12):
             col = idx[k]
@@ -369,11 +375,7 @@ def background_drive(x, a, oriented, blocks, mobility_force, force, ambient, rhs
             uj = mobility_force[j, m] - force[j, m] / a[j] - by_i + ambient[j, m]
             v[m] = 0.5 * (ui + uj)
             v[3 + m] = v[m]
-        for m in range(3):
-            idx[m] = 3 * i + m
-            idx[3 + m] = 3 * j + m
-            idx[6 + m] = 3 * n + 3 * i + m
-            idx[9 + m] = 3 * n + 3 * j + m
+        _pair_indices(i, j, n, idx)
         blk = blocks[p]
         for m in range(12):
             acc = 0.0

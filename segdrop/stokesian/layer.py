@@ -102,8 +102,9 @@ class StokesianPairSum:
         return self(x, slip, out), self.vorticity_at(targets, x, slip)
 
     def vorticity_at(self, targets, x, slip, convection=None):
-        """The far field's vorticity (the contact model's free spin): the particles' own SD spins
-        differ from it only within lubrication range, where contacts roll with the spring model."""
+        """The far field's vorticity, for the pair-sum interface (diagnostics, the far-field contact
+        model's free spin). Stokesian runs do not use it: their contacts are frictionless forces
+        (`NormalRepulsion`) and each particle's spin is the SD solution's Ω."""
         return self.far.vorticity_at(targets, x, slip, convection)
 
 

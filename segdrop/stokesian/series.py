@@ -38,6 +38,16 @@ def _get(a, n, p, q):
 
 
 @njit(cache=True)
+def _order_k(P, K):
+    """(K+1, K+1) [k, q] ← P_{1, k−q, q}: the numbers that make f_k(λ) = 2^k Σ_q P_{1,k−q,q} λ^q."""
+    out = np.zeros((K + 1, K + 1))
+    for k in range(K + 1):
+        for q in range(k + 1):
+            out[k, q] = P[1, k - q, q]
+    return out
+
+
+@njit(cache=True)
 def _xa_numbers(K):
     """P^{XA}_{1,k−q,q} for k ≤ K, q ≤ k: (K+1, K+1) array [k, q]."""
     C = _binomials(2 * K + 4)
@@ -61,11 +71,7 @@ def _xa_numbers(K):
                     vsum += b * _get(P, s, q - s, p - n - 1)
                 P[n, p, q] = total
                 V[n, p, q] = total - 2.0 * n / ((n + 1) * (2 * n + 3)) * vsum
-    out = np.zeros((K + 1, K + 1))
-    for k in range(K + 1):
-        for q in range(k + 1):
-            out[k, q] = P[1, k - q, q]
-    return out
+    return _order_k(P, K)
 
 
 @njit(cache=True)
@@ -101,13 +107,7 @@ def _y_numbers(K, rotation):
                 P[n, p, q] = ptot
                 Q[n, p, q] = qtot
                 V[n, p, q] = ptot + 2.0 * n / ((n + 1) * (2 * n + 3)) * vsum
-    outp = np.zeros((K + 1, K + 1))
-    outq = np.zeros((K + 1, K + 1))
-    for k in range(K + 1):
-        for q in range(k + 1):
-            outp[k, q] = P[1, k - q, q]
-            outq[k, q] = Q[1, k - q, q]
-    return outp, outq
+    return _order_k(P, K), _order_k(Q, K)
 
 
 @njit(cache=True)
@@ -123,11 +123,7 @@ def _xc_numbers(K):
                 for s in range(1, q + 1):
                     tot += C[n + s, n] * s / (n + 1.0) * _get(Q, s, q - s - 1, p - n)
                 Q[n, p, q] = tot
-    out = np.zeros((K + 1, K + 1))
-    for k in range(K + 1):
-        for q in range(k + 1):
-            out[k, q] = Q[1, k - q, q]
-    return out
+    return _order_k(Q, K)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -173,7 +169,9 @@ def coefficients(name: str, lam: float, K: int = K_MAX) -> np.ndarray:
 
 def singular(name: str, lam: float) -> tuple[float, float, float]:
     """(g₁, g₂, g₃): F = g₁/ξ + g₂ ln(1/ξ) + A + g₃ ξ ln(1/ξ) + O(ξ) near contact (Jeffrey & Onishi
-    1984 eqs. 3.19, 4.16, 5.6, 7.10; Townsend 2023 eqs. 10–12, 30, with his corrections)."""
+    1984 eqs. 3.19, 4.16, 5.6, 7.10; Townsend 2023 eqs. 10–12, 30, with his corrections). The kernels'
+    `singular_coefficients` is the same formulas in Numba; this Python form builds the shipped table
+    (its rounding is the table's), and tests/test_stokesian.py checks that the two agree."""
     l = lam
     if name[-1] == "A" and name[0] == "X":
         g = (2 * l**2 / (1 + l) ** 3, l * (1 + 7 * l + l**2) / (5 * (1 + l) ** 3),
