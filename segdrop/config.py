@@ -184,7 +184,28 @@ class Case(_Model):
                              "a documented extrapolation")
         if self.hydrodynamics == "stokesian" and self.dense_far_field:
             raise ValueError("dense_far_field: only the far_field hydrodynamics takes this override")
+        if self.hydrodynamics == "stokesian":
+            ratio = _nominal_size_ratio(self)
+            if ratio > STOKESIAN_SIZE_RATIO_MAX:
+                field = "alpha" if population == "two_kinds" else "kinds"
+                raise ValueError(f"{field}: hydrodynamics: stokesian covers size ratios up to "
+                                 f"{STOKESIAN_SIZE_RATIO_MAX:g} (its lubrication table), this case has {ratio:.3g}")
         return self
+
+
+STOKESIAN_SIZE_RATIO_MAX = 8.0  # = stokesian.tables.RATIO_MAX (the correction table's reach; a test ties them)
+
+
+def _nominal_size_ratio(case: Case) -> float:
+    """Largest over smallest nominal diameter: the two kinds' (α), or the kinds' mean diameters; 1 otherwise
+    (a Gaussian population's tails are checked when it is drawn)."""
+    if case.resolved_population == "two_kinds":
+        root = math.sqrt(1 - case.alpha**2)
+        return (root + case.alpha) / (root - case.alpha)
+    if case.resolved_population == "kinds":
+        sizes = [k.diameter for k in case.kinds]
+        return max(sizes) / min(sizes)
+    return 1.0
 
 
 def _mean_cube_diameter(case: Case) -> float:

@@ -65,6 +65,13 @@ def test_stokesian_runs_analyzes_and_exports(tmp_path):
     assert any((tmp_path / "csv").iterdir())
 
 
+def test_the_schema_limit_of_the_size_ratio_is_the_tables():
+    from segdrop.config import STOKESIAN_SIZE_RATIO_MAX
+    from segdrop.stokesian.tables import RATIO_MAX
+
+    assert STOKESIAN_SIZE_RATIO_MAX == RATIO_MAX
+
+
 def test_far_field_case_ids_do_not_see_the_new_fields():
     from segdrop.cases import ResolvedCase, hash_view
     from segdrop.config import Case
@@ -81,6 +88,7 @@ def test_far_field_case_ids_do_not_see_the_new_fields():
     ("{N0: 300, eps: 0.14, hydrodynamics: stokesian}", "case.N0"),  # phi = 0.82: beyond random close packing
     ("{N0: 30, eps: 0.2, hydrodynamics: stokesian, dense_far_field: true}", "case.dense_far_field"),
     ("{N0: 30, eps: 0.1, hydrodynamics: lubricated}", "case.hydrodynamics"),
+    ("{N0: 30, eps: 0.1, hydrodynamics: stokesian, alpha: 0.7, population: two_kinds}", "case.alpha"),  # ratio 99
 ])
 def test_bad_dense_input_is_one_line_exit_2(tmp_path, case, field):
     config = tmp_path / "bad.yaml"
