@@ -123,9 +123,8 @@ class Case(_Model):
     contact: Contact = Contact()
     dense_far_field: bool = Field(False, description="allow the far-field model beyond its phi limit (a documented "
                                   "extrapolation, for comparisons: the output carries a warning)")
-    hydrodynamics: Literal["far_field", "stokesian"] = Field(
-        "far_field", description="far_field: point particles (the thesis's model); stokesian: Stokesian dynamics "
-        "(RPY far field + Jeffrey-Onishi lubrication, FT) under the far field's Oseen part, for dense droplets")
+    hydrodynamics: Literal["far_field", "stokesian"] = Field("far_field", description="far_field: point particles "
+        "(the thesis's model); stokesian: FT Stokesian dynamics under the far field's Oseen part, for dense droplets")
     physical: Optional[PhysicalScales] = None
 
     @property
@@ -184,12 +183,10 @@ class Case(_Model):
                              "a documented extrapolation")
         if self.hydrodynamics == "stokesian" and self.dense_far_field:
             raise ValueError("dense_far_field: only the far_field hydrodynamics takes this override")
-        if self.hydrodynamics == "stokesian":
-            ratio = _nominal_size_ratio(self)
-            if ratio > STOKESIAN_SIZE_RATIO_MAX:
-                field = "alpha" if population == "two_kinds" else "kinds"
-                raise ValueError(f"{field}: hydrodynamics: stokesian covers size ratios up to "
-                                 f"{STOKESIAN_SIZE_RATIO_MAX:g} (its lubrication table), this case has {ratio:.3g}")
+        if self.hydrodynamics == "stokesian" and _nominal_size_ratio(self) > STOKESIAN_SIZE_RATIO_MAX:
+            raise ValueError(f"{'alpha' if population == 'two_kinds' else 'kinds'}: hydrodynamics: stokesian covers "
+                             f"size ratios up to {STOKESIAN_SIZE_RATIO_MAX:g} (its lubrication table), this case has "
+                             f"{_nominal_size_ratio(self):.3g}")
         return self
 
 
@@ -197,15 +194,11 @@ STOKESIAN_SIZE_RATIO_MAX = 8.0  # = stokesian.tables.RATIO_MAX (the correction t
 
 
 def _nominal_size_ratio(case: Case) -> float:
-    """Largest over smallest nominal diameter: the two kinds' (α), or the kinds' mean diameters; 1 otherwise
-    (a Gaussian population's tails are checked when it is drawn)."""
+    """Largest over smallest nominal diameter (two kinds' α, the kinds' means; 1 otherwise)."""
     if case.resolved_population == "two_kinds":
-        root = math.sqrt(1 - case.alpha**2)
-        return (root + case.alpha) / (root - case.alpha)
-    if case.resolved_population == "kinds":
-        sizes = [k.diameter for k in case.kinds]
-        return max(sizes) / min(sizes)
-    return 1.0
+        return (math.sqrt(1 - case.alpha**2) + case.alpha) / (math.sqrt(1 - case.alpha**2) - case.alpha)
+    sizes = [k.diameter for k in case.kinds] if case.resolved_population == "kinds" else [1.0]
+    return max(sizes) / min(sizes)
 
 
 def _mean_cube_diameter(case: Case) -> float:
