@@ -27,6 +27,16 @@ def frames_of(scene, resume=None):
     return frames
 
 
+def assert_resumes_bitwise(scene, full, k):
+    """Resumed after frame k, the run gives exactly the frames after it of the uninterrupted run."""
+    resumed = frames_of(scene, resume=full[k].state)
+    assert len(resumed) == len(full) - k - 1
+    for a, b in zip(full[k + 1:], resumed):
+        assert a.t == b.t
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
+        assert a.diagnostics == b.diagnostics
+
+
 @pytest.mark.parametrize("dynamics,integrator,oseen_velocity,contact_steps", [
     ("overdamped", "rk4", "slip", "heun"), ("overdamped", "dp45", "slip", "heun"), ("inertial", "rk4", "slip", "heun"),
     ("overdamped", "rk4", "particle", "heun"), ("inertial", "rk4", "particle", "heun"),
@@ -43,12 +53,7 @@ def test_resume_from_any_frame_is_bitwise_identical(dynamics, integrator, oseen_
     assert sum(f.diagnostics["contact_steps"] for f in full) > 0  # the resume must carry spring histories
     k = 3
     assert ("ab2_u" in full[k].state) == (contact_steps == "ab2")  # the resume starts mid-history
-    resumed = frames_of(scene, resume=full[k].state)
-    assert len(resumed) == len(full) - k - 1
-    for a, b in zip(full[k + 1:], resumed):
-        assert a.t == b.t
-        assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
-        assert a.diagnostics == b.diagnostics
+    assert_resumes_bitwise(scene, full, k)
 
 
 KILL_CONFIG = """name: kill

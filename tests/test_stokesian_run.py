@@ -10,7 +10,7 @@ from segdrop.config import Numerics
 from segdrop.scene import build_scene
 
 from conftest import resolved
-from test_resume import frames_of
+from test_resume import assert_resumes_bitwise, frames_of
 
 runner = CliRunner()
 
@@ -31,12 +31,7 @@ def test_stokesian_resume_from_any_frame_is_bitwise_identical(dynamics, oseen_ve
     assert scene.case.N0 * scene.case.eps**3 > 0.3  # a dense droplet
     full = frames_of(scene)
     k = 2
-    resumed = frames_of(scene, resume=full[k].state)
-    assert len(resumed) == len(full) - k - 1
-    for a, b in zip(full[k + 1:], resumed):
-        assert a.t == b.t
-        assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
-        assert a.diagnostics == b.diagnostics
+    assert_resumes_bitwise(scene, full, k)
     assert all(np.isfinite(f.x).all() for f in full)
     assert max(f.diagnostics["max_overlap"] for f in full) <= 0.01
 

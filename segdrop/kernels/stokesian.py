@@ -173,23 +173,28 @@ def rpy_mobility(x, a, M):
 
 
 @jit(fastmath=False)
+def _is_near(x, a, i, j, s_cut):
+    """Whether 2r/(a_i + a_j) < s_cut for the pair (i, j)."""
+    d2 = (x[j, 0] - x[i, 0]) ** 2 + (x[j, 1] - x[i, 1]) ** 2 + (x[j, 2] - x[i, 2]) ** 2
+    lim = 0.5 * s_cut * (a[i] + a[j])
+    return d2 < lim * lim
+
+
+@jit(fastmath=False)
 def near_pairs(x, a, s_cut):
-    """(P, 2) int64: pairs i < j with 2r/(a_i + a_j) < s_cut, in lexicographic order."""
+    """(P, 2) int64: pairs i < j with 2r/(a_i + a_j) < s_cut, in lexicographic order (one pass counts,
+    one fills)."""
     n = x.shape[0]
     count = 0
     for i in range(n):
         for j in range(i + 1, n):
-            d2 = (x[j, 0] - x[i, 0]) ** 2 + (x[j, 1] - x[i, 1]) ** 2 + (x[j, 2] - x[i, 2]) ** 2
-            lim = 0.5 * s_cut * (a[i] + a[j])
-            if d2 < lim * lim:
+            if _is_near(x, a, i, j, s_cut):
                 count += 1
     out = np.empty((count, 2), dtype=np.int64)
     k = 0
     for i in range(n):
         for j in range(i + 1, n):
-            d2 = (x[j, 0] - x[i, 0]) ** 2 + (x[j, 1] - x[i, 1]) ** 2 + (x[j, 2] - x[i, 2]) ** 2
-            lim = 0.5 * s_cut * (a[i] + a[j])
-            if d2 < lim * lim:
+            if _is_near(x, a, i, j, s_cut):
                 out[k, 0] = i
                 out[k, 1] = j
                 k += 1
