@@ -194,18 +194,37 @@ def _pystokes_record(x, radius, n):
     positions = np.ascontiguousarray(x.T).ravel()
     rbm.mobilityTT(velocity, positions, forces)
     seconds = _median_time(lambda: rbm.mobilityTT(velocity, positions, forces), 3)
-    return [KernelRecord("stokes", "pystokes", n, 1, n * (n - 1) / seconds, None, seconds)]
+    # PyStokes's OpenMP loop runs on every thread OpenMP gives it
+    threads = int(os.environ.get("OMP_NUM_THREADS", "0") or 0) or (os.cpu_count() or 1)
+    return [KernelRecord("stokes", "pystokes", n, threads, n * (n - 1) / seconds, None, seconds)]
+
+
+def record_limit(r: KernelRecord) -> float:
+    """The arithmetic limit (pairs/s) of a record's kernel on its threads; twice for float32 terms."""
+    limit, _ = arithmetic_limit(r.kernel, r.threads)
+    return 2.0 * limit if r.impl.endswith("-mixed") else limit
+
+
+def pystokes_ratio(r: KernelRecord, records: list[KernelRecord]) -> float | None:
+    """The record's pair rate over PyStokes's RPY sum at the same N and thread count in the same run
+    (None without PyStokes): RPY is the Stokes kernel's formula, the simplest pair a code can sum."""
+    for other in records:
+        if other.impl == "pystokes" and other.n == r.n and other.threads == r.threads:
+            return r.pairs_per_s / other.pairs_per_s
+    return None
 
 
 def kernel_table(records: list[KernelRecord]) -> str:
-    lines = ["| kernel | impl | N | threads | M pairs/s | rel. diff. vs NumPy | peak limit M pairs/s |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| kernel | impl | N | threads | M pairs/s | rel. diff. vs NumPy | peak limit M pairs/s | % of limit "
+             "| × PyStokes RPY |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in records:
-        limit, _ = arithmetic_limit(r.kernel, r.threads)
-        if r.impl.endswith("-mixed"):
-            limit *= 2.0  # float32 terms: twice the lanes per FMA
+        limit = record_limit(r)
         err = "–" if r.rel_err is None else f"{r.rel_err:.1e}"
-        lines.append(f"| {r.kernel} | {r.impl} | {r.n} | {r.threads} | {r.pairs_per_s / 1e6:.0f} | {err} | {limit / 1e6:.0f} |")
+        ratio = pystokes_ratio(r, records)
+        ratio_text = "–" if ratio is None or r.impl == "pystokes" else f"{ratio:.2f}"
+        lines.append(f"| {r.kernel} | {r.impl} | {r.n} | {r.threads} | {r.pairs_per_s / 1e6:.0f} | {err} | "
+                     f"{limit / 1e6:.0f} | {100 * r.pairs_per_s / limit:.0f}% | {ratio_text} |")
     for kernel in ("oseen", "oseen-compact", "stokes", "particle"):
         _, how = arithmetic_limit(kernel, 2)
         lines.append(f"\n{kernel} limit: {how}")
@@ -462,4 +481,48 @@ def scaling_table(result: dict) -> str:
 
 
 def records_json(records: list[KernelRecord]) -> str:
-    return json.dumps([{k: v for k, v in asdict(r).items() if k != "seconds"} for r in records], indent=1)
+    return json.dumps([{**{k: v for k, v in asdict(r).items() if k != "seconds"},
+                        "fraction_of_limit": r.pairs_per_s / record_limit(r),
+                        "vs_pystokes": pystokes_ratio(r, records)} for r in records], indent=1)
+
+
+# ------------------------------------------------------------------------------------- Stokesian
+
+
+def bench_stokesian(n0: int = 156, phi: float = 0.5, evaluations: int = 40, seed: int = 0) -> dict:
+    """One Stokesian solve's parts (`StokesianResistance.part_seconds`), ms per evaluation, at the
+    initial state of a random droplet of N0 spheres at volume fraction φ (the dense_156 case's sizes:
+    chi = 0.4), with a small random ambient flow; each evaluation at a slightly moved state (so that
+    nothing is reused), after two warm-up solves."""
+    from .config import Case
+    from .population import initial_state
+    from .stokesian.solver import StokesianResistance
+
+    eps = (phi / n0) ** (1.0 / 3.0)
+    case = Case(N0=n0, eps=eps, chi=0.4, hydrodynamics="stokesian")
+    x, population = initial_state(case, np.random.SeedSequence(seed))
+    radius = 0.5 * eps * population.diameter
+    solver = StokesianResistance(radius)
+    force = radius[:, None] * np.array([0.0, -1.0, 0.0])
+    ambient = np.random.default_rng(seed).normal(size=(n0, 3)) * 1e-2
+    for k in range(2):
+        solver.solve(x * (1.0 + 1e-12 * k), force, ambient=ambient)
+    solver.part_seconds.clear()
+    started = time.perf_counter()
+    for k in range(evaluations):
+        solver.solve(x * (1.0 + 1e-12 * (k + 2)), force, ambient=ambient)
+    total = (time.perf_counter() - started) / evaluations
+    parts = {name: 1e3 * value / evaluations for name, value in solver.part_seconds.items()}
+    return {"N0": n0, "phi": phi, "pairs": solver.pairs, "evaluations": evaluations, "ms_per_evaluation": 1e3 * total,
+            "parts_ms": parts, "cpu": cpu_description()}
+
+
+def stokesian_table(result: dict) -> str:
+    lines = [f"Stokesian solve, N0 = {result['N0']}, phi = {result['phi']}, {result['pairs']} pairs in the cut-off, "
+             f"{result['evaluations']} evaluations, {result['cpu'].get('model', '?')}:", "",
+             "| part | ms per evaluation | share |", "|---|---|---|"]
+    total = result["ms_per_evaluation"]
+    for name, ms in result["parts_ms"].items():
+        lines.append(f"| {name} | {ms:.2f} | {100 * ms / total:.0f}% |")
+    lines.append(f"| **whole solve** | **{total:.2f}** | |")
+    return "\n".join(lines)

@@ -38,6 +38,16 @@ def bench_kernel_cmd(sizes: str = typer.Option("300,3000,10000", help="comma-sep
         (out / "kernel.md").write_text(kernel_table(records) + "\n")
 
 
+@bench_app.command("stokesian")
+def bench_stokesian_cmd(n0: int = typer.Option(156, "--n0", min=2, max=2000, help="particles"),
+                        phi: float = typer.Option(0.5, "--phi", min=1e-3, max=0.64, help="volume fraction"),
+                        evaluations: int = typer.Option(40, "--evaluations", min=1, max=10000, help="solves timed")):
+    """The parts of one Stokesian-dynamics solve (RPY mobility, LAPACK, pair corrections), ms each."""
+    from .bench import bench_stokesian, stokesian_table
+
+    typer.echo(stokesian_table(bench_stokesian(n0, phi, evaluations)))
+
+
 @bench_app.command("accuracy")
 def bench_accuracy_cmd(seeds: int = typer.Option(5, min=2, max=100, help="seeds per setting"),
                        t_end: float = typer.Option(10.0, "--t-end", min=0.1, max=100.0, help="end time t*"),

@@ -16,7 +16,9 @@ def test_bench_kernel_json_records():
     assert {r["kernel"] for r in records} == {"oseen", "oseen-compact", "stokes", "particle"}
     assert {r["impl"] for r in records} >= {"segdrop", "numpy"}
     for r in records:
-        assert r["pairs_per_s"] > 0 and set(r) == {"kernel", "impl", "n", "threads", "pairs_per_s", "rel_err"}
+        assert r["pairs_per_s"] > 0 and set(r) == {"kernel", "impl", "n", "threads", "pairs_per_s", "rel_err",
+                                                   "fraction_of_limit", "vs_pystokes"}
+        assert 0 < r["fraction_of_limit"] < 1  # a measured rate above the arithmetic limit would be a wrong limit
         if r["impl"] == "segdrop":
             assert r["rel_err"] < 1e-12
 
@@ -87,3 +89,15 @@ def test_bench_convection_prints_both_models():
     # the particle model converges a fixed point per evaluation: never fewer pair sums than the slip model
     assert record["particle"]["pair_sums_per_step"] >= record["slip"]["pair_sums_per_step"]
     assert record["particle_over_slip"] > 0
+
+
+def test_bench_stokesian_parts_add_up():
+    result = runner.invoke(app, ["bench", "stokesian", "--n0", "20", "--phi", "0.4", "--evaluations", "2"])
+    assert result.exit_code == 0, result.output
+    assert "LAPACK dpotrf of R" in result.stdout and "pair corrections" in result.stdout
+    from segdrop.bench import bench_stokesian
+
+    timed = bench_stokesian(20, 0.4, 2)
+    assert timed["pairs"] > 0
+    # the parts are disjoint pieces of the solve: together no more than the whole, and most of it
+    assert 0.5 * timed["ms_per_evaluation"] < sum(timed["parts_ms"].values()) <= timed["ms_per_evaluation"]

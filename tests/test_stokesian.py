@@ -308,6 +308,17 @@ def test_kernels_match_numpy_references():
     assert added == len(pairs) > 0
     # the table's interpolation error (≤ 1e-5 of a scalar, × the radius scale of each block)
     assert np.allclose(R, want, rtol=0, atol=2e-5 * np.abs(want).max())
+    # the solver's lower-triangle forms: the same lower entries bit for bit, the strict upper untouched
+    lower = np.tril(np.ones_like(M, dtype=bool))
+    M_low = np.full_like(M, np.nan)
+    rpy_mobility(x, a, M_low, True)
+    assert np.array_equal(M_low[lower], M[lower]) and np.isnan(M_low[~lower]).all()
+    R_low = np.full_like(R, 7.0)
+    R_low[lower] = 0.0
+    add_lubrication(R_low, x, a, pairs, table.values, table.v0, table.dv, table.u0, table.du, 1e-5, 6.0,
+                    np.empty((len(pairs), 12, 12)), np.empty((len(pairs), 2), dtype=np.int64), True)
+    assert np.array_equal(R_low[lower], R[lower]) and (R_low[~lower] == 7.0).all()
+    assert np.array_equal(R, R.T)  # the blocks are exactly symmetric, so the lower triangle holds all of R
 
 
 def test_bits_do_not_depend_on_the_blas_thread_count(tmp_path):

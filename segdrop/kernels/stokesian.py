@@ -147,28 +147,45 @@ def _rpy_block(rx, ry, rz, ai, aj, blk):
             blk[3, m, n] = blk[2, m, n]
 
 
-@jit(fastmath=False, parallel=True)
-def rpy_mobility(x, a, M):
-    """M (6N, 6N) ← the FT grand mobility of spheres at x (N, 3) with radii a (N,). Rows of i written
-    by one thread in a fixed order: independent of the thread count."""
+@jit(fastmath=False)
+def rpy_mobility(x, a, M, lower_only=False):
+    """M (6N, 6N) ← the FT grand mobility of spheres at x (N, 3) with radii a (N,); with ``lower_only``
+    only its lower triangle (what LAPACK's lower Cholesky reads: the tt and rr blocks with i ≥ j and
+    every rt block; about half the work), the strict upper triangle left as it was. Column by column
+    (M is Fortran-ordered). Serial, on purpose: 2 ms at N = 156, and a parallel region here left
+    Numba's OpenMP threads spin-waiting into the LAPACK factorisation that follows, which then took
+    15 instead of 8–10 ms on the 2-core machine (docs/performance.md)."""
+    blk = np.empty((4, 3, 3))
+    for j in range(x.shape[0]):
+        _rpy_column(x, a, M, j, blk, lower_only)
+
+
+@jit(fastmath=False)
+def _rpy_column(x, a, M, j, blk, lower_only):
+    """The columns of particle j of the grand mobility (`rpy_mobility`)."""
     n = x.shape[0]
-    for i in prange(n):
-        blk = np.empty((4, 3, 3))
-        for j in range(n):
-            if j == i:
+    for i in range(n):
+        if i == j:
+            for k in range(3):
                 for m in range(3):
-                    for k in range(3):
-                        M[3 * i + m, 3 * j + k] = (1.0 / a[i]) if m == k else 0.0
-                        M[3 * n + 3 * i + m, 3 * n + 3 * j + k] = (0.75 / a[i] ** 3) if m == k else 0.0
+                    M[3 * n + 3 * i + m, 3 * j + k] = 0.0
+                    if lower_only and m < k:
+                        continue
+                    M[3 * i + m, 3 * j + k] = (1.0 / a[i]) if m == k else 0.0
+                    M[3 * n + 3 * i + m, 3 * n + 3 * j + k] = (0.75 / a[i] ** 3) if m == k else 0.0
+                    if not lower_only:
                         M[3 * i + m, 3 * n + 3 * j + k] = 0.0
-                        M[3 * n + 3 * i + m, 3 * j + k] = 0.0
-                continue
-            _rpy_block(x[i, 0] - x[j, 0], x[i, 1] - x[j, 1], x[i, 2] - x[j, 2], a[i], a[j], blk)
+            continue
+        _rpy_block(x[i, 0] - x[j, 0], x[i, 1] - x[j, 1], x[i, 2] - x[j, 2], a[i], a[j], blk)
+        upper = i < j
+        for k in range(3):
             for m in range(3):
-                for k in range(3):
-                    M[3 * i + m, 3 * j + k] = blk[0, m, k]
-                    M[3 * n + 3 * i + m, 3 * n + 3 * j + k] = blk[1, m, k]
-                    M[3 * n + 3 * i + m, 3 * j + k] = blk[2, m, k]
+                M[3 * n + 3 * i + m, 3 * j + k] = blk[2, m, k]
+                if lower_only and upper:
+                    continue
+                M[3 * i + m, 3 * j + k] = blk[0, m, k]
+                M[3 * n + 3 * i + m, 3 * n + 3 * j + k] = blk[1, m, k]
+                if not lower_only:
                     M[3 * i + m, 3 * n + 3 * j + k] = blk[3, m, k]
 
 
@@ -236,12 +253,19 @@ def pair_resistance(sc1, sc2, a1, a2, d, R):
     """R (12, 12) ← the two-sphere FT resistance [U₁ U₂ Ω₁ Ω₂] → [F₁ F₂ T₁ T₂] from the scalars of
     frame 1 (sc1, at λ = a₂/a₁) and frame 2 (sc2, at 1/λ; its '12' A and C scalars unused); d (3,) the
     unit vector from 1 to 2."""
-    A1 = np.empty((2, 3, 3))
-    B1 = np.empty((2, 3, 3))
-    C1 = np.empty((2, 3, 3))
-    A2 = np.empty((2, 3, 3))
-    B2 = np.empty((2, 3, 3))
-    C2 = np.empty((2, 3, 3))
+    _pair_resistance(sc1, sc2, a1, a2, d, R, np.empty((6, 2, 3, 3)))
+
+
+@jit(fastmath=False)
+def _pair_resistance(sc1, sc2, a1, a2, d, R, frames):
+    """`pair_resistance` with the frames' blocks in the scratch frames (6, 2, 3, 3): the pair loop
+    allocates it once per chunk (six small allocations per pair were a third of the loop's time)."""
+    A1 = frames[0]
+    B1 = frames[1]
+    C1 = frames[2]
+    A2 = frames[3]
+    B2 = frames[4]
+    C2 = frames[5]
     _frame_blocks(sc1, a1, d, 1.0, A1, B1, C1)
     _frame_blocks(sc2, a2, d, -1.0, A2, B2, C2)
     # the 2 → 1 couplings A₂₁, C₂₁ are the transposes of frame 1's A₁₂, C₁₂ (reciprocity, a₁X₁₂(λ) =
@@ -287,6 +311,7 @@ def lubrication_blocks(x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max, block
         wv = np.empty(4)
         wu = np.empty(4)
         d = np.empty(3)
+        frames = np.empty((6, 2, 3, 3))
         for p in range(c * chunk, min((c + 1) * chunk, n_pairs)):
             i = pairs[p, 0]
             j = pairs[p, 1]
@@ -308,7 +333,7 @@ def lubrication_blocks(x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max, block
             lam = a[j] / a[i]
             correction_scalars(lam, xi, table, v0, dv, u0, du, sc1, g, wv, wu)
             correction_scalars(1.0 / lam, xi, table, v0, dv, u0, du, sc2, g, wv, wu)
-            pair_resistance(sc1, sc2, a[i], a[j], d, blocks[p])
+            _pair_resistance(sc1, sc2, a[i], a[j], d, blocks[p], frames)
             oriented[p, 0] = i
             oriented[p, 1] = j
     kept = 0
@@ -329,8 +354,10 @@ def _pair_indices(i, j, n, idx):
 
 
 @jit(fastmath=False)
-def scatter_blocks(R, blocks, oriented):
-    """R (6N, 6N) += every kept pair's block, in pair order (serial: pairs share rows)."""
+def scatter_blocks(R, blocks, oriented, lower_only=False):
+    """R (6N, 6N) += every kept pair's block, in pair order (serial: pairs share rows); with
+    ``lower_only`` into the lower triangle only (the blocks are exactly symmetric, so its entries are
+    the same as in the full sum)."""
     n = R.shape[0] // 6
     idx = np.empty(12, dtype=np.int64)
     for p in range(oriented.shape[0]):
@@ -343,14 +370,17 @@ def scatter_blocks(R, blocks, oriented):
         for k in range(12):
             col = idx[k]
             for m in range(12):
+                if lower_only and idx[m] < col:
+                    continue
                 R[idx[m], col] += blk[m, k]
 
 
-def add_lubrication(R, x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max, blocks, oriented):
+def add_lubrication(R, x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max, blocks, oriented, lower_only=False):
     """R (6N, 6N) += Σ over pairs (P, 2) of the correction R2B_exact − (M2B_RPY)⁻¹ (`lubrication_blocks`,
-    then `scatter_blocks`); blocks and oriented as there. Returns the number of pairs added."""
+    then `scatter_blocks`, into the lower triangle only with ``lower_only``); blocks and oriented as
+    there. Returns the number of pairs added."""
     kept = lubrication_blocks(x, a, pairs, table, v0, dv, u0, du, xi_min, xi_max, blocks, oriented)
-    scatter_blocks(R, blocks, oriented)
+    scatter_blocks(R, blocks, oriented, lower_only)
     return kept
 
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import time
 
+import numba
 import numpy as np
 
 from ..dynamics import PairSum
@@ -87,7 +88,16 @@ class StokesianPairSum:
         slip = np.ascontiguousarray(slip, dtype=float)
         ambient = None
         if self._stokes is not None:
-            ambient = self.far(x, slip, convection=convection) - self._stokes.velocity(x, slip)
+            # the far-field sums on the calling thread only: they are ~1% of an evaluation, and a Numba
+            # parallel region here leaves its OpenMP threads spin-waiting into the LAPACK calls that
+            # follow, on the cores OpenBLAS's threads need (measured at N0 = 156, φ = 0.5: 68 → 51 ms
+            # per evaluation; the sums' results do not depend on the thread count)
+            threads = numba.get_num_threads()
+            numba.set_num_threads(1)
+            try:
+                ambient = self.far(x, slip, convection=convection) - self._stokes.velocity(x, slip)
+            finally:
+                numba.set_num_threads(threads)
         else:
             self.far.evaluations += 1
         started = time.perf_counter()

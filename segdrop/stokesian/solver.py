@@ -73,33 +73,49 @@ class StokesianResistance:
         self.pairs = 0
         self.factorisations = 0
         self.seconds = 0.0
+        self.part_seconds: dict[str, float] = {}  # wall per part of the solve, summed (`segdrop bench stokesian`)
+
+    def _lap(self, part: str, since: float) -> float:
+        now = time.perf_counter()
+        self.part_seconds[part] = self.part_seconds.get(part, 0.0) + now - since
+        return now
 
     def resistance(self, x: np.ndarray) -> np.ndarray:
         """R (6N, 6N) at x (N, 3) (a new array; for tests and diagnostics)."""
         with _BLAS.limit(limits=BLAS_THREADS, user_api="blas"):
             R = self._assemble(np.ascontiguousarray(x, dtype=float))
+        symmetrise_from_lower(R)
         return R.copy()
 
     def _assemble(self, x: np.ndarray, keep_mobility: bool = False) -> np.ndarray:
-        """R at x in the one (6N, 6N) Fortran-ordered buffer (M∞, then its inverse, then R); with
-        keep_mobility the Cholesky factor of M∞ is kept (a copy) for `solve`'s ambient flow."""
+        """The lower triangle of R at x in the one (6N, 6N) Fortran-ordered buffer (M∞, then its
+        inverse, then R; the strict upper triangle is scratch); with keep_mobility the Cholesky factor
+        of M∞ is kept (a copy) for `solve`'s ambient flow. Only the lower triangle: every LAPACK call
+        here reads and writes that one (lower=True), so filling M∞'s upper half, symmetrising the
+        inverse and adding the pairs' upper halves was work nothing read — 12 of 87 ms per evaluation
+        at N = 156, φ = 0.5 (docs/performance.md); the lower triangle's bits are unchanged."""
         M = self._M
-        rpy_mobility(x, self.radius, M)
+        lap = time.perf_counter()
+        rpy_mobility(x, self.radius, M, True)
+        lap = self._lap("RPY mobility (lower triangle)", lap)
         c, info = lapack.dpotrf(M, lower=True, overwrite_a=True)
         if info != 0:
             raise SolverError(f"stokesian: the RPY mobility is not positive definite (LAPACK info {info})")
+        lap = self._lap("LAPACK dpotrf of M", lap)
         if keep_mobility:
             self._chol_mobility = np.array(c, order="F", copy=True)
+            lap = self._lap("copy of M's factor", lap)
         inv, info = lapack.dpotri(c, lower=True, overwrite_c=True)
         if info != 0:
             raise SolverError(f"stokesian: inverting the RPY mobility failed (LAPACK info {info})")
-        symmetrise_from_lower(inv)
+        lap = self._lap("LAPACK dpotri (M's inverse)", lap)
         table = self.table
         pairs = near_pairs(x, self.radius, self.cutoff)
         self._blocks = np.empty((len(pairs), 12, 12))
         self._oriented = np.empty((len(pairs), 2), dtype=np.int64)
         self.pairs = add_lubrication(inv, x, self.radius, pairs, table.values, table.v0, table.dv, table.u0,
-                                     table.du, self.xi_min, self.cutoff - 2.0, self._blocks, self._oriented)
+                                     table.du, self.xi_min, self.cutoff - 2.0, self._blocks, self._oriented, True)
+        self._lap("pair corrections (list, blocks, scatter)", lap)
         return inv
 
     def factor(self, x: np.ndarray) -> None:
@@ -110,7 +126,9 @@ class StokesianResistance:
         started = time.perf_counter()
         with _BLAS.limit(limits=BLAS_THREADS, user_api="blas"):
             R = self._assemble(x, keep_mobility=True)
+            lap = time.perf_counter()
             chol, info = lapack.dpotrf(R, lower=True, overwrite_a=True)
+            self._lap("LAPACK dpotrf of R", lap)
         if info != 0:
             raise SolverError(f"stokesian: the resistance matrix is not positive definite (LAPACK info {info}); "
                               "overlapping particles beyond the contact model's reach?")
@@ -124,6 +142,7 @@ class StokesianResistance:
         """(U (N, 3), Ω (N, 3)) for forces (N, 3), torques (N, 3; default none) and an ambient velocity
         u' (N, 3; default none) at the centres, at positions x (N, 3)."""
         self.factor(x)
+        lap = time.perf_counter()
         n = len(self.radius)
         rhs = np.zeros(6 * n)
         rhs[:3 * n] = np.asarray(force, dtype=float).reshape(-1)
@@ -146,4 +165,5 @@ class StokesianResistance:
             y, info = lapack.dpotrs(self._chol, rhs, lower=True)
         if info != 0:
             raise SolverError(f"stokesian: back substitution failed (LAPACK info {info})")
+        self._lap("right-hand side and solves", lap)
         return y[:3 * n].reshape(n, 3), y[3 * n:].reshape(n, 3)
