@@ -5,7 +5,7 @@ Why not ``math.exp``: it does not vectorise with the PyPI llvmlite (no SVML), an
 keep its *relative* accuracy for tiny y (S = 0 gives exactly zero field, small Re loses nothing).
 
 How. Take z = y/2^q, evaluate p(z) = (1 − e^{−z})/z by its Taylor series Σ_n (−z)^n/(n + 1)! by
-Horner, set w = e^{−z} = 1 − z p(z), then square w q times. The complement comes from the
+Estrin's scheme, set w = e^{−z} = 1 − z p(z), then square w q times. The complement comes from the
 telescoping product 1 − w^{2^q} = (1 − w) Π_{k<q} (1 + w^{2^k}) with 1 − w = z p(z), so it keeps
 full relative accuracy for tiny y and needs no division.
 
@@ -29,7 +29,7 @@ is the float64 form. Clamping at 40 is harmless: e^{−40} = 4e-18 is below ever
 y slightly beyond its range (rounding in the caller's bound) loses nothing measurable: the
 series' truncation grows as y^11.
 
-m(X) (the particle-convected field): −m(X) = Σ_{n≥0} (−X)^n (n + 1)/(n + 2)! by Horner — degree 9
+m(X) (the particle-convected field): −m(X) = Σ_{n≥0} (−X)^n (n + 1)/(n + 2)! (Estrin) — degree 9
 in SHORT (truncation < X^10 11/12! < 2e-17 for X ≤ 1/8), degree 18 in MEDIUM (= SERIES_LIMIT, < 1e-17
 below X = 1); FULL computes both the series and the direct form (X e^{−X} − (1 − e^{−X}))/X² and
 selects by X < SERIES_LIMIT, branch-free.
@@ -71,27 +71,70 @@ def exp_range_for(bound: float) -> int:
 
 
 @functools.cache
-def _horner(coefficients: tuple, key: tuple):
-    """p(z) = Σ_n c_n (−z)^n, ``coefficients`` lowest first, by Horner from the highest: a chain of
-    inlined closures p_k(z) = p_{k+1}(z)·(−z) + c_k, p_n = c_n — the operation order of the hand-written
-    form. (A loop over the coefficient tuple is not unrolled by LLVM beyond ~12 steps, and the pair loop
-    around it then stops vectorising: measured 8x slower for the degree-18 series.)"""
-    top = coefficients[-1]
-    if len(coefficients) == 1:
+def _estrin(coefficients: tuple, key: tuple):
+    """p(u) = Σ_n c_n u^n, ``coefficients`` lowest first, by Estrin's scheme: the lower and upper halves
+    (at the largest power of two below the length) evaluated independently and joined by one
+    multiply-add with u^half, recursively — a dependency chain of ⌈log2(n)⌉ multiply-adds instead of
+    Horner's n − 1. Why: the pair loops are latency-bound on a CPU whose reorder window holds about one
+    iteration of the Oseen loop (Zen 3, AVX2: docs/performance.md), and the series was its longest chain
+    (Horner → Estrin, same machine: the slip Oseen sum +15%, the particle-convected one +27%).
+    A tree of inlined closures of (u, u², u⁴, u⁸, u¹⁶), not a loop over the coefficients: LLVM does not
+    unroll a tuple loop of 19 steps, and the pair loop around it then stops vectorising (measured 8x
+    slower for the degree-18 series of m(X)). The powers are made once by the caller, unused ones
+    removed by LLVM."""
+    n = len(coefficients)
+    tag = ("estrin",) + key + (coefficients,)
+    if n == 1:
+        top = coefficients[0]
 
-        @specialise(("horner",) + key + (len(coefficients),), inline="always")
-        def constant(z):
+        @specialise(tag, inline="always")
+        def constant(u, u2, u4, u8, u16):
             return top
 
         return constant
-    higher = _horner(coefficients[1:], key)
-    lowest = coefficients[0]
+    if n == 2:
+        c0, c1 = coefficients
 
-    @specialise(("horner",) + key + (len(coefficients),), inline="always")
-    def step(z):
-        return higher(z) * -z + lowest
+        @specialise(tag, inline="always")
+        def linear(u, u2, u4, u8, u16):
+            return c1 * u + c0
 
-    return step
+        return linear
+    half = 1 << ((n - 1).bit_length() - 1)  # the largest power of two below n
+    if half > 16:
+        raise ValueError("Estrin's scheme here stops at degree 31")
+    low = _estrin(coefficients[:half], key)
+    high = _estrin(coefficients[half:], key)
+
+    @specialise(tag, inline="always")
+    def split(u, u2, u4, u8, u16):
+        if half == 2:
+            power = u2
+        elif half == 4:
+            power = u4
+        elif half == 8:
+            power = u8
+        else:
+            power = u16
+        return high(u, u2, u4, u8, u16) * power + low(u, u2, u4, u8, u16)
+
+    return split
+
+
+@functools.cache
+def _alternating_series(coefficients: tuple, key: tuple):
+    """p(z) = Σ_n c_n (−z)^n (`_estrin` at u = −z)."""
+    poly = _estrin(coefficients, key)
+
+    @specialise(("alternating",) + key + (len(coefficients),), inline="always")
+    def series(z):
+        u = -z
+        u2 = u * u
+        u4 = u2 * u2
+        u8 = u4 * u4
+        return poly(u, u2, u4, u8, u8 * u8)
+
+    return series
 
 
 @functools.cache
@@ -110,8 +153,8 @@ def exponential(precision: str, exp_range: int):
         return rounded
     degree = 11 if exp_range == EXP_FULL else _SERIES_DEGREE[precision]
     squarings = {EXP_SHORT: 0, EXP_MEDIUM: 3, EXP_FULL: 7}[exp_range]
-    ratio = _horner(tuple(dtype(1.0 / math.factorial(n + 1)) for n in range(degree + 1)),
-                    ("exp", precision, exp_range))
+    ratio = _alternating_series(tuple(dtype(1.0 / math.factorial(n + 1)) for n in range(degree + 1)),
+                                ("exp", precision, exp_range))
     zero = dtype(0.0)
     one = dtype(1.0)
     clamp = dtype(EXP_ARG_MAX)
@@ -143,8 +186,8 @@ def oseen_m(precision: str, exp_range: int):
     ``exp_range``, given e = e^{−X} and 1 − e (module docstring)."""
     dtype = np.dtype(precision).type
     degree = 9 if exp_range == EXP_SHORT else 18
-    series = _horner(tuple(dtype((n + 1) / math.factorial(n + 2)) for n in range(degree + 1)),
-                     ("m", precision, exp_range))
+    series = _alternating_series(tuple(dtype((n + 1) / math.factorial(n + 2)) for n in range(degree + 1)),
+                                 ("m", precision, exp_range))
     limit = dtype(SERIES_LIMIT)
     direct = exp_range == EXP_FULL
 
