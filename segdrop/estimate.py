@@ -85,7 +85,7 @@ def seconds_per_stokesian_evaluation(n: int) -> float:
     solver = StokesianResistance(radius)
     force = np.tile([0.0, -1.0, 0.0], (len(x), 1)) * radius[:, None]
     best = np.inf
-    for k in range(2):
+    for k in range(4):  # the first solves may meet OpenMP threads still spinning from the pair-sum calibration
         start = time.perf_counter()
         solver.solve(x + 1e-9 * k, force)
         best = min(best, time.perf_counter() - start)
