@@ -48,6 +48,29 @@ def bench_stokesian_cmd(n0: int = typer.Option(156, "--n0", min=2, max=2000, hel
     typer.echo(stokesian_table(bench_stokesian(n0, phi, evaluations)))
 
 
+@bench_app.command("asm")
+def bench_asm_cmd(kernel: str = typer.Option("stokes", help="stokes, oseen or particle"),
+                  exp_range: str = typer.Option("full", "--range", help="the exponential's range: short, medium, full"),
+                  precision: str = typer.Option("float64", help="float64 or float32 (numerics.precision: mixed)")):
+    """What LLVM emits for a pair loop (instructions per pair) and the divider's cycles per 1/sqrt.
+    Another x86 target: set NUMBA_CPU_NAME (and NUMBA_CPU_FEATURES); the loop is compiled, not run."""
+    import json
+    import os
+
+    from .bench_asm import FIELDS, RANGES, divider_cycles, inner_loop_mix
+
+    if kernel not in FIELDS:
+        _fail(f"--kernel: one of {', '.join(FIELDS)}, got {kernel!r}")
+    if exp_range not in RANGES:
+        _fail(f"--range: one of {', '.join(RANGES)}, got {exp_range!r}")
+    if precision not in ("float64", "float32"):
+        _fail(f"--precision: float64 or float32, got {precision!r}")
+    result = {"target": os.environ.get("NUMBA_CPU_NAME", "host"), **inner_loop_mix(kernel, exp_range, precision)}
+    if "NUMBA_CPU_NAME" not in os.environ:
+        result["divider_cycles_per_inverse_sqrt"] = round(divider_cycles(), 2)
+    typer.echo(json.dumps(result, indent=1))
+
+
 @bench_app.command("accuracy")
 def bench_accuracy_cmd(seeds: int = typer.Option(5, min=2, max=100, help="seeds per setting"),
                        t_end: float = typer.Option(10.0, "--t-end", min=0.1, max=100.0, help="end time t*"),

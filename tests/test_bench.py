@@ -101,3 +101,15 @@ def test_bench_stokesian_parts_add_up():
     assert timed["pairs"] > 0
     # the parts are disjoint pieces of the solve: together no more than the whole, and most of it
     assert 0.5 * timed["ms_per_evaluation"] < sum(timed["parts_ms"].values()) <= timed["ms_per_evaluation"]
+
+
+def test_bench_asm_reads_the_vectorised_pair_loop():
+    result = runner.invoke(app, ["bench", "asm", "--kernel", "stokes"])
+    assert result.exit_code == 0, result.output
+    mix = json.loads(result.stdout)
+    # the Stokes pair: one square root and one division per pair, in vector instructions of ≥ 128 bits
+    assert mix["vector_bits"] >= 128 and mix["pairs_per_iteration"] >= 4
+    assert mix["sqrt"] * (mix["vector_bits"] // 64) == mix["pairs_per_iteration"]
+    assert mix["mul_fma"] > 0 and mix["divider_cycles_per_inverse_sqrt"] > 0
+    bad = runner.invoke(app, ["bench", "asm", "--kernel", "lattice"])
+    assert bad.exit_code == 2 and "--kernel" in bad.stderr
