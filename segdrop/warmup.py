@@ -54,12 +54,14 @@ class Profile:
     contact_steps: str
     lagged_fluid: bool
     solver: str
+    hydrodynamics: str = "far_field"  # stokesian: the miniature runs the Stokesian layer (its kernels)
 
     def describe(self) -> str:
         fields = "Stokes" if self.interaction == "stokes" else f"Oseen {self.oseen_velocity}"
         sums = self.summation + (" float32" if self.summation == "tree" and self.tree_float32 else "")
         contacts = f"contacts {self.contact_integrator}" if self.contacts else "no contacts"
-        return f"{self.dynamics}, {fields}, {self.precision} {sums}, {contacts}"
+        near = ", Stokesian dynamics" if self.hydrodynamics == "stokesian" else ""
+        return f"{self.dynamics}, {fields}, {self.precision} {sums}, {contacts}{near}"
 
 
 def profile(resolved) -> Profile:
@@ -75,7 +77,7 @@ def profile(resolved) -> Profile:
                    tree_float32=tree_float32, contacts=case.contact.enabled, contact_integrator=case.contact.integrator,
                    spins=case.contact.enabled and case.contact.friction > 0.0, integrator=numerics.integrator,
                    contact_steps=numerics.contact_steps, lagged_fluid=numerics.fluid_step is not None,
-                   solver=numerics.solver)
+                   solver=numerics.solver, hydrodynamics=case.hydrodynamics)
 
 
 class _Population:
@@ -205,7 +207,7 @@ def _miniature(prof: Profile, **numerics):
     contact = Contact(enabled=prof.contacts, integrator=prof.contact_integrator,
                       friction=Contact().friction if prof.spins else 0.0)
     case = Case(N0=len(_POSITIONS), Re_d=10.0, dynamics=prof.dynamics, interaction=prof.interaction,
-                oseen_velocity=prof.oseen_velocity, contact=contact,
+                oseen_velocity=prof.oseen_velocity, contact=contact, hydrodynamics=prof.hydrodynamics,
                 initial={"positions": _POSITIONS, "density": _DENSITY})
     settings = dict(t_end=0.02, output_every=0.01, dt=0.01, integrator=prof.integrator, contact_steps=prof.contact_steps,
                     precision="mixed" if prof.precision == "mixed" else "double", pair_sum=prof.summation,

@@ -17,6 +17,7 @@ scenes = {
     "mixed, contacts, ab2": (base, dict(precision="mixed", contact_steps="ab2")),
     "particle convection, inertial": ({**base, "oseen_velocity": "particle", "dynamics": "inertial"}, {}),
     "tree, float32 terms": ({**base, "N0": 400, "eps": 0.02}, dict(pair_sum="tree", tree_tol=1e-4)),
+    "stokesian, phi 0.3": ({**base, "N0": 40, "eps": 0.195, "Re_d": 0.7, "hydrodynamics": "stokesian"}, {}),
 }
 for name in sys.argv[1:]:
     case, numerics = scenes[name]
@@ -35,7 +36,7 @@ def run(names, cache):
 
 @pytest.mark.parametrize("names", [
     ["mixed, contacts, ab2"],  # the kernels whose fresh and cached code once differed (1.7e-5 in a run)
-    pytest.param(["particle convection, inertial", "tree, float32 terms"], marks=pytest.mark.slow)])
+    pytest.param(["particle convection, inertial", "tree, float32 terms", "stokesian, phi 0.3"], marks=pytest.mark.slow)])
 def test_fresh_compile_equals_cached_code_bitwise(tmp_path, names):
     first = run(names, tmp_path / "cache")  # empty cache: every kernel compiled in this process
     second = run(names, tmp_path / "cache")  # the same kernels loaded from the cache

@@ -102,3 +102,30 @@ def test_validation_dense_smoke(tmp_path):
     path = run(tmp_path, smoke=True)
     text = path.read_text()
     assert "| 40 | 0.5 |" in text and "Krieger" in text and "| 20 |" in text
+
+
+def test_the_warm_up_compiles_the_stokesian_layer():
+    """A Stokesian case has its own warm-up profile, whose miniature runs through the Stokesian layer
+    (so the first run compiles its kernels before the jobs, in parallel and with progress)."""
+    from segdrop import warmup
+    from segdrop.integrate import integrate
+    from segdrop.stokesian.layer import StokesianPairSum
+
+    prof = warmup.profile(resolved(N0=40, eps=0.2, Re_d=1.0, hydrodynamics="stokesian"))
+    assert prof.hydrodynamics == "stokesian" and "Stokesian" in prof.describe()
+    assert prof != warmup.profile(resolved(N0=40, eps=0.2, Re_d=1.0, dense_far_field=True))
+    scene = build_scene(warmup._miniature(prof), 0)
+    assert scene.case.hydrodynamics == "stokesian"
+    seen = []
+    original = StokesianPairSum.__call__
+
+    def spy(self, *args, **kwargs):
+        seen.append(1)
+        return original(self, *args, **kwargs)
+
+    StokesianPairSum.__call__ = spy
+    try:
+        integrate(scene, lambda frame: None)
+    finally:
+        StokesianPairSum.__call__ = original
+    assert seen  # the miniature's evaluations went through the Stokesian solve
