@@ -494,14 +494,10 @@ def bench_stokesian(n0: int = 156, phi: float = 0.5, evaluations: int = 40, seed
     initial state of a random droplet of N0 spheres at volume fraction φ (the dense_156 case's sizes:
     chi = 0.4), with a small random ambient flow; each evaluation at a slightly moved state (so that
     nothing is reused), after two warm-up solves."""
-    from .config import Case
-    from .population import initial_state
     from .stokesian.solver import StokesianResistance
+    from .population import dense_droplet
 
-    eps = (phi / n0) ** (1.0 / 3.0)
-    case = Case(N0=n0, eps=eps, chi=0.4, hydrodynamics="stokesian")
-    x, population = initial_state(case, np.random.SeedSequence(seed))
-    radius = 0.5 * eps * population.diameter
+    x, radius = dense_droplet(n0, phi, np.random.SeedSequence(seed), chi=0.4)
     solver = StokesianResistance(radius)
     force = radius[:, None] * np.array([0.0, -1.0, 0.0])
     ambient = np.random.default_rng(seed).normal(size=(n0, 3)) * 1e-2

@@ -165,6 +165,7 @@ def bench_tree_ensemble(n0: int = 3000, seeds: int = 4, t_end: float = 0.5, tree
     import numba
 
     from .analysis import reduce
+    from .kernels._jit import numba_threads
     from .params import resolving_dt
     from .runner import simulate
 
@@ -182,12 +183,9 @@ def bench_tree_ensemble(n0: int = 3000, seeds: int = 4, t_end: float = 0.5, tree
             if progress is not None:
                 progress(f"{method} seed {seed}: {runs[method][-1][1]:.1f} s")
     tree_numerics = Numerics(t_end=t_end, output_every=min(0.05, t_end), dt=dt, pair_sum="tree", tree_tol=tree_tol)
-    threads = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
+    threads = numba.get_num_threads()  # of the other runs (reported)
+    with numba_threads(1):
         single = simulate(case, 0, tree_numerics)
-    finally:
-        numba.set_num_threads(threads)
     again = simulate(case, 0, tree_numerics)
     first = runs["tree"][0][0]
 

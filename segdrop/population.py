@@ -289,3 +289,11 @@ def initial_state(case: Case, seed_sequence: np.random.SeedSequence) -> tuple[np
         gap = STOKESIAN_PLACEMENT_GAP if case.hydrodynamics == "stokesian" else 0.0
         positions = place_particles(population.diameter, case.eps, placement_rng, gap)
     return positions, population
+
+
+def dense_droplet(n: int, phi: float, seed: np.random.SeedSequence, **case) -> tuple[np.ndarray, np.ndarray]:
+    """(x (n, 3), radius (n,)) in L: the initial state of a random Stokesian droplet of n spheres at
+    volume fraction φ, further case fields as given (`validation_dense.cost_table`, `bench stokesian`)."""
+    eps = (phi / n) ** (1.0 / 3.0)
+    x, population = initial_state(Case(N0=n, eps=eps, hydrodynamics="stokesian", **case), seed)
+    return x, 0.5 * eps * population.diameter

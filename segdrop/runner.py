@@ -404,15 +404,11 @@ def run_sweep(sweep: Sweep, runs_dir: Path, n_jobs: int | None = None, force: bo
                 if owned is not None and scheduler is None:
                     owned.close()
         elif workers == 1:
-            import numba
+            from .kernels._jit import numba_threads
 
-            previous = numba.get_num_threads()
-            numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-            try:
+            with numba_threads(threads):
                 for state in todo:
                     _run_one_here(state, summary, progress)
-            finally:
-                numba.set_num_threads(previous)
         else:
             _run_pool(todo, workers, threads, summary, progress)
     finally:

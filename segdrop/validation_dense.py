@@ -72,15 +72,12 @@ def speed_table(sizes=SIZES, phis=PHIS, seeds=SEEDS) -> list[dict]:
 
 def cost_table(sizes=COST_SIZES, phi: float = 0.3) -> list[tuple[int, float, int]]:
     """(N, seconds per evaluation (best of 2), pairs in the lubrication cut-off)."""
-    from .config import Case
-    from .population import initial_state
+    from .population import dense_droplet
     from .stokesian.solver import StokesianResistance
 
     rows = []
     for n in sizes:
-        eps = (phi / n) ** (1.0 / 3.0)
-        x, population = initial_state(Case(N0=n, eps=eps, hydrodynamics="stokesian"), np.random.SeedSequence(n))
-        radius = 0.5 * eps * population.diameter
+        x, radius = dense_droplet(n, phi, np.random.SeedSequence(n))
         solver = StokesianResistance(radius)
         force = radius[:, None] * np.array([0.0, -1.0, 0.0])
         best = math.inf

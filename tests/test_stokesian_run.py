@@ -104,7 +104,7 @@ def test_validation_dense_smoke(tmp_path):
     assert "| 40 | 0.5 |" in text and "Krieger" in text and "| 20 |" in text
 
 
-def test_the_warm_up_compiles_the_stokesian_layer():
+def test_the_warm_up_compiles_the_stokesian_layer(monkeypatch):
     """A Stokesian case has its own warm-up profile, whose miniature runs through the Stokesian layer
     (so the first run compiles its kernels before the jobs, in parallel and with progress)."""
     from segdrop import warmup
@@ -123,9 +123,6 @@ def test_the_warm_up_compiles_the_stokesian_layer():
         seen.append(1)
         return original(self, *args, **kwargs)
 
-    StokesianPairSum.__call__ = spy
-    try:
-        integrate(scene, lambda frame: None)
-    finally:
-        StokesianPairSum.__call__ = original
+    monkeypatch.setattr(StokesianPairSum, "__call__", spy)
+    integrate(scene, lambda frame: None)
     assert seen  # the miniature's evaluations went through the Stokesian solve

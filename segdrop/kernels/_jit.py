@@ -7,6 +7,7 @@ that ``math.isfinite`` / NaN checks in the integrator and solver keep working (w
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
@@ -68,6 +69,18 @@ def jit(*args, parallel: bool = False, inline: str = "never", **kwargs):
 
 
 prange = numba.prange
+
+
+@contextlib.contextmanager
+def numba_threads(count: int):
+    """Numba's parallel regions on ``count`` threads (clamped to 1 … NUMBA_NUM_THREADS) inside the
+    block, the previous count restored after it, whatever happens inside."""
+    previous = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(count, numba.config.NUMBA_NUM_THREADS)))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)
 
 
 # ----------------------------------------------------------------------------------------------

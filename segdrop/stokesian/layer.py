@@ -25,10 +25,10 @@ from __future__ import annotations
 
 import time
 
-import numba
 import numpy as np
 
 from ..dynamics import PairSum
+from ..kernels._jit import numba_threads
 from ..kernels.direct import PairSumWorkspace
 from ..kernels.fields import STOKES
 from .solver import StokesianResistance
@@ -92,12 +92,8 @@ class StokesianPairSum:
             # parallel region here leaves its OpenMP threads spin-waiting into the LAPACK calls that
             # follow, on the cores OpenBLAS's threads need (measured at N0 = 156, φ = 0.5: 68 → 51 ms
             # per evaluation; the sums' results do not depend on the thread count)
-            threads = numba.get_num_threads()
-            numba.set_num_threads(1)
-            try:
+            with numba_threads(1):
                 ambient = self.far(x, slip, convection=convection) - self._stokes.velocity(x, slip)
-            finally:
-                numba.set_num_threads(threads)
         else:
             self.far.evaluations += 1
         started = time.perf_counter()
