@@ -101,7 +101,7 @@ def plan(file: Path = typer.Argument(..., help="sweep YAML file"),
 @app.command()
 def run(file: Path = typer.Argument(..., help="sweep YAML file"),
         runs_dir: Path = typer.Option(Path("runs"), "--runs-dir", help="runs directory"),
-        jobs_n: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, metavar="N", help="parallel jobs (default: cores)"),
+        jobs_n: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, metavar="N", help="parallel jobs (default: cores; at most cores // 2 while Stokesian jobs run, whose LAPACK calls use 2 threads each)"),
         force: bool = typer.Option(False, "--force", help="accept a changed sweep in an existing folder"),
         rerun_failed: bool = typer.Option(False, "--rerun-failed", help="run failed jobs again"),
         executor: str = typer.Option("local", "--executor", help="local (process pool) or dask"),

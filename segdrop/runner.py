@@ -386,7 +386,7 @@ def run_sweep(sweep: Sweep, runs_dir: Path, n_jobs: int | None = None, force: bo
         else:
             todo.append(state)
     cores = cpu_count()
-    workers = max(1, min(n_jobs or cores, len(todo) or 1))
+    workers = max(1, min(n_jobs or cores, len(todo) or 1, worker_cap([state.job.case for state in todo], cores)))
     threads = max(1, cores // workers)
     if todo and scheduler is None and cluster is None:  # workers on this machine share its kernel cache
         prepare([state.job.case for state in todo], stream)
@@ -415,6 +415,20 @@ def run_sweep(sweep: Sweep, runs_dir: Path, n_jobs: int | None = None, force: bo
         progress.close()
     summary.wall_time = time.monotonic() - started
     return summary
+
+
+def worker_cap(cases: list[ResolvedCase], cores: int) -> int:
+    """The most jobs that may run at once on ``cores`` cores. A Stokesian job factorises on exactly
+    `stokesian.solver.BLAS_THREADS` OpenBLAS threads, whatever the pool (fixed so that the same config and
+    seed give the same bits), and OpenBLAS threads that outnumber the cores spin against each other:
+    measured on the 2-core Zen 3, a faletra_set1 Stokesian job (N = 199) took 1.08 s per evaluation
+    beside another such job, and 0.058 s alone. So such jobs run cores // BLAS_THREADS at a
+    time (one on 2 cores), each on its full BLAS thread count; far-field jobs are not capped."""
+    if not any(case.case.hydrodynamics == "stokesian" for case in cases):
+        return cores
+    from .stokesian.solver import BLAS_THREADS
+
+    return max(1, cores // BLAS_THREADS)
 
 
 def _run_one_here(state: JobState, summary: RunSummary, progress: Progress) -> None:

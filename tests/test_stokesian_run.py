@@ -126,3 +126,17 @@ def test_the_warm_up_compiles_the_stokesian_layer(monkeypatch):
     monkeypatch.setattr(StokesianPairSum, "__call__", spy)
     integrate(scene, lambda frame: None)
     assert seen  # the miniature's evaluations went through the Stokesian solve
+
+
+def test_stokesian_jobs_never_outnumber_their_blas_threads():
+    """Each Stokesian job factorises on exactly BLAS_THREADS threads (for the same bits in any pool), so a
+    sweep runs at most cores // BLAS_THREADS of them at once; far-field sweeps keep one job per core."""
+    from segdrop.runner import worker_cap
+    from segdrop.stokesian.solver import BLAS_THREADS
+
+    dense = resolved(N0=40, eps=0.2, hydrodynamics="stokesian")
+    far = resolved(N0=40, eps=0.05)
+    for cores in (1, 2, 4, 16):
+        assert worker_cap([far, far], cores) == cores
+        assert worker_cap([far, dense], cores) == max(1, cores // BLAS_THREADS)
+        assert worker_cap([dense], cores) * BLAS_THREADS <= max(cores, BLAS_THREADS)
