@@ -342,6 +342,10 @@ class ConvectionPredictor:
             self.velocities = [np.array(v, dtype=float) for v in state["predictor_velocities"]]
 
 
+INNER_FORCING = 0.1  # inertial particle convection: the slip solve's tolerance per outer residual ...
+INNER_TOL_MAX = 1e-3  # ... and its loosest value (docs/performance.md, "Particle convection")
+
+
 class FluidVelocity:
     """The fluid velocity at the particles for given slips — the one call both dynamics make.
 
@@ -415,31 +419,47 @@ class FluidVelocity:
     def solve_slip(self, x: np.ndarray, rhs: np.ndarray, kappa: np.ndarray, guess: np.ndarray, method: str = "auto",
                    tol: float = 1e-8, max_iter: int = 1000, depth: int = 8) -> tuple[np.ndarray, "SolveReport"]:
         """The inertial slip system s = rhs − κ⊙u(s) (see `solve_slip`). Particle convection: the
-        system is linear in s for held c, so alternate an exact GMRES solve for s at fixed c with the
-        update c = s + U(x; s, c) until c changes by less than ``self.tol`` relative, from c predicted by
-        `ConvectionPredictor`."""
+        system is linear in s for held c, so the outer map is g(c) = s(c) + U(x; s(c), c) with s(c) the
+        exact GMRES solve at fixed c, converged to ‖g(c) − c‖ ≤ ``self.tol`` ‖g(c)‖ from c predicted by
+        `ConvectionPredictor`, by Anderson acceleration like the overdamped fixed point. Plain iteration
+        c ← g(c) diverges where the map expands (N0 = 3000, β = 0.5, Re_d = 10: relative change 0.52
+        after 1000 updates, docs/performance.md); Anderson's least-squares mixing is GMRES on the
+        linearised map and converges there."""
         if not self.convected:
             return solve_slip(self.pair_sum, x, rhs, kappa, guess, method, tol, max_iter, depth)
         predicted = self.predictor.predict(x)
         if predicted is None:
             predicted = guess if self.convection is None else self.convection
+        # what the last g(c) computed: its s and g(c) belong to the c that Anderson returns
+        last = {"slip": guess, "updated": None, "products": 0, "residual": 0.0, "inner_tol": tol, "rel": None}
+
+        def residual_of(c, inner_tol=None):
+            # inexact inner solves while c is far from converged: GMRES to INNER_FORCING × the outer
+            # residual, never looser than INNER_TOL_MAX nor tighter than tol (Eisenstat–Walker style)
+            if inner_tol is None:
+                inner_tol = tol if last["rel"] is None else \
+                    min(max(tol, INNER_FORCING * last["rel"]), INNER_TOL_MAX)
+            slip, report = solve_slip(_FixedConvection(self.pair_sum, c), x, rhs, kappa, last["slip"],
+                                      "newton_krylov", inner_tol, max_iter, depth)
+            updated = self.pair_sum(x, slip, convection=c) + slip
+            res = c - updated
+            rel = math.sqrt(serial_dot(res, res)) / max(math.sqrt(serial_dot(updated, updated)), 1e-300)
+            last.update(slip=slip, updated=updated, products=last["products"] + report.iterations + 1,
+                        residual=report.residual, inner_tol=inner_tol, rel=rel)
+            return res, rel
+
         convection = np.ascontiguousarray(predicted, dtype=float)
-        slip = guess
-        total = 0
-        for _ in range(self.max_iter):
-            slip, report = solve_slip(_FixedConvection(self.pair_sum, convection), x, rhs, kappa, slip,
-                                      "newton_krylov", tol, max_iter, depth)
-            total += report.iterations + 1
-            updated = self.pair_sum(x, slip, convection=convection) + slip
-            change = updated - convection
-            rel = math.sqrt(serial_dot(change, change)) / max(math.sqrt(serial_dot(updated, updated)), 1e-300)
-            convection = updated
-            if rel <= self.tol:
-                self.convection = convection
-                self.predictor.record(x, convection)
-                return slip, SolveReport(total, report.residual, "newton_krylov+convection")
-        raise SolverError(f"particle convection: the inertial fixed point did not converge in {self.max_iter} "
-                          f"updates (relative change {rel:.3g})")
+        res, rel = residual_of(convection, tol)
+        if rel > self.tol:
+            try:
+                convection, _ = anderson(residual_of, convection, res, rel, self.tol, self.max_iter, self.depth)
+            except SolverError as exc:
+                raise SolverError(f"particle convection, inertial: {exc}") from None
+            if last["inner_tol"] > tol:  # the accepted c's slip to the slip solver's own tolerance
+                residual_of(convection, tol)
+        self.convection = last["updated"]
+        self.predictor.record(x, self.convection)
+        return last["slip"], SolveReport(last["products"], last["residual"], "newton_krylov+convection")
 
     def state(self) -> dict[str, np.ndarray]:
         """What a resumed run needs to continue bit for bit."""

@@ -78,3 +78,26 @@ def test_convection_tolerance_rule():
     assert _scene("{dt: 1.0e-5}").convection_tol == pytest.approx(1e-8)  # never below solver_tol
     assert _scene("{integrator: dp45, tol: 1.0e-7}").convection_tol == pytest.approx(1e-5)
     assert _scene("{convection_tol: 1.0e-6}").convection_tol == 1e-6
+
+
+@pytest.mark.parametrize("kappa_value", [0.5, 0.99])
+def test_inertial_fixed_point_meets_both_tolerances(kappa_value):
+    """The inertial particle-convected solve returns s with s = rhs − κ⊙U(x; s, c) to the slip
+    solver's tolerance and c = s + U(x; s, c) to the convection tolerance, whatever κ (near 1: a step
+    much longer than the relaxation time, where the outer map expands most)."""
+    (case,) = expand(parse_sweep("name: c\ncase: {N0: 120, Re_d: 10, oseen_velocity: particle}\n"))
+    scene = build_scene(case, 0)
+    pair_sum = PairSum(scene.hydrodynamics)
+    tol = 1e-9
+    fluid = FluidVelocity(pair_sum, tol, 200)
+    rhs = gravity_slip(scene.population.settling_speed)
+    kappa = np.full(len(rhs), kappa_value)
+    x = scene.positions.copy()
+    slip, report = fluid.solve_slip(x, rhs, kappa, rhs.copy(), "newton_krylov", 1e-12, 1000, 8)
+    c = fluid.convection
+    u = pair_sum(x, slip, np.empty_like(slip), convection=c)
+    outer = c - slip - u
+    assert math.sqrt(serial_dot(outer, outer)) / math.sqrt(serial_dot(c, c)) <= 2 * tol
+    inner = slip - rhs + kappa[:, None] * u
+    assert math.sqrt(serial_dot(inner, inner)) / math.sqrt(serial_dot(rhs, rhs)) <= 1e-8
+    assert report.iterations > 1  # c enters the kernel: it really iterated
