@@ -3,8 +3,11 @@
 and compared with what was measured — under rules fixed here, before any run:
 
 * **Models**, each with its defaults: the far-field model with slip-convected Oseenlets (the thesis's
-  eq. 3.1), with particle-convected Oseenlets, and Stokes (no inertia); all three beyond their volume
-  fraction limit (``dense_far_field``), which is what these φ ≈ 0.5 droplets need, and say so.
+  eq. 3.1), with particle-convected Oseenlets, and Stokes (no inertia) — all three beyond their volume
+  fraction limit (``dense_far_field``), and the report says so — and the dense-droplet model these
+  φ ≈ 0.5 droplets call for, Stokesian dynamics (``hydrodynamics: stokesian``: lubrication and the RPY
+  grand resistance over the slip-Oseenlet far field), added with its defaults after the first three had
+  run, under the same rules, unchanged.
 * **Fall velocity over eq. 2.9** (Fig. 41): the droplet is the largest group of particles linked by
   surface gaps smaller than TAIL_GAP mean diameters (the "visual gap" of the thesis, made
   measurable: in its photos a gap of a particle diameter is plainly seen, a smaller one not always);
@@ -43,6 +46,8 @@ MODELS = {  # label → case overrides
     "far-field, slip Oseenlets": {},
     "far-field, particle Oseenlets": {"oseen_velocity": "particle"},
     "Stokes": {"interaction": "stokes"},
+    # the dense-droplet model: lubrication and the RPY grand resistance over the slip-Oseenlet far field
+    "Stokesian dynamics": {"hydrodynamics": "stokesian", "dense_far_field": False},
 }
 FLUID_DENSITIES = ("1.00 g/cm^3", "1.10 g/cm^3")
 TIME_STEP_CHECK = (2,)  # the default model rerun at dt / 2 ...

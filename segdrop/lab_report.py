@@ -109,9 +109,21 @@ def _default_dt(name: str) -> float:
     return expand(load_sweep(config_path(name)))[0].numerics.dt
 
 
+def _dense(model: str) -> bool:
+    """Whether a lab model is the dense-droplet model (Stokesian dynamics) rather than a far-field one."""
+    return MODELS.get(model, {}).get("hydrodynamics") == "stokesian"
+
+
+def _span(values, digits: int = 0) -> str:
+    values = list(values)
+    low, high = min(values), max(values)
+    return f"{low:.{digits}f}" if round(low, digits) == round(high, digits) else f"{low:.{digits}f}–{high:.{digits}f}"
+
+
 def _reading(results: dict, analytic: dict, experiments: dict) -> list[str]:
     """The verdicts in words, from the numbers: how many (set, model) pairs agree, by how much the rest
-    miss, and what the seed scatter says."""
+    miss, how far each model family (far field, Stokesian dynamics) keeps its droplet together, and what
+    the seed scatter says."""
     ran = {key: r for key, r in results.items() if "error" not in r}
     agree = [(name, model) for (name, model), r in ran.items()
              if abs(r["ratio_mean"] - SETS[name]["ratio"]) <= SETS[name]["uncertainty"]]
@@ -119,22 +131,50 @@ def _reading(results: dict, analytic: dict, experiments: dict) -> list[str]:
     scatter = max(r["ratio_sd"] / max(r["ratio_mean"], 1e-300) for r in ran.values())
     failed = [f"set {name[-1]} {model}" for (name, model), r in results.items() if "error" in r]
     analytic_agree = [name for name in experiments if abs(analytic[name] - SETS[name]["ratio"]) <= SETS[name]["uncertainty"]]
+    far = {key: r for key, r in ran.items() if not _dense(key[1])}
+    dense = {key: r for key, r in ran.items() if _dense(key[1])}
     text = (f"**Reading.** {len(agree)} of {len(results)} (set, model) pairs fall within the measured uncertainty"
             + (f" ({', '.join(f'set {n[-1]} {m}' for n, m in agree)})" if agree else "") +
             f"; the largest miss is set {worst[0][0][-1]} with {worst[0][1]}, {worst[1]['ratio_mean']:.2f} against "
-            f"{SETS[worst[0][0]]['ratio']:.2f}. Every simulated droplet disperses: at the end "
-            f"{min(r['P_final'] for r in ran.values()):.0f}–{max(r['P_final'] for r in ran.values()):.0f}% of its "
-            "particles remain within the droplet sphere (P), and the time-averaged ratio follows the fragment that is "
-            "largest, whereas the photos show one droplet with a tail; over the first 10% of the run, before that, "
-            f"the models give {min(r['ratio_start'] for r in ran.values()):.2f}–"
-            f"{max(r['ratio_start'] for r in ran.values()):.2f}. The seed-to-seed scatter reaches {100 * scatter:.0f}% of the mean: "
-            "these droplets hold only 44–156 particles, so one droplet is a small sample. The analytic "
-            f"effective-medium drop agrees in {len(analytic_agree)} of {len(experiments)} sets"
-            + (f" (set{'s' if len(analytic_agree) > 1 else ''} {', '.join(n[-1] for n in analytic_agree)})" if analytic_agree else "") +
-            (f". Could not run: {', '.join(failed)} (the tables give each error)" if failed else "") +
-            ". A dense droplet falls as a nearly rigid body (λ ≫ 1) only through the near field (lubrication and "
-            "the particles' rigidity) that the far-field models leave out; where a far-field model is faster than "
-            "the measurement, that is the first cause to test, by the dense-droplet model.")
+            f"{SETS[worst[0][0]]['ratio']:.2f}.")
+    if far:
+        text += (f" The far-field droplets disperse: at the end {_span(r['P_final'] for r in far.values())}% of their "
+                 "particles remain within the droplet sphere (P), and the time-averaged ratio follows the fragment that "
+                 "is largest, whereas the photos show one droplet with a tail; over the first 10% of the run, before "
+                 f"that, the far-field models give {_span((r['ratio_start'] for r in far.values()), 2)}.")
+    if dense:
+        dense_agree = [name for (name, _), r in dense.items()
+                       if abs(r["ratio_mean"] - SETS[name]["ratio"]) <= SETS[name]["uncertainty"]]
+        text += (f" Stokesian dynamics keeps {_span(r['P_final'] for r in dense.values())}% of the particles within "
+                 f"the droplet sphere at the end (set by set: "
+                 + ", ".join(f"{r['P_final']:.0f}%" for r in dense.values()) + "); its ratio is "
+                 + ", ".join(f"{r['ratio_mean']:.2f}" for r in dense.values())
+                 + f" (sets {', '.join(n[-1] for n, _ in dense)}), within the measured uncertainty in "
+                 f"{len(dense_agree)} of {len(dense)} set{'s' if len(dense) > 1 else ''}.")
+        for (name, model), r in dense.items():  # against the best far-field model of the same set
+            others = [(m, o) for (n, m), o in far.items() if n == name]
+            if others:
+                m, o = min(others, key=lambda item: abs(item[1]["ratio_mean"] - SETS[name]["ratio"]))
+                text += (f" Set {name[-1]}: {r['ratio_mean'] - SETS[name]['ratio']:+.2f} from the measurement, against "
+                         f"{o['ratio_mean'] - SETS[name]['ratio']:+.2f} for the closest far-field model ({m}).")
+        faster = [(name, r) for (name, _), r in dense.items() if r["ratio_start"] > analytic[name]]
+        if faster:
+            text += (" Over the first 10% of the run, before the droplet changes, Stokesian dynamics falls faster than "
+                     "the nearly rigid effective-medium drop in " + ", ".join(
+                         f"set {name[-1]} ({r['ratio_start']:.2f} against {analytic[name]:.2f})" for name, r in faster) +
+                     ": the most likely cause is what this FT-level model leaves out, the stresslets that make each "
+                     "particle resist the strain inside the droplet (the suspension's viscosity), and friction "
+                     "between touching particles; a droplet that resists too little circulates too fast and lets "
+                     "its faster kind rain out ahead (the 'ahead' column of the tail table).")
+    text += (f" The seed-to-seed scatter reaches {100 * scatter:.0f}% of the mean: these droplets hold only 44–156 "
+             "particles, so one droplet is a small sample. The analytic "
+             f"effective-medium drop agrees in {len(analytic_agree)} of {len(experiments)} sets"
+             + (f" (set{'s' if len(analytic_agree) > 1 else ''} {', '.join(n[-1] for n in analytic_agree)})" if analytic_agree else "") +
+             (f". Could not run: {', '.join(failed)} (the tables give each error)" if failed else "") + ".")
+    if not dense:
+        text += (" A dense droplet falls as a nearly rigid body (λ ≫ 1) only through the near field (lubrication and "
+                 "the particles' rigidity) that the far-field models leave out; where a far-field model is faster than "
+                 "the measurement, that is the first cause to test, by the dense-droplet model.")
     return [text, ""]
 
 
@@ -152,10 +192,17 @@ def report(results: dict, sensitivity: dict, timestep: dict, experiments: dict, 
              "(`segdrop/lab.py`) were fixed before any run; no parameter was tuned.", "",
              "**Read this first.** These droplets are dense (φ ≈ 0.5–0.6), beyond the far-field point-particle "
              "model's limit (φ ≤ 0.35): neighbours sit a fraction of a radius apart, where lubrication and the "
-             "particles' rigidity (their stresslets) dominate, and the far-field model has neither. Every model "
-             "below runs as a documented extrapolation (`case.dense_far_field: true`); the dense-droplet model "
-             "(Stokesian dynamics, the next issue) is what these experiments call for, and will be added to this "
-             "page when it lands.", ""]
+             "particles' rigidity (their stresslets) dominate, and the far-field model has neither. "
+             + ("The far-field models below (" + ", ".join(m for m in MODELS if not _dense(m)) + ") run as a "
+                "documented extrapolation (`case.dense_far_field: true`). **Stokesian dynamics** "
+                "(`case.hydrodynamics: stokesian`, docs/decisions.md) is the model these droplets call for: the "
+                "Rotne–Prager–Yamakawa grand resistance at the force–torque level with pairwise lubrication from the "
+                "exact two-sphere functions, over the same slip-Oseenlet far field for the cloud-scale inertia; it "
+                "runs with its defaults like the others. What it still leaves out: the stresslets of the far field "
+                "(FT, not FTS — the rigidity of a particle against the straining flow of distant ones), friction "
+                "between touching particles."
+                if any(_dense(m) for m in MODELS) else
+                "Every model below runs as a documented extrapolation (`case.dense_far_field: true`)."), ""]
     lines += ["## Conversions: what Table 2 and §4.1 give for Table 3", "",
               "| set | quantity | Table 3 | from Table 2, §4.1 |", "|---|---|---|---|"]
     for name, experiment in experiments.items():

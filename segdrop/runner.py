@@ -421,8 +421,8 @@ def worker_cap(cases: list[ResolvedCase], cores: int) -> int:
     """The most jobs that may run at once on ``cores`` cores. A Stokesian job factorises on exactly
     `stokesian.solver.BLAS_THREADS` OpenBLAS threads, whatever the pool (fixed so that the same config and
     seed give the same bits), and OpenBLAS threads that outnumber the cores spin against each other:
-    measured on the 2-core Zen 3, a faletra_set1 Stokesian job (N = 199) took 1.08 s per evaluation
-    beside another such job, and 0.058 s alone. So such jobs run cores // BLAS_THREADS at a
+    measured on the 2-core Zen 3, faletra_set1's Stokesian seed 0 (N = 124, 3785 evaluations) took
+    943 s beside seed 1 and 126 s alone (7.5×), to the same bits. So such jobs run cores // BLAS_THREADS at a
     time (one on 2 cores), each on its full BLAS thread count; far-field jobs are not capped."""
     if not any(case.case.hydrodynamics == "stokesian" for case in cases):
         return cores

@@ -321,3 +321,12 @@ def test_lab_report_from_made_results():
     for heading in ("## Conversions", "## The settling speeds", "## Fall velocity", "## The tail",
                     "## How much the unknown fluid density", "## How much the time step"):
         assert heading in text
+
+
+def test_every_lab_model_has_a_line_style():
+    """lab_figure zips the models with LAB_STYLES: a model without a style would silently drop out."""
+    from segdrop.figures import LAB_STYLES
+    from segdrop.lab import MODELS
+
+    assert len(LAB_STYLES) >= len(MODELS)
+    assert any(overrides.get("hydrodynamics") == "stokesian" for overrides in MODELS.values())
