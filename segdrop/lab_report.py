@@ -193,7 +193,7 @@ def report(results: dict, sensitivity: dict, timestep: dict, experiments: dict, 
              "**Read this first.** These droplets are dense (φ ≈ 0.5–0.6), beyond the far-field point-particle "
              "model's limit (φ ≤ 0.35): neighbours sit a fraction of a radius apart, where lubrication and the "
              "particles' rigidity (their stresslets) dominate, and the far-field model has neither. "
-             + ("The far-field models below (" + ", ".join(m for m in MODELS if not _dense(m)) + ") run as a "
+             + ("The far-field models below (" + "; ".join(m for m in MODELS if not _dense(m)) + ") run as a "
                 "documented extrapolation (`case.dense_far_field: true`). **Stokesian dynamics** "
                 "(`case.hydrodynamics: stokesian`, docs/decisions.md) is the model these droplets call for: the "
                 "Rotne–Prager–Yamakawa grand resistance at the force–torque level with pairwise lubrication from the "
