@@ -420,18 +420,20 @@ class FluidVelocity:
                    tol: float = 1e-8, max_iter: int = 1000, depth: int = 8) -> tuple[np.ndarray, "SolveReport"]:
         """The inertial slip system s = rhs − κ⊙u(s) (see `solve_slip`). Particle convection: the
         system is linear in s for held c, so the outer map is g(c) = s(c) + U(x; s(c), c) with s(c) the
-        exact GMRES solve at fixed c, converged to ‖g(c) − c‖ ≤ ``self.tol`` ‖g(c)‖ from c predicted by
-        `ConvectionPredictor`, by Anderson acceleration like the overdamped fixed point. Plain iteration
-        c ← g(c) diverges where the map expands (N0 = 3000, β = 0.5, Re_d = 10: relative change 0.52
-        after 1000 updates, docs/performance.md); Anderson's least-squares mixing is GMRES on the
-        linearised map and converges there."""
+        GMRES solve at fixed c, converged to ‖g(c) − c‖ ≤ ``self.tol`` ‖g(c)‖ from c predicted by
+        `ConvectionPredictor`, by Anderson acceleration like the overdamped fixed point. s(c) is solved
+        to INNER_FORCING × the last outer residual (within [tol, INNER_TOL_MAX]) while c is far off, and
+        to ``tol`` at the accepted c. Plain iteration c ← g(c) diverges where the map expands (N0 = 3000,
+        β = 0.5, Re_d = 10: relative change 0.44 after 1000 updates at the second step,
+        docs/performance.md); Anderson's least-squares mixing is GMRES on the linearised map and
+        converges there."""
         if not self.convected:
             return solve_slip(self.pair_sum, x, rhs, kappa, guess, method, tol, max_iter, depth)
         predicted = self.predictor.predict(x)
         if predicted is None:
             predicted = guess if self.convection is None else self.convection
         # what the last g(c) computed: its s and g(c) belong to the c that Anderson returns
-        last = {"slip": guess, "updated": None, "products": 0, "residual": 0.0, "inner_tol": tol, "rel": None}
+        last = {"slip": guess, "updated": None, "products": 0, "residual": 0.0, "inner_tol": None, "rel": None}
 
         def residual_of(c, inner_tol=None):
             # inexact inner solves while c is far from converged: GMRES to INNER_FORCING × the outer
