@@ -386,10 +386,11 @@ def run_sweep(sweep: Sweep, runs_dir: Path, n_jobs: int | None = None, force: bo
         else:
             todo.append(state)
     cores = cpu_count()
-    workers = max(1, min(n_jobs or cores, len(todo) or 1, worker_cap([state.job.case for state in todo], cores)))
+    cases = [state.job.case for state in todo]
+    workers = max(1, min(n_jobs or cores, len(todo) or 1, worker_cap(cases, cores)))
     threads = max(1, cores // workers)
     if todo and scheduler is None and cluster is None:  # workers on this machine share its kernel cache
-        prepare([state.job.case for state in todo], stream)
+        prepare(cases, stream)
     client = None
     if executor == "dask" and todo:
         client = make_client(workers, threads, scheduler, cluster, slurm)
