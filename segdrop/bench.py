@@ -489,16 +489,18 @@ def records_json(records: list[KernelRecord]) -> str:
 # ------------------------------------------------------------------------------------- Stokesian
 
 
-def bench_stokesian(n0: int = 156, phi: float = 0.5, evaluations: int = 40, seed: int = 0) -> dict:
+def bench_stokesian(n0: int = 156, phi: float = 0.5, evaluations: int = 40, seed: int = 0,
+                    solver: str = "dense") -> dict:
     """One Stokesian solve's parts (`StokesianResistance.part_seconds`), ms per evaluation, at the
     initial state of a random droplet of N0 spheres at volume fraction φ (the dense_156 case's sizes:
     chi = 0.4), with a small random ambient flow; each evaluation at a slightly moved state (so that
     nothing is reused), after two warm-up solves."""
-    from .stokesian.solver import StokesianResistance
     from .population import dense_droplet
+    from .stokesian.layer import resistance_solver
 
     x, radius = dense_droplet(n0, phi, np.random.SeedSequence(seed), chi=0.4)
-    solver = StokesianResistance(radius)
+    name = solver
+    solver = resistance_solver(radius, 8.0, 1e-5, name)
     force = radius[:, None] * np.array([0.0, -1.0, 0.0])
     ambient = np.random.default_rng(seed).normal(size=(n0, 3)) * 1e-2
     for k in range(2):
@@ -509,13 +511,16 @@ def bench_stokesian(n0: int = 156, phi: float = 0.5, evaluations: int = 40, seed
         solver.solve(x * (1.0 + 1e-12 * (k + 2)), force, ambient=ambient)
     total = (time.perf_counter() - started) / evaluations
     parts = {name: 1e3 * value / evaluations for name, value in solver.part_seconds.items()}
+    products = getattr(solver, "iterations", 0) / max(getattr(solver, "solves", 1), 1)
     return {"N0": n0, "phi": phi, "pairs": solver.pairs, "evaluations": evaluations, "ms_per_evaluation": 1e3 * total,
-            "parts_ms": parts, "cpu": cpu_description()}
+            "parts_ms": parts, "cpu": cpu_description(), "solver": name, "products": products}
 
 
 def stokesian_table(result: dict) -> str:
-    lines = [f"Stokesian solve, N0 = {result['N0']}, phi = {result['phi']}, {result['pairs']} pairs in the cut-off, "
-             f"{result['evaluations']} evaluations, {result['cpu'].get('model', '?')}:", "",
+    solver = result.get("solver", "dense")
+    products = f", {result['products']:.1f} GMRES products per solve" if solver == "iterative" else ""
+    lines = [f"Stokesian solve ({solver}), N0 = {result['N0']}, phi = {result['phi']}, {result['pairs']} pairs in the "
+             f"cut-off{products}, {result['evaluations']} evaluations, {result['cpu'].get('model', '?')}:", "",
              "| part | ms per evaluation | share |", "|---|---|---|"]
     total = result["ms_per_evaluation"]
     for name, ms in result["parts_ms"].items():

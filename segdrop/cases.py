@@ -61,7 +61,7 @@ def short_hash(data: Any, digits: int = 12) -> str:
 # Fields added after runs existed, left out of the case_id while they hold their default: a far-field
 # run keeps its id (and its runs directory) when the schema grows a model it does not use.
 HASH_NEUTRAL_DEFAULTS = {("case", "hydrodynamics"): "far_field", ("numerics", "lubrication_cutoff"): 8.0,
-                         ("numerics", "lubrication_min_gap"): 1e-5}
+                         ("numerics", "lubrication_min_gap"): 1e-5, ("numerics", "stokesian_solver"): "auto"}
 
 
 def hash_view(resolved: dict) -> dict:

@@ -39,13 +39,21 @@ def bench_kernel_cmd(sizes: str = typer.Option("300,3000,10000", help="comma-sep
 
 
 @bench_app.command("stokesian")
-def bench_stokesian_cmd(n0: int = typer.Option(156, "--n0", min=2, max=2000, help="particles"),
+def bench_stokesian_cmd(n0: int = typer.Option(156, "--n0", min=2, max=20000, help="particles (the dense solver "
+                                                 "needs three (6 N0)² matrices: at most 2000 with it)"),
                         phi: float = typer.Option(0.5, "--phi", min=1e-3, max=0.64, help="volume fraction"),
-                        evaluations: int = typer.Option(40, "--evaluations", min=1, max=10000, help="solves timed")):
-    """The parts of one Stokesian-dynamics solve (RPY mobility, LAPACK, pair corrections), ms each."""
+                        evaluations: int = typer.Option(40, "--evaluations", min=1, max=10000, help="solves timed"),
+                        solver: str = typer.Option("dense", "--solver", help="dense or iterative "
+                                                   "(numerics.stokesian_solver)")):
+    """The parts of one Stokesian-dynamics solve (dense: RPY mobility, LAPACK, pair corrections; iterative:
+    pair corrections, preconditioner, GMRES), ms each."""
     from .bench import bench_stokesian, stokesian_table
 
-    typer.echo(stokesian_table(bench_stokesian(n0, phi, evaluations)))
+    if solver not in ("dense", "iterative"):
+        raise typer.BadParameter("--solver: dense or iterative")
+    if solver == "dense" and n0 > 2000:
+        raise typer.BadParameter("--n0: at most 2000 with --solver dense (three (6 N0)² matrices)")
+    typer.echo(stokesian_table(bench_stokesian(n0, phi, evaluations, solver=solver)))
 
 
 @bench_app.command("asm")

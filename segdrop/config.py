@@ -3,6 +3,9 @@
 A sweep file has ``name``, ``case`` (base parameters), ``numerics``, ``sweep`` (lists of values
 per key, Cartesian product, plus optional ``zip`` groups varied together) and ``seeds`` (a
 count or a list). Every model forbids unknown keys; every float must be finite.
+
+Why one module: the models validate against one another (a sweep's keys against Case and Numerics, a
+case's limits against its population and hydrodynamics), and the schema reads as one contract.
 """
 from __future__ import annotations
 
@@ -240,6 +243,8 @@ class Numerics(_Model):
                                       "get the exact two-sphere correction")
     lubrication_min_gap: float = Field(1e-5, gt=0, le=0.1, description="stokesian: the gap xi = s' - 2 below which "
                                        "lubrication stops growing (contacts take over)")
+    stokesian_solver: Literal["auto", "dense", "iterative"] = Field("auto", description="stokesian: dense (LAPACK "
+        "Cholesky), iterative (GMRES, matrix-free; to solver_tol) or auto (dense up to 800 particles)")
     st_threshold: float = Field(1e-3, gt=0, lt=1, description="dynamics auto: overdamped when St below this")
     oseen_skip_tol: float = Field(1e-6, ge=0, lt=1, description="use the Stokes kernel when every pair's Oseen exponent is below this (0: never)")
     pair_sum: Literal["auto", "direct", "tree"] = Field(

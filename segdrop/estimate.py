@@ -15,8 +15,8 @@ on a compact one-kind cloud (TREE_PAIRS_PER_TARGET at N = 10^5, growing as N^0.2
 (the tree's direct pairs run slower than the direct sum's). Stokesian dynamics
 (``case.hydrodynamics: stokesian``): every step is the RK scheme's evaluations, each one factorisation
 of the resistance matrix timed here once per N on a random φ = 0.3 cloud (N capped at
-STOKESIAN_CALIBRATION_CAP, then scaled by N³, the Cholesky's cost), plus the far field's Oseen and
-Stokes sums for the ambient flow, overhead 1.1.
+STOKESIAN_CALIBRATION_CAP, then scaled by N³, the Cholesky's cost; the iterative solver's by N², its
+direct RPY products'), plus the far field's Oseen and Stokes sums for the ambient flow, overhead 1.1.
 """
 from __future__ import annotations
 
@@ -72,9 +72,12 @@ STOKESIAN_CALIBRATION_CAP = 400
 
 
 @functools.lru_cache(maxsize=64)
-def seconds_per_stokesian_evaluation(n: int) -> float:
+def seconds_per_stokesian_evaluation(n: int, solver: str = "dense") -> float:
     """Measured wall time of one Stokesian-dynamics evaluation (assembly, factorisations, solve) of n
-    particles at φ = 0.3."""
+    particles at φ = 0.3, by the dense solver (scaled past the calibration's size by N³) or the iterative
+    one (by N²: its products are direct RPY sums, the GMRES iterations about constant in N,
+    docs/validation-dense.md)."""
+    from .stokesian.iterative import StokesianIterative
     from .stokesian.solver import StokesianResistance
 
     m = min(n, STOKESIAN_CALIBRATION_CAP)
@@ -82,14 +85,15 @@ def seconds_per_stokesian_evaluation(n: int) -> float:
     x = rng.uniform(-0.5, 0.5, (4 * m, 3))
     x = x[np.einsum("ij,ij->i", x, x) <= 0.25][:m]
     radius = np.full(len(x), 0.5 * (0.3 / len(x)) ** (1 / 3))
-    solver = StokesianResistance(radius)
+    solver = (StokesianResistance if solver == "dense" else StokesianIterative)(radius)
     force = np.tile([0.0, -1.0, 0.0], (len(x), 1)) * radius[:, None]
     best = np.inf
     for k in range(4):  # the first solves may meet OpenMP threads still spinning from the pair-sum calibration
         start = time.perf_counter()
         solver.solve(x + 1e-9 * k, force)
         best = min(best, time.perf_counter() - start)
-    return float(best * (n / len(x)) ** 3) if n > len(x) else float(best)
+    power = 3 if isinstance(solver, StokesianResistance) else 2
+    return float(best * (n / len(x)) ** power) if n > len(x) else float(best)
 
 
 def tree_pairs_per_target(n: int, tol: float) -> float:
@@ -123,7 +127,11 @@ def job_seconds(case: ResolvedCase) -> float:
     if c.hydrodynamics == "stokesian":
         per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
         far = 2.0 * seconds if c.interaction == "oseen" else 0.0  # the ambient flow's two far-field sums
-        seconds, overhead = seconds_per_stokesian_evaluation(c.N0) + far, 1.1
+        from .stokesian.layer import DENSE_MAX_PARTICLES
+
+        choice = numerics.stokesian_solver
+        solver = "dense" if choice == "dense" or (choice == "auto" and c.N0 <= DENSE_MAX_PARTICLES) else "iterative"
+        seconds, overhead = seconds_per_stokesian_evaluation(c.N0, solver) + far, 1.1
     return float(steps * per_step * seconds * overhead)
 
 

@@ -106,7 +106,9 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     if scene.case.hydrodynamics == "stokesian":  # the near field as a layer over the far field
         from .stokesian.layer import NormalRepulsion, StokesianPairSum
 
-        pair_sum = StokesianPairSum(pair_sum, scene.numerics.lubrication_cutoff, scene.numerics.lubrication_min_gap)
+        numerics = scene.numerics
+        pair_sum = StokesianPairSum(pair_sum, numerics.lubrication_cutoff, numerics.lubrication_min_gap,
+                                    numerics.stokesian_solver, numerics.solver_tol)
         repulsion = NormalRepulsion(hydro.radius, scene.population.diameter, scene.case.eps,
                                     scene.case.contact.elasticity, scene.case.contact.enabled)
     fluid = FluidVelocity(pair_sum, scene.convection_tol, scene.numerics.solver_max_iter,

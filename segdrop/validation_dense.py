@@ -7,7 +7,8 @@ effective-medium theory — the measurements behind docs/validation-dense.md (``
    U_d,HR = (6/5) N0 ε, beside the Hadamard–Rybczynski drop of effective viscosity μ_eff: eq. 2.8's
    Einstein μ(1 + 5φ/2) (the thesis's), Krieger & Dougherty's (1959) dense-suspension law, and the rigid
    sphere (5/6).
-2. The cost of one Stokesian evaluation against N (dense LAPACK solver), on this machine.
+2. The cost of one Stokesian evaluation against N, dense (LAPACK) and iterative (GMRES) solvers, on this
+   machine.
 3. The evolution of configs/dense/dense_156.yaml (φ = 0.5, N0 = 156, Re_d = 0.69) to t* = 10 in both
    models: P(t) (thesis §4: share of particles within the effective diameter) and the aspect ratio.
 """
@@ -25,7 +26,9 @@ from .lab import effective_viscosity_ratio
 PHIS = (0.02, 0.05, 0.1, 0.2, 0.35, 0.5)
 SIZES = (150, 600)
 SEEDS = 5
-COST_SIZES = (50, 100, 200, 400, 600, 800)
+COST_SIZES = (50, 100, 200, 400, 600, 800, 1600, 3200)
+COST_PHIS = (0.3, 0.5)
+COST_DENSE_MAX = 800  # the dense solver needs three (6N)² matrices: 3 GB each at N = 3200
 EVOLUTION_CONFIG = "configs/dense/dense_156.yaml"
 
 
@@ -70,22 +73,35 @@ def speed_table(sizes=SIZES, phis=PHIS, seeds=SEEDS) -> list[dict]:
     return rows
 
 
-def cost_table(sizes=COST_SIZES, phi: float = 0.3) -> list[tuple[int, float, int]]:
-    """(N, seconds per evaluation (best of 2), pairs in the lubrication cut-off)."""
+def cost_table(sizes=COST_SIZES, phis=COST_PHIS, dense_max: int = COST_DENSE_MAX) -> list[dict]:
+    """Per (φ, N): seconds per evaluation (best of 2) of the dense solver (N ≤ dense_max) and of the
+    iterative one, the iterative one's GMRES products, and the pairs within the cut-off. Rows are dicts
+    with keys N, phi, dense (s or None), iterative (s), products, pairs."""
     from .population import dense_droplet
+    from .stokesian.iterative import StokesianIterative
     from .stokesian.solver import StokesianResistance
 
     rows = []
-    for n in sizes:
-        x, radius = dense_droplet(n, phi, np.random.SeedSequence(n))
-        solver = StokesianResistance(radius)
-        force = radius[:, None] * np.array([0.0, -1.0, 0.0])
-        best = math.inf
-        for k in range(2):
-            start = time.perf_counter()
-            solver.solve(x * (1.0 + 1e-12 * k), force)
-            best = min(best, time.perf_counter() - start)
-        rows.append((n, best, solver.pairs))
+    for phi in phis:
+        for n in sizes:
+            x, radius = dense_droplet(n, phi, np.random.SeedSequence(n))
+            force = radius[:, None] * np.array([0.0, -1.0, 0.0])
+            row = {"N": n, "phi": phi, "dense": None}
+            solvers = {"iterative": StokesianIterative(radius)}
+            if n <= dense_max:
+                solvers["dense"] = StokesianResistance(radius)
+            for name, solver in solvers.items():
+                best = math.inf
+                for k in range(2):
+                    before = getattr(solver, "iterations", 0)
+                    start = time.perf_counter()
+                    solver.solve(x * (1.0 + 1e-12 * k), force)
+                    best = min(best, time.perf_counter() - start)
+                    if name == "iterative":
+                        row["products"] = solver.iterations - before
+                row[name] = best
+                row["pairs"] = solver.pairs
+            rows.append(row)
     return rows
 
 
@@ -174,6 +190,8 @@ def _figure(evo: dict, path: Path) -> None:
 
 
 def report(speeds: list[dict], costs: list, evo: dict | None, wall: float, steps: dict | None = None) -> str:
+    from .stokesian.layer import DENSE_MAX_PARTICLES
+
     lines = ["# Dense droplets: far field against Stokesian dynamics", "",
              f"Written by `make validation-dense` (`segdrop validation-dense`) on {_machine()}; {wall / 60:.1f} min "
              "wall. The rules are fixed in `segdrop/validation_dense.py`; nothing is tuned. The models: "
@@ -191,10 +209,19 @@ def report(speeds: list[dict], costs: list, evo: dict | None, wall: float, steps
         lines.append(f"| {row['N0']} | {row['phi']:g} | {ff[0]:.3f} ± {ff[1]:.3f} | {sd[0]:.3f} ± {sd[1]:.3f} | "
                      f"{row['einstein']:.3f} | {row['krieger']:.3f} | 0.833 |")
     lines += ["", "## Cost of one Stokesian evaluation", "",
-              "Assembly (RPY mobility, its Cholesky and inverse, the pair corrections), the Cholesky of R and the "
-              "solve, at φ = 0.3, best of 2, BLAS on 2 threads. The dense solver grows as (6N)³; an iterative "
-              "solver is not built yet.", "", "| N | seconds | pairs within the cut-off |", "|---|---|---|"]
-    lines += [f"| {n} | {s:.3f} | {p} |" for n, s, p in costs]
+              "One solve for the forces of gravity at a random droplet, best of 2. Dense: the assembly (RPY "
+              "mobility, its Cholesky and inverse, the pair corrections), the Cholesky of R and the solve, BLAS on "
+              "2 threads; it grows as (6N)³ and needs three (6N)² matrices. Iterative (`stokesian/iterative.py`): "
+              "the pair corrections, the sparse lubrication preconditioner's factorisation and GMRES to a relative "
+              "residual of 1e-8 on the mobility form, each product a direct RPY sum over the pairs (N², on 2 "
+              "threads); memory grows as the pairs within the cut-off. `numerics.stokesian_solver: auto` takes "
+              f"the dense solver up to {DENSE_MAX_PARTICLES} particles.", "",
+              "| φ | N | dense (s) | iterative (s) | GMRES products | pairs within the cut-off |",
+              "|---|---|---|---|---|---|"]
+    for row in costs:
+        dense = "–" if row["dense"] is None else f"{row['dense']:.3f}"
+        lines.append(f"| {row['phi']:g} | {row['N']} | {dense} | {row['iterative']:.3f} | {row['products']} | "
+                     f"{row['pairs']} |")
     if evo is not None:
         lines += ["", "## A φ = 0.5 droplet to t* = 10", "",
                   "`configs/dense/dense_156.yaml`: N0 = 156, φ = 0.499, χ = 0.4, Re_d = 0.69 (set 1's), Oseen slip "
@@ -230,7 +257,7 @@ def run(root: Path, runs_dir: Path | None = None, smoke: bool = False, stream=No
     started = time.perf_counter()
     if smoke:
         speeds = speed_table(sizes=(40,), phis=(0.05, 0.5), seeds=2)
-        costs = cost_table(sizes=(20, 40))
+        costs = cost_table(sizes=(20, 40), phis=(0.5,))
         evo = None
         steps = None
     else:

@@ -321,21 +321,98 @@ def test_kernels_match_numpy_references():
     assert np.array_equal(R, R.T)  # the blocks are exactly symmetric, so the lower triangle holds all of R
 
 
-def test_bits_do_not_depend_on_the_blas_thread_count(tmp_path):
-    script = ("import numpy as np, sys\n"
-              "from segdrop.config import Case\n"
+def _solve_in_processes(tmp_path, solver: str, n: int, set_numba_threads: bool) -> list[np.ndarray]:
+    """A dense droplet's gravity solve by ``solver`` (a class of segdrop.stokesian) in two fresh processes,
+    on 1 and on 2 threads (OpenBLAS's; Numba's too with set_numba_threads): the two answers (U; Ω)."""
+    module = "iterative" if solver == "StokesianIterative" else "solver"
+    script = ("import numpy as np, sys, numba\n"
+              + ("numba.set_num_threads(min(int(sys.argv[2]), numba.config.NUMBA_NUM_THREADS))\n"
+                 if set_numba_threads else "")
+              + "from segdrop.config import Case\n"
               "from segdrop.population import initial_state\n"
-              "from segdrop.stokesian.solver import StokesianResistance\n"
-              "eps = (0.5 / 150) ** (1 / 3)\n"
-              "x, p = initial_state(Case(N0=150, eps=eps, hydrodynamics='stokesian'), np.random.SeedSequence(1))\n"
+              f"from segdrop.stokesian.{module} import {solver}\n"
+              f"eps = (0.5 / {n}) ** (1 / 3)\n"
+              f"x, p = initial_state(Case(N0={n}, eps=eps, hydrodynamics='stokesian'), np.random.SeedSequence(1))\n"
               "a = 0.5 * eps * p.diameter\n"
-              "u, w = StokesianResistance(a).solve(x, a[:, None] * np.array([0.0, -1.0, 0.0]))\n"
-              "np.save(sys.argv[1], u)\n")
+              f"u, w = {solver}(a).solve(x, a[:, None] * np.array([0.0, -1.0, 0.0]))\n"
+              "np.save(sys.argv[1], np.concatenate([u, w]))\n")
     root = Path(__file__).resolve().parent.parent
     results = []
     for threads in ("1", "2"):
         out = tmp_path / f"u{threads}.npy"
         env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, PYTHONPATH=str(root))
-        subprocess.run([sys.executable, "-c", script, str(out)], check=True, env=env, cwd=root)
+        subprocess.run([sys.executable, "-c", script, str(out), threads], check=True, env=env, cwd=root)
         results.append(np.load(out))
+    return results
+
+
+def test_bits_do_not_depend_on_the_blas_thread_count(tmp_path):
+    results = _solve_in_processes(tmp_path, "StokesianResistance", 150, set_numba_threads=False)
+    assert np.array_equal(results[0], results[1])
+
+
+# --- the iterative (matrix-free) solver -------------------------------------------------------------
+
+@pytest.mark.parametrize("phi,alpha", [(0.5, 0.0), (0.5, 0.3), (0.05, 0.0)])
+def test_iterative_solver_equals_the_dense_one(phi, alpha):
+    """GMRES on the mobility form (`stokesian.iterative`) gives the dense Cholesky's velocities and spins,
+    with torques and an ambient flow, at a random close packing, two sizes, and dilute."""
+    from segdrop.stokesian.iterative import StokesianIterative
+
+    x, a = _dense(70, phi, 4, alpha=alpha)
+    rng = np.random.default_rng(5)
+    force = a[:, None] * rng.normal(size=(len(a), 3))
+    torque = a[:, None] ** 2 * rng.normal(size=(len(a), 3))
+    ambient = 0.1 * rng.normal(size=(len(a), 3))
+    u, w = StokesianResistance(a).solve(x, force, torque, ambient)
+    solver = StokesianIterative(a, tol=1e-11)
+    u2, w2 = solver.solve(x, force, torque, ambient)
+    assert np.abs(u2 - u).max() <= 1e-8 * np.abs(u).max()
+    assert np.abs(w2 - w).max() <= 1e-8 * np.abs(w).max()
+    assert solver.pairs > 0 and solver.iterations > 0
+    if phi >= 0.5:
+        assert solver.preconditioner_pairs > len(a)  # the close pairs are in the preconditioner
+
+
+def test_matrix_free_products_match_numpy_references():
+    """`rpy_apply` is the product with the RPY grand mobility (the formula's NumPy reference for
+    non-overlapping spheres, the dense kernel for overlapping ones); `apply_blocks` the product with the
+    sum of the pairs' 12 × 12 blocks, scattered by NumPy."""
+    from segdrop.kernels.stokesian import apply_blocks, lubrication_blocks, pair_incidence, rpy_apply
+
+    rng = np.random.default_rng(11)
+    x, a = _dense(40, 0.5, 6, alpha=0.25)
+    n = len(a)
+    f, t = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    u, w = np.empty((n, 3)), np.empty((n, 3))
+    M = np.empty((6 * n, 6 * n))
+    rpy_mobility(x, a, M)  # overlaps included (the test above ties it to the formula without them)
+    rpy_apply(x, a, f, t, u, w)
+    want = M @ np.concatenate([f.ravel(), t.ravel()])
+    assert np.allclose(np.concatenate([u.ravel(), w.ravel()]), want, rtol=0, atol=1e-12 * np.abs(want).max())
+    spread = x * 3.0  # no overlaps: against the NumPy formula itself
+    rpy_apply(spread, a, f, t, u, w)
+    want = reference.rpy_mobility(spread, a) @ np.concatenate([f.ravel(), t.ravel()])
+    assert np.allclose(np.concatenate([u.ravel(), w.ravel()]), want, rtol=0, atol=1e-12 * np.abs(want).max())
+
+    pairs = near_pairs(x, a, 8.0)
+    table = tables.correction_table()
+    blocks, oriented = np.empty((len(pairs), 12, 12)), np.empty((len(pairs), 2), dtype=np.int64)
+    lubrication_blocks(x, a, pairs, table.values, table.v0, table.dv, table.u0, table.du, 1e-5, 3.0, blocks, oriented)
+    assert (oriented[:, 0] < 0).any() and (oriented[:, 0] >= 0).any()  # some pairs past the cut-off
+    dense = np.zeros((6 * n, 6 * n))
+    for p, (i, j) in enumerate(oriented):
+        if i < 0:
+            continue
+        idx = np.r_[3 * i:3 * i + 3, 3 * j:3 * j + 3, 3 * n + 3 * i:3 * n + 3 * i + 3, 3 * n + 3 * j:3 * n + 3 * j + 3]
+        dense[np.ix_(idx, idx)] += blocks[p]
+    z = rng.normal(size=6 * n)
+    out = np.full(6 * n, np.nan)
+    apply_blocks(blocks, oriented, *pair_incidence(oriented, n), z, out)
+    want = dense @ z
+    assert np.allclose(out, want, rtol=0, atol=1e-12 * np.abs(want).max())
+
+
+def test_iterative_bits_do_not_depend_on_the_thread_count(tmp_path):
+    results = _solve_in_processes(tmp_path, "StokesianIterative", 120, set_numba_threads=True)
     assert np.array_equal(results[0], results[1])

@@ -21,17 +21,25 @@ numerics: {t_end: 0.1, output_every: 0.02}
 """
 
 
-@pytest.mark.parametrize("dynamics,oseen_velocity", [("overdamped", "slip"), ("overdamped", "particle"),
-                                                     ("inertial", "slip")])
-def test_stokesian_resume_from_any_frame_is_bitwise_identical(dynamics, oseen_velocity):
+@pytest.mark.parametrize("dynamics,oseen_velocity,solver", [
+    ("overdamped", "slip", "auto"), ("overdamped", "particle", "auto"), ("inertial", "slip", "auto"),
+    ("overdamped", "slip", "iterative"), ("inertial", "slip", "iterative")])
+def test_stokesian_resume_from_any_frame_is_bitwise_identical(dynamics, oseen_velocity, solver):
     case = resolved(N0=40, eps=0.2, Re_d=1.0 if dynamics == "overdamped" else 50.0, dynamics=dynamics,
                     oseen_velocity=oseen_velocity, hydrodynamics="stokesian",
-                    numerics=Numerics(t_end=0.06, output_every=0.01, dt=0.005))
+                    numerics=Numerics(t_end=0.06, output_every=0.01, dt=0.005, stokesian_solver=solver))
     scene = build_scene(case, 0)
     assert scene.case.N0 * scene.case.eps**3 > 0.3  # a dense droplet
     full = frames_of(scene)
     k = 2
     assert_resumes_bitwise(scene, full, k)
+    if solver == "iterative":  # the same trajectory as the dense solver's, to GMRES's tolerance
+        from segdrop.cases import ResolvedCase
+
+        numerics = case.numerics.model_copy(update={"stokesian_solver": "dense"})
+        dense = frames_of(build_scene(ResolvedCase(case.case, numerics, ()), 0))
+        scale = case.case.eps
+        assert max(np.abs(f.x - g.x).max() for f, g in zip(full, dense)) < 1e-7 * scale
     assert all(np.isfinite(f.x).all() for f in full)
     assert max(f.diagnostics["max_overlap"] for f in full) <= 0.01
 
@@ -74,6 +82,8 @@ def test_far_field_case_ids_do_not_see_the_new_fields():
     plain = ResolvedCase(Case(), Numerics(), ())
     view = hash_view(plain.resolved)
     assert "hydrodynamics" not in view["case"] and "lubrication_cutoff" not in view["numerics"]
+    assert "stokesian_solver" not in view["numerics"]
+    assert ResolvedCase(Case(), Numerics(stokesian_solver="iterative"), ()).case_id != plain.case_id
     dense = ResolvedCase(Case(hydrodynamics="stokesian"), Numerics(), ())
     assert dense.case_id != plain.case_id
 

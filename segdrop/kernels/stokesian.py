@@ -96,14 +96,12 @@ def correction_scalars(lam, xi, table, v0, dv, u0, du, out, g, wv, wu):
 
 
 @jit(fastmath=False)
-def _rpy_block(rx, ry, rz, ai, aj, blk):
-    """blk (4, 3, 3): tt, rr, rt (Ω_i from F_j), tr (U_i from T_j) of the RPY mobility for the pair
-    (i, j), r = x_i − x_j, in 6πμ = 1 units. Overlapping spheres: the Rotne–Prager–Yamakawa
-    regularisation (translation: Zuk, Wajnryb, Mizerski & Szymczak 2014 for unequal radii; rotation
-    and coupling: Wajnryb et al. 2013's equal-sphere forms at the mean radius, which join the
-    non-overlapping forms continuously at contact)."""
-    r = math.sqrt(rx * rx + ry * ry + rz * rz)
-    e = (rx / r, ry / r, rz / r)
+def _rpy_scalars(r, ai, aj):
+    """(c_i, c_r, rr_i, rr_r, rt): the RPY pair mobility's scalars at centre distance r for radii ai, aj
+    (`_rpy_block` gives the tensors). Overlapping spheres: the Rotne–Prager–Yamakawa regularisation
+    (translation: Zuk, Wajnryb, Mizerski & Szymczak 2014 for unequal radii; rotation and coupling:
+    Wajnryb et al. 2013's equal-sphere forms at the mean radius, which join the non-overlapping forms
+    continuously at contact)."""
     asum = ai + aj
     if r >= asum:
         s2 = ai * ai + aj * aj
@@ -126,6 +124,21 @@ def _rpy_block(rx, ry, rz, ai, aj, blk):
         rr_i = 0.75 / a**3 * (1.0 - 27.0 * q / 32.0 + 5.0 * q**3 / 64.0)
         rr_r = 0.75 / a**3 * (9.0 * q / 32.0 - 3.0 * q**3 / 64.0)
         rt = 0.375 / (a * a) * (q - 3.0 * q * q / 8.0)
+    return c_i, c_r, rr_i, rr_r, rt
+
+
+# the same scalars inlined into the matrix-free product, under the project's curated fast-math, so that
+# LLVM can if-convert the overlap branch and vectorise the sum over j
+_rpy_scalars_inline = jit(inline="always")(_rpy_scalars.py_func)
+
+
+@jit(fastmath=False)
+def _rpy_block(rx, ry, rz, ai, aj, blk):
+    """blk (4, 3, 3): tt, rr, rt (Ω_i from F_j), tr (U_i from T_j) of the RPY mobility for the pair
+    (i, j), r = x_i − x_j, in 6πμ = 1 units (the scalars: `_rpy_scalars`)."""
+    r = math.sqrt(rx * rx + ry * ry + rz * rz)
+    e = (rx / r, ry / r, rz / r)
+    c_i, c_r, rr_i, rr_r, rt = _rpy_scalars(r, ai, aj)
     for m in range(3):
         for n in range(3):
             ee = e[m] * e[n]
@@ -459,3 +472,105 @@ def normal_contact_forces(x, radius, pairs, eps, elasticity, force):
         force[j, 1] += f * dy
         force[j, 2] += f * dz
     return contacts, worst
+
+
+# ----------------------------------------------------------------------------- matrix-free products
+# The iterative solver (`stokesian.iterative`) never forms M∞ or R: it applies M∞ by a direct pair sum
+# and the pairs' corrections from their 12 × 12 blocks. Both products are parallel over the particles
+# whose velocities they write, each particle's sum serial in a fixed order, so their bits do not depend
+# on the thread count.
+
+
+@jit(parallel=True)
+def rpy_apply(x, a, force, torque, u, w):
+    """(u, w) (N, 3) ← M∞ [force; torque]: the translational and angular velocities the RPY grand mobility
+    gives forces and torques (N, 3) on spheres at x (N, 3) with radii a (N,) — the product with the matrix
+    `rpy_mobility` fills, summed over j = 0..N−1 in order for each i:
+    U_i = F_i/a_i + Σ_j c_i F_j + c_r (ê·F_j) ê + rt T_j × ê,  Ω_i = (3/4a_i³) T_i + Σ_j rr_i T_j + rr_r (ê·T_j) ê
+    + rt F_j × ê, ê = (x_i − x_j)/r (`_rpy_scalars`). Curated fast-math (the only Stokesian kernel with it):
+    it vectorises the sum over j; its bits differ from the dense matrix's in the last places, and stay the
+    same for any thread count (each i's sum is serial)."""
+    n = x.shape[0]
+    for i in prange(n):
+        ai = a[i]
+        u0 = force[i, 0] / ai
+        u1 = force[i, 1] / ai
+        u2 = force[i, 2] / ai
+        rot = 0.75 / ai**3
+        w0 = rot * torque[i, 0]
+        w1 = rot * torque[i, 1]
+        w2 = rot * torque[i, 2]
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        for j in range(n):
+            if j == i:
+                continue
+            rx = xi0 - x[j, 0]
+            ry = xi1 - x[j, 1]
+            rz = xi2 - x[j, 2]
+            r = math.sqrt(rx * rx + ry * ry + rz * rz)
+            e0 = rx / r
+            e1 = ry / r
+            e2 = rz / r
+            c_i, c_r, rr_i, rr_r, rt = _rpy_scalars_inline(r, ai, a[j])
+            f0, f1, f2 = force[j, 0], force[j, 1], force[j, 2]
+            t0, t1, t2 = torque[j, 0], torque[j, 1], torque[j, 2]
+            ef = c_r * (e0 * f0 + e1 * f1 + e2 * f2)
+            et = rr_r * (e0 * t0 + e1 * t1 + e2 * t2)
+            u0 += c_i * f0 + ef * e0 + rt * (t1 * e2 - t2 * e1)
+            u1 += c_i * f1 + ef * e1 + rt * (t2 * e0 - t0 * e2)
+            u2 += c_i * f2 + ef * e2 + rt * (t0 * e1 - t1 * e0)
+            w0 += rr_i * t0 + et * e0 + rt * (f1 * e2 - f2 * e1)
+            w1 += rr_i * t1 + et * e1 + rt * (f2 * e0 - f0 * e2)
+            w2 += rr_i * t2 + et * e2 + rt * (f0 * e1 - f1 * e0)
+        u[i, 0] = u0
+        u[i, 1] = u1
+        u[i, 2] = u2
+        w[i, 0] = w0
+        w[i, 1] = w1
+        w[i, 2] = w2
+
+
+def pair_incidence(oriented: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For `apply_blocks`: each particle's kept pairs, as (start (N+1,), pair (E,), side (E,)) with the
+    particle's pairs pair[start[i]:start[i+1]] in pair order, side 0 where it is the pair's frame-1
+    sphere and 1 where it is the frame-2 one."""
+    kept = np.flatnonzero(oriented[:, 0] >= 0)
+    who = np.concatenate([oriented[kept, 0], oriented[kept, 1]])
+    pair = np.concatenate([kept, kept])
+    side = np.concatenate([np.zeros(len(kept), np.int64), np.ones(len(kept), np.int64)])
+    order = np.lexsort((pair, who))  # by particle, then by pair: a fixed order for each particle's sum
+    start = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(who, minlength=n), out=start[1:])
+    return start, np.ascontiguousarray(pair[order]), np.ascontiguousarray(side[order])
+
+
+@jit(parallel=True)
+def apply_blocks(blocks, oriented, start, pair, side, z, out):
+    """out (6N,) ← Σ_pairs Δ_pair z: the pairs' corrections (blocks (P, 12, 12) over [U₁ U₂ Ω₁ Ω₂] of
+    the particles oriented (P, 2)) applied to z (6N,), the product with what `scatter_blocks` adds to R.
+    start, pair, side from `pair_incidence`."""
+    n = out.shape[0] // 6
+    for i in prange(n):
+        idx = np.empty(12, dtype=np.int64)
+        zp = np.empty(12)
+        acc = np.zeros(6)
+        for e in range(start[i], start[i + 1]):
+            p = pair[e]
+            _pair_indices(oriented[p, 0], oriented[p, 1], n, idx)
+            for k in range(12):
+                zp[k] = z[idx[k]]
+            blk = blocks[p]
+            s = 3 * side[e]
+            for m in range(3):
+                t_row = 0.0
+                r_row = 0.0
+                for k in range(12):
+                    t_row += blk[s + m, k] * zp[k]
+                    r_row += blk[6 + s + m, k] * zp[k]
+                acc[m] += t_row
+                acc[3 + m] += r_row
+        for m in range(3):
+            out[3 * i + m] = acc[m]
+            out[3 * n + 3 * i + m] = acc[3 + m]

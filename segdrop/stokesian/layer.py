@@ -17,6 +17,10 @@ the velocities instead — tried first — lets the cloud-scale Oseen strain clo
 0.2 d̄ per t* at φ = 0.47, Re_d = 1, through lubrication and into 0.9 d̄ overlaps.) The ambient
 vorticity is left out: it is O(Re_d U/L) and its lubrication (the C functions) only logarithmic.
 
+The resistance problem is solved densely (`solver`, LAPACK Cholesky) or iteratively (`iterative`, GMRES on
+matrix-free products), as numerics.stokesian_solver says (`resistance_solver`); both give the same velocities
+to the iterative solver's tolerance.
+
 The layer has the pair sum's interface (`dynamics.PairSum`): ``u = v − s``, so every integrator
 (overdamped RK, the inertial slip solve) runs on it unchanged. In the inertial dynamics the
 hydrodynamic force a·(−s) then equals the quasi-steady SD resistance force.
@@ -31,7 +35,27 @@ from ..dynamics import PairSum
 from ..kernels._jit import numba_threads
 from ..kernels.direct import PairSumWorkspace
 from ..kernels.fields import STOKES
+from .iterative import StokesianIterative
 from .solver import StokesianResistance
+
+
+DENSE_MAX_PARTICLES = 800  # auto: the dense solver up to this many spheres, the iterative one past it
+
+
+def resistance_solver(radius: np.ndarray, cutoff: float, xi_min: float, choice: str = "auto", tol: float = 1e-8):
+    """The resistance problem's solver for spheres of radii (N,) (numerics.stokesian_solver): `StokesianResistance`
+    (dense) or `StokesianIterative` (GMRES to the relative residual tol). auto takes the dense one up to
+    DENSE_MAX_PARTICLES and the iterative one past it, whose memory grows as the pairs rather than (6N)².
+    Why 800 when one solve is already cheaper iteratively from ~400 (docs/validation-dense.md's cost table:
+    1.2–2.3× at N = 400–800, φ = 0.3–0.5, 2-core Zen 3): that table is at placement gaps (≥ 0.01 d̄); in a run
+    pairs at the gap floor take GMRES up to ~1.7× the products (φ = 0.5, N = 600 squeezed by 0.5–1%: 65–95
+    against 54), and the inertial dynamics' Krylov iterations reuse a dense factorisation but rerun GMRES. An
+    overdamped run of 400–800 particles may ask for ``iterative``."""
+    if choice not in ("auto", "dense", "iterative"):
+        raise ValueError(f"stokesian_solver must be auto, dense or iterative, not {choice!r}")
+    if choice == "dense" or (choice == "auto" and len(radius) <= DENSE_MAX_PARTICLES):
+        return StokesianResistance(radius, cutoff, xi_min)
+    return StokesianIterative(radius, cutoff, xi_min, tol)
 
 
 class StokesianPairSum:
@@ -40,11 +64,11 @@ class StokesianPairSum:
 
     gauss_seidel = None  # the SD solve is not a pair sum: the inertial solver uses Krylov
 
-    def __init__(self, far: PairSum, cutoff: float, xi_min: float):
+    def __init__(self, far: PairSum, cutoff: float, xi_min: float, solver: str = "auto", tol: float = 1e-8):
         self.far = far
         self.hydro = far.hydro
         self.summation = far.summation
-        self.resistance = StokesianResistance(self.hydro.radius, cutoff, xi_min)
+        self.resistance = resistance_solver(self.hydro.radius, cutoff, xi_min, solver, tol)
         self._stokes = PairSumWorkspace(self.hydro.radius, self.hydro.nu, STOKES) if self.hydro.oseen else None
         self._cache_key = None
         self._cache = None

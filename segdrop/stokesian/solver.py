@@ -48,6 +48,15 @@ _BLAS = ThreadpoolController()  # after scipy.linalg is loaded, so that it sees 
 DEFAULT_XI_MIN = 1e-5  # the gap ξ = s' − 2 below which lubrication stops growing (contacts take over)
 
 
+def checked_settings(radius: np.ndarray, cutoff: float) -> np.ndarray:
+    """radius (N,) as a contiguous float array, after checking the cut-off and the size ratio (both solvers)."""
+    if not 2.0 < cutoff <= S_DASH_MAX_TABLE:
+        raise ValueError(f"cutoff must be in (2, {S_DASH_MAX_TABLE}], not {cutoff}")
+    radius = np.ascontiguousarray(radius, dtype=float)
+    check_ratio(radius)
+    return radius
+
+
 def check_ratio(radius: np.ndarray) -> None:
     ratio = float(radius.max() / radius.min())
     if ratio > RATIO_MAX * (1 + 1e-12):
@@ -58,10 +67,7 @@ class StokesianResistance:
     """Factorises R at a configuration and solves for velocities. radius (N,) in units of L."""
 
     def __init__(self, radius: np.ndarray, cutoff: float = DEFAULT_CUTOFF, xi_min: float = DEFAULT_XI_MIN):
-        if not 2.0 < cutoff <= S_DASH_MAX_TABLE:
-            raise ValueError(f"cutoff must be in (2, {S_DASH_MAX_TABLE}], not {cutoff}")
-        self.radius = np.ascontiguousarray(radius, dtype=float)
-        check_ratio(self.radius)
+        self.radius = checked_settings(radius, cutoff)
         self.cutoff = float(cutoff)
         self.xi_min = float(xi_min)
         self.table = correction_table()

@@ -78,7 +78,7 @@ TABLE_FILE = Path(__file__).with_name("correction_table.npz")
 
 def source_digest() -> str:
     """SHA-256 (16 hex) of the sources the table depends on: `series`, this module, and the RPY block
-    and singular coefficients of `kernels.stokesian` (not the rest of that module)."""
+    (scalars and tensors) and singular coefficients of `kernels.stokesian` (not the rest of that module)."""
     import inspect
 
     from ..kernels import stokesian as kernels
@@ -87,7 +87,7 @@ def source_digest() -> str:
     here = Path(__file__).resolve().parent
     for path in (here / "series.py", here / "tables.py"):
         digest.update(path.read_bytes())
-    for function in (kernels._rpy_block, kernels.singular_coefficients):
+    for function in (kernels._rpy_scalars, kernels._rpy_block, kernels.singular_coefficients):
         digest.update(inspect.getsource(function.py_func).encode())
     return digest.hexdigest()[:16]
 
