@@ -4,6 +4,7 @@ import signal
 import sys
 import threading
 import time
+import zipfile
 
 import numpy as np
 import pytest
@@ -76,13 +77,20 @@ def test_killed_worker_job_resumes_elsewhere_from_its_checkpoint(tmp_path):
     def kill_the_busy_worker():  # bounded: one kill, loopback only
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and not killed:
-            checkpoints = list(runs.glob("dsk/*/seed-0.checkpoint.npz"))
-            if checkpoints and all(np.load(c)["frame_index"] >= 3 for c in checkpoints):
-                busy = [address for address, keys in client.processing().items() if keys]
-                pids = client.run(os.getpid)  # {worker address: pid}
-                if busy:
-                    os.kill(pids[busy[0]], signal.SIGKILL)
-                    killed.append(busy[0])
+            # the worker to kill is one whose own job is mid-run (its checkpoint at frame ≥ 3, no finished
+            # file): a worker whose job has just finished can still look busy to the scheduler, and killing
+            # it would leave nothing to resume (seen once in CI on the 2-core Zen 3)
+            for address, keys in client.processing().items():
+                for key in keys:
+                    job = str(key).removeprefix("segdrop-")  # cluster.run_on_dask's task key
+                    checkpoint = runs / "dsk" / f"{job}.checkpoint.npz"
+                    try:
+                        mid_run = np.load(checkpoint)["frame_index"] >= 3 and not (runs / "dsk" / f"{job}.nc").exists()
+                    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):  # not there yet
+                        mid_run = False
+                    if mid_run and not killed:
+                        os.kill(client.run(os.getpid)[address], signal.SIGKILL)
+                        killed.append(address)
             time.sleep(0.05)
 
     killer = threading.Thread(target=kill_the_busy_worker)
