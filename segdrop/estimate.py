@@ -15,8 +15,9 @@ on a compact one-kind cloud (TREE_PAIRS_PER_TARGET at N = 10^5, growing as N^0.2
 (the tree's direct pairs run slower than the direct sum's). Stokesian dynamics
 (``case.hydrodynamics: stokesian``): every step is the RK scheme's evaluations, each one factorisation
 of the resistance matrix timed here once per N on a random φ = 0.3 cloud (N capped at
-STOKESIAN_CALIBRATION_CAP, then scaled by N³, the Cholesky's cost; the iterative solver's by N², its
-direct RPY products'), plus the far field's Oseen and Stokes sums for the ambient flow, overhead 1.1.
+STOKESIAN_CALIBRATION_CAP, then scaled by N³, the Cholesky's cost; the iterative solver's by N², the
+cost of its direct RPY products), plus the far field's Oseen and Stokes sums for the ambient flow,
+overhead 1.1.
 """
 from __future__ import annotations
 
