@@ -497,10 +497,11 @@ def bench_stokesian(n0: int = 156, phi: float = 0.5, evaluations: int = 40, seed
     nothing is reused), after two warm-up solves."""
     from .population import dense_droplet
     from .stokesian.layer import resistance_solver
+    from .stokesian.solver import DEFAULT_CUTOFF, DEFAULT_XI_MIN
 
     x, radius = dense_droplet(n0, phi, np.random.SeedSequence(seed), chi=0.4)
     name = solver
-    solver = resistance_solver(radius, 8.0, 1e-5, name)
+    solver = resistance_solver(radius, DEFAULT_CUTOFF, DEFAULT_XI_MIN, name)
     force = radius[:, None] * np.array([0.0, -1.0, 0.0])
     ambient = np.random.default_rng(seed).normal(size=(n0, 3)) * 1e-2
     for k in range(2):

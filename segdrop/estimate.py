@@ -128,10 +128,9 @@ def job_seconds(case: ResolvedCase) -> float:
     if c.hydrodynamics == "stokesian":
         per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
         far = 2.0 * seconds if c.interaction == "oseen" else 0.0  # the ambient flow's two far-field sums
-        from .stokesian.layer import DENSE_MAX_PARTICLES
+        from .stokesian.layer import solver_kind
 
-        choice = numerics.stokesian_solver
-        solver = "dense" if choice == "dense" or (choice == "auto" and c.N0 <= DENSE_MAX_PARTICLES) else "iterative"
+        solver = solver_kind(numerics.stokesian_solver, c.N0)
         seconds, overhead = seconds_per_stokesian_evaluation(c.N0, solver) + far, 1.1
     return float(steps * per_step * seconds * overhead)
 

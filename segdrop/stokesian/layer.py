@@ -51,11 +51,17 @@ def resistance_solver(radius: np.ndarray, cutoff: float, xi_min: float, choice: 
     pairs at the gap floor take GMRES up to ~1.7× the products (φ = 0.5, N = 600 squeezed by 0.5–1%: 65–95
     against 54), and the inertial dynamics' Krylov iterations reuse a dense factorisation but rerun GMRES. An
     overdamped run of 400–800 particles may ask for ``iterative``."""
-    if choice not in ("auto", "dense", "iterative"):
-        raise ValueError(f"stokesian_solver must be auto, dense or iterative, not {choice!r}")
-    if choice == "dense" or (choice == "auto" and len(radius) <= DENSE_MAX_PARTICLES):
+    if solver_kind(choice, len(radius)) == "dense":
         return StokesianResistance(radius, cutoff, xi_min)
     return StokesianIterative(radius, cutoff, xi_min, tol)
+
+
+def solver_kind(choice: str, n: int) -> str:
+    """"dense" or "iterative": what numerics.stokesian_solver ``choice`` means for n spheres (the rule of
+    `resistance_solver`, also read by `segdrop plan`'s estimate)."""
+    if choice not in ("auto", "dense", "iterative"):
+        raise ValueError(f"stokesian_solver must be auto, dense or iterative, not {choice!r}")
+    return "dense" if choice == "dense" or (choice == "auto" and n <= DENSE_MAX_PARTICLES) else "iterative"
 
 
 class StokesianPairSum:
