@@ -104,7 +104,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
                        scene.pair_precision, scene.differentiated_pair_sum)
     repulsion = None
     if scene.case.hydrodynamics == "stokesian":  # the near field as a layer over the far field
-        from .stokesian.layer import NormalRepulsion, StokesianPairSum
+        from .stokesian.layer import NormalRepulsion, StokesianPairSum, check_resolved_contacts
 
         numerics = scene.numerics
         pair_sum = StokesianPairSum(pair_sum, numerics.lubrication_cutoff, numerics.lubrication_min_gap,
@@ -118,6 +118,10 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     if repulsion is not None:
         contact.enabled = False  # contacts are the repulsion inside each velocity evaluation
     d_bar_gap = np.empty(scene.population.size)
+    placed_overlap = 0.0  # the initial state's own overlap (d̄): the Stokesian contact check watches what steps add
+    if repulsion is not None and scene.population.size > 1:
+        nearest_gap(np.ascontiguousarray(scene.positions, dtype=float), hydro.radius, d_bar_gap)
+        placed_overlap = max(0.0, -float(d_bar_gap.min()) / scene.case.eps)
     started = time.perf_counter()
     emitted = [0]
     if resume is not None:
@@ -148,6 +152,9 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
                        "solver_residual": counters.solver_residual, "min_gap": gap, "contacts": in_contact,
                        **(contact if repulsion is None else repulsion).take_diagnostics(),
                        "tree_error": pair_sum.take_error()}
+        if repulsion is not None:
+            check_resolved_contacts(max(diagnostics["max_overlap"], -gap), t, scene.numerics.dt,
+                                    scene.params.U_d_HR, placed_overlap)
         counters.solver_iterations = 0
         counters.solver_residual = 0.0
         state = {"frame_index": np.int64(emitted[0]), "t": np.float64(t), "x": x.copy(), "v": v.copy(),
@@ -376,7 +383,13 @@ def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactState, cou
         n_sub = max(1, math.ceil((t_next - t) / numerics.dt - 1e-9))
         h = (t_next - t) / n_sub
         kappa = (tau / (h + tau)).ravel()
-        relax = phi1(h / tau.ravel())[:, None]
+        # Under Stokesian dynamics the old velocity's lag term is dropped (x' = x + h v', the scheme's own
+        # h ≫ τ limit): φ1 relaxes v toward v' on the isolated particle's τ, but lubrication relaxes a near
+        # pair's relative velocity on τ × (lubricated / isolated mobility) ≪ h, so carrying (v − v')φ1 over
+        # the step drove such pairs into each other — measured in thesis set 3 (St = 0.004, h/τ ≈ 0.5):
+        # overlaps of 0.06 d̄ after 13 steps, 0.9 d̄ after 24, with the contact force at 10³ weights;
+        # without it, no contact in the first 33 steps (docs/decisions.md, "Dense droplets").
+        relax = 0.0 if repulsion is not None else phi1(h / tau.ravel())[:, None]
         for _ in range(n_sub):
             near = contact.refresh(x, v, h)
             contact_force = 0.0

@@ -1,5 +1,7 @@
 """`hydrodynamics: stokesian` through the whole pipeline like any other case: segdrop run, resume from any
 frame bit for bit, analyze, export; the far-field runs untouched; bad input."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -150,3 +152,44 @@ def test_stokesian_jobs_never_outnumber_their_blas_threads():
         assert worker_cap([far, far], cores) == cores
         assert worker_cap([far, dense], cores) == max(1, cores // BLAS_THREADS)
         assert worker_cap([dense], cores) * BLAS_THREADS <= max(cores, BLAS_THREADS)
+
+
+def test_inertial_stokesian_keeps_a_two_kind_dense_droplet_apart(tmp_path):
+    """Thesis set 3 under SD, inertial (St = 0.004, h/τ ≈ 0.5), heavy particles 7.6× faster than light: the
+    position update carried the old velocity over a step (the isolated particle's relaxation), which lubrication
+    does not allow a near pair — 0.06 d̄ overlaps after 13 steps, 0.9 d̄ after 24 (integrate, `_run_inertial`).
+    Now 35 steps keep every pair within the resolved runs' 1% d̄."""
+    from segdrop.cases import load_sweep
+    from segdrop.runner import run_sweep
+    from segdrop.store import read_trajectory
+
+    configs = Path(__file__).resolve().parents[1] / "configs" / "experiments"
+    text = (configs / "faletra_set3.yaml").read_text().replace("seeds: 8", "seeds: [0]")
+    text = text.replace("duration: 1.74 s", "duration: 0.05 s").replace("frame_interval: 0.02 s", "frame_interval: 0.01 s")
+    text = text.replace("case:\n  dense_far_field: true", "case:\n  hydrodynamics: stokesian")
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    run_sweep(load_sweep(path), tmp_path / "runs")
+    (trajectory,) = sorted((tmp_path / "runs").rglob("seed-0.nc"))
+    ds = read_trajectory(trajectory)
+    assert ds.attrs["dynamics"] == "inertial" and "hydrodynamics: stokesian" in ds.attrs["config"]
+    assert int(ds["steps"].values[-1]) >= 30
+    assert float(np.nanmax(ds["max_overlap"].values)) <= 0.01
+
+
+def test_a_stokesian_step_too_long_for_its_droplet_stops_with_the_lever(tmp_path):
+    """A φ = 0.5 droplet stepped 1 L per step: the run stops with a one-line error that names numerics.dt
+    and a step that resolves it, and writes no finished trajectory."""
+    from segdrop.errors import SolverError
+    from segdrop.integrate import integrate
+
+    case = resolved(N0=50, eps=0.2154, Re_d=1.0, hydrodynamics="stokesian",
+                    numerics=Numerics(t_end=0.4, output_every=0.08, dt=0.08))
+    with pytest.raises(SolverError, match=r"overlap by .* reduce numerics\.dt \(now 0\.08, the droplet moving 1 L"):
+        integrate(build_scene(case, 0), lambda frame: None)
+    config = tmp_path / "long.yaml"
+    config.write_text("name: long\nseeds: 1\ncase: {N0: 50, eps: 0.2154, Re_d: 1.0, hydrodynamics: stokesian}\n"
+                      "numerics: {t_end: 0.4, output_every: 0.08, dt: 0.08}\n")
+    result = runner.invoke(app, ["run", str(config), "--runs-dir", str(tmp_path / "runs"), "--jobs", "1"])
+    assert "1 failed" in result.output and "reduce numerics.dt" in result.output
+    assert not list((tmp_path / "runs").rglob("seed-0.nc"))

@@ -32,11 +32,31 @@ import time
 import numpy as np
 
 from ..dynamics import PairSum
+from ..errors import SolverError
 from ..kernels._jit import numba_threads
 from ..kernels.direct import PairSumWorkspace
 from ..kernels.fields import STOKES
 from .iterative import StokesianIterative
 from .solver import StokesianResistance
+
+
+OVERLAP_LIMIT = 0.05  # d̄: a Stokesian run whose particles overlap more stops (`check_resolved_contacts`)
+
+
+def check_resolved_contacts(overlap: float, t: float, dt: float, droplet_speed: float, placed: float = 0.0) -> None:
+    """SolverError when the largest overlap (in d̄) since the last frame exceeds OVERLAP_LIMIT beyond the initial
+    state's own overlap ``placed`` (a given configuration may start overlapping; SD's placement does not). Lubrication
+    and the contact force keep resolved Stokesian runs at ≤ 0.01 d̄ (measured: thesis sets 1–3, Pignatel's
+    cloud, the φ = 0.5 droplets of 156 and 600: 0.0002–0.0125 d̄); past a few per cent the step has carried
+    particles through each other's gap in one go — at φ = 0.5, N0 = 1600 and dt = 0.005 (the droplet
+    strains by 1.3 per step) into 0.95 d̄ overlaps within two frames — and the trajectory is not SD's.
+    Stopping names the lever instead of writing such frames, with the step at which the droplet moves 0.1 L at
+    its speed scale ``droplet_speed`` ((6/5) N0 ε U; the resolved runs above move 0.05–0.14 L per step)."""
+    if overlap > placed + OVERLAP_LIMIT:
+        raise SolverError(f"stokesian: particles overlap by {overlap:.3g} d̄ at t* = {t:.4g} (the limit: "
+                          f"{placed + OVERLAP_LIMIT:.3g} d̄): the step carries them through their gaps; reduce numerics.dt "
+                          f"(now {dt:g}, the droplet moving {dt * droplet_speed:.2g} L per step at (6/5) N0 ε U) to about "
+                          f"{0.1 / droplet_speed:.2g} or less (0.1 L per step)")
 
 
 DENSE_MAX_PARTICLES = 800  # auto: the dense solver up to this many spheres, the iterative one past it
