@@ -15,9 +15,9 @@ on a compact one-kind cloud (TREE_PAIRS_PER_TARGET at N = 10^5, growing as N^0.2
 (the tree's direct pairs run slower than the direct sum's). Stokesian dynamics
 (``case.hydrodynamics: stokesian``): every step is the RK scheme's evaluations, each one factorisation
 of the resistance matrix timed here once per N on a random φ = 0.3 cloud (N capped at
-STOKESIAN_CALIBRATION_CAP, then scaled by N³, the Cholesky's cost; the iterative solver's by N², the
-cost of its direct RPY products), plus the far field's Oseen and Stokes sums for the ambient flow,
-overhead 1.1.
+STOKESIAN_CALIBRATION_CAP, then scaled by N³, the Cholesky's cost); the iterative solver's at the case's φ,
+fitted past 600 particles as A N² + B N (`seconds_per_stokesian_evaluation`), plus the far field's
+Oseen and Stokes sums for the ambient flow, overhead 1.1.
 """
 from __future__ import annotations
 
@@ -70,15 +70,56 @@ def seconds_per_pair_sum(n: int, kernel: str, precision: str = "double") -> floa
 
 
 STOKESIAN_CALIBRATION_CAP = 400
+ITERATIVE_CALIBRATION_SIZE = 600
+GMRES_GROWTH = 0.15  # GMRES products ∝ N^0.15 (docs/validation-dense.md: 54 → 62 → 70 at φ = 0.5, N = 600 → 3200)
+PAIR_GROWTH = 1.15  # pairs within the cut-off ∝ N^1.15 as the surface's share falls (73 → 95 per sphere, same rows)
+
+
+def _time_solves(solver, x: np.ndarray, force: np.ndarray, repeats: int) -> float:
+    best = np.inf
+    for k in range(repeats):  # the first solves may meet OpenMP threads still spinning from the pair-sum calibration
+        start = time.perf_counter()
+        solver.solve(x * (1.0 + 1e-12 * k), force)
+        best = min(best, time.perf_counter() - start)
+    return float(best)
+
+
+@functools.lru_cache(maxsize=16)
+def _iterative_solve(n: int, phi: float) -> tuple[float, float, float]:
+    """(seconds per solve, GMRES products per solve, seconds per RPY product) of the iterative solver on
+    the droplet SD places (`population.dense_droplet`) of n spheres at φ."""
+    from .kernels.stokesian import rpy_apply
+    from .population import dense_droplet
+    from .stokesian.iterative import StokesianIterative
+
+    x, radius = dense_droplet(n, min(max(phi, 0.01), 0.55), np.random.SeedSequence(n))
+    solver = StokesianIterative(radius)
+    seconds = _time_solves(solver, x, radius[:, None] * np.array([0.0, -1.0, 0.0]), 2)
+    products = solver.iterations / solver.solves
+    f, u, w = np.ones((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    product = np.inf
+    for _ in range(5):
+        start = time.perf_counter()
+        rpy_apply(x, radius, f, f, u, w)
+        product = min(product, time.perf_counter() - start)
+    return seconds, products, float(product)
 
 
 @functools.lru_cache(maxsize=64)
-def seconds_per_stokesian_evaluation(n: int, solver: str = "dense") -> float:
+def seconds_per_stokesian_evaluation(n: int, solver: str = "dense", phi: float = 0.3) -> float:
     """Measured wall time of one Stokesian-dynamics evaluation (assembly, factorisations, solve) of n
-    particles at φ = 0.3, by the dense solver (scaled past the calibration's size by N³) or the iterative
-    one (by N²: its products are direct RPY sums, the GMRES iterations about constant in N,
-    docs/validation-dense.md)."""
-    from .stokesian.iterative import StokesianIterative
+    particles. Dense: on a random φ = 0.3 cloud, scaled past the calibration's size by N³. Iterative: on
+    the droplet SD places at the case's φ — its GMRES products grow with φ (1.6× the time at φ = 0.5 as
+    at 0.3, docs/validation-dense.md) — at n itself up to ITERATIVE_CALIBRATION_SIZE; past it the solve at
+    that size is split into its RPY products (timed alone: the N² part) and the rest (pair blocks and
+    preconditioner: as the pairs), each scaled by its power, times the GMRES count's slow growth."""
+    if solver == "iterative":
+        if n <= ITERATIVE_CALIBRATION_SIZE:
+            return _iterative_solve(n, phi)[0]
+        seconds, products, product = _iterative_solve(ITERATIVE_CALIBRATION_SIZE, phi)
+        scale = n / ITERATIVE_CALIBRATION_SIZE
+        quadratic = min(products * product, seconds)
+        return float(scale**GMRES_GROWTH * (quadratic * scale**2 + (seconds - quadratic) * scale**PAIR_GROWTH))
     from .stokesian.solver import StokesianResistance
 
     m = min(n, STOKESIAN_CALIBRATION_CAP)
@@ -86,15 +127,9 @@ def seconds_per_stokesian_evaluation(n: int, solver: str = "dense") -> float:
     x = rng.uniform(-0.5, 0.5, (4 * m, 3))
     x = x[np.einsum("ij,ij->i", x, x) <= 0.25][:m]
     radius = np.full(len(x), 0.5 * (0.3 / len(x)) ** (1 / 3))
-    solver = (StokesianResistance if solver == "dense" else StokesianIterative)(radius)
     force = np.tile([0.0, -1.0, 0.0], (len(x), 1)) * radius[:, None]
-    best = np.inf
-    for k in range(4):  # the first solves may meet OpenMP threads still spinning from the pair-sum calibration
-        start = time.perf_counter()
-        solver.solve(x + 1e-9 * k, force)
-        best = min(best, time.perf_counter() - start)
-    power = 3 if isinstance(solver, StokesianResistance) else 2
-    return float(best * (n / len(x)) ** power) if n > len(x) else float(best)
+    best = _time_solves(StokesianResistance(radius), x, force, 4)
+    return float(best * (n / len(x)) ** 3) if n > len(x) else float(best)
 
 
 def tree_pairs_per_target(n: int, tol: float) -> float:
@@ -131,7 +166,8 @@ def job_seconds(case: ResolvedCase) -> float:
         from .stokesian.layer import solver_kind
 
         solver = solver_kind(numerics.stokesian_solver, c.N0)
-        seconds, overhead = seconds_per_stokesian_evaluation(c.N0, solver) + far, 1.1
+        phi = round(c.N0 * c.eps**3, 2)  # the calibration's φ (rounded: one calibration per case family)
+        seconds, overhead = seconds_per_stokesian_evaluation(c.N0, solver, phi if solver == "iterative" else 0.3) + far, 1.1
     return float(steps * per_step * seconds * overhead)
 
 

@@ -292,6 +292,26 @@ def test_cost_estimate_follows_its_model(monkeypatch):
     assert estimate.human(42) == "42 s" and estimate.human(600) == "10.0 min" and estimate.human(7200) == "2.0 h"
 
 
+def test_iterative_stokesian_estimate_scales_its_calibration_by_parts(monkeypatch):
+    """Past the calibration's 600 spheres the iterative solve is split into its RPY products (N²) and the
+    rest (as the pairs, N^1.15), times the GMRES count's growth; the case's φ picks the calibration."""
+    from segdrop import estimate
+
+    seen = []
+
+    def fake(n, phi):
+        seen.append((n, phi))
+        return 1.0, 50.0, 0.004  # s per solve, products per solve, s per RPY product: 0.2 s of it N²
+
+    monkeypatch.setattr(estimate, "_iterative_solve", fake)
+    estimate.seconds_per_stokesian_evaluation.cache_clear()
+    assert estimate.seconds_per_stokesian_evaluation(400, "iterative", 0.5) == 1.0
+    assert estimate.seconds_per_stokesian_evaluation(2400, "iterative", 0.5) == pytest.approx(
+        4.0**0.15 * (0.2 * 16.0 + 0.8 * 4.0**1.15))
+    assert seen == [(400, 0.5), (600, 0.5)]
+    estimate.seconds_per_stokesian_evaluation.cache_clear()
+
+
 def test_trajectory_records_software_versions_and_cpu(tmp_path):
     import llvmlite
     import numba
