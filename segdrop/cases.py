@@ -61,7 +61,8 @@ def short_hash(data: Any, digits: int = 12) -> str:
 # Fields added after runs existed, left out of the case_id while they hold their default: a far-field
 # run keeps its id (and its runs directory) when the schema grows a model it does not use.
 HASH_NEUTRAL_DEFAULTS = {("case", "hydrodynamics"): "far_field", ("numerics", "lubrication_cutoff"): 8.0,
-                         ("numerics", "lubrication_min_gap"): 1e-5, ("numerics", "stokesian_solver"): "auto"}
+                         ("numerics", "lubrication_min_gap"): 1e-5, ("numerics", "stokesian_solver"): "auto",
+                         ("case", "stresslets"): False}
 
 
 def hash_view(resolved: dict) -> dict:
@@ -170,6 +171,14 @@ def expand(sweep: Sweep) -> list[ResolvedCase]:
                     error["loc"][0] not in Case.model_fields else "case"
                 raise ConfigError(f"{section}.{where}{msg}") from None  # model rules start with their field
             raise ConfigError(f"sweep: case {label}: {where}{msg}") from None
+        if case.stresslets:
+            from .stokesian.layer import solver_kind
+
+            if solver_kind(numerics.stokesian_solver, case.N0) == "iterative":
+                raise ConfigError(f"{'sweep: case ' + label + ': ' if label else ''}case.stresslets: the FTS far field "
+                                  f"is built for the dense Stokesian solver only, and N0 = {case.N0} with "
+                                  f"numerics.stokesian_solver: {numerics.stokesian_solver} takes the iterative one "
+                                  "(set stokesian_solver: dense, or stresslets: false)")
         resolved = ResolvedCase(case=case, numerics=numerics, swept=swept)
         if resolved.case_id in seen:
             raise ConfigError(f"sweep: case {label} duplicates an earlier case (same resolved parameters)")

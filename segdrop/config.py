@@ -128,6 +128,8 @@ class Case(_Model):
                                   "extrapolation, for comparisons: the output carries a warning)")
     hydrodynamics: Literal["far_field", "stokesian"] = Field("far_field", description="far_field: point particles "
         "(the thesis's model); stokesian: FT Stokesian dynamics under the far field's Oseen part, for dense droplets")
+    stresslets: bool = Field(False, description="with hydrodynamics: stokesian, the rigid particles' stresslets in the "
+                             "far field (FTS: each particle resists the straining flow of the others); the dense solver only")
     physical: Optional[PhysicalScales] = None
 
     @property
@@ -184,6 +186,9 @@ class Case(_Model):
                              f"{FAR_FIELD_PHI_MAX} (neighbours closer than a few radii): use hydrodynamics: stokesian "
                              "for a dense droplet, or set dense_far_field: true to run the far-field model anyway, as "
                              "a documented extrapolation")
+        if self.stresslets and self.hydrodynamics != "stokesian":
+            raise ValueError("stresslets: only hydrodynamics: stokesian has stresslets (the far-field model's particles "
+                             "are points)")
         if self.hydrodynamics == "stokesian" and self.dense_far_field:
             raise ValueError("dense_far_field: only the far_field hydrodynamics takes this override")
         if self.hydrodynamics == "stokesian" and _nominal_size_ratio(self) > STOKESIAN_SIZE_RATIO_MAX:

@@ -515,7 +515,7 @@ def validation_shape_plot(rows: list[dict], key: str, path: Path, title: str) ->
 
 # ------------------------------------------------------------------------------------- laboratory
 
-LAB_STYLES = ("-", "--", ":", "-.")  # one per lab model (`lab.MODELS`): a model without a style would drop out of the figure
+LAB_STYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)))  # one per lab model (`lab.MODELS`): a model without a style would drop out of the figure
 
 
 def lab_figure(results: dict, measured: dict, derived, path: Path) -> Path:

@@ -108,7 +108,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
 
         numerics = scene.numerics
         pair_sum = StokesianPairSum(pair_sum, numerics.lubrication_cutoff, numerics.lubrication_min_gap,
-                                    numerics.stokesian_solver, numerics.solver_tol)
+                                    numerics.stokesian_solver, numerics.solver_tol, scene.case.stresslets)
         repulsion = NormalRepulsion(hydro.radius, scene.population.diameter, scene.case.eps,
                                     scene.case.contact.elasticity, scene.case.contact.enabled)
     fluid = FluidVelocity(pair_sum, scene.convection_tol, scene.numerics.solver_max_iter,

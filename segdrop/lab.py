@@ -48,6 +48,8 @@ MODELS = {  # label → case overrides
     "Stokes": {"interaction": "stokes"},
     # the dense-droplet model: lubrication and the RPY grand resistance over the slip-Oseenlet far field
     "Stokesian dynamics": {"hydrodynamics": "stokesian", "dense_far_field": False},
+    # the same with the rigid particles' stresslets in the far field (FTS): the suspension's viscosity
+    "Stokesian dynamics, FTS": {"hydrodynamics": "stokesian", "dense_far_field": False, "stresslets": True},
 }
 FLUID_DENSITIES = ("1.00 g/cm^3", "1.10 g/cm^3")
 TIME_STEP_CHECK = (2,)  # the default model rerun at dt / 2 ...

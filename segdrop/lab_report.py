@@ -142,30 +142,36 @@ def _reading(results: dict, analytic: dict, experiments: dict) -> list[str]:
                  "particles remain within the droplet sphere (P), and the time-averaged ratio follows the fragment that "
                  "is largest, whereas the photos show one droplet with a tail; over the first 10% of the run, before "
                  f"that, the far-field models give {_span((r['ratio_start'] for r in far.values()), 2)}.")
-    if dense:
-        dense_agree = [name for (name, _), r in dense.items()
+    for label in dict.fromkeys(model for _, model in dense):  # each dense model in turn (FT, FTS)
+        rows = {key: r for key, r in dense.items() if key[1] == label}
+        fts = MODELS.get(label, {}).get("stresslets", False)
+        dense_agree = [name for (name, _), r in rows.items()
                        if abs(r["ratio_mean"] - SETS[name]["ratio"]) <= SETS[name]["uncertainty"]]
-        text += (f" Stokesian dynamics keeps {_span(r['P_final'] for r in dense.values())}% of the particles within "
+        text += (f" {label} keeps {_span(r['P_final'] for r in rows.values())}% of the particles within "
                  f"the droplet sphere at the end (set by set: "
-                 + ", ".join(f"{r['P_final']:.0f}%" for r in dense.values()) + "); its ratio is "
-                 + ", ".join(f"{r['ratio_mean']:.2f}" for r in dense.values())
-                 + f" (sets {', '.join(n[-1] for n, _ in dense)}), within the measured uncertainty in "
-                 f"{len(dense_agree)} of {len(dense)} set{'s' if len(dense) > 1 else ''}.")
-        for (name, model), r in dense.items():  # against the best far-field model of the same set
+                 + ", ".join(f"{r['P_final']:.0f}%" for r in rows.values()) + "); its ratio is "
+                 + ", ".join(f"{r['ratio_mean']:.2f}" for r in rows.values())
+                 + f" (sets {', '.join(n[-1] for n, _ in rows)}), within the measured uncertainty in "
+                 f"{len(dense_agree)} of {len(rows)} set{'s' if len(rows) > 1 else ''}.")
+        for (name, model), r in rows.items():  # against the best far-field model of the same set
             others = [(m, o) for (n, m), o in far.items() if n == name]
             if others:
                 m, o = min(others, key=lambda item: abs(item[1]["ratio_mean"] - SETS[name]["ratio"]))
                 text += (f" Set {name[-1]}: {r['ratio_mean'] - SETS[name]['ratio']:+.2f} from the measurement, against "
                          f"{o['ratio_mean'] - SETS[name]['ratio']:+.2f} for the closest far-field model ({m}).")
-        faster = [(name, r) for (name, _), r in dense.items() if r["ratio_start"] > analytic[name]]
+        faster = [(name, r) for (name, _), r in rows.items() if r["ratio_start"] > analytic[name]]
         if faster:
-            text += (" Over the first 10% of the run, before the droplet changes, Stokesian dynamics falls faster than "
+            text += (f" Over the first 10% of the run, before the droplet changes, {label} falls faster than "
                      "the nearly rigid effective-medium drop in " + ", ".join(
                          f"set {name[-1]} ({r['ratio_start']:.2f} against {analytic[name]:.2f})" for name, r in faster) +
-                     ": the most likely cause is what this FT-level model leaves out, the stresslets that make each "
-                     "particle resist the strain inside the droplet (the suspension's viscosity), and friction "
-                     "between touching particles; a droplet that resists too little circulates too fast and lets "
-                     "its faster kind rain out ahead (the 'ahead' column of the tail table).")
+                     (": what this model still leaves out is friction between touching particles and the many-body "
+                      "near field beyond pairs (lubrication is pairwise); the effective-medium drop, for its part, "
+                      "takes the Krieger–Dougherty viscosity of a sheared bulk suspension for a droplet of 44–156 "
+                      "particles." if fts else
+                      ": the most likely cause is what this FT-level model leaves out, the stresslets that make each "
+                      "particle resist the strain inside the droplet (the suspension's viscosity; the FTS row has "
+                      "them), and friction between touching particles; a droplet that resists too little circulates "
+                      "too fast and lets its faster kind rain out ahead (the 'ahead' column of the tail table)."))
     text += (f" The seed-to-seed scatter reaches {100 * scatter:.0f}% of the mean: these droplets hold only 44–156 "
              "particles, so one droplet is a small sample. The analytic "
              f"effective-medium drop agrees in {len(analytic_agree)} of {len(experiments)} sets"
@@ -198,9 +204,11 @@ def report(results: dict, sensitivity: dict, timestep: dict, experiments: dict, 
                 "(`case.hydrodynamics: stokesian`, docs/decisions.md) is the model these droplets call for: the "
                 "Rotne–Prager–Yamakawa grand resistance at the force–torque level with pairwise lubrication from the "
                 "exact two-sphere functions, over the same slip-Oseenlet far field for the cloud-scale inertia; it "
-                "runs with its defaults like the others. What it still leaves out: the stresslets of the far field "
-                "(FT, not FTS — the rigidity of a particle against the straining flow of distant ones), friction "
-                "between touching particles."
+                "runs with its defaults like the others. What it leaves out: the stresslets of the far field "
+                "(FT, not FTS — the rigidity of a particle against the straining flow of distant ones), and friction "
+                "between touching particles. **Stokesian dynamics, FTS** (`case.stresslets: true`) is the same model "
+                "with those stresslets (each rigid particle's resistance to strain, eliminated with zero particle "
+                "strain rate: docs/decisions.md, \"Stresslets\"); it still leaves out friction."
                 if any(_dense(m) for m in MODELS) else
                 "Every model below runs as a documented extrapolation (`case.dense_far_field: true`)."), ""]
     lines += ["## Conversions: what Table 2 and §4.1 give for Table 3", "",

@@ -250,7 +250,9 @@ def _compile_pair_sums(prof: Profile) -> None:
                 pair_sum.velocity_and_vorticity(x, slip, targets)
         if prof.dynamics == "inertial" and pair_sum.gauss_seidel is not None and not hydro.particle_convected:
             pair_sum.gauss_seidel(x, slip, slip, np.full(len(x), 0.5))
-    if prof.hydrodynamics == "stokesian":  # the miniature takes the dense solver; larger droplets the iterative one
-        from .stokesian.iterative import StokesianIterative
+    if prof.hydrodynamics == "stokesian":  # the miniature takes the dense FT solver; larger droplets the iterative
+        from .stokesian.iterative import StokesianIterative  # one, and `case.stresslets` the FTS rows
+        from .stokesian.solver import StokesianResistance
 
         StokesianIterative(hydro.radius).solve(x, hydro.radius[:, None] * slip, ambient=0.1 * slip)
+        StokesianResistance(hydro.radius, stresslets=True).solve(x, hydro.radius[:, None] * slip, ambient=0.1 * slip)

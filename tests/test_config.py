@@ -98,7 +98,7 @@ def _pinned():
 
     resolved = {"case": Case(N0=20).model_dump(mode="json"), "numerics": Numerics().model_dump(mode="json")}
     # fields added after runs existed are left out at their defaults (cases.HASH_NEUTRAL_DEFAULTS)
-    del resolved["case"]["hydrodynamics"]
+    del resolved["case"]["hydrodynamics"], resolved["case"]["stresslets"]
     del resolved["numerics"]["lubrication_cutoff"], resolved["numerics"]["lubrication_min_gap"]
     del resolved["numerics"]["stokesian_solver"]
     text = json.dumps(resolved, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False)

@@ -133,9 +133,10 @@ def stimson_jeffery(alpha: float, terms: int = 6000) -> float:
     return 4.0 / 3.0 * math.sinh(alpha) * total
 
 
+@pytest.mark.parametrize("stresslets", [False, True])
 @pytest.mark.parametrize("gap", [1e-4, 1e-3, 1e-2, 0.1, 0.5, 1.0, 3.0, 10.0])
-def test_two_equal_spheres_along_their_line_of_centres_fall_as_stimson_and_jeffery(gap):
-    solver = StokesianResistance(np.array([1.0, 1.0]))
+def test_two_equal_spheres_along_their_line_of_centres_fall_as_stimson_and_jeffery(gap, stresslets):
+    solver = StokesianResistance(np.array([1.0, 1.0]), stresslets=stresslets)
     x, _ = _two(1.0, 2.0 + gap)
     velocity, spin = solver.solve(x, np.array([[0.0, 0.0, -1.0], [0.0, 0.0, -1.0]]))
     exact = 1.0 / stimson_jeffery(math.acosh(1.0 + gap / 2.0))
@@ -170,14 +171,15 @@ def test_far_field_mobility_follows_the_reflection_series():
         assert abs(mobility[2, 5] - (1.5 / s - 1 / s**3 + 18.75 / s**7)) < 50 / s**9
 
 
+@pytest.mark.parametrize("stresslets", [False, True])
 @pytest.mark.parametrize("lam", [0.5, 2.0])
 @pytest.mark.parametrize("perpendicular", [False, True])
-def test_size_ratio_two_equals_the_exact_two_sphere_problem(lam, perpendicular):
+def test_size_ratio_two_equals_the_exact_two_sphere_problem(lam, perpendicular, stresslets):
     """Spheres of size ratio 2 sedimenting along / across their line of centres, gaps 1e-4 to 10
-    (in units of the smaller radius): the solver (table, frames, RPY subtraction) gives the velocities
-    of the exact two-sphere resistance built straight from Jeffrey & Onishi's functions to ≤ 1e-3."""
+    (in units of the smaller radius): the solver (table, frames, RPY subtraction — FT or FTS) gives the
+    velocities of the exact two-sphere resistance built straight from Jeffrey & Onishi's functions to ≤ 1e-3."""
     a = np.array([1.0, lam])
-    solver = StokesianResistance(a)
+    solver = StokesianResistance(a, stresslets=stresslets)
     small = min(1.0, lam)
     for gap in (1e-4, 1e-3, 1e-2, 0.1, 1.0, 3.0, 10.0):
         s = 2.0 + 2.0 * gap * small / (1.0 + lam)
@@ -208,10 +210,10 @@ def _dense(n: int, phi: float, seed: int, alpha: float = 0.0):
     return x, 0.5 * eps * population.diameter
 
 
-@pytest.mark.parametrize("phi", [0.1, 0.35, 0.6])
-def test_dense_resistance_is_symmetric_positive_definite_and_dissipates(phi):
+@pytest.mark.parametrize("phi,stresslets", [(0.1, False), (0.35, False), (0.6, False), (0.35, True), (0.6, True)])
+def test_dense_resistance_is_symmetric_positive_definite_and_dissipates(phi, stresslets):
     x, a = _dense(80, phi, 2)
-    solver = StokesianResistance(a)
+    solver = StokesianResistance(a, stresslets=stresslets)
     R = solver.resistance(x)
     assert np.allclose(R, R.T, rtol=0, atol=1e-10 * np.abs(R).max())
     assert np.linalg.eigvalsh(R).min() > 0
@@ -223,12 +225,13 @@ def test_dense_resistance_is_symmetric_positive_definite_and_dissipates(phi):
     assert np.linalg.eigvalsh(solver.resistance(squeezed)).min() > 0
 
 
-def test_results_do_not_depend_on_particle_order():
+@pytest.mark.parametrize("stresslets", [False, True])
+def test_results_do_not_depend_on_particle_order(stresslets):
     x, a = _dense(60, 0.45, 3, alpha=0.2)
     force = np.random.default_rng(2).normal(size=(len(a), 3))
-    u, w = StokesianResistance(a).solve(x, force)
+    u, w = StokesianResistance(a, stresslets=stresslets).solve(x, force)
     order = np.random.default_rng(3).permutation(len(a))
-    u2, w2 = StokesianResistance(a[order]).solve(x[order], force[order])
+    u2, w2 = StokesianResistance(a[order], stresslets=stresslets).solve(x[order], force[order])
     assert np.allclose(u2, u[order], rtol=1e-10, atol=1e-12)
     assert np.allclose(w2, w[order], rtol=1e-10, atol=1e-12)
 
@@ -416,3 +419,102 @@ def test_matrix_free_products_match_numpy_references():
 def test_iterative_bits_do_not_depend_on_the_thread_count(tmp_path):
     results = _solve_in_processes(tmp_path, "StokesianIterative", 120, set_numba_threads=True)
     assert np.array_equal(results[0], results[1])
+
+
+# --- stresslets (FTS) ----------------------------------------------------------------------------------
+
+def test_oseen_derivative_tensors_are_the_derivatives():
+    """`fts.oseen_derivatives` (closed forms from G = 2δ/r − ∂∂r, ∇²G = −2∂∂(1/r)) against central finite
+    differences of G itself and of the analytic ∇²G."""
+    from segdrop.stokesian import fts
+
+    x0 = np.array([0.7, -1.3, 0.4])
+    t = fts.oseen_derivatives(x0[None])
+    G = lambda x: np.eye(3) / np.linalg.norm(x) + np.outer(x, x) / np.linalg.norm(x) ** 3  # noqa: E731
+    LG = lambda x: 2 * np.eye(3) / np.linalg.norm(x) ** 3 - 6 * np.outer(x, x) / np.linalg.norm(x) ** 5  # noqa: E731
+    h = 1e-5
+
+    def grad(f):
+        return np.stack([(f(x0 + h * e) - f(x0 - h * e)) / (2 * h) for e in np.eye(3)], axis=-1)
+
+    assert np.allclose(grad(G), t["dG"][0], atol=1e-9)
+    assert np.allclose(grad(LG), t["dLG"][0], atol=1e-9)
+    assert np.allclose(grad(lambda x: fts.oseen_derivatives(x[None])["dG"][0]), t["ddG"][0], atol=1e-9)
+    assert np.allclose(grad(lambda x: fts.oseen_derivatives(x[None])["dLG"][0]), t["ddLG"][0], atol=1e-8)
+    assert np.allclose(np.einsum("mij,nij->mn", fts.STRAIN_BASIS, fts.STRAIN_BASIS), np.eye(5))
+
+
+def test_stresslet_kernel_matches_the_numpy_tensors():
+    """`kernels.stokesian.stresslet_rows` (closed-form contractions) equals `fts.stresslet_blocks`
+    (einsum over the derivative tensors) on random unequal spheres, overlapping pairs included; the grand
+    FTS mobility is symmetric, and positive definite for dense droplets squeezed by up to 5%."""
+    from segdrop.kernels.stokesian import stresslet_rows
+    from segdrop.stokesian import fts
+
+    rng = np.random.default_rng(11)
+    for n, spread in ((7, 1.2), (30, 3.0)):
+        x = rng.uniform(-spread, spread, (n, 3))
+        a = rng.uniform(0.2, 0.6, n)
+        want_sft, want_ss = fts.stresslet_blocks(x, a)
+        sft, ss = np.empty((5 * n, 6 * n)), np.empty((5 * n, 5 * n))
+        stresslet_rows(x, a, fts.STRAIN_BASIS, sft, ss)
+        assert np.allclose(sft, want_sft, rtol=0, atol=1e-13 * np.abs(want_sft).max())
+        assert np.allclose(ss, want_ss, rtol=0, atol=1e-13 * np.abs(want_ss).max())
+        M = fts.fts_mobility(x, a)
+        assert np.allclose(M, M.T, atol=1e-14)
+    # positive definite for dense packings squeezed into the overlaps a run can reach (≤ 0.05 d̄, beyond which
+    # `layer.check_resolved_contacts` stops it): the couplings are held at contact distance, not regularised
+    # like RPY's FT part, so deep overlaps of unequal spheres (the random sets above) may not be
+    x, a = _dense(150, 0.6, 1)
+    for squeeze in (0.0, 0.01, 0.05):
+        assert np.linalg.eigvalsh(fts.fts_mobility(x * (1 - squeeze), a)).min() > 0, squeeze
+
+
+@pytest.mark.parametrize("lam", [1.0, 0.5])
+def test_fts_far_field_carries_the_two_sphere_functions_to_higher_order(lam):
+    """The FT block of the two-body FTS mobility's inverse against Jeffrey & Onishi's exact X11A, X12A,
+    Y11B, Y11C (`series`): the stresslet captures the O(s'⁻⁴) reflection that the FT level misses, so its
+    error is ≤ 2% of the FT level's at s' = 12 (Y11B: ≤ 25%) and falls by ≥ 2⁵ from s' = 12 to 24 (X11A: FT by 2⁴, FTS by 2⁶)."""
+    from segdrop.stokesian import fts
+
+    s_dash = np.array([12.0, 24.0])
+    exact = tables.exact_scalars(lam, s_dash)
+    ft = np.abs(tables.rpy_inverse_scalars(lam, s_dash) - exact)
+    fts_scalars = np.abs(tables.rpy_inverse_scalars(lam, s_dash, stresslets=True) - exact)
+    for name in ("X11A", "X12A", "Y11B", "Y11C"):
+        k = SCALARS.index(name)
+        assert fts_scalars[0, k] < (0.25 if name == "Y11B" else 0.02) * ft[0, k], name  # Y11B: 0.05–0.2 measured
+        assert fts_scalars[0, k] / fts_scalars[1, k] > 2**5, name
+    k = SCALARS.index("X11A")  # its s'⁻⁴ term, −15/4 s⁻⁴ in the mobility, is the stresslet's reflection
+    assert ft[0, k] / ft[1, k] < 2**4.3 and fts_scalars[0, k] / fts_scalars[1, k] > 2**5.7
+    # the same numbers through the assembled pair mobility
+    x = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.5 * (1 + lam) * 12.0]])
+    R = np.linalg.inv(fts.fts_mobility(x, np.array([1.0, lam])))[:12, :12]
+    assert np.allclose(tables.scalars_of_pair(R, 1.0), tables.rpy_inverse_scalars(lam, s_dash[:1], True)[0])
+
+
+def test_fts_resistance_without_pairs_is_the_inverse_schur_complement():
+    """Far apart (no pair within the cut-off) the FTS solver's R is (M_FT − M_FS M_SS⁻¹ M_SF)⁻¹, built in
+    NumPy from the full grand mobility; its velocities are slower than the FT level's (the stresslets)."""
+    from segdrop.stokesian import fts
+
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-3, 3, (12, 3))
+    a = rng.uniform(0.2, 0.4, 12)
+    solver = StokesianResistance(a, cutoff=2.0 + 1e-9, stresslets=True)
+    R = solver.resistance(x)
+    assert solver.pairs == 0
+    assert np.allclose(R, np.linalg.inv(fts.schur_mobility(x, a)), rtol=0, atol=1e-13 * np.abs(R).max())
+
+
+def test_the_fts_table_is_current_and_interpolates():
+    table = tables.correction_table(stresslets=True)
+    assert str(np.load(tables.TABLE_FILES[True])["digest"]) == tables.source_digest(stresslets=True)
+    out, g, wv, wu = np.empty(10), np.empty((10, 3)), np.empty(4), np.empty(4)
+    rng = np.random.default_rng(6)
+    for lam, xi in zip(np.exp(rng.uniform(-np.log(4), np.log(4), 4)), np.exp(rng.uniform(np.log(1e-5), np.log(5), 4))):
+        s = np.array([2 + xi])
+        exact = tables.exact_scalars(lam, s)[0] - tables.rpy_inverse_scalars(lam, s, stresslets=True)[0]
+        correction_scalars(lam, xi, table.values, table.v0, table.dv, table.u0, table.du, out, g, wv, wu)
+        # measured ≤ 1.7e-5 (the FT table's ≤ 1.2e-5): the FTS inverse varies faster with λ
+        assert np.allclose(out, exact, rtol=1e-6, atol=3e-5), (lam, xi)

@@ -23,12 +23,13 @@ numerics: {t_end: 0.1, output_every: 0.02}
 """
 
 
-@pytest.mark.parametrize("dynamics,oseen_velocity,solver", [
-    ("overdamped", "slip", "auto"), ("overdamped", "particle", "auto"), ("inertial", "slip", "auto"),
-    ("overdamped", "slip", "iterative"), ("inertial", "slip", "iterative")])
-def test_stokesian_resume_from_any_frame_is_bitwise_identical(dynamics, oseen_velocity, solver):
+@pytest.mark.parametrize("dynamics,oseen_velocity,solver,stresslets", [
+    ("overdamped", "slip", "auto", False), ("overdamped", "particle", "auto", False), ("inertial", "slip", "auto", False),
+    ("overdamped", "slip", "iterative", False), ("inertial", "slip", "iterative", False),
+    ("overdamped", "slip", "auto", True), ("inertial", "slip", "auto", True)])
+def test_stokesian_resume_from_any_frame_is_bitwise_identical(dynamics, oseen_velocity, solver, stresslets):
     case = resolved(N0=40, eps=0.2, Re_d=1.0 if dynamics == "overdamped" else 50.0, dynamics=dynamics,
-                    oseen_velocity=oseen_velocity, hydrodynamics="stokesian",
+                    oseen_velocity=oseen_velocity, hydrodynamics="stokesian", stresslets=stresslets,
                     numerics=Numerics(t_end=0.06, output_every=0.01, dt=0.005, stokesian_solver=solver))
     scene = build_scene(case, 0)
     assert scene.case.N0 * scene.case.eps**3 > 0.3  # a dense droplet
@@ -88,6 +89,8 @@ def test_far_field_case_ids_do_not_see_the_new_fields():
     assert ResolvedCase(Case(), Numerics(stokesian_solver="iterative"), ()).case_id != plain.case_id
     dense = ResolvedCase(Case(hydrodynamics="stokesian"), Numerics(), ())
     assert dense.case_id != plain.case_id
+    fts = ResolvedCase(Case(hydrodynamics="stokesian", stresslets=True), Numerics(), ())
+    assert fts.case_id != dense.case_id  # FT Stokesian runs keep their ids; FTS ones get their own
 
 
 @pytest.mark.parametrize("case,field", [
@@ -96,6 +99,8 @@ def test_far_field_case_ids_do_not_see_the_new_fields():
     ("{N0: 30, eps: 0.2, hydrodynamics: stokesian, dense_far_field: true}", "case.dense_far_field"),
     ("{N0: 30, eps: 0.1, hydrodynamics: lubricated}", "case.hydrodynamics"),
     ("{N0: 30, eps: 0.1, hydrodynamics: stokesian, alpha: 0.7, population: two_kinds}", "case.alpha"),  # ratio 99
+    ("{N0: 30, eps: 0.1, stresslets: true}", "case.stresslets"),  # the far-field model has no stresslets
+    ("{N0: 1000, eps: 0.05, hydrodynamics: stokesian, stresslets: true}", "case.stresslets"),  # auto: iterative
 ])
 def test_bad_dense_input_is_one_line_exit_2(tmp_path, case, field):
     config = tmp_path / "bad.yaml"

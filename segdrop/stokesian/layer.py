@@ -62,7 +62,8 @@ def check_resolved_contacts(overlap: float, t: float, dt: float, droplet_speed: 
 DENSE_MAX_PARTICLES = 800  # auto: the dense solver up to this many spheres, the iterative one past it
 
 
-def resistance_solver(radius: np.ndarray, cutoff: float, xi_min: float, choice: str = "auto", tol: float = 1e-8):
+def resistance_solver(radius: np.ndarray, cutoff: float, xi_min: float, choice: str = "auto", tol: float = 1e-8,
+                      stresslets: bool = False):
     """The resistance problem's solver for spheres of radii (N,) (numerics.stokesian_solver): `StokesianResistance`
     (dense) or `StokesianIterative` (GMRES to the relative residual tol). auto takes the dense one up to
     DENSE_MAX_PARTICLES and the iterative one past it, whose memory grows as the pairs rather than (6N)².
@@ -72,7 +73,9 @@ def resistance_solver(radius: np.ndarray, cutoff: float, xi_min: float, choice: 
     against 54), and the inertial dynamics' Krylov iterations reuse a dense factorisation but rerun GMRES. An
     overdamped run of 400–800 particles may ask for ``iterative``."""
     if solver_kind(choice, len(radius)) == "dense":
-        return StokesianResistance(radius, cutoff, xi_min)
+        return StokesianResistance(radius, cutoff, xi_min, stresslets)
+    if stresslets:  # `cases.expand` refuses such a case with the fields to change; this guards direct callers
+        raise ValueError("stresslets: the FTS far field is built for the dense solver only")
     return StokesianIterative(radius, cutoff, xi_min, tol)
 
 
@@ -90,11 +93,12 @@ class StokesianPairSum:
 
     gauss_seidel = None  # the SD solve is not a pair sum: the inertial solver uses Krylov
 
-    def __init__(self, far: PairSum, cutoff: float, xi_min: float, solver: str = "auto", tol: float = 1e-8):
+    def __init__(self, far: PairSum, cutoff: float, xi_min: float, solver: str = "auto", tol: float = 1e-8,
+                 stresslets: bool = False):
         self.far = far
         self.hydro = far.hydro
         self.summation = far.summation
-        self.resistance = resistance_solver(self.hydro.radius, cutoff, xi_min, solver, tol)
+        self.resistance = resistance_solver(self.hydro.radius, cutoff, xi_min, solver, tol, stresslets)
         self._stokes = PairSumWorkspace(self.hydro.radius, self.hydro.nu, STOKES) if self.hydro.oseen else None
         self._cache_key = None
         self._cache = None

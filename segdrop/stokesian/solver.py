@@ -39,7 +39,9 @@ from scipy.linalg import blas, lapack
 from threadpoolctl import ThreadpoolController
 
 from ..errors import SolverError
-from ..kernels.stokesian import add_lubrication, background_drive, near_pairs, rpy_mobility, symmetrise_from_lower
+from ..kernels.stokesian import (add_lubrication, background_drive, near_pairs, rpy_mobility, stresslet_rows,
+                                 symmetrise_from_lower)
+from .fts import STRAIN_BASIS
 from .tables import RATIO_MAX, S_DASH_MAX_TABLE, correction_table
 
 DEFAULT_CUTOFF = 8.0  # s': the FT correction is 1e-3 of X11A there (equal spheres), 2e-2 at s' = 4
@@ -66,13 +68,18 @@ def check_ratio(radius: np.ndarray) -> None:
 class StokesianResistance:
     """Factorises R at a configuration and solves for velocities. radius (N,) in units of L."""
 
-    def __init__(self, radius: np.ndarray, cutoff: float = DEFAULT_CUTOFF, xi_min: float = DEFAULT_XI_MIN):
+    def __init__(self, radius: np.ndarray, cutoff: float = DEFAULT_CUTOFF, xi_min: float = DEFAULT_XI_MIN,
+                 stresslets: bool = False):
         self.radius = checked_settings(radius, cutoff)
         self.cutoff = float(cutoff)
         self.xi_min = float(xi_min)
-        self.table = correction_table()
+        self.stresslets = bool(stresslets)  # the FTS far field (`fts`): M∞ is the rigid spheres' Schur complement
+        self.table = correction_table(self.stresslets)
         n = len(self.radius)
         self._M = np.empty((6 * n, 6 * n), order="F")
+        if self.stresslets:
+            self._strain_rows = np.empty((5 * n, 6 * n), order="F")  # −E ← [F; T]
+            self._strain_self = np.empty((5 * n, 5 * n), order="F")  # −E ← S
         self._x = None
         self._chol = None
         self._chol_mobility = None  # Cholesky factor of M∞ (for the ambient-flow term)
@@ -104,6 +111,8 @@ class StokesianResistance:
         lap = time.perf_counter()
         rpy_mobility(x, self.radius, M, True)
         lap = self._lap("RPY mobility (lower triangle)", lap)
+        if self.stresslets:
+            lap = self._eliminate_stresslets(x, M, lap)
         c, info = lapack.dpotrf(M, lower=True, overwrite_a=True)
         if info != 0:
             raise SolverError(f"stokesian: the RPY mobility is not positive definite (LAPACK info {info})")
@@ -123,6 +132,21 @@ class StokesianResistance:
                                      table.du, self.xi_min, self.cutoff - 2.0, self._blocks, self._oriented, True)
         self._lap("pair corrections (list, blocks, scatter)", lap)
         return inv
+
+    def _eliminate_stresslets(self, x: np.ndarray, M: np.ndarray, lap: float) -> float:
+        """M's lower triangle ← M_FT − M_FT,S M_SS⁻¹ M_S,FT (rigid spheres: E = 0 fixes their stresslets),
+        by the Cholesky factor L of M_SS: Y = L⁻¹ M_S,FT, M ← M − YᵀY (LAPACK dpotrf, BLAS dtrsm, dsyrk)."""
+        sft, ss = self._strain_rows, self._strain_self
+        stresslet_rows(x, self.radius, STRAIN_BASIS, sft, ss)
+        lap = self._lap("stresslet rows (FTS)", lap)
+        L, info = lapack.dpotrf(ss, lower=True, overwrite_a=True)
+        if info != 0:
+            raise SolverError(f"stokesian: the stresslet mobility is not positive definite (LAPACK info {info})")
+        Y = blas.dtrsm(1.0, L, sft, lower=1, overwrite_b=1)
+        out = blas.dsyrk(-1.0, Y, beta=1.0, c=M, trans=1, lower=1, overwrite_c=1)
+        if out is not M:  # not updated in place (never for the Fortran-ordered float64 buffer; defensive)
+            M[...] = out
+        return self._lap("stresslet elimination (dpotrf, dtrsm, dsyrk)", lap)
 
     def factor(self, x: np.ndarray) -> None:
         """Cholesky of R at x, kept until x changes."""
