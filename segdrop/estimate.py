@@ -106,9 +106,10 @@ def _iterative_solve(n: int, phi: float) -> tuple[float, float, float]:
 
 
 @functools.lru_cache(maxsize=64)
-def seconds_per_stokesian_evaluation(n: int, solver: str = "dense", phi: float = 0.3) -> float:
+def seconds_per_stokesian_evaluation(n: int, solver: str = "dense", phi: float = 0.3, stresslets: bool = False) -> float:
     """Measured wall time of one Stokesian-dynamics evaluation (assembly, factorisations, solve) of n
-    particles. Dense: on a random φ = 0.3 cloud, scaled past the calibration's size by N³. Iterative: on
+    particles. Dense: on a random φ = 0.3 cloud, scaled past the calibration's size by N³ (FT, or FTS with
+    ``stresslets``). Iterative: on
     the droplet SD places at the case's φ — its GMRES products grow with φ (1.6× the time at φ = 0.5 as
     at 0.3, docs/validation-dense.md) — at n itself up to ITERATIVE_CALIBRATION_SIZE; past it the solve at
     that size is split into its RPY products (timed alone: the N² part) and the rest (pair blocks and
@@ -128,7 +129,7 @@ def seconds_per_stokesian_evaluation(n: int, solver: str = "dense", phi: float =
     x = x[np.einsum("ij,ij->i", x, x) <= 0.25][:m]
     radius = np.full(len(x), 0.5 * (0.3 / len(x)) ** (1 / 3))
     force = np.tile([0.0, -1.0, 0.0], (len(x), 1)) * radius[:, None]
-    best = _time_solves(StokesianResistance(radius), x, force, 4)
+    best = _time_solves(StokesianResistance(radius, stresslets=stresslets), x, force, 4)
     return float(best * (n / len(x)) ** 3) if n > len(x) else float(best)
 
 
@@ -167,7 +168,8 @@ def job_seconds(case: ResolvedCase) -> float:
 
         solver = solver_kind(numerics.stokesian_solver, c.N0)
         phi = round(c.N0 * c.eps**3, 2)  # the calibration's φ (rounded: one calibration per case family)
-        seconds, overhead = seconds_per_stokesian_evaluation(c.N0, solver, phi if solver == "iterative" else 0.3) + far, 1.1
+        seconds = seconds_per_stokesian_evaluation(c.N0, solver, phi if solver == "iterative" else 0.3, c.stresslets)
+        seconds, overhead = seconds + far, 1.1
     return float(steps * per_step * seconds * overhead)
 
 

@@ -515,7 +515,9 @@ def validation_shape_plot(rows: list[dict], key: str, path: Path, title: str) ->
 
 # ------------------------------------------------------------------------------------- laboratory
 
-LAB_STYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)))  # one per lab model (`lab.MODELS`): a model without a style would drop out of the figure
+# one matplotlib linestyle per lab model (`lab.MODELS`; a dash tuple for the fifth): a model without a style would
+# drop out of the figure
+LAB_STYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)))
 
 
 def lab_figure(results: dict, measured: dict, derived, path: Path) -> Path:
@@ -530,12 +532,12 @@ def lab_figure(results: dict, measured: dict, derived, path: Path) -> Path:
         n = min(len(s.t) for s in r["series"])
         ratio = np.array([s.ratio[:n] for s in r["series"]])
         mean, sd = np.nanmean(ratio, axis=0), np.nanstd(ratio, axis=0)
-        axes[0].plot(t[:n] * seconds, mean, style, color="k", label=model)
+        axes[0].plot(t[:n] * seconds, mean, linestyle=style, color="k", label=model)
         axes[0].fill_between(t[:n] * seconds, mean - sd, mean + sd, color="k", alpha=0.08)
         tail = np.array([s.tail[:n] for s in r["series"]])
         for j, colour in enumerate(("tab:blue", "tab:red")):
             if j < tail.shape[2]:
-                axes[1].plot(t[:n] * seconds, np.nanmean(tail[:, :, j], axis=0), style, color=colour,
+                axes[1].plot(t[:n] * seconds, np.nanmean(tail[:, :, j], axis=0), linestyle=style, color=colour,
                              label=f"{r['series'][0].kind_labels[j]}, {model}")
     axes[0].axhspan(measured["ratio"] - measured["uncertainty"], measured["ratio"] + measured["uncertainty"],
                     color="tab:green", alpha=0.15, label="measured (thesis Fig. 41) ± uncertainty")

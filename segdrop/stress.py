@@ -239,6 +239,10 @@ SCENES = [
                                                       alpha=0.5145, population="two_kinds", Re_d=1.0)),
     StressScene("stokesian_inertial", scene_stokesian("Stokesian dynamics, inertial (St ~ 0.01)", 100, 30, 0.3, 0.02,
                                                        dynamics="inertial", Re_d=50.0)),
+    StressScene("stokesian_fts_0.6", scene_stokesian("Stokesian dynamics with stresslets (FTS), phi=0.6", 300, 80, 0.6,
+                                                      0.05, Re_d=1.0, stresslets=True)),
+    StressScene("stokesian_fts_touching", scene_stokesian("Stokesian dynamics with stresslets, touching/overlapping pairs",
+                                                           200, 40, 0.2, 0.05, touching=True, Re_d=1.0, stresslets=True)),
 ]
 
 

@@ -40,7 +40,7 @@ def hadamard_rybczynski_ratio(viscosity_ratio: float) -> float:
 
 
 def initial_speeds(n: int, phi: float, seed: int) -> dict[str, float]:
-    """U/U_d,HR at t* = 0 of one random cloud, both models (Stokes flow)."""
+    """U/U_d,HR at t* = 0 of one random cloud: the far field, Stokesian dynamics FT and FTS (Stokes flow)."""
     from .config import Case
     from .dynamics import Hydrodynamics, PairSum
     from .population import initial_state
@@ -54,8 +54,10 @@ def initial_speeds(n: int, phi: float, seed: int) -> dict[str, float]:
     slip[:, 1] = -population.settling_speed
     far = PairSum(Hydrodynamics(radius=radius, nu=1.0, oseen=False))(x, slip) + slip
     stokesian, _ = StokesianResistance(radius).solve(x, radius[:, None] * slip)
+    fts, _ = StokesianResistance(radius, stresslets=True).solve(x, radius[:, None] * slip)
     scale = 1.2 * n * eps
-    return {"far_field": float(-far[:, 1].mean() / scale), "stokesian": float(-stokesian[:, 1].mean() / scale)}
+    return {"far_field": float(-far[:, 1].mean() / scale), "stokesian": float(-stokesian[:, 1].mean() / scale),
+            "stokesian_fts": float(-fts[:, 1].mean() / scale)}
 
 
 def speed_table(sizes=SIZES, phis=PHIS, seeds=SEEDS) -> list[dict]:
@@ -64,7 +66,7 @@ def speed_table(sizes=SIZES, phis=PHIS, seeds=SEEDS) -> list[dict]:
         for phi in phis:
             values = [initial_speeds(n, phi, seed) for seed in range(seeds)]
             row = {"N0": n, "phi": phi}
-            for model in ("far_field", "stokesian"):
+            for model in ("far_field", "stokesian", "stokesian_fts"):
                 v = np.array([d[model] for d in values])
                 row[model] = (float(v.mean()), float(v.std(ddof=1) / math.sqrt(len(v))))
             row["einstein"] = hadamard_rybczynski_ratio(1.0 + 2.5 * phi)
@@ -88,8 +90,10 @@ def cost_table(sizes=COST_SIZES, phis=COST_PHIS, dense_max: int = COST_DENSE_MAX
             force = radius[:, None] * np.array([0.0, -1.0, 0.0])
             row = {"N": n, "phi": phi, "dense": None}
             solvers = {"iterative": StokesianIterative(radius)}
+            row["dense_fts"] = None
             if n <= dense_max:
                 solvers["dense"] = StokesianResistance(radius)
+                solvers["dense_fts"] = StokesianResistance(radius, stresslets=True)
             for name, solver in solvers.items():
                 best = math.inf
                 for k in range(2):
@@ -100,13 +104,15 @@ def cost_table(sizes=COST_SIZES, phis=COST_PHIS, dense_max: int = COST_DENSE_MAX
                     if name == "iterative":
                         row["products"] = solver.iterations - before
                 row[name] = best
-                row["pairs"] = solver.pairs
+                if name != "dense_fts":
+                    row["pairs"] = solver.pairs
             rows.append(row)
     return rows
 
 
 def evolution(root: Path, runs_dir: Path, stream=None) -> dict:
-    """Run the φ = 0.5 droplet in both models; per model: time, P, aspect, wall, min gap, overlap."""
+    """Run the φ = 0.5 droplet in each model of its config (far field, Stokesian FT and FTS); per model: time,
+    P, aspect, wall, min gap, overlap."""
     from .analysis import cloud_shape, reduce
     from .cases import jobs, load_sweep
     from .runner import job_path, run_sweep
@@ -125,7 +131,8 @@ def evolution(root: Path, runs_dir: Path, stream=None) -> dict:
         positions = np.stack([ds[k].values for k in ("x", "y", "z")], axis=-1)
         eps = float(job.case.case.eps)
         aspect = cloud_shape(positions, 2.0 * eps, 10)["aspect"]  # linked within one diameter gap
-        out[job.case.case.hydrodynamics] = {
+        model = job.case.case.hydrodynamics + ("_fts" if job.case.case.stresslets else "")
+        out[model] = {
             "time": ds["time"].values, "P": reduced["P"].sel(group="all").values, "aspect": np.array(aspect),
             "min_gap": ds["min_gap"].values, "max_overlap": ds["max_overlap"].values,
             "wall": float(ds.attrs.get("wall_time", math.nan)), "U_d_ratio": reduced["U_d_ratio"].sel(group="all").values}
@@ -175,9 +182,13 @@ def _figure(evo: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
-    for model, style in (("far_field", "--"), ("stokesian", "-")):
+    labels = {"far_field": "far field (extrapolated)", "stokesian": "Stokesian dynamics (FT)",
+              "stokesian_fts": "Stokesian dynamics, FTS"}
+    for model, style in (("far_field", "--"), ("stokesian", "-"), ("stokesian_fts", ":")):
+        if model not in evo:
+            continue
         series = evo[model]
-        label = "far field (extrapolated)" if model == "far_field" else "Stokesian dynamics"
+        label = labels[model]
         axes[0].plot(series["time"], series["P"], style, label=label)
         axes[1].plot(series["time"], series["aspect"], style, label=label)
     axes[0].set(xlabel="t*", ylabel="P (%)", title="particles within the droplet")
@@ -201,26 +212,29 @@ def report(speeds: list[dict], costs: list, evo: dict | None, wall: float, steps
              "(every gap ≥ 0.01 d̄). U/U_d,HR with eq. 2.9's U_d,HR = (6/5) N0 ε. Beside them the Hadamard–"
              "Rybczynski drop of effective viscosity κμ, U/U_d,HR = 5(1 + κ)/(2(2 + 3κ)): eq. 2.8's Einstein "
              "κ = 1 + 5φ/2 (the thesis's), Krieger & Dougherty's κ = (1 − φ/0.64)^(−1.6), and the rigid sphere "
-             "(κ → ∞) 5/6 = 0.833. The far-field model past φ = 0.35 runs as an extrapolation.", "",
-             "| N0 | φ | far field | Stokesian | Einstein drop | Krieger–Dougherty drop | rigid sphere |",
-             "|---|---|---|---|---|---|---|"]
+             "(κ → ∞) 5/6 = 0.833. The far-field model past φ = 0.35 runs as an extrapolation. Stokesian, FTS: "
+             "`case.stresslets: true`, each rigid particle's stresslet in the far field (docs/decisions.md, "
+             "\"Stresslets\").", "",
+             "| N0 | φ | far field | Stokesian (FT) | Stokesian, FTS | Einstein drop | Krieger–Dougherty drop | rigid sphere |",
+             "|---|---|---|---|---|---|---|---|"]
     for row in speeds:
-        ff, sd = row["far_field"], row["stokesian"]
+        ff, sd, fts = row["far_field"], row["stokesian"], row["stokesian_fts"]
         lines.append(f"| {row['N0']} | {row['phi']:g} | {ff[0]:.3f} ± {ff[1]:.3f} | {sd[0]:.3f} ± {sd[1]:.3f} | "
-                     f"{row['einstein']:.3f} | {row['krieger']:.3f} | 0.833 |")
+                     f"{fts[0]:.3f} ± {fts[1]:.3f} | {row['einstein']:.3f} | {row['krieger']:.3f} | 0.833 |")
     lines += ["", "## Cost of one Stokesian evaluation", "",
               "One solve for the forces of gravity at a random droplet, best of 2. Dense: the assembly (RPY "
               "mobility, its Cholesky and inverse, the pair corrections), the Cholesky of R and the solve, BLAS on "
-              "2 threads; it grows as (6N)³ and needs three (6N)² matrices. Iterative (`stokesian/iterative.py`): "
+              "2 threads; it grows as (6N)³ and needs three (6N)² matrices; with stresslets (FTS) the 5N stresslet rows are eliminated first (Cholesky, triangular solve, rank update). Iterative (`stokesian/iterative.py`): "
               "the pair corrections, the sparse lubrication preconditioner's factorisation and GMRES to a relative "
               "residual of 1e-8 on the mobility form, each product a direct RPY sum over the pairs (N², on 2 "
               "threads); memory grows as the pairs within the cut-off. `numerics.stokesian_solver: auto` takes "
               f"the dense solver up to {DENSE_MAX_PARTICLES} particles.", "",
-              "| φ | N | dense (s) | iterative (s) | GMRES products | pairs within the cut-off |",
-              "|---|---|---|---|---|---|"]
+              "| φ | N | dense (s) | dense, FTS (s) | iterative (s) | GMRES products | pairs within the cut-off |",
+              "|---|---|---|---|---|---|---|"]
     for row in costs:
         dense = "–" if row["dense"] is None else f"{row['dense']:.3f}"
-        lines.append(f"| {row['phi']:g} | {row['N']} | {dense} | {row['iterative']:.3f} | {row['products']} | "
+        fts = "–" if row.get("dense_fts") is None else f"{row['dense_fts']:.3f}"
+        lines.append(f"| {row['phi']:g} | {row['N']} | {dense} | {fts} | {row['iterative']:.3f} | {row['products']} | "
                      f"{row['pairs']} |")
     if evo is not None:
         lines += ["", "## A φ = 0.5 droplet to t* = 10", "",
@@ -232,7 +246,7 @@ def report(speeds: list[dict], costs: list, evo: dict | None, wall: float, steps
                   "![P and shape](../validation/dense_evolution.png)", "",
                   "| model | P at t* = 1 | 2.5 | 5 | 10 | aspect at 10 | smallest gap / d̄ | largest overlap / d̄ | wall |",
                   "|---|---|---|---|---|---|---|---|---|"]
-        for model in ("far_field", "stokesian"):
+        for model in (m for m in ("far_field", "stokesian", "stokesian_fts") if m in evo):
             s = evo[model]
             at = {t: float(np.interp(t, s["time"], s["P"])) for t in (1.0, 2.5, 5.0, 10.0)}
             lines.append(f"| {model} | {at[1.0]:.1f}% | {at[2.5]:.1f}% | {at[5.0]:.1f}% | {at[10.0]:.1f}% | "

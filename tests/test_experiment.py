@@ -323,10 +323,20 @@ def test_lab_report_from_made_results():
         assert heading in text
 
 
-def test_every_lab_model_has_a_line_style():
+def test_every_lab_model_has_a_line_style(tmp_path):
     """lab_figure zips the models with LAB_STYLES: a model without a style would silently drop out."""
     from segdrop.figures import LAB_STYLES
     from segdrop.lab import MODELS
 
     assert len(LAB_STYLES) >= len(MODELS)
     assert any(overrides.get("hydrodynamics") == "stokesian" for overrides in MODELS.values())
+    from types import SimpleNamespace
+
+    from segdrop.figures import lab_figure
+
+    t = np.linspace(0.0, 1.0, 5)  # the figure itself with every model (a fifth style once crashed the report)
+    series = [SimpleNamespace(t=t, ratio=np.ones(5), tail=np.zeros((5, 2)), kind_labels=("a", "b"))]
+    path = lab_figure({model: {"series": series} for model in MODELS},
+                      {"ratio": 0.7, "uncertainty": 0.1, "title": "test"}, SimpleNamespace(L=1.0, U=1.0),
+                      Path(tmp_path) / "lab.png")
+    assert Path(path).stat().st_size > 0

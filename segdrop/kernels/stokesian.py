@@ -1,6 +1,7 @@
 """Stokesian-dynamics kernels (FT level, spheres of unequal size): the Rotne–Prager–Yamakawa grand
 mobility with its overlap regularisation, the list of near pairs, and the pairwise lubrication
-correction R2B_exact − (M2B_RPY)⁻¹ added to the resistance matrix. No I/O; NumPy references in
+correction R2B_exact − (M2B_RPY)⁻¹ added to the resistance matrix; for the FTS level the stresslet rows
+of the grand mobility (`stresslet_rows`). No I/O; NumPy references in
 `segdrop.stokesian.reference` (tests compare the two on random inputs).
 
 Units: 6πμ = 1 (forces in 6πμ L U, torques in 6πμ L² U), lengths in L, so a sphere's self mobility is

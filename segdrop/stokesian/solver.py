@@ -16,6 +16,10 @@ drag per particle (~1/(1.2 N0 ε) of it): measured, a random φ = 0.1 cloud of 1
 (0.16 at φ = 0.5), slower than the rigid sphere's 5/6 — impossible; with the relative velocity, 1.02
 (0.91 at φ = 0.5). docs/decisions.md, "Dense droplets".
 
+With ``stresslets`` (`case.stresslets`, the FTS level) M∞ is the rigid spheres' Schur complement
+M_FT − M_FS M_SS⁻¹ M_SF of the FTS grand mobility (`fts`; their strain rate E = 0 fixes the stresslets) and
+the pair corrections subtract the two-body FTS inverse (`tables`); everything else is as below.
+
 Rigid, torque-free particles: T = 0. u' (optional) is an ambient flow at the particle centres (the
 far field's inertial part, `layer`) seen by the many-body far field but not by lubrication: the
 singular gap forces depend on the surfaces' own relative velocity only, so a near pair resists being
