@@ -518,3 +518,18 @@ def test_the_fts_table_is_current_and_interpolates():
         correction_scalars(lam, xi, table.values, table.v0, table.dv, table.u0, table.du, out, g, wv, wu)
         # measured ≤ 1.7e-5 (the FT table's ≤ 1.2e-5): the FTS inverse varies faster with λ
         assert np.allclose(out, exact, rtol=1e-6, atol=3e-5), (lam, xi)
+
+
+@pytest.mark.parametrize("phi", [0.35, 0.5])
+def test_stresslets_give_a_dense_cloud_the_suspensions_viscosity(phi):
+    """With the particles' stresslets (FTS) a random cloud of 156 falls as a drop of Krieger & Dougherty's
+    (1959) suspension viscosity (Hadamard–Rybczynski, `validation_dense.hadamard_rybczynski_ratio`) within 5%,
+    slower than at the FT level (docs/validation-dense.md: 0.833 and 0.858 against 0.856 at φ = 0.5, N0 = 150
+    and 600; FT 0.909 and 0.963) and no slower than the rigid sphere's 5/6 minus 1%."""
+    from segdrop.lab import effective_viscosity_ratio
+    from segdrop.validation_dense import hadamard_rybczynski_ratio, initial_speeds
+
+    speeds = initial_speeds(156, phi, 0)
+    krieger = hadamard_rybczynski_ratio(effective_viscosity_ratio(phi))
+    assert abs(speeds["stokesian_fts"] / krieger - 1.0) < 0.05
+    assert speeds["stokesian_fts"] < speeds["stokesian"] and speeds["stokesian_fts"] > 0.99 * 5.0 / 6.0
