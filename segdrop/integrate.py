@@ -16,7 +16,9 @@ For h ≫ τ (the thesis regime) v' → the overdamped velocity at x_m and the p
 explicit midpoint rule (order 2); for h ≪ τ it is the trapezoidal rule in x with first-order
 backward Euler in v. A particle starting from rest travels h v'(1 − φ1(h/τ)), the exact lag of a
 relaxation toward v'. The fluid acceleration in the added-mass term is the lagged difference of u
-along the particle over the previous step. Stable for any h/τ.
+along the particle over the previous step. Stable for any h/τ. Under Stokesian dynamics the lag term
+is dropped, x' = x + h v' (lubrication relaxes a near pair's relative velocity far faster than τ;
+`_run_inertial`).
 """
 from __future__ import annotations
 

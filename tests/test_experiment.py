@@ -14,6 +14,8 @@ from segdrop.cases import expand, load_sweep, parse_sweep
 from segdrop.errors import ConfigError
 from segdrop.experiment import Experiment, derive, haberman_sayre, parse_quantity
 
+from conftest import short_experiment_run
+
 CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "experiments"
 
 
@@ -214,15 +216,10 @@ def test_droplet_group_rule():
 def test_figure_and_export_in_physical_units(tmp_path):
     """A short experiment run: the trajectory carries its physical scales and the export writes mm."""
     from segdrop.export import export
-    from segdrop.runner import run_sweep
     from segdrop.store import read_trajectory
 
-    text = (CONFIGS / "faletra_set3.yaml").read_text().replace("seeds: 8", "seeds: 1")
-    text = text.replace("duration: 1.74 s", "duration: 0.05 s")
-    path = tmp_path / "s.yaml"
-    path.write_text(text)
-    run_sweep(load_sweep(path), tmp_path / "runs")
-    (trajectory,) = sorted((tmp_path / "runs").rglob("seed-0.nc"))
+    path, trajectory = short_experiment_run(tmp_path, "faletra_set3", {"seeds: 8": "seeds: 1",
+                                                                       "duration: 1.74 s": "duration: 0.05 s"})
     ds = read_trajectory(trajectory)
     d = derive(load_sweep(path).experiment)
     assert ds.attrs["physical_length_m"] == pytest.approx(d.L)

@@ -448,7 +448,7 @@ def test_stresslet_kernel_matches_the_numpy_tensors():
     """`kernels.stokesian.stresslet_rows` (closed-form contractions) equals `fts.stresslet_blocks`
     (einsum over the derivative tensors) on random unequal spheres, overlapping pairs included; the grand
     FTS mobility is symmetric, and positive definite for dense droplets squeezed by up to 5%."""
-    from segdrop.kernels.stokesian import stresslet_rows
+    from segdrop.kernels.stresslets import stresslet_rows
     from segdrop.stokesian import fts
 
     rng = np.random.default_rng(11)

@@ -1,7 +1,5 @@
 """`hydrodynamics: stokesian` through the whole pipeline like any other case: segdrop run, resume from any
 frame bit for bit, analyze, export; the far-field runs untouched; bad input."""
-from pathlib import Path
-
 import numpy as np
 import pytest
 import xarray as xr
@@ -11,7 +9,7 @@ from segdrop.cli import app
 from segdrop.config import Numerics
 from segdrop.scene import build_scene
 
-from conftest import resolved
+from conftest import resolved, short_experiment_run
 from test_resume import assert_resumes_bitwise, frames_of
 
 runner = CliRunner()
@@ -164,18 +162,11 @@ def test_inertial_stokesian_keeps_a_two_kind_dense_droplet_apart(tmp_path):
     position update carried the old velocity over a step (the isolated particle's relaxation), which lubrication
     does not allow a near pair — 0.06 d̄ overlaps after 13 steps, 0.9 d̄ after 24 (integrate, `_run_inertial`).
     Now 35 steps keep every pair within the resolved runs' 1% d̄."""
-    from segdrop.cases import load_sweep
-    from segdrop.runner import run_sweep
     from segdrop.store import read_trajectory
 
-    configs = Path(__file__).resolve().parents[1] / "configs" / "experiments"
-    text = (configs / "faletra_set3.yaml").read_text().replace("seeds: 8", "seeds: [0]")
-    text = text.replace("duration: 1.74 s", "duration: 0.05 s").replace("frame_interval: 0.02 s", "frame_interval: 0.01 s")
-    text = text.replace("case:\n  dense_far_field: true", "case:\n  hydrodynamics: stokesian")
-    path = tmp_path / "s.yaml"
-    path.write_text(text)
-    run_sweep(load_sweep(path), tmp_path / "runs")
-    (trajectory,) = sorted((tmp_path / "runs").rglob("seed-0.nc"))
+    _, trajectory = short_experiment_run(tmp_path, "faletra_set3", {
+        "seeds: 8": "seeds: [0]", "duration: 1.74 s": "duration: 0.05 s", "frame_interval: 0.02 s": "frame_interval: 0.01 s",
+        "case:\n  dense_far_field: true": "case:\n  hydrodynamics: stokesian"})
     ds = read_trajectory(trajectory)
     assert ds.attrs["dynamics"] == "inertial" and "hydrodynamics: stokesian" in ds.attrs["config"]
     assert int(ds["steps"].values[-1]) >= 30

@@ -43,8 +43,8 @@ from scipy.linalg import blas, lapack
 from threadpoolctl import ThreadpoolController
 
 from ..errors import SolverError
-from ..kernels.stokesian import (add_lubrication, background_drive, near_pairs, rpy_mobility, stresslet_rows,
-                                 symmetrise_from_lower)
+from ..kernels.stokesian import add_lubrication, background_drive, near_pairs, rpy_mobility, symmetrise_from_lower
+from ..kernels.stresslets import stresslet_rows
 from .fts import STRAIN_BASIS
 from .tables import RATIO_MAX, S_DASH_MAX_TABLE, correction_table
 
