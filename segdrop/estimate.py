@@ -16,8 +16,8 @@ on a compact one-kind cloud (TREE_PAIRS_PER_TARGET at N = 10^5, growing as N^0.2
 (``case.hydrodynamics: stokesian``): every step is the RK scheme's evaluations, each one factorisation
 of the resistance matrix timed here once per N on a random φ = 0.3 cloud (N capped at
 STOKESIAN_CALIBRATION_CAP, then scaled by N³, the Cholesky's cost); the iterative solver's at the case's φ,
-fitted past 600 particles as A N² + B N (`seconds_per_stokesian_evaluation`), plus the far field's
-Oseen and Stokes sums for the ambient flow, overhead 1.1.
+past 600 particles its RPY products scaled by N² and the rest as the pairs (`seconds_per_stokesian_evaluation`),
+plus the far field's Oseen and Stokes sums for the ambient flow, overhead 1.1.
 """
 from __future__ import annotations
 
@@ -75,7 +75,9 @@ GMRES_GROWTH = 0.15  # GMRES products ∝ N^0.15 (docs/validation-dense.md: 54 �
 PAIR_GROWTH = 1.15  # pairs within the cut-off ∝ N^1.15 as the surface's share falls (73 → 95 per sphere, same rows)
 
 
-def _time_solves(solver, x: np.ndarray, force: np.ndarray, repeats: int) -> float:
+def best_solve_seconds(solver, x: np.ndarray, force: np.ndarray, repeats: int) -> float:
+    """The shortest of ``repeats`` Stokesian solves at x (N, 3), each at a fresh configuration (x scaled by
+    1 + 1e-12 k, so that every solve factorises), for forces (N, 3)."""
     best = np.inf
     for k in range(repeats):  # the first solves may meet OpenMP threads still spinning from the pair-sum calibration
         start = time.perf_counter()
@@ -94,7 +96,7 @@ def _iterative_solve(n: int, phi: float) -> tuple[float, float, float]:
 
     x, radius = dense_droplet(n, min(max(phi, 0.01), 0.55), np.random.SeedSequence(n))
     solver = StokesianIterative(radius)
-    seconds = _time_solves(solver, x, radius[:, None] * np.array([0.0, -1.0, 0.0]), 2)
+    seconds = best_solve_seconds(solver, x, radius[:, None] * np.array([0.0, -1.0, 0.0]), 2)
     products = solver.iterations / solver.solves
     f, u, w = np.ones((n, 3)), np.empty((n, 3)), np.empty((n, 3))
     product = np.inf
@@ -129,7 +131,7 @@ def seconds_per_stokesian_evaluation(n: int, solver: str = "dense", phi: float =
     x = x[np.einsum("ij,ij->i", x, x) <= 0.25][:m]
     radius = np.full(len(x), 0.5 * (0.3 / len(x)) ** (1 / 3))
     force = np.tile([0.0, -1.0, 0.0], (len(x), 1)) * radius[:, None]
-    best = _time_solves(StokesianResistance(radius, stresslets=stresslets), x, force, 4)
+    best = best_solve_seconds(StokesianResistance(radius, stresslets=stresslets), x, force, 4)
     return float(best * (n / len(x)) ** 3) if n > len(x) else float(best)
 
 
@@ -144,7 +146,8 @@ def job_seconds(case: ResolvedCase) -> float:
     c, numerics = case.case, case.numerics
     if c.N0 < 2:
         return 0.0
-    dynamics = resolve_dynamics(c, numerics, derive(c.N0, c.eps, c.chi, c.Re_d).St)
+    params = derive(c.N0, c.eps, c.chi, c.Re_d)
+    dynamics = resolve_dynamics(c, numerics, params.St)
     per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
     overhead = 1.9 if c.contact.enabled else 1.2
     if dynamics == "overdamped" and c.contact.enabled:
@@ -167,7 +170,7 @@ def job_seconds(case: ResolvedCase) -> float:
         from .stokesian.layer import solver_kind
 
         solver = solver_kind(numerics.stokesian_solver, c.N0)
-        phi = round(c.N0 * c.eps**3, 2)  # the calibration's φ (rounded: one calibration per case family)
+        phi = round(params.phi, 2)  # the calibration's φ (rounded: one calibration per case family)
         seconds = seconds_per_stokesian_evaluation(c.N0, solver, phi if solver == "iterative" else 0.3, c.stresslets)
         seconds, overhead = seconds + far, 1.1
     return float(steps * per_step * seconds * overhead)

@@ -77,8 +77,9 @@ def speed_table(sizes=SIZES, phis=PHIS, seeds=SEEDS) -> list[dict]:
 
 def cost_table(sizes=COST_SIZES, phis=COST_PHIS, dense_max: int = COST_DENSE_MAX) -> list[dict]:
     """Per (φ, N): seconds per evaluation (best of 2) of the dense solver (N ≤ dense_max) and of the
-    iterative one, the iterative one's GMRES products, and the pairs within the cut-off. Rows are dicts
-    with keys N, phi, dense (s or None), iterative (s), products, pairs."""
+    iterative one, the iterative one's GMRES products per solve, and the pairs within the cut-off. Rows are
+    dicts with keys N, phi, dense and dense_fts (s or None), iterative (s), products, pairs."""
+    from .estimate import best_solve_seconds
     from .population import dense_droplet
     from .stokesian.iterative import StokesianIterative
     from .stokesian.solver import StokesianResistance
@@ -88,24 +89,13 @@ def cost_table(sizes=COST_SIZES, phis=COST_PHIS, dense_max: int = COST_DENSE_MAX
         for n in sizes:
             x, radius = dense_droplet(n, phi, np.random.SeedSequence(n))
             force = radius[:, None] * np.array([0.0, -1.0, 0.0])
-            row = {"N": n, "phi": phi, "dense": None}
-            solvers = {"iterative": StokesianIterative(radius)}
-            row["dense_fts"] = None
+            iterative = StokesianIterative(radius)
+            row = {"N": n, "phi": phi, "iterative": best_solve_seconds(iterative, x, force, 2), "dense": None,
+                   "dense_fts": None}
+            row["products"], row["pairs"] = iterative.iterations // iterative.solves, iterative.pairs
             if n <= dense_max:
-                solvers["dense"] = StokesianResistance(radius)
-                solvers["dense_fts"] = StokesianResistance(radius, stresslets=True)
-            for name, solver in solvers.items():
-                best = math.inf
-                for k in range(2):
-                    before = getattr(solver, "iterations", 0)
-                    start = time.perf_counter()
-                    solver.solve(x * (1.0 + 1e-12 * k), force)
-                    best = min(best, time.perf_counter() - start)
-                    if name == "iterative":
-                        row["products"] = solver.iterations - before
-                row[name] = best
-                if name != "dense_fts":
-                    row["pairs"] = solver.pairs
+                row["dense"] = best_solve_seconds(StokesianResistance(radius), x, force, 2)
+                row["dense_fts"] = best_solve_seconds(StokesianResistance(radius, stresslets=True), x, force, 2)
             rows.append(row)
     return rows
 

@@ -470,6 +470,24 @@ def test_stresslet_kernel_matches_the_numpy_tensors():
         assert np.linalg.eigvalsh(fts.fts_mobility(x * (1 - squeeze), a)).min() > 0, squeeze
 
 
+def test_stresslet_couplings_obey_the_reciprocal_theorem():
+    """The velocity and spin couplings to a source's stresslet (U ← S, Ω ← S, from the stresslet's own flow)
+    equal the transposed strain couplings of the reversed pair (−E ← F, −E ← T, from the force's and torque's
+    flows), unequal radii: the grand mobility that `fts.stresslet_blocks` fills from the −E rows alone is symmetric
+    by Lorentz reciprocity, not by construction."""
+    from segdrop.stokesian import fts
+
+    rng = np.random.default_rng(8)
+    x = rng.normal(size=(20, 3)) * 3.0
+    a_r, a_s = rng.uniform(0.2, 1.0, 20), rng.uniform(0.2, 1.0, 20)
+    forward = fts.stresslet_couplings(x, a_r, a_s)
+    backward = fts.stresslet_couplings(-x, a_s, a_r)
+    scale = np.abs(forward["US"]).max()
+    assert np.allclose(forward["US"], np.swapaxes(backward["EF"], 1, 2), rtol=0, atol=1e-13 * scale)
+    assert np.allclose(forward["WS"], np.swapaxes(backward["ET"], 1, 2), rtol=0, atol=1e-13 * np.abs(forward["WS"]).max())
+    assert np.allclose(forward["ES"], np.swapaxes(backward["ES"], 1, 2), rtol=0, atol=1e-13 * np.abs(forward["ES"]).max())
+
+
 @pytest.mark.parametrize("lam", [1.0, 0.5])
 def test_fts_far_field_carries_the_two_sphere_functions_to_higher_order(lam):
     """The FT block of the two-body FTS mobility's inverse against Jeffrey & Onishi's exact X11A, X12A,
