@@ -171,14 +171,6 @@ def expand(sweep: Sweep) -> list[ResolvedCase]:
                     error["loc"][0] not in Case.model_fields else "case"
                 raise ConfigError(f"{section}.{where}{msg}") from None  # model rules start with their field
             raise ConfigError(f"sweep: case {label}: {where}{msg}") from None
-        if case.stresslets:
-            from .stokesian.layer import solver_kind
-
-            if solver_kind(numerics.stokesian_solver, case.N0) == "iterative":
-                raise ConfigError(f"{'sweep: case ' + label + ': ' if label else ''}case.stresslets: the FTS far field "
-                                  f"is built for the dense Stokesian solver only, and N0 = {case.N0} with "
-                                  f"numerics.stokesian_solver: {numerics.stokesian_solver} takes the iterative one "
-                                  "(set stokesian_solver: dense, or stresslets: false)")
         resolved = ResolvedCase(case=case, numerics=numerics, swept=swept)
         if resolved.case_id in seen:
             raise ConfigError(f"sweep: case {label} duplicates an earlier case (same resolved parameters)")

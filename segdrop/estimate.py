@@ -87,22 +87,27 @@ def best_solve_seconds(solver, x: np.ndarray, force: np.ndarray, repeats: int) -
 
 
 @functools.lru_cache(maxsize=16)
-def _iterative_solve(n: int, phi: float) -> tuple[float, float, float]:
-    """(seconds per solve, GMRES products per solve, seconds per RPY product) of the iterative solver on
-    the droplet SD places (`population.dense_droplet`) of n spheres at φ."""
+def _iterative_solve(n: int, phi: float, stresslets: bool = False) -> tuple[float, float, float]:
+    """(seconds per solve, mobility products per solve, seconds per product) of the iterative solver on
+    the droplet SD places (`population.dense_droplet`) of n spheres at φ: RPY products (FT), or FTS
+    grand-mobility products (RPY + stresslet couplings) with ``stresslets``, GMRES's and the stresslet
+    conjugate gradients' together."""
     from .kernels.stokesian import rpy_apply
+    from .kernels.stresslets import stresslet_apply
     from .population import dense_droplet
     from .stokesian.iterative import StokesianIterative
 
     x, radius = dense_droplet(n, min(max(phi, 0.01), 0.55), np.random.SeedSequence(n))
-    solver = StokesianIterative(radius)
+    solver = StokesianIterative(radius, stresslets=stresslets)
     seconds = best_solve_seconds(solver, x, radius[:, None] * np.array([0.0, -1.0, 0.0]), 2)
-    products = solver.iterations / solver.solves
-    f, u, w = np.ones((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    products = (solver.iterations + solver.stresslet_products) / solver.solves
+    f, u, w, s, e = np.ones((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.zeros((n, 6)), np.empty((n, 6))
     product = np.inf
     for _ in range(5):
         start = time.perf_counter()
         rpy_apply(x, radius, f, f, u, w)
+        if stresslets:
+            stresslet_apply(x, radius, f, f, s, u, w, e)
         product = min(product, time.perf_counter() - start)
     return seconds, products, float(product)
 
@@ -111,15 +116,15 @@ def _iterative_solve(n: int, phi: float) -> tuple[float, float, float]:
 def seconds_per_stokesian_evaluation(n: int, solver: str = "dense", phi: float = 0.3, stresslets: bool = False) -> float:
     """Measured wall time of one Stokesian-dynamics evaluation (assembly, factorisations, solve) of n
     particles. Dense: on a random φ = 0.3 cloud, scaled past the calibration's size by N³ (FT, or FTS with
-    ``stresslets``). Iterative: on
+    ``stresslets``). Iterative (FT or FTS): on
     the droplet SD places at the case's φ — its GMRES products grow with φ (1.6× the time at φ = 0.5 as
     at 0.3, docs/validation-dense.md) — at n itself up to ITERATIVE_CALIBRATION_SIZE; past it the solve at
     that size is split into its RPY products (timed alone: the N² part) and the rest (pair blocks and
     preconditioner: as the pairs), each scaled by its power, times the GMRES count's slow growth."""
     if solver == "iterative":
         if n <= ITERATIVE_CALIBRATION_SIZE:
-            return _iterative_solve(n, phi)[0]
-        seconds, products, product = _iterative_solve(ITERATIVE_CALIBRATION_SIZE, phi)
+            return _iterative_solve(n, phi, stresslets)[0]
+        seconds, products, product = _iterative_solve(ITERATIVE_CALIBRATION_SIZE, phi, stresslets)
         scale = n / ITERATIVE_CALIBRATION_SIZE
         quadratic = min(products * product, seconds)
         return float(scale**GMRES_GROWTH * (quadratic * scale**2 + (seconds - quadratic) * scale**PAIR_GROWTH))

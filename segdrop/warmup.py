@@ -254,5 +254,7 @@ def _compile_pair_sums(prof: Profile) -> None:
         from .stokesian.iterative import StokesianIterative  # one, and `case.stresslets` the FTS rows
         from .stokesian.solver import StokesianResistance
 
-        StokesianIterative(hydro.radius).solve(x, hydro.radius[:, None] * slip, ambient=0.1 * slip)
+        for stresslets in (False, True):
+            StokesianIterative(hydro.radius, stresslets=stresslets).solve(x, hydro.radius[:, None] * slip,
+                                                                          ambient=0.1 * slip)
         StokesianResistance(hydro.radius, stresslets=True).solve(x, hydro.radius[:, None] * slip, ambient=0.1 * slip)

@@ -324,7 +324,7 @@ def test_kernels_match_numpy_references():
     assert np.array_equal(R, R.T)  # the blocks are exactly symmetric, so the lower triangle holds all of R
 
 
-def _solve_in_processes(tmp_path, solver: str, n: int, set_numba_threads: bool) -> list[np.ndarray]:
+def _solve_in_processes(tmp_path, solver: str, n: int, set_numba_threads: bool, stresslets: bool = False) -> list[np.ndarray]:
     """A dense droplet's gravity solve by ``solver`` (a class of segdrop.stokesian) in two fresh processes,
     on 1 and on 2 threads (OpenBLAS's; Numba's too with set_numba_threads): the two answers (U; Ω)."""
     module = "iterative" if solver == "StokesianIterative" else "solver"
@@ -337,7 +337,7 @@ def _solve_in_processes(tmp_path, solver: str, n: int, set_numba_threads: bool) 
               f"eps = (0.5 / {n}) ** (1 / 3)\n"
               f"x, p = initial_state(Case(N0={n}, eps=eps, hydrodynamics='stokesian'), np.random.SeedSequence(1))\n"
               "a = 0.5 * eps * p.diameter\n"
-              f"u, w = {solver}(a).solve(x, a[:, None] * np.array([0.0, -1.0, 0.0]))\n"
+              f"u, w = {solver}(a, stresslets={stresslets}).solve(x, a[:, None] * np.array([0.0, -1.0, 0.0]))\n"
               "np.save(sys.argv[1], np.concatenate([u, w]))\n")
     root = Path(__file__).resolve().parent.parent
     results = []
@@ -411,13 +411,73 @@ def test_matrix_free_products_match_numpy_references():
         dense[np.ix_(idx, idx)] += blocks[p]
     z = rng.normal(size=6 * n)
     out = np.full(6 * n, np.nan)
-    apply_blocks(blocks, oriented, *pair_incidence(oriented, n), z, out)
+    apply_blocks(blocks, oriented, *pair_incidence(oriented, n), z, out, np.empty((len(pairs), 12)))
     want = dense @ z
     assert np.allclose(out, want, rtol=0, atol=1e-12 * np.abs(want).max())
 
 
-def test_iterative_bits_do_not_depend_on_the_thread_count(tmp_path):
-    results = _solve_in_processes(tmp_path, "StokesianIterative", 120, set_numba_threads=True)
+@pytest.mark.parametrize("phi,alpha", [(0.5, 0.0), (0.5, 0.3), (0.05, 0.0)])
+def test_iterative_fts_solver_equals_the_dense_one(phi, alpha):
+    """The joint (U, σ) GMRES of the FTS problem (`stokesian.iterative`, no (11N)² matrix) gives the dense
+    solver's Schur-complement velocities and spins, with torques and an ambient flow."""
+    from segdrop.stokesian.iterative import StokesianIterative
+
+    x, a = _dense(70, phi, 4, alpha=alpha)
+    rng = np.random.default_rng(5)
+    force = a[:, None] * rng.normal(size=(len(a), 3))
+    torque = a[:, None] ** 2 * rng.normal(size=(len(a), 3))
+    ambient = 0.1 * rng.normal(size=(len(a), 3))
+    u, w = StokesianResistance(a, stresslets=True).solve(x, force, torque, ambient)
+    u_ft, _ = StokesianResistance(a).solve(x, force, torque, ambient)
+    solver = StokesianIterative(a, tol=1e-11, stresslets=True)
+    u2, w2 = solver.solve(x, force, torque, ambient)
+    assert np.abs(u2 - u).max() <= 1e-8 * np.abs(u).max()
+    assert np.abs(w2 - w).max() <= 1e-8 * np.abs(w).max()
+    assert np.abs(u_ft - u).max() > 1e-4 * np.abs(u).max()  # and the stresslets matter: not the FT answer
+    assert solver.stresslet_products > 0
+
+
+def test_matrix_free_fts_product_matches_the_numpy_grand_mobility():
+    """`rpy_apply` + `stresslet_apply` (the sources' stresslets as tensors) is the product with the FTS grand
+    mobility that `fts.fts_mobility` builds from the einsum tensors, on random unequal spheres with deep
+    overlaps and spheres inside others (the couplings at contact distance), and on a dense droplet."""
+    from segdrop.kernels.stokesian import rpy_apply
+    from segdrop.kernels.stresslets import stresslet_apply
+    from segdrop.stokesian import fts
+    from segdrop.stokesian.iterative import FROM_TENSOR, TO_TENSOR
+
+    rng = np.random.default_rng(3)
+    cases = [(rng.uniform(-s, s, (n, 3)), rng.uniform(0.2, 0.6, n)) for n, s in ((7, 1.2), (30, 3.0))]
+    cases.append(_dense(60, 0.5, 2, alpha=0.3))
+    for x, a in cases:
+        n = len(a)
+        f, t, s = rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), rng.normal(size=(n, 5))
+        want = fts.fts_mobility(x, a) @ np.concatenate([f.ravel(), t.ravel(), s.ravel()])
+        u, w, e = np.empty((n, 3)), np.empty((n, 3)), np.full((n, 6), np.nan)
+        rpy_apply(x, a, f, t, u, w)
+        stresslet_apply(x, a, f, t, np.ascontiguousarray(s @ TO_TENSOR), u, w, e)
+        got = np.concatenate([u.ravel(), w.ravel(), (e @ FROM_TENSOR + fts.SELF_STRAIN / a[:, None] ** 3 * s).ravel()])
+        assert np.allclose(got, want, rtol=0, atol=1e-13 * np.abs(want).max())
+    assert np.allclose(TO_TENSOR @ FROM_TENSOR, np.eye(5))  # tensor ↔ 5-vector round trip
+
+
+def test_the_vectorised_rpy_scalars_are_the_reference_ones():
+    """`_rpy_scalars_selected` (every branch computed, one selected: what lets `rpy_apply` vectorise) equals
+    `_rpy_scalars` (the dense matrix's and the tables') apart, overlapping, and one sphere inside the other."""
+    from segdrop.kernels.stokesian import _rpy_scalars, _rpy_scalars_selected
+
+    for ai, aj in ((0.3, 0.3), (0.5, 0.2), (0.2, 0.5)):
+        for r in np.concatenate([np.linspace(0.01, 2.0, 397), [abs(ai - aj), ai + aj]]):
+            if r == 0.0:
+                continue
+            want = np.array(_rpy_scalars(r, ai, aj))
+            got = np.array(_rpy_scalars_selected.py_func(r, ai, aj))
+            assert np.allclose(got, want, rtol=1e-13, atol=1e-13 * np.abs(want).max()), (ai, aj, r)
+
+
+@pytest.mark.parametrize("stresslets", [False, True])
+def test_iterative_bits_do_not_depend_on_the_thread_count(tmp_path, stresslets):
+    results = _solve_in_processes(tmp_path, "StokesianIterative", 120, set_numba_threads=True, stresslets=stresslets)
     assert np.array_equal(results[0], results[1])
 
 

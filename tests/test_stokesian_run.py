@@ -24,7 +24,8 @@ numerics: {t_end: 0.1, output_every: 0.02}
 @pytest.mark.parametrize("dynamics,oseen_velocity,solver,stresslets", [
     ("overdamped", "slip", "auto", False), ("overdamped", "particle", "auto", False), ("inertial", "slip", "auto", False),
     ("overdamped", "slip", "iterative", False), ("inertial", "slip", "iterative", False),
-    ("overdamped", "slip", "auto", True), ("inertial", "slip", "auto", True)])
+    ("overdamped", "slip", "auto", True), ("inertial", "slip", "auto", True), ("overdamped", "slip", "iterative", True),
+    ("inertial", "slip", "iterative", True)])
 def test_stokesian_resume_from_any_frame_is_bitwise_identical(dynamics, oseen_velocity, solver, stresslets):
     case = resolved(N0=40, eps=0.2, Re_d=1.0 if dynamics == "overdamped" else 50.0, dynamics=dynamics,
                     oseen_velocity=oseen_velocity, hydrodynamics="stokesian", stresslets=stresslets,
@@ -98,7 +99,6 @@ def test_far_field_case_ids_do_not_see_the_new_fields():
     ("{N0: 30, eps: 0.1, hydrodynamics: lubricated}", "case.hydrodynamics"),
     ("{N0: 30, eps: 0.1, hydrodynamics: stokesian, alpha: 0.7, population: two_kinds}", "case.alpha"),  # ratio 99
     ("{N0: 30, eps: 0.1, stresslets: true}", "case.stresslets"),  # the far-field model has no stresslets
-    ("{N0: 1000, eps: 0.05, hydrodynamics: stokesian, stresslets: true}", "case.stresslets"),  # auto: iterative
 ])
 def test_bad_dense_input_is_one_line_exit_2(tmp_path, case, field):
     config = tmp_path / "bad.yaml"

@@ -22,6 +22,21 @@ stokesian --solver iterative`; docs/validation-dense.md).
 Why GMRES and not conjugate gradients on R itself: R's far-field part (M∞)⁻¹ has no matrix-free
 product; the mobility form has one, at the price of a non-symmetric operator.
 
+With ``stresslets`` (`case.stresslets`, the FTS far field of `fts`) M∞ is the Schur complement
+M̃ = M_FT − M_FS M_SS⁻¹ M_SF, which has no matrix-free product of its own; GMRES solves instead the joint
+system for y and the far-field stresslets σ of the rigid spheres (E = 0),
+
+    [ I + M_FT Δ   −M_FS ] [y]   [M_FT b + u']
+    [ A M_SF Δ   −A M_SS ] [σ] = [A M_SF b   ],      b = [F; T] + b_ū,
+
+whose elimination of σ is the FT system above with M̃ (so it is the dense FTS solver's problem). Each
+product is one FTS grand-mobility product (`rpy_apply` + `kernels.stresslets.stresslet_apply`, O(N²), no
+(11N)² matrix); A = diag(a_i) scales the strain rows to velocities so that the residual weighs both
+blocks alike, and the right preconditioner is diag(P, −A D_SS) with D_SS the spheres' self couplings
+0.9/a³. The drive b_ū needs M̃ [F; T] itself: σ for the loads alone by conjugate gradients on the
+symmetric positive-definite M_SS (Jacobi-preconditioned, to tol: the drive is a few % of the answer, and CG to
+10 tol changed a φ = 0.5, N = 300 solve by 1e-9 of U), whose answer also starts GMRES.
+
 Tolerance: the relative residual of the mobility-form system, ``tol`` (`StokesianPairSum` passes
 numerics.solver_tol, 1e-8 by default). Not tighter: with pairs at the gap floor the residual stagnates
 near 1e-9 (measured at N = 600, φ = 0.5 squeezed by 1%: 1.2e-9 after 1026 products), while 1e-8 is reached
@@ -42,13 +57,25 @@ from threadpoolctl import ThreadpoolController
 from ..errors import SolverError
 from ..kernels.stokesian import (apply_blocks, background_drive, lubrication_blocks, near_pairs, pair_incidence,
                                  rpy_apply)
+from ..kernels.stresslets import stresslet_apply
+from .fts import SELF_STRAIN, STRAIN_BASIS
 from .solver import DEFAULT_CUTOFF, DEFAULT_XI_MIN, checked_settings
 from .tables import correction_table
 
 PRECONDITIONER_GAP = 0.05  # ξ below which a pair goes into the sparse preconditioner (bench: 0.01-0.5)
 GMRES_RESTART = 200
 GMRES_MAX_ITER = 2000  # inner iterations in all, before a SolverError
+STRESSLET_CG_FACTOR = 1.0  # the loads' stresslets (FTS) by CG to this × tol (the drive is insensitive: 10 × gave the same error)
+STRESSLET_CG_MAX_ITER = 500
 _BLAS = ThreadpoolController()
+
+# STRAIN_BASIS in the components (xx, yy, zz, xy, xz, yz) of a symmetric tensor, for the matrix-free product
+# (`kernels.stresslets.stresslet_apply`): a 5-vector s is the tensor s @ TO_TENSOR, and a symmetric tensor t
+# (6 components) has the projections t @ FROM_TENSOR on the basis (its off-diagonal components count twice).
+# Here, not in `fts`, whose source is part of the FTS table's fingerprint (`tables.source_digest`).
+_COMPONENTS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+TO_TENSOR = np.array([[STRAIN_BASIS[m, i, j] for i, j in _COMPONENTS] for m in range(5)])
+FROM_TENSOR = (TO_TENSOR * np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])).T.copy()
 
 
 class StokesianIterative:
@@ -57,13 +84,14 @@ class StokesianIterative:
     ``part_seconds``)."""
 
     def __init__(self, radius: np.ndarray, cutoff: float = DEFAULT_CUTOFF, xi_min: float = DEFAULT_XI_MIN,
-                 tol: float = 1e-8, preconditioner_gap: float = PRECONDITIONER_GAP):
+                 tol: float = 1e-8, preconditioner_gap: float = PRECONDITIONER_GAP, stresslets: bool = False):
         self.radius = checked_settings(radius, cutoff)
+        self.stresslets = bool(stresslets)
         self.cutoff = float(cutoff)
         self.xi_min = float(xi_min)
         self.tol = float(tol)
         self.preconditioner_gap = float(preconditioner_gap)
-        self.table = correction_table()
+        self.table = correction_table(self.stresslets)
         n = len(self.radius)
         # the spheres' self-resistances: drag a per translation, (4/3) a³ per rotation (6πμ = 1)
         self._self_drag = np.concatenate([np.repeat(self.radius, 3), np.repeat(4.0 / 3.0 * self.radius**3, 3)])
@@ -77,6 +105,9 @@ class StokesianIterative:
         self.part_seconds: dict[str, float] = {}
         self._u = np.empty((n, 3))
         self._w = np.empty((n, 3))
+        self._strain = np.empty((n, 6))
+        self._zero = np.zeros((n, 3))
+        self.stresslet_products = 0  # FTS: the conjugate-gradient products for the loads' stresslets, summed
 
     def _lap(self, part: str, since: float) -> float:
         now = time.perf_counter()
@@ -97,6 +128,7 @@ class StokesianIterative:
         self.pairs = lubrication_blocks(x, self.radius, pairs, t.values, t.v0, t.dv, t.u0, t.du, self.xi_min,
                                         self.cutoff - 2.0, blocks, oriented)
         self._blocks, self._oriented = blocks, oriented
+        self._pair_out = np.empty((len(pairs), 12))  # `apply_blocks`'s scratch
         self._incidence = pair_incidence(oriented, n)
         lap = self._lap("pair list and corrections", lap)
         self._lu = self._preconditioner(x, blocks, oriented, n)
@@ -141,6 +173,49 @@ class StokesianIterative:
         rpy_apply(x, self.radius, v[:3 * n].reshape(n, 3), v[3 * n:].reshape(n, 3), self._u, self._w)
         return np.concatenate([self._u.reshape(-1), self._w.reshape(-1)])
 
+    def _grand(self, x: np.ndarray, v: np.ndarray | None, stress: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The FTS grand mobility's product: ([U; Ω] (6N,), −E (N, 5)) for [F; T] = v (6N,) and stresslets
+        (N, 5) in `fts.STRAIN_BASIS` (self couplings included). v None: no forces or torques, and no RPY
+        sum (the stresslets' couplings alone, what the conjugate gradients need)."""
+        n = len(self.radius)
+        if v is None:
+            force = torque = self._zero
+            self._u[...] = 0.0
+            self._w[...] = 0.0
+        else:
+            force, torque = v[:3 * n].reshape(n, 3), v[3 * n:].reshape(n, 3)
+            rpy_apply(x, self.radius, force, torque, self._u, self._w)
+        stresslet_apply(x, self.radius, force, torque, np.ascontiguousarray(stress @ TO_TENSOR), self._u, self._w,
+                        self._strain)
+        strain = self._strain @ FROM_TENSOR + (SELF_STRAIN / self.radius**3)[:, None] * stress
+        return np.concatenate([self._u.reshape(-1), self._w.reshape(-1)]), strain
+
+    def _schur(self, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(M̃ v (6N,), σ (N, 5)): the rigid spheres' FTS mobility applied to v = [F; T] (6N,) and the
+        stresslets σ = −M_SS⁻¹ M_SF v that hold their strain rate at zero (conjugate gradients, module doc)."""
+        n = len(self.radius)
+        moved, strain = self._grand(x, v, np.zeros((n, 5)))
+        rhs = -strain.reshape(-1)
+        if not np.any(rhs):
+            return moved, np.zeros((n, 5))
+        diagonal = np.repeat(SELF_STRAIN / self.radius**3, 5)
+        count = [0]
+
+        def strain_of(s):  # M_SS s
+            count[0] += 1
+            return self._grand(x, None, s.reshape(n, 5))[1].reshape(-1)
+
+        A = scipy.sparse.linalg.LinearOperator((5 * n, 5 * n), matvec=strain_of, dtype=float)
+        Minv = scipy.sparse.linalg.LinearOperator((5 * n, 5 * n), matvec=lambda r: r / diagonal, dtype=float)
+        sigma, info = scipy.sparse.linalg.cg(A, rhs, x0=rhs / diagonal, rtol=STRESSLET_CG_FACTOR * self.tol, atol=0.0,
+                                             maxiter=STRESSLET_CG_MAX_ITER, M=Minv)
+        self.stresslet_products += count[0]
+        if info != 0:
+            raise SolverError(f"stokesian (iterative, stresslets): conjugate gradients on the stresslet mobility did "
+                              f"not converge in {count[0]} products")
+        sigma = sigma.reshape(n, 5)
+        return self._grand(x, v, sigma)[0], sigma
+
     def solve(self, x: np.ndarray, force: np.ndarray, torque: np.ndarray | None = None,
               ambient: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(U (N, 3), Ω (N, 3)) for forces (N, 3), torques (N, 3; default none) and an ambient velocity
@@ -159,6 +234,11 @@ class StokesianIterative:
         blocks, oriented = self._blocks, self._oriented
         start, pair, side = self._incidence
         with _BLAS.limit(limits=1, user_api="blas"):
+            if self.stresslets:
+                y = self._solve_fts(x, loads, force, flow)
+                self.solves += 1
+                self._lap("GMRES, FTS (grand-mobility products, pair blocks, preconditioner)", lap)
+                return y[:3 * n].reshape(n, 3), y[3 * n:].reshape(n, 3)
             mobility_loads = self._mobility(x, loads)
             drive = np.zeros(6 * n)
             background_drive(x, self.radius, oriented, blocks, np.ascontiguousarray(mobility_loads[:3 * n].reshape(n, 3)),
@@ -176,7 +256,7 @@ class StokesianIterative:
             def operator(v):  # (I + M∞Δ) P⁻¹ v
                 products[0] += 1
                 z = precondition(v)
-                apply_blocks(blocks, oriented, start, pair, side, z, scratch)
+                apply_blocks(blocks, oriented, start, pair, side, z, scratch, self._pair_out)
                 return z + self._mobility(x, scratch)
 
             A = scipy.sparse.linalg.LinearOperator((6 * n, 6 * n), matvec=operator, dtype=float)
@@ -192,3 +272,42 @@ class StokesianIterative:
         self.solves += 1
         self._lap("GMRES (RPY products, pair blocks, preconditioner)", lap)
         return y[:3 * n].reshape(n, 3), y[3 * n:].reshape(n, 3)
+
+    def _solve_fts(self, x: np.ndarray, loads: np.ndarray, force: np.ndarray, flow: np.ndarray) -> np.ndarray:
+        """y = [U; Ω] (6N,) of the FTS problem by GMRES on the joint (y, σ) system (module doc)."""
+        n = len(self.radius)
+        blocks, oriented = self._blocks, self._oriented
+        start, pair, side = self._incidence
+        mobility_loads, sigma_loads = self._schur(x, loads)
+        drive = np.zeros(6 * n)
+        background_drive(x, self.radius, oriented, blocks, np.ascontiguousarray(mobility_loads[:3 * n].reshape(n, 3)),
+                         force, flow, drive)
+        top, strain = self._grand(x, loads + drive, np.zeros((n, 5)))
+        top[:3 * n] += flow.reshape(-1)
+        scale = np.repeat(self.radius, 5)  # A: the strain rows in velocity units
+        rhs = np.concatenate([top, scale * strain.reshape(-1)])
+        self_strain = scale * np.repeat(SELF_STRAIN / self.radius**3, 5)  # A D_SS
+        lu, self_drag = self._lu, self._self_drag
+        scratch = np.empty(6 * n)
+        products = [0]
+
+        def unknowns(v):  # Q⁻¹ v = (y, σ)
+            return lu.solve(self_drag * v[:6 * n]), -v[6 * n:] / self_strain
+
+        def operator(v):
+            products[0] += 1
+            y, sigma = unknowns(v)
+            apply_blocks(blocks, oriented, start, pair, side, y, scratch, self._pair_out)
+            moved, strain = self._grand(x, scratch, -sigma.reshape(n, 5))
+            return np.concatenate([y + moved, scale * strain.reshape(-1)])
+
+        A = scipy.sparse.linalg.LinearOperator((11 * n, 11 * n), matvec=operator, dtype=float)
+        guess = np.concatenate([top, -self_strain * sigma_loads.reshape(-1)])
+        solution, info = scipy.sparse.linalg.gmres(A, rhs, x0=guess, rtol=self.tol, atol=0.0, restart=GMRES_RESTART,
+                                                   maxiter=max(1, GMRES_MAX_ITER // GMRES_RESTART))
+        if info != 0:
+            residual = np.linalg.norm(rhs - operator(solution)) / np.linalg.norm(rhs)
+            raise SolverError(f"stokesian (iterative, stresslets): GMRES did not reach {self.tol:g} in {products[0]} "
+                              f"products (relative residual {residual:.3g})")
+        self.iterations += products[0]
+        return unknowns(solution)[0]

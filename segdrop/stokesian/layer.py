@@ -74,9 +74,7 @@ def resistance_solver(radius: np.ndarray, cutoff: float, xi_min: float, choice: 
     overdamped run of 400–800 particles may ask for ``iterative``."""
     if solver_kind(choice, len(radius)) == "dense":
         return StokesianResistance(radius, cutoff, xi_min, stresslets)
-    if stresslets:  # `cases.expand` refuses such a case with the fields to change; this guards direct callers
-        raise ValueError("stresslets: the FTS far field is built for the dense solver only")
-    return StokesianIterative(radius, cutoff, xi_min, tol)
+    return StokesianIterative(radius, cutoff, xi_min, tol, stresslets=stresslets)
 
 
 def solver_kind(choice: str, n: int) -> str:
