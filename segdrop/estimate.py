@@ -172,9 +172,10 @@ def job_seconds(case: ResolvedCase) -> float:
     if c.hydrodynamics == "stokesian":
         per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
         far = 2.0 * seconds if c.interaction == "oseen" else 0.0  # the ambient flow's two far-field sums
-        from .stokesian.layer import solver_kind
+        from .stokesian.layer import reuses_factorisation, solver_kind
 
-        solver = solver_kind(numerics.stokesian_solver, c.N0)
+        solver = solver_kind(numerics.stokesian_solver, c.N0, c.stresslets,
+                             reuses_factorisation(dynamics, c.interaction, c.oseen_velocity))
         phi = round(params.phi, 2)  # the calibration's φ (rounded: one calibration per case family)
         seconds = seconds_per_stokesian_evaluation(c.N0, solver, phi if solver == "iterative" else 0.3, c.stresslets)
         seconds, overhead = seconds + far, 1.1

@@ -106,11 +106,12 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
                        scene.pair_precision, scene.differentiated_pair_sum)
     repulsion = None
     if scene.case.hydrodynamics == "stokesian":  # the near field as a layer over the far field
-        from .stokesian.layer import NormalRepulsion, StokesianPairSum, check_resolved_contacts
+        from .stokesian.layer import NormalRepulsion, StokesianPairSum, check_resolved_contacts, reuses_factorisation
 
-        numerics = scene.numerics
+        numerics, case = scene.numerics, scene.case
         pair_sum = StokesianPairSum(pair_sum, numerics.lubrication_cutoff, numerics.lubrication_min_gap,
-                                    numerics.stokesian_solver, numerics.solver_tol, scene.case.stresslets)
+                                    numerics.stokesian_solver, numerics.solver_tol, case.stresslets,
+                                    reuses_factorisation(scene.dynamics, case.interaction, case.oseen_velocity))
         repulsion = NormalRepulsion(hydro.radius, scene.population.diameter, scene.case.eps,
                                     scene.case.contact.elasticity, scene.case.contact.enabled)
     fluid = FluidVelocity(pair_sum, scene.convection_tol, scene.numerics.solver_max_iter,

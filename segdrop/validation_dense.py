@@ -77,8 +77,9 @@ def speed_table(sizes=SIZES, phis=PHIS, seeds=SEEDS) -> list[dict]:
 
 def cost_table(sizes=COST_SIZES, phis=COST_PHIS, dense_max: int = COST_DENSE_MAX) -> list[dict]:
     """Per (φ, N): seconds per evaluation (best of 2) of the dense solver (N ≤ dense_max) and of the
-    iterative one, the iterative one's GMRES products per solve, and the pairs within the cut-off. Rows are
-    dicts with keys N, phi, dense and dense_fts (s or None), iterative (s), products, pairs."""
+    iterative one (FT and FTS), the iterative one's GMRES products per solve, and the pairs within the cut-off.
+    Rows are dicts with keys N, phi, dense and dense_fts (s or None), iterative and iterative_fts (s), products,
+    products_fts (GMRES and stresslet CG products), pairs."""
     from .estimate import best_solve_seconds
     from .population import dense_droplet
     from .stokesian.iterative import StokesianIterative
@@ -93,6 +94,9 @@ def cost_table(sizes=COST_SIZES, phis=COST_PHIS, dense_max: int = COST_DENSE_MAX
             row = {"N": n, "phi": phi, "iterative": best_solve_seconds(iterative, x, force, 2), "dense": None,
                    "dense_fts": None}
             row["products"], row["pairs"] = iterative.iterations // iterative.solves, iterative.pairs
+            iterative_fts = StokesianIterative(radius, stresslets=True)
+            row["iterative_fts"] = best_solve_seconds(iterative_fts, x, force, 2)
+            row["products_fts"] = (iterative_fts.iterations + iterative_fts.stresslet_products) // iterative_fts.solves
             if n <= dense_max:
                 row["dense"] = best_solve_seconds(StokesianResistance(radius), x, force, 2)
                 row["dense_fts"] = best_solve_seconds(StokesianResistance(radius, stresslets=True), x, force, 2)
@@ -191,7 +195,7 @@ def _figure(evo: dict, path: Path) -> None:
 
 
 def report(speeds: list[dict], costs: list, evo: dict | None, wall: float, steps: dict | None = None) -> str:
-    from .stokesian.layer import DENSE_MAX_PARTICLES
+    from .stokesian.layer import DENSE_MAX_PARTICLES, DENSE_MAX_PARTICLES_ONE_SOLVE, DENSE_MAX_PARTICLES_ONE_SOLVE_FTS
 
     lines = ["# Dense droplets: far field against Stokesian dynamics", "",
              f"Written by `make validation-dense` (`segdrop validation-dense`) on {_machine()}; {wall / 60:.1f} min "
@@ -217,15 +221,22 @@ def report(speeds: list[dict], costs: list, evo: dict | None, wall: float, steps
               "2 threads; it grows as (6N)³ and needs three (6N)² matrices; with stresslets (FTS) the 5N stresslet rows are eliminated first (Cholesky, triangular solve, rank update). Iterative (`stokesian/iterative.py`): "
               "the pair corrections, the sparse lubrication preconditioner's factorisation and GMRES to a relative "
               "residual of 1e-8 on the mobility form, each product a direct RPY sum over the pairs (N², on 2 "
-              "threads); memory grows as the pairs within the cut-off. `numerics.stokesian_solver: auto` takes "
-              f"the dense solver up to {DENSE_MAX_PARTICLES} particles.", "",
-              "| φ | N | dense (s) | dense, FTS (s) | iterative (s) | GMRES products | pairs within the cut-off |",
-              "|---|---|---|---|---|---|---|"]
+              "threads); with stresslets a joint GMRES over the velocities and the stresslets, each product an FTS "
+              "grand-mobility product (RPY sum and stresslet couplings, N²), after conjugate gradients for the loads' "
+              "stresslets (products: GMRES and CG together); memory grows as the pairs within the cut-off. "
+              "`numerics.stokesian_solver: auto` takes the dense solver up to "
+              f"{DENSE_MAX_PARTICLES} particles where a run solves several times at one configuration (inertial, "
+              f"particle-convected), and up to {DENSE_MAX_PARTICLES_ONE_SOLVE} (FT) or "
+              f"{DENSE_MAX_PARTICLES_ONE_SOLVE_FTS} (FTS) particles otherwise (`stokesian.layer.solver_kind`, "
+              "from measured whole runs).", "",
+              "| φ | N | dense (s) | dense, FTS (s) | iterative (s) | iterative, FTS (s) | GMRES products | FTS products | "
+              "pairs within the cut-off |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for row in costs:
         dense = "–" if row["dense"] is None else f"{row['dense']:.3f}"
         fts = "–" if row.get("dense_fts") is None else f"{row['dense_fts']:.3f}"
-        lines.append(f"| {row['phi']:g} | {row['N']} | {dense} | {fts} | {row['iterative']:.3f} | {row['products']} | "
-                     f"{row['pairs']} |")
+        lines.append(f"| {row['phi']:g} | {row['N']} | {dense} | {fts} | {row['iterative']:.3f} | "
+                     f"{row['iterative_fts']:.3f} | {row['products']} | {row['products_fts']} | {row['pairs']} |")
     if evo is not None:
         lines += ["", "## A φ = 0.5 droplet to t* = 10", "",
                   "`configs/dense/dense_156.yaml`: N0 = 156, φ = 0.499, χ = 0.4, Re_d = 0.69 (set 1's), Oseen slip "

@@ -299,8 +299,8 @@ def test_iterative_stokesian_estimate_scales_its_calibration_by_parts(monkeypatc
 
     seen = []
 
-    def fake(n, phi):
-        seen.append((n, phi))
+    def fake(n, phi, stresslets):
+        seen.append((n, phi, stresslets))
         return 1.0, 50.0, 0.004  # s per solve, products per solve, s per RPY product: 0.2 s of it N²
 
     monkeypatch.setattr(estimate, "_iterative_solve", fake)
@@ -308,7 +308,8 @@ def test_iterative_stokesian_estimate_scales_its_calibration_by_parts(monkeypatc
     assert estimate.seconds_per_stokesian_evaluation(400, "iterative", 0.5) == 1.0
     assert estimate.seconds_per_stokesian_evaluation(2400, "iterative", 0.5) == pytest.approx(
         4.0**0.15 * (0.2 * 16.0 + 0.8 * 4.0**1.15))
-    assert seen == [(400, 0.5), (600, 0.5)]
+    assert estimate.seconds_per_stokesian_evaluation(400, "iterative", 0.5, True) == 1.0
+    assert seen == [(400, 0.5, False), (600, 0.5, False), (400, 0.5, True)]  # FTS: a calibration of its own
     estimate.seconds_per_stokesian_evaluation.cache_clear()
 
 

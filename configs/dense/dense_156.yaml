@@ -1,6 +1,6 @@
 # A dense droplet (phi = 0.5, N0 = 156: the size of the thesis's experimental set 1, Table 2) to t* = 10
 # in both hydrodynamic models: the far-field model as a documented extrapolation (dense_far_field) and
-# Stokesian dynamics. docs/validation.md, "Dense droplets", shows P(t) and the shape of both.
+# Stokesian dynamics, FT and FTS (stresslets). docs/validation-dense.md shows P(t) and the shape of each.
 name: dense_156
 seeds: [0]
 case:
@@ -13,6 +13,7 @@ numerics:
   t_end: 10.0
   output_every: 0.1
 sweep:
-  hydrodynamics: [stokesian, far_field]
-  dense_far_field: [false, true]
-zip: [[hydrodynamics, dense_far_field]]
+  hydrodynamics: [stokesian, far_field, stokesian]
+  dense_far_field: [false, true, false]
+  stresslets: [false, false, true]
+zip: [[hydrodynamics, dense_far_field, stresslets]]

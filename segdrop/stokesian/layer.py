@@ -59,30 +59,43 @@ def check_resolved_contacts(overlap: float, t: float, dt: float, droplet_speed: 
                           f"{0.1 / droplet_speed:.2g} or less (0.1 L per step)")
 
 
-DENSE_MAX_PARTICLES = 800  # auto: the dense solver up to this many spheres, the iterative one past it
+DENSE_MAX_PARTICLES = 800  # auto, where a factorisation is reused (inertial, particle-convected): dense up to here
+DENSE_MAX_PARTICLES_ONE_SOLVE = 200  # auto, one solve per configuration (overdamped, slip-convected or Stokes), FT
+DENSE_MAX_PARTICLES_ONE_SOLVE_FTS = 120  # the same with stresslets
 
 
 def resistance_solver(radius: np.ndarray, cutoff: float, xi_min: float, choice: str = "auto", tol: float = 1e-8,
-                      stresslets: bool = False):
+                      stresslets: bool = False, reuses_factorisation: bool = True):
     """The resistance problem's solver for spheres of radii (N,) (numerics.stokesian_solver): `StokesianResistance`
-    (dense) or `StokesianIterative` (GMRES to the relative residual tol). auto takes the dense one up to
-    DENSE_MAX_PARTICLES and the iterative one past it, whose memory grows as the pairs rather than (6N)².
-    Why 800 when one solve is already cheaper iteratively from ~400 (docs/validation-dense.md's cost table:
-    1.2–2.3× at N = 400–800, φ = 0.3–0.5, 2-core Zen 3): that table is at placement gaps (≥ 0.01 d̄); in a run
-    pairs at the gap floor take GMRES up to ~1.7× the products (φ = 0.5, N = 600 squeezed by 0.5–1%: 65–95
-    against 54), and the inertial dynamics' Krylov iterations reuse a dense factorisation but rerun GMRES. An
-    overdamped run of 400–800 particles may ask for ``iterative``."""
-    if solver_kind(choice, len(radius)) == "dense":
+    (dense) or `StokesianIterative` (GMRES to the relative residual tol), by `solver_kind`'s rule."""
+    if solver_kind(choice, len(radius), stresslets, reuses_factorisation) == "dense":
         return StokesianResistance(radius, cutoff, xi_min, stresslets)
     return StokesianIterative(radius, cutoff, xi_min, tol, stresslets=stresslets)
 
 
-def solver_kind(choice: str, n: int) -> str:
+def reuses_factorisation(dynamics: str, interaction: str, oseen_velocity: str) -> bool:
+    """Whether a run solves several times at each configuration: the inertial dynamics' Krylov iterations
+    and the particle-convected fixed point do (the dense solver factorises once for all of them, the
+    iterative one reruns GMRES); an overdamped slip-convected or Stokes run solves once per evaluation."""
+    return dynamics == "inertial" or (interaction == "oseen" and oseen_velocity == "particle")
+
+
+def solver_kind(choice: str, n: int, stresslets: bool = False, reuses: bool = True) -> str:
     """"dense" or "iterative": what numerics.stokesian_solver ``choice`` means for n spheres (the rule of
-    `resistance_solver`, also read by `segdrop plan`'s estimate)."""
+    `resistance_solver`, also read by `segdrop plan`'s estimate). auto takes the dense solver up to
+    DENSE_MAX_PARTICLES where the run ``reuses`` a factorisation, and up to DENSE_MAX_PARTICLES_ONE_SOLVE(_FTS)
+    where it does not; the iterative one past them. Measured whole runs (`segdrop run`, φ = 0.5, Re_d = 0.69,
+    2-core Zen 3; wall dense / iterative): overdamped FT N0 = 85 to t* = 1 9.1 / 16.9 s, 156 28.7 / 30.9 s,
+    300 to t* = 0.3 37.6 / 23.7 s; FTS 85 22.4 / 24.7 s, 156 61.9 / 45.2 s, 300 80.2 / 36.2 s; inertial FT 156
+    to t* = 0.3 4.2 / 18.8 s, 300 14.6 / 51.9 s (FTS 24.3 / 62.7 s); particle-convected 300 FT 50.5 / 64.3 s,
+    FTS 82.0 / 82.3 s. Past 800 the dense solver's N³ and three (6N)² matrices lose for every run."""
     if choice not in ("auto", "dense", "iterative"):
         raise ValueError(f"stokesian_solver must be auto, dense or iterative, not {choice!r}")
-    return "dense" if choice == "dense" or (choice == "auto" and n <= DENSE_MAX_PARTICLES) else "iterative"
+    if choice != "auto":
+        return choice
+    limit = DENSE_MAX_PARTICLES if reuses else (DENSE_MAX_PARTICLES_ONE_SOLVE_FTS if stresslets
+                                                 else DENSE_MAX_PARTICLES_ONE_SOLVE)
+    return "dense" if n <= limit else "iterative"
 
 
 class StokesianPairSum:
@@ -92,11 +105,12 @@ class StokesianPairSum:
     gauss_seidel = None  # the SD solve is not a pair sum: the inertial solver uses Krylov
 
     def __init__(self, far: PairSum, cutoff: float, xi_min: float, solver: str = "auto", tol: float = 1e-8,
-                 stresslets: bool = False):
+                 stresslets: bool = False, reuses_factorisation: bool = True):
         self.far = far
         self.hydro = far.hydro
         self.summation = far.summation
-        self.resistance = resistance_solver(self.hydro.radius, cutoff, xi_min, solver, tol, stresslets)
+        self.resistance = resistance_solver(self.hydro.radius, cutoff, xi_min, solver, tol, stresslets,
+                                            reuses_factorisation)
         self._stokes = PairSumWorkspace(self.hydro.radius, self.hydro.nu, STOKES) if self.hydro.oseen else None
         self._cache_key = None
         self._cache = None
