@@ -278,6 +278,10 @@ class _FixedConvection:
     def __call__(self, x, slip, out=None):
         return self.pair_sum(x, slip, out, convection=self.convection)
 
+    def preconditioner(self, x, kappa):
+        make = getattr(self.pair_sum, "preconditioner", None)
+        return None if make is None else make(x, kappa)
+
 
 class ConvectionPredictor:
     """The particle velocities c at new positions, predicted from the run's own last converged

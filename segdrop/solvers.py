@@ -14,6 +14,11 @@ import numpy as np
 from .errors import SolverError
 from .kernels.direct import serial_dot
 
+NEWTON_STALLS = 10  # Newton steps in a row that fail to halve the residual: the system is taken as ill-posed.
+# Why 10, not 4: at Pignatel et al.'s micro cloud (φ = 0.45, Re_d = 202) solves took 5–8 slow line-searched steps before
+# the quadratic basin (0.036 → 0.030 → 0.027 → 0.027 → 2.8e-4 → 7.5e-6 → 8e-10), and with 4 one stopped at 0.025
+# as "ill-posed" although it converges; a truly ill-posed system still stops, at 10 or at solver_max_iter products.
+
 
 @dataclass
 class SolveReport:
@@ -78,7 +83,10 @@ def solve_slip(pair_sum, x: np.ndarray, rhs: np.ndarray, kappa: np.ndarray, gues
 
         # the Stokes system is linear: exact Jacobian-vector products instead of differences
         linear_op = exact_product if pair_sum.linear else None
-        slip, report = _newton_krylov(residual_of, slip, res, rel, tol, max_iter - iterations, linear_op)
+        make = getattr(pair_sum, "preconditioner", None)  # Stokesian dynamics (dense): an exact linear part
+        precondition = None if make is None else make(x, kappa_col.ravel())
+        slip, report = _newton_krylov(residual_of, slip, res, rel, tol, max_iter - iterations, linear_op,
+                                      precondition)
     report.iterations += iterations
     if method == "auto" and iterations:
         report.method = f"gauss_seidel+{report.method}"
@@ -143,10 +151,13 @@ def _gmres(matvec, rhs, tol, max_iter, restart=60):
     return d.reshape(shape), matvecs, rel
 
 
-def _newton_krylov(residual_of, slip, res, rel, tol, max_iter, linear_op=None) -> tuple[np.ndarray, SolveReport]:
+def _newton_krylov(residual_of, slip, res, rel, tol, max_iter, linear_op=None,
+                   precondition=None) -> tuple[np.ndarray, SolveReport]:
     """Jacobian-free Newton–Krylov on F(s) = s − b + κ⊙U(s): GMRES on J d = −F with J v from a
     directional finite difference (exact products for the linear Stokes system), backtracking when
-    the residual does not fall. Each matrix-vector product costs one pair sum (counted)."""
+    the residual does not fall. Each matrix-vector product costs one pair sum (counted). With
+    ``precondition`` (v ↦ P⁻¹v, P ≈ J) GMRES solves J P⁻¹ y = −F and d = P⁻¹ y (right preconditioning:
+    the residual GMRES reduces is still F's)."""
     used = 0
     stalls = 0
     while used < max_iter:
@@ -166,7 +177,11 @@ def _newton_krylov(residual_of, slip, res, rel, tol, max_iter, linear_op=None) -
             inner_tol = 0.5 * tol / max(rel, 1e-300)
         else:  # inexact Newton: loose early, tight near the solution
             inner_tol = max(min(0.1, rel), 0.1 * tol / max(rel, 1e-300))
-        step, matvecs, _ = _gmres(matvec, -res, inner_tol, max_iter - used)
+        if precondition is None:
+            step, matvecs, _ = _gmres(matvec, -res, inner_tol, max_iter - used)
+        else:
+            y, matvecs, _ = _gmres(lambda v: matvec(precondition(v)), -res, inner_tol, max_iter - used)
+            step = precondition(y)
         used += matvecs
         scale = 1.0
         while True:
@@ -182,7 +197,7 @@ def _newton_krylov(residual_of, slip, res, rel, tol, max_iter, linear_op=None) -
         slip, res, rel = trial, trial_res, trial_rel
         if rel <= tol:
             return slip, SolveReport(used, rel, "newton_krylov")
-        if stalls >= 4:
+        if stalls >= NEWTON_STALLS:
             raise SolverError(f"fluid solve: Newton-Krylov stalled at residual {rel:.3g} after {used} products; "
                               "the implicit system (I + W) is likely ill-posed at this concentration")
     raise SolverError(f"fluid solve: Newton-Krylov did not reach tol={tol:g} in {max_iter} products (residual {rel:.3g})")

@@ -611,3 +611,54 @@ def test_stresslets_give_a_dense_cloud_the_suspensions_viscosity(phi):
     krieger = hadamard_rybczynski_ratio(effective_viscosity_ratio(phi))
     assert abs(speeds["stokesian_fts"] / krieger - 1.0) < 0.05
     assert speeds["stokesian_fts"] < speeds["stokesian"] and speeds["stokesian_fts"] > 0.99 * 5.0 / 6.0
+
+
+# --- the inertial slip system's preconditioner ---------------------------------------------------------
+
+def _stokesian_pair_sum(a: np.ndarray, oseen: bool, stresslets: bool = False):
+    from segdrop.dynamics import Hydrodynamics, PairSum
+    from segdrop.stokesian.layer import StokesianPairSum
+
+    hydro = Hydrodynamics(radius=a, nu=0.5 if oseen else 1.0, oseen=oseen)
+    return StokesianPairSum(PairSum(hydro), 8.0, 1e-5, "dense", 1e-8, stresslets)
+
+
+@pytest.mark.parametrize("stresslets", [False, True])
+def test_the_inertial_preconditioner_inverts_the_stokesian_linearisation(stresslets):
+    """`StokesianPairSum.preconditioner` (Woodbury over one Cholesky of R + mass/h) is the exact inverse of
+    P s = (I − K) s + K M a s, M = [R⁻¹]_UU the torque-free SD mobility, against R inverted by NumPy —
+    κ up to 0.999, where P → M a and its lubricated modes make GMRES stall unpreconditioned."""
+    x, a = _dense(60, 0.5, 4, alpha=0.3)
+    n = len(a)
+    pair_sum = _stokesian_pair_sum(a, oseen=False, stresslets=stresslets)
+    M = np.linalg.inv(pair_sum.resistance.resistance(x))[:3 * n, :3 * n]
+    rng = np.random.default_rng(0)
+    kappa = rng.uniform(0.5, 0.999, n)
+    v = rng.normal(size=(n, 3))
+    s = pair_sum.preconditioner(x, kappa)(v)
+    back = (1 - kappa)[:, None] * s + kappa[:, None] * (M @ (a[:, None] * s).ravel()).reshape(n, 3)
+    assert np.abs(back - v).max() <= 1e-11 * np.abs(v).max()
+
+
+def test_preconditioned_newton_krylov_solves_the_same_inertial_system_in_fewer_products():
+    """The inertial slip system of a dense Oseen SD droplet at κ = 0.99 (h ≪ τ): the preconditioned
+    Newton–Krylov reaches the same slips as the plain one (to the tolerance) with fewer products."""
+    from segdrop.solvers import solve_slip
+
+    x, a = _dense(80, 0.45, 7)
+    n = len(a)
+    pair_sum = _stokesian_pair_sum(a, oseen=True)
+
+    class Plain:  # the same pair sum without the preconditioner
+        linear, gauss_seidel = pair_sum.linear, None
+
+        def __call__(self, x, s, out=None):
+            return pair_sum(x, s, out)
+
+    kappa = np.full(n, 0.99)
+    rhs = np.tile([0.0, -1.0, 0.0], (n, 1)) * (1 - kappa)[:, None] + 0.01 * np.random.default_rng(1).normal(size=(n, 3))
+    with_p, report_p = solve_slip(pair_sum, x, rhs, kappa, rhs.copy(), "newton_krylov", 1e-9, 1000)
+    plain, report = solve_slip(Plain(), x, rhs, kappa, rhs.copy(), "newton_krylov", 1e-9, 1000)
+    assert report_p.residual <= 1e-9 and report.residual <= 1e-9
+    assert np.abs(with_p - plain).max() <= 1e-6 * np.abs(plain).max()
+    assert report_p.iterations < report.iterations

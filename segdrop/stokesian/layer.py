@@ -53,10 +53,15 @@ def check_resolved_contacts(overlap: float, t: float, dt: float, droplet_speed: 
     Stopping names the lever instead of writing such frames, with the step at which the droplet moves 0.1 L at
     its speed scale ``droplet_speed`` ((6/5) N0 ε U; the resolved runs above move 0.05–0.14 L per step)."""
     if overlap > placed + OVERLAP_LIMIT:
+        travel = dt * droplet_speed
+        if travel > 0.1:
+            lever = (f"reduce numerics.dt (now {dt:g}, the droplet moving {travel:.2g} L per step at (6/5) N0 ε U) to "
+                     f"about {0.1 / droplet_speed:.2g} or less (0.1 L per step)")
+        else:  # the step already resolves the droplet's own motion: say so rather than suggest a longer one
+            lever = (f"the step already moves the droplet only {travel:.2g} L (dt = {dt:g}); something faster than "
+                     f"the droplet's motion (particle inertia, contacts) is not resolved: try numerics.dt = {dt / 4:.2g}")
         raise SolverError(f"stokesian: particles overlap by {overlap:.3g} d̄ at t* = {t:.4g} (the limit: "
-                          f"{placed + OVERLAP_LIMIT:.3g} d̄): the step carries them through their gaps; reduce numerics.dt "
-                          f"(now {dt:g}, the droplet moving {dt * droplet_speed:.2g} L per step at (6/5) N0 ε U) to about "
-                          f"{0.1 / droplet_speed:.2g} or less (0.1 L per step)")
+                          f"{placed + OVERLAP_LIMIT:.3g} d̄): the step carries them through their gaps; {lever}")
 
 
 DENSE_MAX_PARTICLES = 800  # auto, where a factorisation is reused (inertial, particle-convected): dense up to here
@@ -169,6 +174,37 @@ class StokesianPairSum:
             return u
         out[...] = u
         return out
+
+    def preconditioner(self, x: np.ndarray, kappa: np.ndarray):
+        """For the inertial slip system s = b − κ⊙U(s) (`solvers.solve_slip`'s Newton–Krylov): v (N, 3) ↦ P⁻¹v,
+        P the system's Jacobian without the far field's Oseen part and the pairs' background drive (both a few
+        per cent), or None with the iterative solver (no matrix to factorise).
+
+        Why: with U(s) = M a s − s (M = [R⁻¹]_UU, the torque-free SD mobility) the Jacobian is
+        P = (I − K) + K M a, K = diag(κ). As h/τ → 0, κ → 1 and P → M a, whose spectrum spans the
+        lubricated relative motions (mobility ~ ξ, down to ξ_min = 1e-5) to the droplet's collective fall
+        (~(6/5) N0 ε) — GMRES stalled on it at Pignatel et al.'s micro cloud (φ = 0.45, h/τ ≈ 0.01). P⁻¹ is
+        exact and cheap from one more Cholesky: with F = a s, P = K (M + D) a, D = K⁻¹(I − K)a⁻¹, and by
+        Woodbury (M + D)⁻¹ = D⁻¹ − D⁻¹ [(R + diag(D⁻¹, 0))⁻¹]_UU D⁻¹ — R shifted on its translations by
+        D⁻¹ = κa/(1 − κ) = aτ/h, each particle's mass over the step (the resistance form of backward Euler)."""
+        from .solver import StokesianResistance
+
+        if not isinstance(self.resistance, StokesianResistance):
+            return None
+        a = self.hydro.radius
+        k = np.ascontiguousarray(kappa, dtype=float)
+        mass = k * a / (1.0 - k)
+        solve = self.resistance.shifted_solver(np.ascontiguousarray(x, dtype=float), mass)
+        n = len(a)
+        rhs = np.zeros(6 * n)
+
+        def apply(v: np.ndarray) -> np.ndarray:
+            drive = mass[:, None] * (np.asarray(v).reshape(n, 3) / k[:, None])
+            rhs[:3 * n] = drive.reshape(-1)
+            y = solve(rhs)[:3 * n].reshape(n, 3)
+            return (drive - mass[:, None] * y) / a[:, None]
+
+        return apply
 
     def velocity_and_vorticity(self, x, slip, targets, out=None):
         return self(x, slip, out), self.vorticity_at(targets, x, slip)

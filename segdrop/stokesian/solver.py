@@ -87,6 +87,9 @@ class StokesianResistance:
         self._x = None
         self._chol = None
         self._chol_mobility = None  # Cholesky factor of M∞ (for the ambient-flow term)
+        self.keep_resistance = False  # keep R's lower triangle for `shifted_solver` (the inertial preconditioner)
+        self._R = None
+        self._shifted = None  # (shift bytes, Cholesky factor of the shifted R) at self._x
         self.pairs = 0
         self.factorisations = 0
         self.seconds = 0.0
@@ -155,11 +158,13 @@ class StokesianResistance:
     def factor(self, x: np.ndarray) -> None:
         """Cholesky of R at x, kept until x changes."""
         x = np.ascontiguousarray(x, dtype=float)
-        if self._x is not None and np.array_equal(self._x, x):
+        if self._x is not None and np.array_equal(self._x, x) and (self._R is not None or not self.keep_resistance):
             return
         started = time.perf_counter()
+        self._shifted = None
         with _BLAS.limit(limits=BLAS_THREADS, user_api="blas"):
             R = self._assemble(x, keep_mobility=True)
+            self._R = np.array(R, order="F", copy=True) if self.keep_resistance else None
             lap = time.perf_counter()
             chol, info = lapack.dpotrf(R, lower=True, overwrite_a=True)
             self._lap("LAPACK dpotrf of R", lap)
@@ -170,6 +175,37 @@ class StokesianResistance:
         self._x = x.copy()
         self.factorisations += 1
         self.seconds += time.perf_counter() - started
+
+    def shifted_solver(self, x: np.ndarray, shift: np.ndarray):
+        """rhs (6N,) ↦ (R + S)⁻¹ rhs at x (N, 3), S = diag(shift (N,) on each sphere's three translations, 0 on
+        the rotations): the Cholesky of the shifted resistance (LAPACK dpotrf, BLAS_THREADS threads), kept
+        until x or shift changes. For `layer.StokesianPairSum.preconditioner`; shift ≥ 0 keeps it positive
+        definite."""
+        self.keep_resistance = True
+        self.factor(x)
+        key = np.ascontiguousarray(shift, dtype=float).tobytes()
+        if self._shifted is None or self._shifted[0] != key:
+            lap = time.perf_counter()
+            n = len(self.radius)
+            A = np.array(self._R, order="F", copy=True)
+            idx = np.arange(3 * n)
+            A[idx, idx] += np.repeat(np.asarray(shift, dtype=float), 3)
+            with _BLAS.limit(limits=BLAS_THREADS, user_api="blas"):
+                chol, info = lapack.dpotrf(A, lower=True, overwrite_a=True)
+            if info != 0:
+                raise SolverError(f"stokesian: the shifted resistance is not positive definite (LAPACK info {info})")
+            self._shifted = (key, chol)
+            self._lap("LAPACK dpotrf of R + mass/h (inertial preconditioner)", lap)
+        chol = self._shifted[1]
+
+        def solve(rhs: np.ndarray) -> np.ndarray:
+            with _BLAS.limit(limits=BLAS_THREADS, user_api="blas"):
+                y, info = lapack.dpotrs(chol, rhs, lower=True)
+            if info != 0:
+                raise SolverError(f"stokesian: back substitution failed (LAPACK info {info})")
+            return y
+
+        return solve
 
     def solve(self, x: np.ndarray, force: np.ndarray, torque: np.ndarray | None = None,
               ambient: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
