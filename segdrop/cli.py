@@ -81,18 +81,28 @@ def plan(file: Path = typer.Argument(..., help="sweep YAML file"),
         _fail(str(exc))
     _experiment_summary(sweep, expand(sweep))
     costs = {}
+    failed_estimates = []
     typer.echo(f"{'job':<24} {'state':<18} {'est. wall':>10}  parameters")
     for state in states:
         if estimate and state.job.case.case_id not in costs:
-            costs[state.job.case.case_id] = job_seconds(state.job.case)
-        cost = human(costs[state.job.case.case_id]) if estimate else "-"
+            try:
+                costs[state.job.case.case_id] = job_seconds(state.job.case)
+            except SegdropError as exc:  # a calibration that fails is a line of the listing, not a traceback
+                costs[state.job.case.case_id] = float("nan")
+                failed_estimates.append(f"{state.job.key}: {exc}")
+        value = costs.get(state.job.case.case_id, float("nan"))
+        cost = ("?" if value != value else human(value)) if estimate else "-"
         typer.echo(f"{state.job.key:<24} {state.label:<18} {cost:>10}  {state.job.case.label}")
     counts = {s: sum(1 for x in states if x.status == s) for s in JOB_STATES}
     typer.echo(" ".join(f"{k}={v}" for k, v in counts.items()))
     if estimate:
-        left = sum(costs[s.job.case.case_id] for s in states if s.status not in ("done", "running"))
+        left = sum(costs[s.job.case.case_id] for s in states if s.status not in ("done", "running")
+                   if costs[s.job.case.case_id] == costs[s.job.case.case_id])
         typer.echo(f"estimated wall for the jobs left: {human(left)} on one process "
-                   "(from a kernel calibration on this machine; `run` spreads jobs over the cores)")
+                   "(from a kernel calibration on this machine; `run` spreads jobs over the cores)"
+                   + (f"; {len(failed_estimates)} job(s) not estimated (?)" if failed_estimates else ""))
+        for line in failed_estimates:
+            typer.echo(f"not estimated: {line}")
     if change is not None:
         typer.echo(f"note: `segdrop run` will refuse this sweep without --force: its runs folder holds a different "
                    f"definition ({change})")

@@ -14,7 +14,7 @@ pair sum costs as many direct pairs per particle as `segdrop bench tree` measure
 on a compact one-kind cloud (TREE_PAIRS_PER_TARGET at N = 10^5, growing as N^0.2), at most 1.5 N
 (the tree's direct pairs run slower than the direct sum's). Stokesian dynamics
 (``case.hydrodynamics: stokesian``): every step is the RK scheme's evaluations, each one factorisation
-of the resistance matrix timed here once per N on a random φ = 0.3 cloud (N capped at
+of the resistance matrix timed here once per N on a φ = 0.3 droplet placed as SD places one (N capped at
 STOKESIAN_CALIBRATION_CAP, then scaled by N³, the Cholesky's cost); the iterative solver's at the case's φ,
 past 600 particles its RPY products scaled by N² and the rest as the pairs (`seconds_per_stokesian_evaluation`),
 plus the far field's Oseen and Stokes sums for the ambient flow, overhead 1.1.
@@ -115,7 +115,7 @@ def _iterative_solve(n: int, phi: float, stresslets: bool = False) -> tuple[floa
 @functools.lru_cache(maxsize=64)
 def seconds_per_stokesian_evaluation(n: int, solver: str = "dense", phi: float = 0.3, stresslets: bool = False) -> float:
     """Measured wall time of one Stokesian-dynamics evaluation (assembly, factorisations, solve) of n
-    particles. Dense: on a random φ = 0.3 cloud, scaled past the calibration's size by N³ (FT, or FTS with
+    particles. Dense: on a φ = 0.3 droplet placed as SD places one, scaled past the calibration's size by N³ (FT, or FTS with
     ``stresslets``). Iterative (FT or FTS): on
     the droplet SD places at the case's φ — its GMRES products grow with φ (1.6× the time at φ = 0.5 as
     at 0.3, docs/validation-dense.md) — at n itself up to ITERATIVE_CALIBRATION_SIZE; past it the solve at
@@ -130,11 +130,13 @@ def seconds_per_stokesian_evaluation(n: int, solver: str = "dense", phi: float =
         return float(scale**GMRES_GROWTH * (quadratic * scale**2 + (seconds - quadratic) * scale**PAIR_GROWTH))
     from .stokesian.solver import StokesianResistance
 
+    from .population import dense_droplet
+
     m = min(n, STOKESIAN_CALIBRATION_CAP)
-    rng = np.random.default_rng(0)
-    x = rng.uniform(-0.5, 0.5, (4 * m, 3))
-    x = x[np.einsum("ij,ij->i", x, x) <= 0.25][:m]
-    radius = np.full(len(x), 0.5 * (0.3 / len(x)) ** (1 / 3))
+    # placed as SD places a droplet (every gap ≥ 0.01 d̄): uniform random centres overlap deeply, where the FTS
+    # mobility (its couplings held at contact distance) need not be positive definite — `plan` of a dense FTS
+    # case stopped with "the RPY mobility is not positive definite" on such a calibration
+    x, radius = dense_droplet(m, 0.3, np.random.SeedSequence(m))
     force = np.tile([0.0, -1.0, 0.0], (len(x), 1)) * radius[:, None]
     best = best_solve_seconds(StokesianResistance(radius, stresslets=stresslets), x, force, 4)
     return float(best * (n / len(x)) ** 3) if n > len(x) else float(best)

@@ -189,3 +189,17 @@ def test_a_stokesian_step_too_long_for_its_droplet_stops_with_the_lever(tmp_path
     result = runner.invoke(app, ["run", str(config), "--runs-dir", str(tmp_path / "runs"), "--jobs", "1"])
     assert "1 failed" in result.output and "reduce numerics.dt" in result.output
     assert not list((tmp_path / "runs").rglob("seed-0.nc"))
+
+
+@pytest.mark.parametrize("solver", ["dense", "iterative"])
+def test_plan_estimates_fts_cases(tmp_path, solver):
+    """`segdrop plan` times FTS cases of either solver (its dense calibration once placed uniform random centres,
+    whose deep overlaps made the FTS mobility indefinite: a traceback instead of an estimate)."""
+    config = tmp_path / "fts.yaml"
+    config.write_text("name: fts\ncase: {N0: 60, eps: 0.2, Re_d: 1.0, hydrodynamics: stokesian, stresslets: true}\n"
+                      f"numerics: {{t_end: 0.1, output_every: 0.05, stokesian_solver: {solver}}}\n")
+    result = runner.invoke(app, ["plan", str(config), "--runs-dir", str(tmp_path / "runs")])
+    assert result.exit_code == 0, result.output
+    line = next(row for row in result.output.splitlines() if "seed-0" in row)
+    assert " s " in line or " min " in line, line
+    assert "not estimated" not in result.output
