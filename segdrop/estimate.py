@@ -92,7 +92,7 @@ def _iterative_solve(n: int, phi: float, stresslets: bool = False) -> tuple[floa
     the droplet SD places (`population.dense_droplet`) of n spheres at φ: RPY products (FT), or FTS
     grand-mobility products (RPY + stresslet couplings) with ``stresslets``, GMRES's and the stresslet
     conjugate gradients' together."""
-    from .kernels.stokesian import rpy_apply
+    from .kernels.products import rpy_apply
     from .kernels.stresslets import stresslet_apply
     from .population import dense_droplet
     from .stokesian.iterative import StokesianIterative

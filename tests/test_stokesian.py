@@ -381,7 +381,8 @@ def test_matrix_free_products_match_numpy_references():
     """`rpy_apply` is the product with the RPY grand mobility (the formula's NumPy reference for
     non-overlapping spheres, the dense kernel for overlapping ones); `apply_blocks` the product with the
     sum of the pairs' 12 × 12 blocks, scattered by NumPy."""
-    from segdrop.kernels.stokesian import apply_blocks, lubrication_blocks, pair_incidence, rpy_apply
+    from segdrop.kernels.products import apply_blocks, pair_incidence, rpy_apply
+    from segdrop.kernels.stokesian import lubrication_blocks
 
     rng = np.random.default_rng(11)
     x, a = _dense(40, 0.5, 6, alpha=0.25)
@@ -441,7 +442,7 @@ def test_matrix_free_fts_product_matches_the_numpy_grand_mobility():
     """`rpy_apply` + `stresslet_apply` (the sources' stresslets as tensors) is the product with the FTS grand
     mobility that `fts.fts_mobility` builds from the einsum tensors, on random unequal spheres with deep
     overlaps and spheres inside others (the couplings at contact distance), and on a dense droplet."""
-    from segdrop.kernels.stokesian import rpy_apply
+    from segdrop.kernels.products import rpy_apply
     from segdrop.kernels.stresslets import stresslet_apply
     from segdrop.stokesian import fts
     from segdrop.stokesian.iterative import FROM_TENSOR, TO_TENSOR
@@ -464,7 +465,8 @@ def test_matrix_free_fts_product_matches_the_numpy_grand_mobility():
 def test_the_vectorised_rpy_scalars_are_the_reference_ones():
     """`_rpy_scalars_selected` (every branch computed, one selected: what lets `rpy_apply` vectorise) equals
     `_rpy_scalars` (the dense matrix's and the tables') apart, overlapping, and one sphere inside the other."""
-    from segdrop.kernels.stokesian import _rpy_scalars, _rpy_scalars_selected
+    from segdrop.kernels.products import _rpy_scalars_selected
+    from segdrop.kernels.stokesian import _rpy_scalars
 
     for ai, aj in ((0.3, 0.3), (0.5, 0.2), (0.2, 0.5)):
         for r in np.concatenate([np.linspace(0.01, 2.0, 397), [abs(ai - aj), ai + aj]]):

@@ -55,8 +55,8 @@ import scipy.sparse.linalg
 from threadpoolctl import ThreadpoolController
 
 from ..errors import SolverError
-from ..kernels.stokesian import (apply_blocks, background_drive, lubrication_blocks, near_pairs, pair_incidence,
-                                 rpy_apply)
+from ..kernels.products import apply_blocks, pair_incidence, rpy_apply
+from ..kernels.stokesian import background_drive, lubrication_blocks, near_pairs
 from ..kernels.stresslets import stresslet_apply
 from .fts import SELF_STRAIN, STRAIN_BASIS
 from .solver import DEFAULT_CUTOFF, DEFAULT_XI_MIN, checked_settings
@@ -79,8 +79,8 @@ FROM_TENSOR = (TO_TENSOR * np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])).T.copy()
 
 
 class StokesianIterative:
-    """Solves the FT resistance problem by preconditioned GMRES (module doc). radius (N,) in units of L;
-    the interface of `solver.StokesianResistance` (``solve``, ``pairs``, ``factorisations``,
+    """Solves the FT resistance problem (FTS with ``stresslets``) by preconditioned GMRES (module doc). radius
+    (N,) in units of L; the interface of `solver.StokesianResistance` (``solve``, ``pairs``, ``factorisations``,
     ``part_seconds``)."""
 
     def __init__(self, radius: np.ndarray, cutoff: float = DEFAULT_CUTOFF, xi_min: float = DEFAULT_XI_MIN,
