@@ -233,7 +233,9 @@ SCENES = [
     StressScene("long_tail", scene_long_tail),
     StressScene("long_run", scene_long_run),
     StressScene("stokesian_0.6", scene_stokesian("Stokesian dynamics, phi=0.6", 300, 80, 0.6, 0.05, Re_d=1.0)),
-    StressScene("stokesian_touching", scene_stokesian("Stokesian dynamics, touching/overlapping pairs", 200, 40, 0.2,
+    # touching scenes at φ = 0.05: their pairs are placed as bodies of 2.3 d̄, which fill 2.3³/2 ≈ 6× the particles'
+    # φ — at 0.2 that was 122%, and the full-size scenes (N0 = 200) stopped in the placement (the small ones jam less)
+    StressScene("stokesian_touching", scene_stokesian("Stokesian dynamics, touching/overlapping pairs", 200, 40, 0.05,
                                                        0.05, touching=True, Re_d=1.0)),
     StressScene("stokesian_ratio_4", scene_stokesian("Stokesian dynamics, size ratio 4", 200, 60, 0.3, 0.05,
                                                       alpha=0.5145, population="two_kinds", Re_d=1.0)),
@@ -242,7 +244,7 @@ SCENES = [
     StressScene("stokesian_fts_0.6", scene_stokesian("Stokesian dynamics with stresslets (FTS), phi=0.6", 300, 80, 0.6,
                                                       0.05, Re_d=1.0, stresslets=True)),
     StressScene("stokesian_fts_touching", scene_stokesian("Stokesian dynamics with stresslets, touching/overlapping pairs",
-                                                           200, 40, 0.2, 0.05, touching=True, Re_d=1.0, stresslets=True)),
+                                                           200, 40, 0.05, 0.05, touching=True, Re_d=1.0, stresslets=True)),
 ]
 
 
