@@ -204,8 +204,12 @@ def scene_stokesian(label: str, n0_full: int, n0_small: int, phi: float, t_end: 
             positions = np.concatenate([centres - half[:, None] * axis, centres + half[:, None] * axis])
             extra["initial"] = {"positions": positions.tolist()}
             n0 = 2 * n_pairs
+        # the step at which the droplet moves at most 0.1 L at (6/5) N0 ε U, what `layer.check_resolved_contacts`
+        # calls resolved: the full φ = 0.6 scene at the default dt moved 0.23 L per step, and reached 1.15% d̄
+        # overlaps (0.31% at 0.11 L per step, 0.15% at 0.09); the small scenes keep the default
+        dt = min(Numerics().dt, 0.1 / (1.2 * n0 * eps))
         ds = _simulate(Case(N0=n0, eps=eps, hydrodynamics="stokesian", **extra, **case),
-                       Numerics(t_end=t_end, output_every=t_end / 2))
+                       Numerics(t_end=t_end, output_every=t_end / 2, dt=dt))
         gaps = ds["min_gap"].values
         note = f"min gap {gaps[0]:.2g} -> {gaps[-1]:.2g} d"
         ok = True
