@@ -91,13 +91,13 @@ def plan(file: Path = typer.Argument(..., help="sweep YAML file"),
                 costs[state.job.case.case_id] = float("nan")
                 failed_estimates.append(f"{state.job.key}: {exc}")
         value = costs.get(state.job.case.case_id, float("nan"))
-        cost = ("?" if value != value else human(value)) if estimate else "-"
+        cost = ("?" if np.isnan(value) else human(value)) if estimate else "-"
         typer.echo(f"{state.job.key:<24} {state.label:<18} {cost:>10}  {state.job.case.label}")
     counts = {s: sum(1 for x in states if x.status == s) for s in JOB_STATES}
     typer.echo(" ".join(f"{k}={v}" for k, v in counts.items()))
     if estimate:
         left = sum(costs[s.job.case.case_id] for s in states if s.status not in ("done", "running")
-                   if costs[s.job.case.case_id] == costs[s.job.case.case_id])
+                   and not np.isnan(costs[s.job.case.case_id]))
         typer.echo(f"estimated wall for the jobs left: {human(left)} on one process "
                    "(from a kernel calibration on this machine; `run` spreads jobs over the cores)"
                    + (f"; {len(failed_estimates)} job(s) not estimated (?)" if failed_estimates else ""))

@@ -203,3 +203,20 @@ def test_plan_estimates_fts_cases(tmp_path, solver):
     line = next(row for row in result.output.splitlines() if "seed-0" in row)
     assert " s " in line or " min " in line, line
     assert "not estimated" not in result.output
+
+
+def test_plan_lists_an_estimate_that_fails_as_unknown(tmp_path, monkeypatch):
+    """A calibration that raises a SegdropError is a '?' and a 'not estimated' line, exit 0, not a traceback."""
+    from segdrop import estimate
+    from segdrop.errors import SolverError
+
+    def failing(case):
+        raise SolverError("stokesian: a calibration that fails")
+
+    monkeypatch.setattr(estimate, "job_seconds", failing)
+    config = tmp_path / "sd.yaml"
+    config.write_text(CONFIG)
+    result = runner.invoke(app, ["plan", str(config), "--runs-dir", str(tmp_path / "runs")])
+    assert result.exit_code == 0, result.output
+    assert any("seed-0" in row and " ? " in row for row in result.output.splitlines()), result.output
+    assert "not estimated:" in result.output and "a calibration that fails" in result.output
