@@ -259,15 +259,7 @@ class StokesianIterative:
                 apply_blocks(blocks, oriented, start, pair, side, z, scratch, self._pair_out)
                 return z + self._mobility(x, scratch)
 
-            A = scipy.sparse.linalg.LinearOperator((6 * n, 6 * n), matvec=operator, dtype=float)
-            solution, info = scipy.sparse.linalg.gmres(A, rhs, x0=rhs.copy(), rtol=self.tol, atol=0.0,
-                                                       restart=GMRES_RESTART,
-                                                       maxiter=max(1, GMRES_MAX_ITER // GMRES_RESTART))
-            if info != 0:
-                residual = np.linalg.norm(rhs - operator(solution)) / np.linalg.norm(rhs)
-                raise SolverError(f"stokesian (iterative): GMRES did not reach {self.tol:g} in {products[0]} products "
-                                  f"(relative residual {residual:.3g})")
-            y = precondition(solution)
+            y = precondition(self._gmres(operator, rhs, rhs.copy(), products, "stokesian (iterative)"))
         self.iterations += products[0]
         self.solves += 1
         self._lap("GMRES (RPY products, pair blocks, preconditioner)", lap)
@@ -301,13 +293,19 @@ class StokesianIterative:
             moved, strain = self._grand(x, scratch, -sigma.reshape(n, 5))
             return np.concatenate([y + moved, scale * strain.reshape(-1)])
 
-        A = scipy.sparse.linalg.LinearOperator((11 * n, 11 * n), matvec=operator, dtype=float)
         guess = np.concatenate([top, -self_strain * sigma_loads.reshape(-1)])
+        solution = self._gmres(operator, rhs, guess, products, "stokesian (iterative, stresslets)")
+        self.iterations += products[0]
+        return unknowns(solution)[0]
+
+    def _gmres(self, operator, rhs: np.ndarray, guess: np.ndarray, products: list, what: str) -> np.ndarray:
+        """scipy's restarted GMRES on ``operator`` (counting its calls in products[0]) to the relative residual
+        tol from ``guess``; a SolverError naming ``what`` and the residual reached when it does not get there."""
+        A = scipy.sparse.linalg.LinearOperator((len(rhs), len(rhs)), matvec=operator, dtype=float)
         solution, info = scipy.sparse.linalg.gmres(A, rhs, x0=guess, rtol=self.tol, atol=0.0, restart=GMRES_RESTART,
                                                    maxiter=max(1, GMRES_MAX_ITER // GMRES_RESTART))
         if info != 0:
             residual = np.linalg.norm(rhs - operator(solution)) / np.linalg.norm(rhs)
-            raise SolverError(f"stokesian (iterative, stresslets): GMRES did not reach {self.tol:g} in {products[0]} "
-                              f"products (relative residual {residual:.3g})")
-        self.iterations += products[0]
-        return unknowns(solution)[0]
+            raise SolverError(f"{what}: GMRES did not reach {self.tol:g} in {products[0]} products "
+                              f"(relative residual {residual:.3g})")
+        return solution
