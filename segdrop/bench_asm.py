@@ -1,7 +1,8 @@
 """What LLVM emits for the pair loops, and what the divider costs — the per-pair instruction budget
 behind `segdrop bench kernel`'s percentages (`segdrop bench asm`). Prints numbers, asserts nothing.
 
-* `inner_loop_mix`: the direct sum's loop (two targets per pass over the sources, `kernels.loops`)
+* `inner_loop_mix`: the direct sum's loop (two targets per pass over the sources, `kernels.loops`;
+  staged in three loops for the Oseen fields where loop fission is on)
   compiled serially for this CPU — or for another, with NUMBA_CPU_NAME / NUMBA_CPU_FEATURES set in
   the environment (compiled, never run, so any x86 target can be inspected on any machine) — and the
   instruction mix of its innermost vectorised loop: vector width, multiply/FMA count (the FMA pipes'
@@ -64,9 +65,27 @@ def _innermost_loops(asm: str) -> list[list[str]]:
 
 def inner_loop_mix(kernel: str = "stokes", exp_range: str = "full", precision: str = "float64") -> dict:
     """The instruction mix of the pair loop's vectorised body (the innermost loop with a packed
-    square root) and per pair: its lanes × 2 targets pairs per iteration."""
-    body = max((loop for loop in _innermost_loops(_serial_loop_asm(kernel, exp_range, precision))
-                if any("sqrtp" in x for x in loop)), key=len, default=[])
+    square root; for a staged loop, `kernels.loops.staged_pair_loop`, the three stages' vectorised
+    loops together) and per pair: its lanes × 2 targets pairs per iteration."""
+    from .kernels import fields, special
+    from .kernels.loops import VELOCITY, runs_staged
+
+    loops = _innermost_loops(_serial_loop_asm(kernel, exp_range, precision))
+    staged = runs_staged(getattr(fields, FIELDS[kernel]), precision, getattr(special, RANGES[exp_range]), VELOCITY, 0)
+    if staged:
+        # `kernels.loops.staged_pair_loop`: one vectorised loop per stage, in source order, each followed by
+        # its narrower remainder loop; the stages' main loops are those in the widest registers
+        def widest(loop):
+            registers = collections.Counter(r for x in loop for r in re.findall(r"%([xyz])mm", x))
+            return max(registers, key=registers.get) if registers else ""
+
+        top = max((widest(loop) for loop in loops), key="xyz".find, default="")
+        stages = [loop for loop in loops if top and widest(loop) == top
+                  and any(re.match(r"v(mul|f[n]?m(add|sub)\d*)p[sd]", x) for x in loop)]
+        body = [x for loop in stages for x in loop]
+    else:
+        stages = []
+        body = max((loop for loop in loops if any("sqrtp" in x for x in loop)), key=len, default=[])
     counts = collections.Counter(x.split()[0] for x in body)
     registers = collections.Counter(r for x in body for r in re.findall(r"%([xyz])mm", x))
     width = {"z": 512, "y": 256, "x": 128}[max(registers, key=registers.get)] if registers else 0
@@ -82,6 +101,8 @@ def inner_loop_mix(kernel: str = "stokes", exp_range: str = "full", precision: s
            "moves_loads_stores": count(r"vmov\w+")}
     mix["per_pair"] = {k: round(v / pairs, 2) for k, v in mix.items() if k not in ("vector_bits", "pairs_per_iteration")} \
         if pairs else {}
+    mix["staged"] = staged
+    mix["instructions_per_stage"] = [len(loop) for loop in stages]
     return mix
 
 

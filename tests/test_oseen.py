@@ -307,3 +307,49 @@ def test_velocity_and_vorticity_in_one_pass_equal_the_separate_sums(rng, nu, use
             assert np.max(np.abs(omega - w_ref)) <= 1e-13 * np.max(np.abs(w_ref))
     with pytest.raises(ValueError, match="distinct"):
         ws.velocity_and_vorticity(x, s, np.array([3, 3]))
+
+
+@pytest.mark.parametrize("field", ["slip", "particle"])
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_staged_pair_loop_equals_the_fused_loop(rng, field, precision):
+    """`kernels.loops.staged_pair_loop` (loop fission) returns what the fused `near_pair_loop` does, over
+    a sub-range [a, b) that spans several stage blocks and a partial one, with each target's own source
+    masked, overlapping pairs, a target inside its source and a pair at the same point."""
+    import numba
+
+    from segdrop.kernels.direct import PairSumWorkspace, _target
+    from segdrop.kernels.fields import OSEEN_PARTICLE, OSEEN_SLIP
+    from segdrop.kernels.loops import STAGE_BLOCK, STAGE_ROWS, VELOCITY, near_pair_loop, staged_pair_loop
+    from segdrop.kernels.special import EXP_FULL
+
+    kind = OSEEN_PARTICLE if field == "particle" else OSEEN_SLIP
+    n = 2 * STAGE_BLOCK + 41
+    x = rng.uniform(-0.15, 0.15, (n, 3))
+    x[1] = x[0] + 0.005  # inside sphere 0 (a = 0.02)
+    x[3] = x[2]  # the same point
+    radius = rng.uniform(0.01, 0.03, n)
+    ws = PairSumWorkspace(radius, 0.7, kind, precision)
+    ws.load(x, rng.normal(size=(n, 3)), 5.0 * rng.normal(size=(n, 3)) if kind == OSEEN_PARTICLE else None)
+    sources = ws._terms()
+    staged = staged_pair_loop(kind, precision, EXP_FULL)
+    fused = near_pair_loop(kind, precision, EXP_FULL, VELOCITY)
+
+    @numba.njit
+    def both(sources, a, b, nu, out_staged, out_fused):
+        scratch = np.empty((STAGE_ROWS, STAGE_BLOCK), sources.dtype)
+        for i in range(0, sources.shape[1] - 1, 2):
+            p1 = _target(sources, i)
+            p2 = _target(sources, i + 1)
+            r = staged(p1, i - a, p2, i + 1 - a, sources, a, b, nu, 0.5 / nu, scratch)
+            s = fused(p1, i - a, p2, i + 1 - a, sources, a, b, nu, 0.5 / nu)
+            for k in range(12):
+                out_staged[k, i // 2] = r[k]
+                out_fused[k, i // 2] = s[k]
+
+    out_staged = np.empty((12, n // 2))
+    out_fused = np.empty((12, n // 2))
+    both(sources, 3, n - 2, 0.7, out_staged, out_fused)
+    assert np.all(np.isfinite(out_staged)) and np.all(out_staged[6:] == 0.0)
+    scale = np.max(np.abs(out_fused[:6]))
+    tolerance = 1e-13 if precision == "float64" else 2e-6
+    assert np.max(np.abs(out_staged - out_fused)) <= tolerance * scale

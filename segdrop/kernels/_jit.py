@@ -48,6 +48,33 @@ def _prefer_full_vector_width() -> None:
 
 _prefer_full_vector_width()
 
+LOOP_FISSION_ENV = "SEGDROP_LOOP_FISSION"
+
+
+def _loop_fission() -> bool:
+    """Whether the Oseen fields' direct sums run as staged loops (`kernels.loops.staged_pair_loop`).
+
+    Default: on a CPU without AVX-512 (measured on Zen 3, AVX2: the slip Oseen sum +28%, the
+    particle-convected one +20%, docs/performance.md); off with AVX-512, where the fused loop carries
+    16 pairs an iteration in 32 registers and reached 61% of the bound on Zen 4 — not measured staged
+    there. SEGDROP_LOOP_FISSION=1 or 0 forces it (to measure it on another CPU). The choice is part of
+    `kernel_source_digest`, so cached code of either kind is never loaded for the other."""
+    forced = os.environ.get(LOOP_FISSION_ENV, "")
+    if forced in ("0", "1"):
+        return forced == "1"
+    features = os.environ.get("NUMBA_CPU_FEATURES", "")
+    if not features:
+        try:
+            import llvmlite.binding as llvm
+
+            features = llvm.get_host_cpu_features().flatten()
+        except Exception:
+            return False
+    return "+avx512f" not in features.split(",")
+
+
+LOOP_FISSION = _loop_fission()
+
 import numba  # noqa: E402  (after the feature string is set: Numba reads it on import)
 from numba.core.caching import FunctionCache  # noqa: E402
 
@@ -89,11 +116,12 @@ def numba_threads(count: int):
 
 @functools.cache
 def kernel_source_digest() -> str:
-    """SHA-256 (16 hex) of every kernel source file: part of each factory kernel's cache key, so that
-    a change in any kernel module (the inlined helpers a specialisation calls live in several files)
-    recompiles every specialisation instead of loading stale machine code."""
+    """SHA-256 (16 hex) of every kernel source file and of the loop-fission choice (`LOOP_FISSION`):
+    part of each factory kernel's cache key, so that a change in any kernel module (the inlined helpers
+    a specialisation calls live in several files) recompiles every specialisation instead of loading
+    stale machine code."""
     kernels = Path(__file__).resolve().parent
-    digest = hashlib.sha256()
+    digest = hashlib.sha256(f"loop_fission={LOOP_FISSION}".encode())
     for path in sorted(kernels.rglob("*.py")):
         digest.update(path.relative_to(kernels).as_posix().encode())
         digest.update(path.read_bytes())

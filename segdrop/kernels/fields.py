@@ -164,7 +164,10 @@ def pair_field(field: int, precision: str, exp_range: int = EXP_FULL) -> SimpleN
     velocity(rx, ry, rz, v, t, nu, inv_two_nu) / vorticity(...) -> 3 values: at offset r from source
     t of the source views v (`arithmetic(precision).views`), with the close-pair guard;
     far_velocity(rx, ry, rz, pv, f, nu, inv_two_nu) / far_vorticity(...) -> 3 values: at offset r from
-    proxy f of the proxy views pv.
+    proxy f of the proxy views pv;
+    velocity_exponent(rx, ry, rz, v, t, inv_two_nu) -> (1/r, y), velocity_special(y) -> (e, f) and
+    velocity_terms(rx, ry, rz, 1/r, y, e, f, v, t, nu) -> 3 values: the velocity's three stages
+    (velocity is their composition; `kernels.loops.staged_pair_loop` runs them as separate loops).
 
     ``exp_range`` bounds the Oseen exponent of every pair (`kernels.special`); the particle field's
     vorticity and every far vorticity take the full range whatever it is (the few targets that need
@@ -172,6 +175,7 @@ def pair_field(field: int, precision: str, exp_range: int = EXP_FULL) -> SimpleN
     c = np.dtype(precision).type
     half, quarter, three_quarters, three_halves, one, two, three = (c(0.5), c(0.25), c(0.75), c(1.5), c(1.0),
                                                                    c(2.0), c(3.0))
+    zero = c(0.0)
     tiny = c(TINY_SQUARED_DISTANCE[precision])
     exp_pair = exponential(precision, exp_range)
     exp_full = exponential(precision, EXP_FULL)
@@ -188,9 +192,46 @@ def pair_field(field: int, precision: str, exp_range: int = EXP_FULL) -> SimpleN
         return (v[RADIUS][t], v[SLIP][t], v[SLIP + 1][t], v[SLIP + 2][t], r2, inv_r, rx * inv_r, ry * inv_r,
                 rz * inv_r)
 
+    # The velocity in three stages, so that a loop can run each stage over a block of sources on its
+    # own (`kernels.loops.staged_pair_loop`: loop fission, for CPUs whose reorder window holds less
+    # than one fused iteration) and `velocity`, their composition, stays the one formula:
+    # velocity_exponent (1/r and the Oseen exponent y), velocity_special (the exponential's pair
+    # (e^{−y}, 1 − e^{−y}) for the slip field, (e^{−X}, m(X)) for the particle field; nothing for
+    # Stokes) and velocity_terms.
     @specialise(key, inline="always")
-    def velocity(rx, ry, rz, v, t, nu, inv_two_nu):
+    def velocity_exponent(rx, ry, rz, v, t, inv_two_nu):
+        """(1/r with r² floored, the pair's Oseen exponent: y = (S + r̂·s) r_eval/2ν or X = k r_eval (1 + r̂·w);
+        0 for Stokes)."""
         a, s0, s1, s2, r2, inv_r, hx, hy, hz = near_geometry(rx, ry, rz, v, t)
+        if convected:
+            r_eval = max(r2 * inv_r, a)
+            return inv_r, v[WAVENUMBER][t] * r_eval * (one + hx * v[DIRECTION][t] + hy * v[DIRECTION + 1][t]
+                                                       + hz * v[DIRECTION + 2][t])
+        if oseen:
+            rs = hx * s0 + hy * s1 + hz * s2
+            return inv_r, (v[SPEED][t] + rs) * max(r2 * inv_r, a) * inv_two_nu
+        return inv_r, zero
+
+    @specialise(key, inline="always")
+    def velocity_special(y):
+        """(e^{−y}, 1 − e^{−y}) (slip), (e^{−X}, m(X)) (particle), (0, 0) (Stokes)."""
+        if convected:
+            e, one_minus_e = exp_pair(y)
+            return e, m_of(y, e, one_minus_e)
+        if oseen:
+            return exp_pair(y)
+        return zero, zero
+
+    @specialise(key, inline="always")
+    def velocity_terms(rx, ry, rz, inv_r, y, e, f, v, t, nu):
+        """u at offset r from source t given its stages: 1/r, the exponent y and (e, f) = velocity_special(y)."""
+        a = v[RADIUS][t]
+        s0 = v[SLIP][t]
+        s1 = v[SLIP + 1][t]
+        s2 = v[SLIP + 2][t]
+        hx = rx * inv_r
+        hy = ry * inv_r
+        hz = rz * inv_r
         inv_r_eval = min(inv_r, v[INV_RADIUS][t])  # r_eval = max(r, a): the close-pair guard
         q = a * inv_r_eval
         if convected:
@@ -198,11 +239,8 @@ def pair_field(field: int, precision: str, exp_range: int = EXP_FULL) -> SimpleN
             w1 = v[DIRECTION + 1][t]
             w2 = v[DIRECTION + 2][t]
             k = v[WAVENUMBER][t]
-            r_eval = max(r2 * inv_r, a)
-            x = k * r_eval * (one + hx * w0 + hy * w1 + hz * w2)
-            e, one_minus_e = exp_pair(x)
-            m = m_of(x, e, one_minus_e)
-            h = e - x * m
+            m = f
+            h = e - y * m
             rs = hx * s0 + hy * s1 + hz * s2
             px = hx + w0
             py = hy + w1
@@ -215,8 +253,7 @@ def pair_field(field: int, precision: str, exp_range: int = EXP_FULL) -> SimpleN
         rs = hx * s0 + hy * s1 + hz * s2
         if oseen:
             speed = v[SPEED][t]
-            r_eval = max(r2 * inv_r, a)
-            e, one_minus_e = exp_pair((speed + rs) * r_eval * inv_two_nu)
+            one_minus_e = f
             u_r = (-half * q * q * q * rs - three_quarters * q * (speed - rs) * e
                    + three_halves * nu * q * inv_r_eval * one_minus_e)
             big_a = q * (quarter * q * q + three_quarters * e)
@@ -226,6 +263,12 @@ def pair_field(field: int, precision: str, exp_range: int = EXP_FULL) -> SimpleN
             radial = three_quarters * q * (one - q2) * rs
             big_a = q * (three_quarters + quarter * q2)
         return radial * hx + big_a * s0, radial * hy + big_a * s1, radial * hz + big_a * s2
+
+    @specialise(key, inline="always")
+    def velocity(rx, ry, rz, v, t, nu, inv_two_nu):
+        inv_r, y = velocity_exponent(rx, ry, rz, v, t, inv_two_nu)
+        e, f = velocity_special(y)
+        return velocity_terms(rx, ry, rz, inv_r, y, e, f, v, t, nu)
 
     @specialise(key, inline="always")
     def vorticity(rx, ry, rz, v, t, nu, inv_two_nu):
@@ -335,4 +378,6 @@ def pair_field(field: int, precision: str, exp_range: int = EXP_FULL) -> SimpleN
         return coef * (qy * hz - qz * hy), coef * (qz * hx - qx * hz), coef * (qx * hy - qy * hx)
 
     return SimpleNamespace(velocity=velocity, vorticity=vorticity, far_velocity=far_velocity,
-                           far_vorticity=far_vorticity, precision=precision, field=field, exp_range=exp_range)
+                           far_vorticity=far_vorticity, velocity_exponent=velocity_exponent,
+                           velocity_special=velocity_special, velocity_terms=velocity_terms,
+                           precision=precision, field=field, exp_range=exp_range)

@@ -9,6 +9,9 @@
   constant trip count (one full vector, no scalar remainder — in a range of ~50 sources the
   remainder cost as much as the vector part), reading past b into padding columns the caller
   provides (finite values) and masking them out.
+* `staged_pair_loop`: `near_pair_loop`'s velocity (no lanes) as three loops over blocks of sources,
+  one per stage of the pair field (loop fission: shorter dependency chains in flight at once); the
+  direct sums of the Oseen fields run it.
 * `far_pair_loop`: the proxies [f0, f1) at two targets (the treecode's far field).
 * `near_loop` / `far_loop`: one target, sources with or without a masked own source (field points,
   Gauss–Seidel, the treecode's exact checks) or proxies (the treecode's vorticity traversal).
@@ -28,14 +31,29 @@ import functools
 
 import numpy as np
 
-from ._jit import specialise
-from .fields import FIELD_NAMES, arithmetic, pair_field
+from ._jit import LOOP_FISSION, specialise
+from .fields import FIELD_NAMES, OSEEN_PARTICLE, OSEEN_SLIP, arithmetic, pair_field
+from .special import EXP_FULL
 
 VELOCITY = 1
 VORTICITY = 2
 BOTH = VELOCITY | VORTICITY
 LANES = 16  # float32 lanes of a 512-bit vector: the blocked loops run in blocks of LANES
 SOURCE_BLOCK = 512  # float32 terms summed in float32 over this many sources before joining the float64 total
+STAGE_BLOCK = 128  # sources per stage of `staged_pair_loop` (its 8 scratch rows: 8 KB in float64, in L1)
+STAGE_ROWS = 8
+# the fields whose velocity loops run staged: the Oseen fields (their exponential is the long chain);
+# Stokes measured no faster staged (its fused loop is short enough for the reorder window)
+STAGED_FIELDS = (OSEEN_SLIP, OSEEN_PARTICLE)
+
+
+def runs_staged(field: int, precision: str, exp_range: int, mode: int, lanes: int) -> bool:
+    """Whether `blocked_near_sum` runs `staged_pair_loop`: velocity only, no lanes, an Oseen field, loop
+    fission on for this CPU (`_jit.LOOP_FISSION`), and in float32 only the full exponent range: in the
+    short and medium ranges the float32 series has degree 5 and its fused loop is short already —
+    measured 0.88x staged in the medium range (A/B in one process, 2-core Zen 3, N = 3000)."""
+    return (LOOP_FISSION and mode == VELOCITY and lanes == 0 and field in STAGED_FIELDS
+            and (precision == "float64" or exp_range == EXP_FULL))
 
 
 def _key(name, field, precision, exp_range, *rest):
@@ -102,6 +120,81 @@ def near_pair_loop(field: int, precision: str, exp_range: int, mode: int, lanes:
         a0, a1, a2, b0, b1, b2, c0, c1, c2, d0, d1, d2 = acc
         return (np.float64(a0), np.float64(a1), np.float64(a2), np.float64(b0), np.float64(b1), np.float64(b2),
                 np.float64(c0), np.float64(c1), np.float64(c2), np.float64(d0), np.float64(d1), np.float64(d2))
+
+    return loop
+
+
+@functools.cache
+def staged_pair_loop(field: int, precision: str, exp_range: int):
+    """Inlined ``(p1, own1, p2, own2, sources, a, b, nu, inv_two_nu, scratch) -> 12 float64``: what
+    `near_pair_loop` (mode VELOCITY, no lanes) returns — the velocity at two targets, the vorticity
+    slots 0 — by loop fission: over blocks of STAGE_BLOCK sources, one loop computes every pair's 1/r
+    and Oseen exponent, a second the exponential's values from them, a third the terms and the masked
+    sums (`pair_field`'s three velocity stages; the same operations as the fused loop). scratch:
+    (STAGE_ROWS, STAGE_BLOCK) of the precision's type, overwritten.
+
+    Why: a fused Oseen iteration (8 pairs on AVX2) is ~245 instructions whose dependency chain (√, ÷,
+    the exponential's series and squarings, the terms) is ~160 cycles; Zen 3's reorder window holds
+    about one such iteration, so the loop ran at its chain's latency (docs/performance.md). Each
+    stage's iteration is short and independent of the last, so several are in flight at once. Measured
+    on the 2-core Zen 3, N = 3000 and 10^4, 2 threads: slip Oseen +20%, particle-convected +15–35%."""
+    arith = arithmetic(precision)
+    pair = pair_field(field, precision, exp_range)
+    dtype, zero, one = arith.dtype, arith.zero, arith.one
+    views, offset = arith.views, arith.offset
+    exponent, special, terms = pair.velocity_exponent, pair.velocity_special, pair.velocity_terms
+    key = _key("staged_pair_loop", field, precision, exp_range)
+
+    @specialise(key, inline="always")
+    def loop(p1, own1, p2, own2, sources, a, b, nu, inv_two_nu, scratch):
+        nu_p = dtype(nu)
+        inv_two_nu_p = dtype(inv_two_nu)
+        inv1 = scratch[0]
+        y1 = scratch[1]
+        e1 = scratch[2]
+        f1 = scratch[3]
+        inv2 = scratch[4]
+        y2 = scratch[5]
+        e2 = scratch[6]
+        f2 = scratch[7]
+        a0 = a1 = a2 = b0 = b1 = b2 = zero
+        for lo in range(a, b, STAGE_BLOCK):
+            count = min(lo + STAGE_BLOCK, b) - lo
+            v = views(sources, lo, lo + count)
+            for t in range(count):
+                r10, r11, r12 = offset(p1, v, t)
+                r20, r21, r22 = offset(p2, v, t)
+                i, y = exponent(r10, r11, r12, v, t, inv_two_nu_p)
+                inv1[t] = i
+                y1[t] = y
+                i, y = exponent(r20, r21, r22, v, t, inv_two_nu_p)
+                inv2[t] = i
+                y2[t] = y
+            for t in range(count):
+                e, f = special(y1[t])
+                e1[t] = e
+                f1[t] = f
+                e, f = special(y2[t])
+                e2[t] = e
+                f2[t] = f
+            o1 = own1 - (lo - a)
+            o2 = own2 - (lo - a)
+            for t in range(count):
+                r10, r11, r12 = offset(p1, v, t)
+                r20, r21, r22 = offset(p2, v, t)
+                m1 = zero if t == o1 else one
+                m2 = zero if t == o2 else one
+                u0, u1, u2 = terms(r10, r11, r12, inv1[t], y1[t], e1[t], f1[t], v, t, nu_p)
+                w0, w1, w2 = terms(r20, r21, r22, inv2[t], y2[t], e2[t], f2[t], v, t, nu_p)
+                a0 += m1 * u0
+                a1 += m1 * u1
+                a2 += m1 * u2
+                b0 += m2 * w0
+                b1 += m2 * w1
+                b2 += m2 * w2
+        z = 0.0
+        return (np.float64(a0), np.float64(a1), np.float64(a2), np.float64(b0), np.float64(b1), np.float64(b2),
+                z, z, z, z, z, z)
 
     return loop
 
@@ -210,17 +303,28 @@ def blocked_near_sum(field: int, precision: str, exp_range: int, mode: int, lane
     """Inlined ``(p1, own1, p2, own2, sources, n, nu, inv_two_nu) -> 12 float64``: `near_pair_loop` over
     the sources [0, n) — in float32 over blocks of SOURCE_BLOCK, each block's float32 sum added to
     float64 totals; in float64 over the whole range at once. own1, own2: columns in [0, n)."""
-    loop = near_pair_loop(field, precision, exp_range, mode, lanes)
+    staged = runs_staged(field, precision, exp_range, mode, lanes)
+    loop = staged_pair_loop(field, precision, exp_range) if staged else near_pair_loop(field, precision, exp_range,
+                                                                                         mode, lanes)
+    dtype = np.dtype(precision).type
     blocked = precision == "float32"
     key = _key("blocked_near_sum", field, precision, exp_range, mode, lanes)
 
     @specialise(key, inline="always")
     def total(p1, own1, p2, own2, sources, n, nu, inv_two_nu):
-        if not blocked:
+        if staged:  # a compile-time constant: the other branch is not compiled
+            scratch = np.empty((STAGE_ROWS, STAGE_BLOCK), dtype)
+            if not blocked:
+                return loop(p1, own1, p2, own2, sources, 0, n, nu, inv_two_nu, scratch)
+        elif not blocked:
             return loop(p1, own1, p2, own2, sources, 0, n, nu, inv_two_nu)
         t0 = t1 = t2 = t3 = t4 = t5 = t6 = t7 = t8 = t9 = t10 = t11 = 0.0
         for lo in range(0, n, SOURCE_BLOCK):
-            r = loop(p1, own1 - lo, p2, own2 - lo, sources, lo, min(lo + SOURCE_BLOCK, n), nu, inv_two_nu)
+            if staged:
+                r = loop(p1, own1 - lo, p2, own2 - lo, sources, lo, min(lo + SOURCE_BLOCK, n), nu, inv_two_nu,
+                         scratch)
+            else:
+                r = loop(p1, own1 - lo, p2, own2 - lo, sources, lo, min(lo + SOURCE_BLOCK, n), nu, inv_two_nu)
             t0 += r[0]
             t1 += r[1]
             t2 += r[2]
