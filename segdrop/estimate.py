@@ -8,7 +8,9 @@ contact in (nearly) every step, and a contact step costs those of `numerics.cont
 ab2: 1) —, the direct pair sum is timed in the case's `numerics.precision` (mixed:
 `kernels.direct`), the particle-convected variant costs ≈ 6 pair sums per evaluation (its
 fixed point, measured: docs/decisions.md), and the overhead of contacts and I/O is that of the thesis case with
-contacts (`segdrop bench contacts`: wall / pair sums 1.78 with heun, 2.16 with ab2) and 1.2× without.
+contacts (`segdrop bench contacts`: wall / pair sums 1.78 with heun, 2.16 with ab2) — added as work that grows
+as N from its share at N0 = 300, since the pair sums grow as N² — and 1.2× without contacts; every job adds
+JOB_SETUP_SECONDS before its first step.
 With the treecode (``numerics.pair_sum``: tree, or auto from `dynamics.TREE_CROSSOVER` particles) a
 pair sum costs as many direct pairs per particle as `segdrop bench tree` measured for its tree_tol
 on a compact one-kind cloud (TREE_PAIRS_PER_TARGET at N = 10^5, growing as N^0.2), at most 1.5 N
@@ -35,6 +37,10 @@ CALIBRATION_CAP = 4000
 PAIR_SUMS_PER_STEP = {"rk4": 4.0, "heun": 2.0, "euler": 1.0, "dp45": 6.0}
 PAIR_SUMS_PER_CONTACT_STEP = {"heun": 2.0, "ab2": 1.0}
 CONTACT_OVERHEAD = {"heun": 1.8, "ab2": 2.2}  # wall / pair sums of the thesis case, bench contacts
+CONTACT_REFERENCE_N0 = 300  # the thesis case, where CONTACT_OVERHEAD was measured
+# a job's fixed cost before its first step (a worker loading the cached kernels, placing the droplet, opening
+# its writer): a t* = 0.01 quickstart job's wall_time, 0.52-0.60 s on the 2-core Zen 3 — most of a short job
+JOB_SETUP_SECONDS = 0.5
 PARTICLE_CONVECTION_FACTOR = 6.0
 # direct-pair equivalents per particle of one treecode evaluation at N = 10^5 (`segdrop bench tree`,
 # compact one-kind cloud, Xeon, bench/tree/tree.json): tree seconds / (N × direct seconds per pair),
@@ -149,10 +155,16 @@ def tree_pairs_per_target(n: int, tol: float) -> float:
 
 
 def job_seconds(case: ResolvedCase) -> float:
-    """Estimated wall time (s) of one job of a resolved case."""
+    """Estimated wall time (s) of one job of a resolved case: JOB_SETUP_SECONDS and its steps."""
     c, numerics = case.case, case.numerics
     if c.N0 < 2:
         return 0.0
+    return JOB_SETUP_SECONDS + _steps_seconds(case)
+
+
+def _steps_seconds(case: ResolvedCase) -> float:
+    """The steps' part of `job_seconds` (the module doc's model)."""
+    c, numerics = case.case, case.numerics
     params = derive(c.N0, c.eps, c.chi, c.Re_d)
     dynamics = resolve_dynamics(c, numerics, params.St)
     per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
@@ -166,11 +178,18 @@ def job_seconds(case: ResolvedCase) -> float:
         steps = numerics.t_end / numerics.dt
     kernel = "stokes" if c.interaction == "stokes" else "oseen"
     summation = resolve_summation(numerics.pair_sum, c.N0)
-    seconds = seconds_per_pair_sum(c.N0, kernel, numerics.precision if summation == "direct" else "double")
+    precision = numerics.precision if summation == "direct" else "double"
+    seconds = seconds_per_pair_sum(c.N0, kernel, precision)
     if c.interaction == "oseen" and c.oseen_velocity == "particle":
         seconds = seconds_per_pair_sum(c.N0, "particle") * PARTICLE_CONVECTION_FACTOR
     if summation == "tree":
         seconds *= tree_pairs_per_target(c.N0, numerics.tree_tol) / c.N0
+    if c.hydrodynamics != "stokesian" and dynamics == "overdamped" and c.contact.enabled:
+        # the contact work of a step grows as N, the pair sums as N²: the thesis case's overhead is the
+        # contacts' share at N0 = 300, so the rest of a step is (overhead − 1) × its pair sums there, × N/300
+        # (one overhead factor at every N overestimated N0 = 10^4, 2-core Zen 3: 30.9 min against 18.8 measured)
+        rest = (overhead - 1.0) * per_step * seconds_per_pair_sum(CONTACT_REFERENCE_N0, kernel, precision)
+        return float(steps * (per_step * seconds + rest * c.N0 / CONTACT_REFERENCE_N0))
     if c.hydrodynamics == "stokesian":
         per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
         far = 2.0 * seconds if c.interaction == "oseen" else 0.0  # the ambient flow's two far-field sums

@@ -268,10 +268,21 @@ def test_cost_estimate_follows_its_model(monkeypatch):
     monkeypatch.setattr(estimate, "seconds_per_pair_sum", lambda n, kernel, precision="double": {
         "oseen": 1e-9, "stokes": 4e-10, "particle": 2e-9}[kernel] * n * n * (0.5 if precision == "mixed" else 1.0))
     base = expand(parse_sweep(SMALL))[0]  # N0 = 12, overdamped rk4, t_end 0.2, dt 0.01, contacts on
-    # every overdamped step with contacts is a contact step: heun's 2 pair sums, the thesis case's overhead
-    assert estimate.job_seconds(base) == pytest.approx(20 * 2 * 1e-9 * 144 * 1.8)
+    assert estimate.job_seconds(base) == pytest.approx(estimate.JOB_SETUP_SECONDS + estimate._steps_seconds(base))
+    monkeypatch.setattr(estimate, "JOB_SETUP_SECONDS", 0.0)  # the steps' model from here on
+
+    def with_contacts(n, sums, overhead, per_pair=1e-9):
+        # every overdamped step with contacts is a contact step: its pair sums (∝ N²) plus the contact work,
+        # the thesis case's overhead at N0 = 300 scaled as N
+        return 20 * sums * per_pair * (n * n + (overhead - 1) * 300 ** 2 * n / 300)
+
+    assert estimate.job_seconds(base) == pytest.approx(with_contacts(12, 2, 1.8))  # heun's 2 pair sums
     ab2 = base.__class__(case=base.case, numerics=base.numerics.model_copy(update={"contact_steps": "ab2"}), swept=())
-    assert estimate.job_seconds(ab2) == pytest.approx(20 * 1 * 1e-9 * 144 * 2.2)
+    assert estimate.job_seconds(ab2) == pytest.approx(with_contacts(12, 1, 2.2))
+    thesis = base.__class__(case=base.case.model_copy(update={"N0": 300}), numerics=base.numerics, swept=())
+    assert estimate.job_seconds(thesis) == pytest.approx(20 * 2 * 1e-9 * 300 ** 2 * 1.8)  # its measured overhead
+    large = base.__class__(case=base.case.model_copy(update={"N0": 10_000}), numerics=base.numerics, swept=())
+    assert estimate.job_seconds(large) == pytest.approx(with_contacts(10_000, 2, 1.8))
     mixed = base.__class__(case=base.case, numerics=base.numerics.model_copy(update={"precision": "mixed"}), swept=())
     assert estimate.job_seconds(mixed) == pytest.approx(0.5 * estimate.job_seconds(base))  # timed in its precision
     no_contacts = base.__class__(case=base.case.model_copy(update={"contact": base.case.contact.model_copy(update={"enabled": False})}),
@@ -281,11 +292,14 @@ def test_cost_estimate_follows_its_model(monkeypatch):
     assert estimate.job_seconds(longer) == pytest.approx(10 * estimate.job_seconds(base))
     particle = base.__class__(case=base.case.model_copy(update={"oseen_velocity": "particle"}),
                               numerics=base.numerics, swept=())
-    assert estimate.job_seconds(particle) == pytest.approx(2 * 6 * estimate.job_seconds(base))
+    assert estimate.job_seconds(particle) == pytest.approx(20 * 2 * (2e-9 * 144 * 6 + 0.8 * 1e-9 * 300 * 12))
     big = base.__class__(case=base.case.model_copy(update={"N0": 100_000}),
                          numerics=base.numerics.model_copy(update={"tree_tol": 1e-4}), swept=())
     direct = big.__class__(case=big.case, numerics=big.numerics.model_copy(update={"pair_sum": "direct"}), swept=())
-    assert estimate.job_seconds(big) == pytest.approx(estimate.job_seconds(direct) * 4800.0 / 100_000)  # auto: tree
+    # auto: the tree, whose pair sum costs 4800 direct pairs a particle; the contact work is the same
+    tree_sum, contact_work = 1e-9 * 100_000 * 4800.0, 1e-9 * 0.8 * 300 * 100_000
+    assert estimate.job_seconds(big) == pytest.approx(20 * 2 * (tree_sum + contact_work))
+    assert estimate.job_seconds(direct) == pytest.approx(20 * 2 * (1e-9 * 100_000 ** 2 + contact_work))
     big_mixed = big.__class__(case=big.case, numerics=big.numerics.model_copy(update={"precision": "mixed"}), swept=())
     assert estimate.job_seconds(big_mixed) == pytest.approx(estimate.job_seconds(big))  # the tree sums in double
     assert estimate.tree_pairs_per_target(100, 1e-5) == 150.0  # never above 1.5 N

@@ -137,7 +137,8 @@ def staged_pair_loop(field: int, precision: str, exp_range: int):
     the exponential's series and squarings, the terms) is ~160 cycles; Zen 3's reorder window holds
     about one such iteration, so the loop ran at its chain's latency (docs/performance.md). Each
     stage's iteration is short and independent of the last, so several are in flight at once. Measured
-    on the 2-core Zen 3, N = 3000 and 10^4, 2 threads: slip Oseen +20%, particle-convected +15–35%."""
+    on the 2-core Zen 3, N = 3000 and 10^4, 2 threads (A/B in one process): slip Oseen 1.20–1.28x,
+    particle-convected 1.20–1.26x."""
     arith = arithmetic(precision)
     pair = pair_field(field, precision, exp_range)
     dtype, zero, one = arith.dtype, arith.zero, arith.one
@@ -302,7 +303,8 @@ def far_loop(field: int, precision: str, exp_range: int, vorticity: bool):
 def blocked_near_sum(field: int, precision: str, exp_range: int, mode: int, lanes: int = 0):
     """Inlined ``(p1, own1, p2, own2, sources, n, nu, inv_two_nu) -> 12 float64``: `near_pair_loop` over
     the sources [0, n) — in float32 over blocks of SOURCE_BLOCK, each block's float32 sum added to
-    float64 totals; in float64 over the whole range at once. own1, own2: columns in [0, n)."""
+    float64 totals; in float64 over the whole range at once. own1, own2: columns in [0, n). Where
+    `runs_staged` says so, the loop is `staged_pair_loop`, with its scratch allocated once per call."""
     staged = runs_staged(field, precision, exp_range, mode, lanes)
     loop = staged_pair_loop(field, precision, exp_range) if staged else near_pair_loop(field, precision, exp_range,
                                                                                          mode, lanes)
