@@ -79,8 +79,9 @@ class DirectSummation:
     """The O(N²) sums of `kernels.direct` (exact; thread-count independent), one workspace per field.
 
     ``precision``: ``double``, or ``mixed`` — float32 pair terms with float64 totals (~1e-7 relative)
-    for the slip-Oseen and Stokes sums; the particle-convected sum and the spin at extra targets stay
-    double."""
+    for every field's velocity (slip-Oseen, Stokes and particle-convected: measured 1.6e-7 to 3.1e-7
+    relative RMS on compact clouds, 1.3-2.1x faster, tests/test_mixed_precision.py); the spin at extra
+    targets stays double."""
 
     name = "direct"
 
@@ -90,8 +91,7 @@ class DirectSummation:
         self.hydro = hydro
         self.precision = precision
         fields = [STOKES] + ([OSEEN_SLIP] if hydro.oseen else []) + ([OSEEN_PARTICLE] if hydro.particle_convected else [])
-        self.workspaces = {field: PairSumWorkspace(hydro.radius, hydro.nu, field,
-                                                   "float64" if field == OSEEN_PARTICLE else PRECISION_OF[precision])
+        self.workspaces = {field: PairSumWorkspace(hydro.radius, hydro.nu, field, PRECISION_OF[precision])
                            for field in fields}
         self._double = {}  # float64 workspaces for the spin (the same objects when the sums are double)
 

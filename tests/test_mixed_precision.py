@@ -194,3 +194,30 @@ def test_mixed_run_is_reproducible_and_follows_the_double_run():
     gap = np.max(np.abs(first["x"].values - double["x"].values))
     assert 0.0 < gap <= 1e-4 * d_bar
     assert first.attrs["config_hash"] != double.attrs["config_hash"]
+
+
+@pytest.mark.parametrize("nu", [300.0, 10.0, 0.05])  # the particle field's short, medium and full ranges
+@pytest.mark.parametrize("offset", [0.0, 1000.0])
+def test_mixed_particle_convected_sum_equals_double(rng, nu, offset):
+    """The particle-convected field in mixed precision (`DirectSummation`'s float32 workspace): equal
+    to the double sum to float32 rounding over three source blocks, with a touching and an overlapping
+    pair, near the origin and 1000 L from it; its spin (double, by design) equal to the double one's."""
+    from segdrop.kernels.fields import OSEEN_PARTICLE
+
+    n = 1100
+    x, a, s = random_cloud(rng, n)
+    x[1] = x[0] + [a[0] + a[1], 0.0, 0.0]
+    x[3] = x[2] + [0.0, 0.5 * a[2], 0.0]
+    x += offset
+    c = 2.0 * s + 0.3 * rng.normal(size=s.shape)
+    hydro = Hydrodynamics(radius=a, nu=nu, oseen=True, convection="particle")
+    mixed = DirectSummation(hydro, "mixed")
+    assert mixed.workspaces[OSEEN_PARTICLE].precision == "float32"
+    double = PairSum(hydro)(x, s, convection=c)
+    single = PairSum(hydro, precision="mixed")(x, s, convection=c)
+    # the full range's exponents reach X ~ 30 here: X's float32 rounding (6e-8 X) is e^{-X}'s relative error
+    assert 0.0 < rel_rms(single, double) <= (1e-6 if nu < 1.0 else 5e-7)
+    assert np.max(np.abs(single - double)) <= 5e-6 * np.max(np.abs(double))
+    targets = np.array([0, 1, 2, 3, 500])
+    np.testing.assert_allclose(PairSum(hydro, precision="mixed").vorticity_at(targets, x, s, c),
+                               PairSum(hydro).vorticity_at(targets, x, s, c), rtol=1e-12, atol=1e-14)
