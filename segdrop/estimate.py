@@ -50,8 +50,8 @@ TREE_PAIRS_PER_TARGET = ((1e-3, 3500.0), (1e-4, 4800.0), (1e-5, 10300.0), (1e-6,
 
 @functools.lru_cache(maxsize=64)
 def seconds_per_pair_sum(n: int, kernel: str, precision: str = "double") -> float:
-    """Measured wall time of one pair sum of n particles ('oseen', 'stokes' or 'particle'; the first
-    two in ``numerics.precision`` double or mixed)."""
+    """Measured wall time of one pair sum of n particles ('oseen', 'stokes' or 'particle') in
+    ``numerics.precision`` double or mixed."""
     from .kernels.direct import PRECISION_OF, PairSumWorkspace
     from .kernels.fields import OSEEN_PARTICLE, OSEEN_SLIP, STOKES
 
@@ -61,7 +61,7 @@ def seconds_per_pair_sum(n: int, kernel: str, precision: str = "double") -> floa
     radius = np.full(m, 0.02)
     slip = np.tile([0.0, -1.0, 0.0], (m, 1))
     if kernel == "particle":
-        ws = PairSumWorkspace(radius, 1.44, OSEEN_PARTICLE)
+        ws = PairSumWorkspace(radius, 1.44, OSEEN_PARTICLE, PRECISION_OF[precision])
         run = functools.partial(ws.velocity, x, slip, 10.0 * slip)
     else:
         ws = PairSumWorkspace(radius, 1.44, OSEEN_SLIP if kernel == "oseen" else STOKES, PRECISION_OF[precision])
@@ -181,7 +181,7 @@ def _steps_seconds(case: ResolvedCase) -> float:
     precision = numerics.precision if summation == "direct" else "double"
     seconds = seconds_per_pair_sum(c.N0, kernel, precision)
     if c.interaction == "oseen" and c.oseen_velocity == "particle":
-        seconds = seconds_per_pair_sum(c.N0, "particle") * PARTICLE_CONVECTION_FACTOR
+        seconds = seconds_per_pair_sum(c.N0, "particle", precision) * PARTICLE_CONVECTION_FACTOR
     if summation == "tree":
         seconds *= tree_pairs_per_target(c.N0, numerics.tree_tol) / c.N0
     if c.hydrodynamics != "stokesian" and dynamics == "overdamped" and c.contact.enabled:

@@ -36,14 +36,19 @@ def _prefer_full_vector_width() -> None:
         return
     if "NUMBA_CPU_FEATURES" in os.environ or "NUMBA_CPU_NAME" in os.environ:
         return
+    features = _host_features()
+    if "+avx512f" in features.split(","):
+        os.environ["NUMBA_CPU_FEATURES"] = features + ",-prefer-256-bit"
+
+
+def _host_features() -> str:
+    """LLVM's feature string of this CPU ("+avx2,+fma,..."), or "" where llvmlite cannot tell."""
     try:
         import llvmlite.binding as llvm
 
-        features = llvm.get_host_cpu_features().flatten()
-    except Exception:  # an llvmlite that cannot tell: keep Numba's default
-        return
-    if "+avx512f" in features.split(","):
-        os.environ["NUMBA_CPU_FEATURES"] = features + ",-prefer-256-bit"
+        return llvm.get_host_cpu_features().flatten()
+    except Exception:
+        return ""
 
 
 _prefer_full_vector_width()
@@ -62,15 +67,8 @@ def _loop_fission() -> bool:
     forced = os.environ.get(LOOP_FISSION_ENV, "")
     if forced in ("0", "1"):
         return forced == "1"
-    features = os.environ.get("NUMBA_CPU_FEATURES", "")
-    if not features:
-        try:
-            import llvmlite.binding as llvm
-
-            features = llvm.get_host_cpu_features().flatten()
-        except Exception:
-            return False
-    return "+avx512f" not in features.split(",")
+    features = os.environ.get("NUMBA_CPU_FEATURES", "") or _host_features()
+    return bool(features) and "+avx512f" not in features.split(",")
 
 
 LOOP_FISSION = _loop_fission()
