@@ -63,6 +63,12 @@ def _innermost_loops(asm: str) -> list[list[str]]:
              and not x.strip().endswith(":")] for a, b in inner]
 
 
+def _register_kind(lines: list[str]) -> str:
+    """The vector registers the instructions use most: "z" (512-bit), "y" (256), "x" (128), or "" for none."""
+    registers = collections.Counter(r for x in lines for r in re.findall(r"%([xyz])mm", x))
+    return max(registers, key=registers.get) if registers else ""
+
+
 def inner_loop_mix(kernel: str = "stokes", exp_range: str = "full", precision: str = "float64") -> dict:
     """The instruction mix of the pair loop's vectorised body (the innermost loop with a packed
     square root; for a staged loop, `kernels.loops.staged_pair_loop`, the three stages' vectorised
@@ -75,20 +81,16 @@ def inner_loop_mix(kernel: str = "stokes", exp_range: str = "full", precision: s
     if staged:
         # `kernels.loops.staged_pair_loop`: one vectorised loop per stage, in source order, each followed by
         # its narrower remainder loop; the stages' main loops are those in the widest registers
-        def widest(loop):
-            registers = collections.Counter(r for x in loop for r in re.findall(r"%([xyz])mm", x))
-            return max(registers, key=registers.get) if registers else ""
-
-        top = max((widest(loop) for loop in loops), key="xyz".find, default="")
-        stages = [loop for loop in loops if top and widest(loop) == top
+        top = max((_register_kind(loop) for loop in loops), key="xyz".find, default="")
+        stages = [loop for loop in loops if top and _register_kind(loop) == top
                   and any(re.match(r"v(mul|f[n]?m(add|sub)\d*)p[sd]", x) for x in loop)]
         body = [x for loop in stages for x in loop]
     else:
         stages = []
         body = max((loop for loop in loops if any("sqrtp" in x for x in loop)), key=len, default=[])
     counts = collections.Counter(x.split()[0] for x in body)
-    registers = collections.Counter(r for x in body for r in re.findall(r"%([xyz])mm", x))
-    width = {"z": 512, "y": 256, "x": 128}[max(registers, key=registers.get)] if registers else 0
+    kind = _register_kind(body)
+    width = {"z": 512, "y": 256, "x": 128}[kind] if kind else 0
     lanes = width // (32 if precision == "float32" else 64)
     pairs = 2 * lanes  # two targets per pass (`kernels.loops.near_pair_loop`)
 
