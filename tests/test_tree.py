@@ -87,7 +87,7 @@ def test_tiny_theta_is_the_direct_sum():
     for kernel in KERNELS:
         code = tree.Treecode(radius, 1.0, kernel, theta=1e-9, degree=3)
         exact = direct(kernel, x, radius, slip, convection, 1.0)
-        assert code.single == (kernel != tree.OSEEN_PARTICLE)  # float32 terms at the default tree_tol
+        assert code.single  # float32 terms at the default tree_tol, every field
         u = code.velocity(x, slip, convection)
         assert code.stats["pc"] == code.stats["cp"] == code.stats["cc"] == 0
         assert np.max(np.abs(u - exact)) <= 1e-6 * np.max(np.abs(exact))  # float32 rounding only
@@ -96,7 +96,7 @@ def test_tiny_theta_is_the_direct_sum():
 
 
 @pytest.mark.parametrize("nu", [100.0, 8.0, 3.0])  # short, medium and full exponent ranges
-@pytest.mark.parametrize("kernel", [tree.OSEEN_SLIP, tree.STOKES])
+@pytest.mark.parametrize("kernel", [tree.OSEEN_SLIP, tree.STOKES, tree.OSEEN_PARTICLE])
 @pytest.mark.parametrize("offset", [0.0, 1000.0])
 def test_float32_tree_equals_the_double_tree_to_rounding(kernel, nu, offset):
     """The float32 near and far fields (`Treecode.single`, from tree_tol 1e-5 on) give the double

@@ -139,9 +139,9 @@ class Treecode:
         # rougher than the position interpolation's: measured 1.2x tol at σ = 0.4, N = 10^5 with the
         # whole budget)
         self.param_tol = PARAM_TOL_SHARE * self.tol
-        # float32 pair terms (near and far field; slip Oseen and Stokes) where their rounding (~1e-7
-        # relative) is at most 1% of the error asked for
-        self.single = self.kernel != OSEEN_PARTICLE and self.tol >= TREE_FLOAT32_MIN_TOL
+        # float32 pair terms (near and far field; every field) where their rounding (~1e-7 relative;
+        # the particle field's ≤ 7e-7, tests/test_mixed_precision.py) is at most 1% of the error asked for
+        self.single = self.tol >= TREE_FLOAT32_MIN_TOL
         self.stats: dict[str, int] = {}
 
     @classmethod
