@@ -261,6 +261,52 @@ def ladder() -> list[tuple[str, dict, dict]]:
     ]
 
 
+# (integrator, dt / dt_default, pair_sum): the last row puts the treecode's own error (configs/droplet_1e5.yaml's
+# tree_tol 1e-3) beside the time step's
+INTEGRATOR_SETTINGS = (("rk4", 1.0, "direct"), ("heun", 1.0, "direct"), ("ab2", 1.0, "direct"), ("ab2", 0.5, "direct"),
+                       ("heun", 1.0, "tree"))
+
+
+def bench_integrators(n0: int = 3000, t_end: float = 1.0, seeds: int = 2, dt: float = 0.005) -> dict:
+    """The contact-free integrators on `configs/droplet_1e5.yaml`'s droplet family at N0 (one kind, Re_d =
+    10, ε = 12/N0 so that U_d,HR = 14.4 U as in the thesis case; contacts off — the 10^5 droplet takes no
+    contact step — so that every step is the integrator's): per INTEGRATOR_SETTINGS row, the RMS position
+    error at t_end against rk4 at dt/4 with direct sums, in d̄ and in L (median over seeds), pair sums and
+    wall (median)."""
+    from .runner import simulate
+
+    case = Case(N0=n0, eps=12.0 / n0, Re_d=10.0, contact={"enabled": False})
+
+    def run(integrator, step, seed, pair_sum="direct"):
+        started = time.perf_counter()
+        ds = simulate(case, seed, Numerics(t_end=t_end, output_every=t_end, dt=step, integrator=integrator,
+                                           pair_sum=pair_sum, tree_tol=1e-3))
+        return ds, time.perf_counter() - started
+
+    references = [run("rk4", dt / 4, seed)[0] for seed in range(seeds)]
+    rows = []
+    for integrator, factor, pair_sum in INTEGRATOR_SETTINGS:
+        runs = [run(integrator, dt * factor, seed, pair_sum) for seed in range(seeds)]
+        errors = [position_error(ds, ref, case.eps) for (ds, _), ref in zip(runs, references)]
+        rows.append({"integrator": integrator, "dt": dt * factor, "pair_sum": pair_sum,
+                     "rms_position_error_dbar": float(np.median(errors)),
+                     "rms_position_error_L": float(np.median(errors)) * case.eps,
+                     "pair_sums": int(statistics.median(int(ds["kernel_evaluations"].values[-1]) for ds, _ in runs)),
+                     "wall_s": statistics.median(w for _, w in runs)})
+    return {"n0": n0, "eps": case.eps, "t_end": t_end, "seeds": seeds, "reference": f"rk4 dt={dt / 4:g}", "rows": rows}
+
+
+def integrators_table(result: dict) -> str:
+    lines = [f"N0={result['n0']}, eps={result['eps']:.3g}, Re_d=10, one kind, t*={result['t_end']:g}, "
+             f"{result['seeds']} seeds, contacts off; reference {result['reference']}, direct sums. {machine_description()}", "",
+             "| integrator | dt | pair sum | RMS position error / d̄ | / L | pair sums | wall s (median) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in result["rows"]:
+        lines.append(f"| {r['integrator']} | {r['dt']:g} | {r['pair_sum']} | {r['rms_position_error_dbar']:.2e} | "
+                     f"{r['rms_position_error_L']:.2e} | {r['pair_sums']} | {r['wall_s']:.1f} |")
+    return "\n".join(lines)
+
+
 def run_case(case_overrides: dict, numerics_overrides: dict, seed: int, t_end: float, output_every: float = 0.1,
              n0: int = 300):
     from .runner import simulate

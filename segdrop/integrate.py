@@ -3,8 +3,14 @@
 Overdamped (default for St below ``numerics.st_threshold``): dx/dt = v(x) = U(x; s) + s with the
 force-balance slip s; explicit Runge–Kutta — ``rk4`` (classical, order 4, fixed step),
 ``heun`` (order 2), ``euler`` (order 1) or ``dp45`` (Dormand–Prince 5(4), adaptive, FSAL, error
-per step ≤ ``tol`` in units of L, PI-free standard controller). Fixed steps are shrunk
-uniformly so that every frame time is hit exactly (no interpolation of output).
+per step ≤ ``tol`` in units of L, PI-free standard controller) — or ``ab2``, the two-step
+Adams–Bashforth rule (order 2) with variable steps,
+
+    x' = x + h [(1 + r/2) v − (r/2) v_prev],   r = h/h_prev,
+
+one pair sum a step (v(x'), which the next step and the frame need anyway) against Heun's two; its
+first step, and the first after a contact step, is Heun. Fixed steps are shrunk uniformly so that
+every frame time is hit exactly (no interpolation of output).
 
 Inertial: the "exponential midpoint" scheme, per step h (see `dynamics` for the slip system)::
 
@@ -32,7 +38,7 @@ import numpy as np
 from .contact_step import ContactState, HeldVelocityStep
 from .dynamics import ADDED_MASS_COEFFICIENT, FluidVelocity, PairSum, gravity_slip, phi1, relaxation_time
 from .errors import SegdropError
-from .kernels.geometry import nearest_gap
+from .kernels.geometry import smallest_gap
 from .scene import Scene
 
 # Butcher tableaux (c, A, b, b_embedded)
@@ -50,7 +56,7 @@ _TABLEAUX = {
         [5179 / 57600, 0.0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100, 1 / 40],
     ),
 }
-INTEGRATOR_ORDER = {"euler": 1, "heun": 2, "rk4": 4, "dp45": 5}
+INTEGRATOR_ORDER = {"euler": 1, "heun": 2, "ab2": 2, "rk4": 4, "dp45": 5}
 
 DIAGNOSTICS = {
     "steps": "time steps taken since t* = 0",
@@ -120,11 +126,9 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     contact = ContactState(scene, fluid)
     if repulsion is not None:
         contact.enabled = False  # contacts are the repulsion inside each velocity evaluation
-    d_bar_gap = np.empty(scene.population.size)
     placed_overlap = 0.0  # the initial state's own overlap (d̄): the Stokesian contact check watches what steps add
     if repulsion is not None and scene.population.size > 1:
-        nearest_gap(np.ascontiguousarray(scene.positions, dtype=float), hydro.radius, d_bar_gap)
-        placed_overlap = max(0.0, -float(d_bar_gap.min()) / scene.case.eps)
+        placed_overlap = max(0.0, -smallest_gap(scene.positions, hydro.radius) / scene.case.eps)
     started = time.perf_counter()
     emitted = [0]
     if resume is not None:
@@ -137,11 +141,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         emitted[0] = int(resume["frame_index"]) + 1
 
     def emit(t, x, v, extra=None):
-        if scene.population.size > 1:
-            nearest_gap(x, hydro.radius, d_bar_gap)
-            gap = float(d_bar_gap.min()) / scene.case.eps
-        else:
-            gap = math.inf
+        gap = smallest_gap(x, hydro.radius) / scene.case.eps
         in_contact = int(np.sum(contact.radius[contact.pairs[:, 0]] + contact.radius[contact.pairs[:, 1]]
                                 > np.linalg.norm(x[contact.pairs[:, 1]] - x[contact.pairs[:, 0]], axis=1))) \
             if len(contact.pairs) else 0
@@ -196,7 +196,9 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
     gravity = gravity_slip(scene.population.settling_speed)
     diameter = scene.population.diameter[:, None]
     numerics = scene.numerics
-    c, a, b, b_low = _TABLEAUX[numerics.integrator]
+    ab2 = numerics.integrator == "ab2"
+    c, a, b, b_low = _TABLEAUX["heun" if ab2 else numerics.integrator]  # ab2 starts with a Heun step
+    previous: list = []  # ab2: [v at the start of the last contact-free step, its length]; empty: start afresh
     work = np.empty_like(gravity)
 
     def velocity(x):
@@ -225,6 +227,8 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         h = float(resume["h"])
         frame = int(resume["frame_index"]) + 1
         contact_step.restore(resume)
+        if "ab2_v_prev" in resume:
+            previous = [np.array(resume["ab2_v_prev"]), float(resume["ab2_h_prev"])]
     v_exact = True  # v is the velocity at x (not a contact step's mean motion)
     for t_next in times[frame:]:
         while t < t_next:
@@ -240,6 +244,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
                 v_exact = True
                 listed = contact.refresh(x, v, step)
             if listed:
+                previous = []
                 x, v = contact_step(x, step, t, last, v)
                 v_exact = last
                 t = t_next if last else t + step
@@ -258,12 +263,20 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
                 h = step * factor
             else:
                 contact_step.forget()
-                x, _, _ = _rk_step(velocity, x, v, step, c, a, b, None, fsal=False)
+                if previous:  # ab2 (v is v(x), exact: a contact-free step follows one or a fresh v)
+                    v_prev, h_prev = previous
+                    ratio = step / h_prev
+                    x = x + step * ((1.0 + 0.5 * ratio) * v - (0.5 * ratio) * v_prev)
+                else:
+                    x, _, _ = _rk_step(velocity, x, v, step, c, a, b, None, fsal=False)
+                if ab2:
+                    previous = [v, step]
                 v = velocity(x).copy()
                 t = t_next if last else t + step
                 counters.steps += 1
             _check_finite(x, t)
-        emit(t, x, v, {"h": h, **contact_step.state()})
+        history = {"ab2_v_prev": previous[0], "ab2_h_prev": np.float64(previous[1])} if previous else {}
+        emit(t, x, v, {"h": h, **contact_step.state(), **history})
 
 
 def _run_lagged_fluid(scene: Scene, fluid: FluidVelocity, contact: ContactState, counters: _Counters,

@@ -259,3 +259,29 @@ def test_cover_adds_pairs_that_a_later_pass_would_cross_and_keeps_springs():
     assert twist.shape == (2,)
     same = contact.cover(x, np.zeros_like(x), 0.01, spring, twist)  # nothing new: arrays unchanged
     assert same[0] is spring and same[1] is twist
+
+
+def test_smallest_gap_equals_the_all_pairs_minimum_to_the_bit():
+    """`geometry.smallest_gap` (cell list, growing skin: the per-frame min_gap diagnostic) equals the
+    minimum over all pairs — NumPy's and the O(N²) kernel's — on compact clouds, clouds with a tail 100 L
+    long, lognormal radii, an overlapping pair, and two or three particles."""
+    from segdrop.kernels.geometry import nearest_gap, smallest_gap
+
+    rng = np.random.default_rng(5)
+    for n, eps in ((2, 0.1), (3, 0.01), (300, 0.04), (2000, 0.001)):
+        for shape in ("compact", "tail", "overlap"):
+            x = rng.normal(size=(n, 3))
+            x *= 0.5 * rng.random((n, 1)) ** (1 / 3) / np.linalg.norm(x, axis=1, keepdims=True)
+            radius = 0.5 * eps * np.exp(0.3 * rng.normal(size=n))
+            if shape == "tail":
+                x[: max(1, n // 10), 1] -= 100.0 * rng.random(max(1, n // 10))
+            if shape == "overlap":
+                x[1] = x[0] + [0.0, 0.5 * radius[0], 0.0]
+            d = np.sqrt(np.sum((x[:, None, :] - x[None, :, :]) ** 2, axis=2))
+            gaps = d - radius[:, None] - radius[None, :]
+            np.fill_diagonal(gaps, np.inf)
+            per_particle = np.empty(n)
+            nearest_gap(x, radius, per_particle)
+            assert smallest_gap(x, radius) == per_particle.min()
+            assert smallest_gap(x, radius) == pytest.approx(gaps.min(), rel=1e-12, abs=1e-15)
+    assert smallest_gap(np.zeros((1, 3)), np.ones(1)) == np.inf

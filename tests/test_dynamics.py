@@ -79,15 +79,34 @@ def trajectory_error(integrator, dt, reference):
     return np.max(np.abs(run_scene(scene)[-1].x - reference))
 
 
-@pytest.mark.parametrize("integrator", ["euler", "heun", "rk4"])
+@pytest.mark.parametrize("integrator", ["euler", "heun", "ab2", "rk4"])
 def test_measured_convergence_order_matches_nominal(integrator):
     ref_scene = build_scene(resolved(N0=50, dynamics="overdamped", contact={"enabled": False}, numerics=Numerics(t_end=0.25, output_every=0.25, dt=0.25 / 512,
                                                               integrator="rk4")), 1)
     reference = run_scene(ref_scene)[-1].x
-    dts = {"euler": (0.25 / 64, 0.25 / 128), "heun": (0.25 / 16, 0.25 / 32), "rk4": (0.25 / 8, 0.25 / 16)}[integrator]
+    dts = {"euler": (0.25 / 64, 0.25 / 128), "heun": (0.25 / 16, 0.25 / 32), "ab2": (0.25 / 16, 0.25 / 32),
+           "rk4": (0.25 / 8, 0.25 / 16)}[integrator]
     errors = [trajectory_error(integrator, dt, reference) for dt in dts]
     order = math.log2(errors[0] / errors[1])
     assert order == pytest.approx(INTEGRATOR_ORDER[integrator], abs=0.3)
+
+
+def test_ab2_takes_one_pair_sum_a_step_and_keeps_order_two_with_uneven_steps():
+    """ab2 (Adams–Bashforth, variable steps): one pair sum per step after its Heun start (1 for v(x0) +
+    2 for the Heun step + 1 per later step), and order 2 where frames force unequal steps (frame times
+    0.1 and 0.25 at dt = 0.25/16 and 0.25/32: steps of two lengths, so the step ratio r ≠ 1 is used)."""
+    ref_scene = build_scene(resolved(N0=50, dynamics="overdamped", contact={"enabled": False},
+                                     numerics=Numerics(t_end=0.25, output_every=0.25, dt=0.25 / 512, integrator="rk4")), 1)
+    reference = run_scene(ref_scene)[-1].x
+    errors = []
+    for dt in (0.25 / 16, 0.25 / 32):
+        scene = build_scene(resolved(N0=50, dynamics="overdamped", contact={"enabled": False},
+                                     numerics=Numerics(t_end=0.25, output_times=[0.1, 0.25], dt=dt, integrator="ab2")), 1)
+        frames = run_scene(scene)
+        last = frames[-1].diagnostics
+        assert last["kernel_evaluations"] == last["steps"] + 2
+        errors.append(np.max(np.abs(frames[-1].x - reference)))
+    assert math.log2(errors[0] / errors[1]) == pytest.approx(2.0, abs=0.3)
 
 
 def test_adaptive_dp45_meets_its_tolerance():
