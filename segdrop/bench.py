@@ -264,7 +264,7 @@ def ladder() -> list[tuple[str, dict, dict]]:
 # (integrator, dt / dt_default, pair_sum): the last row puts the treecode's own error (configs/droplet_1e5.yaml's
 # tree_tol 1e-3) beside the time step's
 INTEGRATOR_SETTINGS = (("rk4", 1.0, "direct"), ("heun", 1.0, "direct"), ("ab2", 1.0, "direct"), ("ab2", 0.5, "direct"),
-                       ("heun", 1.0, "tree"))
+                       ("ab3", 1.0, "direct"), ("ab3", 2.0, "direct"), ("heun", 1.0, "tree"))
 
 
 def bench_integrators(n0: int = 3000, t_end: float = 1.0, seeds: int = 2, dt: float = 0.005) -> dict:

@@ -228,11 +228,11 @@ class Numerics(_Model):
     t_end: float = Field(10.0, gt=0, le=1e4, description="end time t*")
     output_every: Optional[float] = Field(0.05, gt=0, description="frame spacing in t*")
     output_times: Optional[list[float]] = Field(None, description="explicit frame times (instead of output_every)")
-    integrator: Literal["rk4", "heun", "euler", "ab2", "dp45"] = Field(
+    integrator: Literal["rk4", "heun", "euler", "ab2", "ab3", "dp45"] = Field(
         "rk4", description="overdamped steps with no pair near contact: rk4 (order 4, 4 pair sums a step), heun "
-                           "(order 2, 2), euler (order 1, 1), ab2 (Adams-Bashforth from the previous step, order 2, "
-                           "1 pair sum; its first step Heun) or dp45 (adaptive, to tol)")
-    dt: float = Field(0.005, gt=0, le=10, description="fixed time step (rk4/heun/euler/ab2; initial step for dp45)")
+                           "(order 2, 2), euler (order 1, 1), ab2 / ab3 (Adams-Bashforth from the previous steps, "
+                           "order 2 / 3, 1 pair sum; the first step Heun) or dp45 (adaptive, to tol)")
+    dt: float = Field(0.005, gt=0, le=10, description="fixed time step (rk4/heun/euler/ab2/ab3; initial step for dp45)")
     contact_steps: Literal["heun", "ab2"] = Field(
         "heun", description="overdamped steps with pairs in contact: the fluid velocity held during the contact "
                             "sub-steps — heun (predictor pass, two pair sums per step) or ab2 (Adams–Bashforth "
@@ -289,7 +289,7 @@ class Numerics(_Model):
     @model_validator(mode="after")
     def _fluid_step(self):
         if self.fluid_step is not None and self.integrator == "dp45":
-            raise ValueError("fluid_step: the coarse-fluid-step reproduction uses fixed steps (integrator rk4/heun/euler/ab2)")
+            raise ValueError("fluid_step: the coarse-fluid-step reproduction uses fixed steps (integrator rk4/heun/euler/ab2/ab3)")
         return self
 
     def frame_times(self) -> np.ndarray:

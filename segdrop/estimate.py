@@ -3,7 +3,7 @@
 wall ≈ fluid steps × pair sums per step × seconds per pair sum × overhead, where the seconds per
 pair sum are measured here once per (N, kernel) on a random cloud (N capped at 4000, then scaled by
 N², the cost of the direct sum), pair sums per step are those of the integrator (rk4: 4; heun: 2;
-euler and ab2: 1; inertial: 4, counting its solve) — but an overdamped droplet with contacts has a pair near
+euler, ab2 and ab3: 1; inertial: 4, counting its solve) — but an overdamped droplet with contacts has a pair near
 contact in (nearly) every step, and a contact step costs those of `numerics.contact_steps` (heun: 2,
 ab2: 1) —, the direct pair sum is timed in the case's `numerics.precision` (mixed:
 `kernels.direct`), the particle-convected variant costs ≈ 6 pair sums per evaluation (its
@@ -34,7 +34,7 @@ from .scene import resolve_dynamics
 from .params import derive
 
 CALIBRATION_CAP = 4000
-PAIR_SUMS_PER_STEP = {"rk4": 4.0, "heun": 2.0, "euler": 1.0, "ab2": 1.0, "dp45": 6.0}
+PAIR_SUMS_PER_STEP = {"rk4": 4.0, "heun": 2.0, "euler": 1.0, "ab2": 1.0, "ab3": 1.0, "dp45": 6.0}
 PAIR_SUMS_PER_CONTACT_STEP = {"heun": 2.0, "ab2": 1.0}
 CONTACT_OVERHEAD = {"heun": 1.8, "ab2": 2.2}  # wall / pair sums of the thesis case, bench contacts
 CONTACT_REFERENCE_N0 = 300  # the thesis case, where CONTACT_OVERHEAD was measured

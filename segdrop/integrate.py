@@ -3,14 +3,13 @@
 Overdamped (default for St below ``numerics.st_threshold``): dx/dt = v(x) = U(x; s) + s with the
 force-balance slip s; explicit Runge–Kutta — ``rk4`` (classical, order 4, fixed step),
 ``heun`` (order 2), ``euler`` (order 1) or ``dp45`` (Dormand–Prince 5(4), adaptive, FSAL, error
-per step ≤ ``tol`` in units of L, PI-free standard controller) — or ``ab2``, the two-step
-Adams–Bashforth rule (order 2) with variable steps,
-
-    x' = x + h [(1 + r/2) v − (r/2) v_prev],   r = h/h_prev,
-
-one pair sum a step (v(x'), which the next step and the frame need anyway) against Heun's two; its
-first step, and the first after a contact step, is Heun. Fixed steps are shrunk uniformly so that
-every frame time is hit exactly (no interpolation of output).
+per step ≤ ``tol`` in units of L, PI-free standard controller) — or ``ab2`` / ``ab3``, the
+Adams–Bashforth rules of order 2 and 3 with variable steps: x' = x + Σ_k w_k v_{n−k}, the weights
+w_k the integrals over the step of the Lagrange basis through the last two or three step points
+(`adams_bashforth_weights`; ab2: w = h[(1 + r/2), −r/2], r = h/h_prev), one pair sum a step (v(x'),
+which the next step and the frame need anyway) against Heun's two and rk4's four. The first step,
+and the first after a contact step, is Heun, then the order rises as the history fills. Fixed steps
+are shrunk uniformly so that every frame time is hit exactly (no interpolation of output).
 
 Inertial: the "exponential midpoint" scheme, per step h (see `dynamics` for the slip system)::
 
@@ -56,7 +55,8 @@ _TABLEAUX = {
         [5179 / 57600, 0.0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100, 1 / 40],
     ),
 }
-INTEGRATOR_ORDER = {"euler": 1, "heun": 2, "ab2": 2, "rk4": 4, "dp45": 5}
+INTEGRATOR_ORDER = {"euler": 1, "heun": 2, "ab2": 2, "ab3": 3, "rk4": 4, "dp45": 5}
+ADAMS_BASHFORTH_ORDER = {"ab2": 2, "ab3": 3}
 
 DIAGNOSTICS = {
     "steps": "time steps taken since t* = 0",
@@ -196,9 +196,9 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
     gravity = gravity_slip(scene.population.settling_speed)
     diameter = scene.population.diameter[:, None]
     numerics = scene.numerics
-    ab2 = numerics.integrator == "ab2"
-    c, a, b, b_low = _TABLEAUX["heun" if ab2 else numerics.integrator]  # ab2 starts with a Heun step
-    previous: list = []  # ab2: [v at the start of the last contact-free step, its length]; empty: start afresh
+    order = ADAMS_BASHFORTH_ORDER.get(numerics.integrator, 0)
+    c, a, b, b_low = _TABLEAUX["heun" if order else numerics.integrator]  # Adams–Bashforth starts with a Heun step
+    previous: list = []  # ab2/ab3: (v, h) at the start of the last contact-free steps, latest first; empty: afresh
     work = np.empty_like(gravity)
 
     def velocity(x):
@@ -227,8 +227,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         h = float(resume["h"])
         frame = int(resume["frame_index"]) + 1
         contact_step.restore(resume)
-        if "ab2_v_prev" in resume:
-            previous = [np.array(resume["ab2_v_prev"]), float(resume["ab2_h_prev"])]
+        previous = [(np.array(resume[f"ab_v{k}"]), float(resume[f"ab_h{k}"])) for k in (1, 2) if f"ab_v{k}" in resume]
     v_exact = True  # v is the velocity at x (not a contact step's mean motion)
     for t_next in times[frame:]:
         while t < t_next:
@@ -263,19 +262,23 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
                 h = step * factor
             else:
                 contact_step.forget()
-                if previous:  # ab2 (v is v(x), exact: a contact-free step follows one or a fresh v)
-                    v_prev, h_prev = previous
-                    ratio = step / h_prev
-                    x = x + step * ((1.0 + 0.5 * ratio) * v - (0.5 * ratio) * v_prev)
+                if previous:  # Adams–Bashforth (v is v(x), exact: a contact-free step follows one or a fresh v)
+                    weights = adams_bashforth_weights(step, [h_k for _, h_k in previous])
+                    increment = weights[0] * v
+                    for w_k, (v_k, _) in zip(weights[1:], previous):
+                        increment += w_k * v_k
+                    x = x + increment
                 else:
                     x, _, _ = _rk_step(velocity, x, v, step, c, a, b, None, fsal=False)
-                if ab2:
-                    previous = [v, step]
+                if order:
+                    previous = [(v, step)] + previous[:order - 2]
                 v = velocity(x).copy()
                 t = t_next if last else t + step
                 counters.steps += 1
             _check_finite(x, t)
-        history = {"ab2_v_prev": previous[0], "ab2_h_prev": np.float64(previous[1])} if previous else {}
+        history = {}
+        for k, (v_k, h_k) in enumerate(previous, start=1):
+            history.update({f"ab_v{k}": v_k, f"ab_h{k}": np.float64(h_k)})
         emit(t, x, v, {"h": h, **contact_step.state(), **history})
 
 
@@ -336,6 +339,20 @@ def _run_lagged_fluid(scene: Scene, fluid: FluidVelocity, contact: ContactState,
             _check_finite(x, t)
         t = t_next
         emit(t, x, v, {"u_held": u_held, "u_next": u_next, "boundary": boundary})
+
+
+def adams_bashforth_weights(h: float, past: list[float]) -> list[float]:
+    """Weights (w_0, w_1, …) of x' = x + Σ_k w_k v_{n−k} for a step h after the steps ``past`` (latest
+    first; one → order 2, two → order 3): w_k = ∫_0^h L_k(τ) dτ, L_k the Lagrange basis through the step
+    points τ = 0, −h_1, −(h_1 + h_2). Equal steps give h(3/2, −1/2) and h(23/12, −16/12, 5/12)."""
+    if len(past) == 1:
+        r = h / past[0]
+        return [h * (1.0 + 0.5 * r), -h * 0.5 * r]
+    h1, h2 = past
+    cube, square = h**3 / 3.0, h**2 / 2.0
+    return [(cube + (2.0 * h1 + h2) * square + h1 * (h1 + h2) * h) / (h1 * (h1 + h2)),
+            -(cube + (h1 + h2) * square) / (h1 * h2),
+            (cube + h1 * square) / (h2 * (h1 + h2))]
 
 
 def _rk_step(velocity, x, v0, h, c, a, b, b_low, fsal):

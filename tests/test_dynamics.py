@@ -79,34 +79,52 @@ def trajectory_error(integrator, dt, reference):
     return np.max(np.abs(run_scene(scene)[-1].x - reference))
 
 
-@pytest.mark.parametrize("integrator", ["euler", "heun", "ab2", "rk4"])
+@pytest.mark.parametrize("integrator", ["euler", "heun", "ab2", "ab3", "rk4"])
 def test_measured_convergence_order_matches_nominal(integrator):
     ref_scene = build_scene(resolved(N0=50, dynamics="overdamped", contact={"enabled": False}, numerics=Numerics(t_end=0.25, output_every=0.25, dt=0.25 / 512,
                                                               integrator="rk4")), 1)
     reference = run_scene(ref_scene)[-1].x
     dts = {"euler": (0.25 / 64, 0.25 / 128), "heun": (0.25 / 16, 0.25 / 32), "ab2": (0.25 / 16, 0.25 / 32),
+           "ab3": (0.25 / 32, 0.25 / 64),  # (its Heun start keeps 16 → 32 steps at 2.7, pre-asymptotic)
            "rk4": (0.25 / 8, 0.25 / 16)}[integrator]
     errors = [trajectory_error(integrator, dt, reference) for dt in dts]
     order = math.log2(errors[0] / errors[1])
     assert order == pytest.approx(INTEGRATOR_ORDER[integrator], abs=0.3)
 
 
-def test_ab2_takes_one_pair_sum_a_step_and_keeps_order_two_with_uneven_steps():
-    """ab2 (Adams–Bashforth, variable steps): one pair sum per step after its Heun start (1 for v(x0) +
-    2 for the Heun step + 1 per later step), and order 2 where frames force unequal steps (frame times
-    0.1 and 0.25 at dt = 0.25/16 and 0.25/32: steps of two lengths, so the step ratio r ≠ 1 is used)."""
+@pytest.mark.parametrize("integrator", ["ab2", "ab3"])
+def test_adams_bashforth_takes_one_pair_sum_a_step_and_keeps_its_order_with_uneven_steps(integrator):
+    """ab2/ab3 (Adams–Bashforth, variable steps): one pair sum per step after the Heun start (1 for v(x0) +
+    2 for the Heun step + 1 per later step), and the nominal order where frames force unequal steps
+    (frame times 0.1 and 0.25 at dt = 0.25/16 and 0.25/32 (ab3: /64, /128): steps of two lengths)."""
     ref_scene = build_scene(resolved(N0=50, dynamics="overdamped", contact={"enabled": False},
                                      numerics=Numerics(t_end=0.25, output_every=0.25, dt=0.25 / 512, integrator="rk4")), 1)
     reference = run_scene(ref_scene)[-1].x
     errors = []
-    for dt in (0.25 / 16, 0.25 / 32):
+    # (ab3's measured orders on this run: 2.99, 2.65, 2.83 from 16 → 32 to 64 → 128 steps — the frame at 0.1
+    # gives each dt its own pair of step lengths, so the error constant moves; the finest pair is used)
+    for dt in ((0.25 / 16, 0.25 / 32) if integrator == "ab2" else (0.25 / 64, 0.25 / 128)):
         scene = build_scene(resolved(N0=50, dynamics="overdamped", contact={"enabled": False},
-                                     numerics=Numerics(t_end=0.25, output_times=[0.1, 0.25], dt=dt, integrator="ab2")), 1)
+                                     numerics=Numerics(t_end=0.25, output_times=[0.1, 0.25], dt=dt, integrator=integrator)), 1)
         frames = run_scene(scene)
         last = frames[-1].diagnostics
         assert last["kernel_evaluations"] == last["steps"] + 2
         errors.append(np.max(np.abs(frames[-1].x - reference)))
-    assert math.log2(errors[0] / errors[1]) == pytest.approx(2.0, abs=0.3)
+    assert math.log2(errors[0] / errors[1]) == pytest.approx(INTEGRATOR_ORDER[integrator], abs=0.3)
+
+
+def test_adams_bashforth_weights_integrate_polynomials_exactly():
+    """The variable-step weights integrate a polynomial of degree < order exactly over the step."""
+    from segdrop.integrate import adams_bashforth_weights
+
+    h, h1, h2 = 0.3, 0.17, 0.41
+    points = np.array([0.0, -h1, -h1 - h2])
+    for past, degrees in (([h1], (0, 1)), ([h1, h2], (0, 1, 2))):
+        weights = adams_bashforth_weights(h, past)
+        for degree in degrees:
+            exact = h ** (degree + 1) / (degree + 1)
+            assert sum(w * p**degree for w, p in zip(weights, points)) == pytest.approx(exact, rel=1e-13)
+    assert adams_bashforth_weights(1.0, [1.0, 1.0]) == pytest.approx([23 / 12, -16 / 12, 5 / 12], rel=1e-15)
 
 
 def test_adaptive_dp45_meets_its_tolerance():

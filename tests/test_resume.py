@@ -56,17 +56,18 @@ def test_resume_from_any_frame_is_bitwise_identical(dynamics, integrator, oseen_
     assert_resumes_bitwise(scene, full, k)
 
 
-def test_ab2_integrator_resumes_bitwise_mid_history():
-    """The ab2 integrator's previous velocity and step are part of the checkpoint: a run resumed after
-    frame k takes the same Adams–Bashforth step, not a fresh Heun start."""
+@pytest.mark.parametrize("integrator", ["ab2", "ab3"])
+def test_adams_bashforth_integrator_resumes_bitwise_mid_history(integrator):
+    """The Adams–Bashforth integrators' previous velocities and steps are part of the checkpoint: a run
+    resumed after frame k takes the same step, not a fresh Heun start."""
     from segdrop.config import Numerics
 
     case = resolved(N0=60, eps=0.06, dynamics="overdamped", contact={"enabled": False},
-                    numerics=Numerics(t_end=0.3, output_every=0.05, dt=0.01, integrator="ab2"))
+                    numerics=Numerics(t_end=0.3, output_every=0.05, dt=0.01, integrator=integrator))
     scene = build_scene(case, 0)
     full = frames_of(scene)
     k = 3
-    assert "ab2_v_prev" in full[k].state
+    assert ("ab_v2" in full[k].state) == (integrator == "ab3") and "ab_v1" in full[k].state
     assert full[-1].diagnostics["kernel_evaluations"] == full[-1].diagnostics["steps"] + 2  # one Heun start only
     assert_resumes_bitwise(scene, full, k)
 
