@@ -12,9 +12,8 @@ contacts (`segdrop bench contacts`: wall / pair sums 1.78 with heun, 2.16 with a
 as N from its share at N0 = 300, since the pair sums grow as N² — and 1.2× without contacts; every job adds
 JOB_SETUP_SECONDS before its first step.
 With the treecode (``numerics.pair_sum``: tree, or auto from `dynamics.TREE_CROSSOVER` particles) a
-pair sum costs as many direct pairs per particle as `segdrop bench tree` measured for its tree_tol
-on a compact one-kind cloud (TREE_PAIRS_PER_TARGET at N = 10^5, growing as N^0.2), at most 1.5 N
-(the tree's direct pairs run slower than the direct sum's). Stokesian dynamics
+pair sum is one treecode evaluation timed here at the case's tree_tol, ε and ν* on a uniform one-kind
+cloud (N capped at TREE_CALIBRATION_CAP, then scaled by N^1.15, the tree's measured growth). Stokesian dynamics
 (``case.hydrodynamics: stokesian``): every step is the RK scheme's evaluations, each one factorisation
 of the resistance matrix timed here once per N on a φ = 0.3 droplet placed as SD places one (N capped at
 STOKESIAN_CALIBRATION_CAP, then scaled by N³, the Cholesky's cost); the iterative solver's at the case's φ,
@@ -42,10 +41,6 @@ CONTACT_REFERENCE_N0 = 300  # the thesis case, where CONTACT_OVERHEAD was measur
 # its writer): a t* = 0.01 quickstart job's wall_time, 0.52-0.60 s on the 2-core Zen 3 — most of a short job
 JOB_SETUP_SECONDS = 0.5
 PARTICLE_CONVECTION_FACTOR = 6.0
-# direct-pair equivalents per particle of one treecode evaluation at N = 10^5 (`segdrop bench tree`,
-# compact one-kind cloud, Xeon, bench/tree/tree.json): tree seconds / (N × direct seconds per pair),
-# e.g. 0.80 s / (10^5 × 22.6 s / 10^10) = 3540 at tree_tol 1e-3
-TREE_PAIRS_PER_TARGET = ((1e-3, 3500.0), (1e-4, 4800.0), (1e-5, 10300.0), (1e-6, 36000.0), (0.0, 72000.0))
 
 
 @functools.lru_cache(maxsize=64)
@@ -148,10 +143,35 @@ def seconds_per_stokesian_evaluation(n: int, solver: str = "dense", phi: float =
     return float(best * (n / len(x)) ** 3) if n > len(x) else float(best)
 
 
-def tree_pairs_per_target(n: int, tol: float) -> float:
-    """Direct-pair equivalents per particle of one treecode evaluation (see the module doc)."""
-    per_target = next(value for bound, value in TREE_PAIRS_PER_TARGET if tol >= bound)
-    return float(min(per_target * (n / 1e5) ** 0.2, 1.5 * n))
+TREE_CALIBRATION_CAP = 100_000
+TREE_GROWTH = 1.15  # treecode seconds ∝ N^1.15 (docs/performance.md, treecode: fitted slope 10^4 → 10^6, compact)
+
+
+@functools.lru_cache(maxsize=16)
+def seconds_per_tree_evaluation(n: int, eps: float, nu: float, tol: float, kernel: str) -> float:
+    """Measured wall time of one treecode evaluation ('oseen' or 'stokes') at tree_tol of n particles: a
+    uniform one-kind cloud of min(n, TREE_CALIBRATION_CAP) spheres of diameter eps in a sphere of diameter
+    1 at the case's ν*, slips −e_y, best of 2 after an untimed one; past the cap × (n/cap)^TREE_GROWTH.
+    Why measured at the case's ε and ν*, not a constant × the direct sum: the tree's cost per particle
+    depends on the exponent range and on how far a cluster's wake reaches — the benchmark cloud's
+    constant (ν* = 60) put configs/droplet_1e5.yaml (ν* = 1.44) at 0.88 s an evaluation on the 2-core
+    Zen 3 against 2.07 s measured; this calibration measures 1.82 s there."""
+    from .kernels import tree
+    from .kernels.fields import OSEEN_SLIP, STOKES
+
+    m = min(n, TREE_CALIBRATION_CAP)
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(m, 3))
+    x *= 0.5 * rng.random((m, 1)) ** (1 / 3) / np.linalg.norm(x, axis=1, keepdims=True)
+    slip = np.tile([0.0, -1.0, 0.0], (m, 1))
+    code = tree.Treecode.for_tolerance(np.full(m, 0.5 * eps), nu, OSEEN_SLIP if kernel == "oseen" else STOKES, tol)
+    code.velocity(x, slip)
+    best = np.inf
+    for _ in range(2):
+        start = time.perf_counter()
+        code.velocity(x, slip)
+        best = min(best, time.perf_counter() - start)
+    return float(best * (n / m) ** TREE_GROWTH)
 
 
 def job_seconds(case: ResolvedCase) -> float:
@@ -183,7 +203,8 @@ def _steps_seconds(case: ResolvedCase) -> float:
     if c.interaction == "oseen" and c.oseen_velocity == "particle":
         seconds = seconds_per_pair_sum(c.N0, "particle", precision) * PARTICLE_CONVECTION_FACTOR
     if summation == "tree":
-        seconds *= tree_pairs_per_target(c.N0, numerics.tree_tol) / c.N0
+        tree_seconds = seconds_per_tree_evaluation(c.N0, c.eps, params.nu, numerics.tree_tol, kernel)
+        seconds = tree_seconds * seconds / seconds_per_pair_sum(c.N0, kernel, precision)  # (particle: its factor)
     if c.hydrodynamics != "stokesian" and dynamics == "overdamped" and c.contact.enabled:
         # the contact work of a step grows as N, the pair sums as N²: the thesis case's overhead is the
         # contacts' share at N0 = 300, so the rest of a step is (overhead − 1) × its pair sums there, × N/300

@@ -267,6 +267,9 @@ def test_cost_estimate_follows_its_model(monkeypatch):
 
     monkeypatch.setattr(estimate, "seconds_per_pair_sum", lambda n, kernel, precision="double": {
         "oseen": 1e-9, "stokes": 4e-10, "particle": 2e-9}[kernel] * n * n * (0.5 if precision == "mixed" else 1.0))
+    # the treecode's calibration replaced by 4800 direct-pair equivalents a particle at tree_tol 1e-4
+    monkeypatch.setattr(estimate, "seconds_per_tree_evaluation",
+                        lambda n, eps, nu, tol, kernel: {1e-4: 4800.0}[tol] * 1e-9 * n)
     base = expand(parse_sweep(SMALL))[0]  # N0 = 12, overdamped rk4, t_end 0.2, dt 0.01, contacts on
     assert estimate.job_seconds(base) == pytest.approx(estimate.JOB_SETUP_SECONDS + estimate._steps_seconds(base))
     monkeypatch.setattr(estimate, "JOB_SETUP_SECONDS", 0.0)  # the steps' model from here on
@@ -296,13 +299,12 @@ def test_cost_estimate_follows_its_model(monkeypatch):
     big = base.__class__(case=base.case.model_copy(update={"N0": 100_000}),
                          numerics=base.numerics.model_copy(update={"tree_tol": 1e-4}), swept=())
     direct = big.__class__(case=big.case, numerics=big.numerics.model_copy(update={"pair_sum": "direct"}), swept=())
-    # auto: the tree, whose pair sum costs 4800 direct pairs a particle; the contact work is the same
+    # auto: the tree, its calibrated evaluation; the contact work is the same
     tree_sum, contact_work = 1e-9 * 100_000 * 4800.0, 1e-9 * 0.8 * 300 * 100_000
     assert estimate.job_seconds(big) == pytest.approx(20 * 2 * (tree_sum + contact_work))
     assert estimate.job_seconds(direct) == pytest.approx(20 * 2 * (1e-9 * 100_000 ** 2 + contact_work))
     big_mixed = big.__class__(case=big.case, numerics=big.numerics.model_copy(update={"precision": "mixed"}), swept=())
     assert estimate.job_seconds(big_mixed) == pytest.approx(estimate.job_seconds(big))  # the tree sums in double
-    assert estimate.tree_pairs_per_target(100, 1e-5) == 150.0  # never above 1.5 N
     assert estimate.human(42) == "42 s" and estimate.human(600) == "10.0 min" and estimate.human(7200) == "2.0 h"
 
 
