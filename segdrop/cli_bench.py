@@ -122,8 +122,9 @@ def bench_contacts_cmd(seeds: int = typer.Option(5, min=2, max=100, help="seeds 
 def bench_integrators_cmd(n0: int = typer.Option(3000, "--n0", min=10, max=100000, help="particles (ε = 12/N0)"),
                           t_end: float = typer.Option(1.0, "--t-end", min=0.01, max=100.0, help="end time t*"),
                           seeds: int = typer.Option(2, min=1, max=20, help="seeds per setting"),
-                          dt: float = typer.Option(0.005, "--dt", min=1e-5, max=0.1, help="the default step (rows at dt, dt/2)")):
-    """The contact-free integrators (rk4, heun, ab2) against rk4 at dt/4 on the 10^5 droplet's family at N0."""
+                          dt: float = typer.Option(0.005, "--dt", min=1e-5, max=0.1, help="the default step (rows at dt, dt/2, 2 dt)")):
+    """The contact-free integrators (rk4, heun, ab2, ab3; `bench.INTEGRATOR_SETTINGS`) against rk4 at dt/4 on
+    the 10^5 droplet's family at N0."""
     from .bench import bench_integrators, integrators_table
 
     typer.echo(integrators_table(bench_integrators(n0=n0, t_end=t_end, seeds=seeds, dt=dt)))

@@ -156,15 +156,13 @@ def seconds_per_tree_evaluation(n: int, eps: float, nu: float, tol: float, kerne
     depends on the exponent range and on how far a cluster's wake reaches — the benchmark cloud's
     constant (ν* = 60) put configs/droplet_1e5.yaml (ν* = 1.44) at 0.88 s an evaluation on the 2-core
     Zen 3 against 2.07 s measured; this calibration measures 1.82 s there."""
+    from .bench_tree import tree_cloud
     from .kernels import tree
     from .kernels.fields import OSEEN_SLIP, STOKES
 
     m = min(n, TREE_CALIBRATION_CAP)
-    rng = np.random.default_rng(0)
-    x = rng.normal(size=(m, 3))
-    x *= 0.5 * rng.random((m, 1)) ** (1 / 3) / np.linalg.norm(x, axis=1, keepdims=True)
-    slip = np.tile([0.0, -1.0, 0.0], (m, 1))
-    code = tree.Treecode.for_tolerance(np.full(m, 0.5 * eps), nu, OSEEN_SLIP if kernel == "oseen" else STOKES, tol)
+    x, radius, slip, _, _ = tree_cloud(m, eps)  # `segdrop bench tree`'s compact one-kind cloud (its ν* not used)
+    code = tree.Treecode.for_tolerance(radius, nu, OSEEN_SLIP if kernel == "oseen" else STOKES, tol)
     code.velocity(x, slip)
     best = np.inf
     for _ in range(2):

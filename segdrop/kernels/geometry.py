@@ -47,7 +47,8 @@ def smallest_gap(x: np.ndarray, radius: np.ndarray) -> float:
         return math.inf
     x = np.ascontiguousarray(x, dtype=np.float64)
     radius = np.ascontiguousarray(radius, dtype=np.float64)
-    skin = 2.0 * float(radius.max()) if float(radius.max()) > 0.0 else 1e-12
+    largest = float(radius.max())
+    skin = 2.0 * largest if largest > 0.0 else 1e-12
     while True:
         pairs = neighbour_pairs(x, radius, skin)
         if len(pairs):
