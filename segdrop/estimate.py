@@ -3,13 +3,16 @@
 wall ≈ fluid steps × pair sums per step × seconds per pair sum × overhead, where the seconds per
 pair sum are measured here once per (N, kernel) on a random cloud (N capped at 4000, then scaled by
 N², the cost of the direct sum), pair sums per step are those of the integrator (rk4: 4; heun: 2;
-euler, ab2 and ab3: 1; inertial: 4, counting its solve) — but an overdamped droplet with contacts has a pair near
-contact in (nearly) every step, and a contact step costs those of `numerics.contact_steps` (heun: 2,
-ab2: 1) —, the direct pair sum is timed in the case's `numerics.precision` (mixed:
+euler, ab2 and ab3: 1; inertial: 4, counting its solve) — but in an overdamped droplet with contacts a
+share f of the steps (`contact_step_fraction`: 1 − e^−E, E the pairs expected within the contact list's
+reach of the placed droplet) has a pair near contact, and a contact step costs those of
+`numerics.contact_steps` (heun: 2, ab2: 1), and an Adams–Bashforth step after one restarts with Heun —,
+the direct pair sum is timed in the case's `numerics.precision` (mixed:
 `kernels.direct`), the particle-convected variant costs ≈ 6 pair sums per evaluation (its
 fixed point, measured: docs/decisions.md), and the overhead of contacts and I/O is that of the thesis case with
-contacts (`segdrop bench contacts`: wall / pair sums 1.78 with heun, 2.16 with ab2) — added as work that grows
-as N from its share at N0 = 300, since the pair sums grow as N² — and 1.2× without contacts; every job adds
+contacts (`segdrop bench contacts`: wall / pair sums 1.78 with heun, 2.16 with ab2) — added, in the contact
+steps, as work that grows as N from its share at N0 = 300, since the pair sums grow as N² — and 1.2× in
+steps without contacts; every job adds
 JOB_SETUP_SECONDS before its first step.
 With the treecode (``numerics.pair_sum``: tree, or auto from `dynamics.TREE_CROSSOVER` particles) a
 pair sum is one treecode evaluation timed here at the case's tree_tol, ε and ν* on a uniform one-kind
@@ -41,6 +44,50 @@ CONTACT_REFERENCE_N0 = 300  # the thesis case, where CONTACT_OVERHEAD was measur
 # its writer): a t* = 0.01 quickstart job's wall_time, 0.52-0.60 s on the 2-core Zen 3 — most of a short job
 JOB_SETUP_SECONDS = 0.5
 PARTICLE_CONVECTION_FACTOR = 6.0
+FREE_STEP_OVERHEAD = 1.2  # wall / pair sums of a step without contacts
+ADAMS_BASHFORTH = ("ab2", "ab3")
+
+
+def expected_listed_pairs(resolved: ResolvedCase) -> float:
+    """E: the pairs expected within the contact list's reach (r_i + r_j + skin, `ContactState.refresh`) in
+    the case's droplet as placed — explicit positions: their count; else centres uniform in the droplet's
+    unit-diameter sphere without overlaps: N(N − 1)/2 pairs, each listed with the probability that its
+    shell r_i + r_j < r < r_i + r_j + s holds the other centre, (4/3)π((a + s)³ − a³) / (π/6), averaged
+    over the pairs' a = r_i + r_j (from the first and second moments of the radii of seed 0's population;
+    exact for i ≠ j). Boundary losses (the shells that reach out of the sphere: ~1% here) are neglected."""
+    from .population import make_population, particle_count
+
+    case = resolved.case
+    population_rng = np.random.Generator(np.random.PCG64(resolved.seed_sequence(0).spawn(2)[0]))  # as initial_state
+    population = make_population(case, population_rng, particle_count(case, population_rng))
+    radius = 0.5 * case.eps * population.diameter
+    skin = case.contact.skin * case.eps
+    n = radius.shape[0]
+    if n < 2:
+        return 0.0
+    if case.initial is not None:
+        from .kernels import neighbours
+
+        x = np.ascontiguousarray(np.asarray(case.initial.positions, dtype=float).reshape(-1, 3))
+        return float(len(neighbours.neighbour_pairs(x, radius, skin)))
+    total, squares = float(radius.sum()), float(np.sum(radius**2))
+    ordered = n * (n - 1)
+    mean_a = 2.0 * (n - 1) * total / ordered  # Σ_{i≠j} (r_i + r_j) / (n(n − 1))
+    mean_a2 = (2.0 * (n - 1) * squares + 2.0 * (total**2 - squares)) / ordered
+    shell = 3.0 * mean_a2 * skin + 3.0 * mean_a * skin**2 + skin**3  # ⟨(a + s)³ − a³⟩
+    return float(0.5 * ordered * 8.0 * shell)  # (4/3)π / (π/6) = 8
+
+
+def contact_step_fraction(resolved: ResolvedCase) -> float:
+    """The estimated share of an overdamped case's fluid steps that are contact steps: 1 − e^−E (the
+    chance that the placed droplet lists a pair, E from `expected_listed_pairs`), as if the listed pairs
+    stayed listed and no others came: the thesis case (E ≈ 50) and N0 = 10^4, ε = 0.02 (E ≈ 7600) give 1;
+    configs/droplet_1e5.yaml (E = 0.16) gives 0.15, where its measured run (seed 0: none listed at the start)
+    took no contact step. Why: counting every step of a case with contacts on as a contact step put that
+    droplet's ab3 run at Heun's cost (+54% on the 2-core Zen 3)."""
+    if not resolved.case.contact.enabled:
+        return 0.0
+    return float(-np.expm1(-expected_listed_pairs(resolved)))
 
 
 @functools.lru_cache(maxsize=64)
@@ -186,10 +233,11 @@ def _steps_seconds(case: ResolvedCase) -> float:
     params = derive(c.N0, c.eps, c.chi, c.Re_d)
     dynamics = resolve_dynamics(c, numerics, params.St)
     per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
-    overhead = 1.9 if c.contact.enabled else 1.2
+    overhead = 1.9 if c.contact.enabled else FREE_STEP_OVERHEAD
+    contact_share = 0.0
     if dynamics == "overdamped" and c.contact.enabled:
-        per_step = PAIR_SUMS_PER_CONTACT_STEP[numerics.contact_steps]
         overhead = CONTACT_OVERHEAD[numerics.contact_steps]
+        contact_share = contact_step_fraction(case)
     if numerics.fluid_step is not None:
         steps, per_step = numerics.t_end / numerics.fluid_step, 1.0
     else:
@@ -203,12 +251,23 @@ def _steps_seconds(case: ResolvedCase) -> float:
     if summation == "tree":
         tree_seconds = seconds_per_tree_evaluation(c.N0, c.eps, params.nu, numerics.tree_tol, kernel)
         seconds = tree_seconds * seconds / seconds_per_pair_sum(c.N0, kernel, precision)  # (particle: its factor)
-    if c.hydrodynamics != "stokesian" and dynamics == "overdamped" and c.contact.enabled:
-        # the contact work of a step grows as N, the pair sums as N²: the thesis case's overhead is the
-        # contacts' share at N0 = 300, so the rest of a step is (overhead − 1) × its pair sums there, × N/300
-        # (one overhead factor at every N overestimated N0 = 10^4, 2-core Zen 3: 30.9 min against 18.8 measured)
-        rest = (overhead - 1.0) * per_step * seconds_per_pair_sum(CONTACT_REFERENCE_N0, kernel, precision)
-        return float(steps * (per_step * seconds + rest * c.N0 / CONTACT_REFERENCE_N0))
+    if c.hydrodynamics != "stokesian" and dynamics == "overdamped":
+        # the rest of a step (contacts, lists, output) grows as N, the pair sums as N²: the thesis case's overhead
+        # is that share at N0 = 300, so the rest of a step is (overhead − 1) × its pair sums there, × N/300 (one
+        # overhead factor at every N overestimated N0 = 10^4, 2-core Zen 3: 30.9 min against 18.8 measured; and the
+        # 10^5 droplet's contact-free steps, where 1.2 predicted 0.73 s a step beside its pair sums against 0.13 s)
+        reference = seconds_per_pair_sum(CONTACT_REFERENCE_N0, kernel, precision) * c.N0 / CONTACT_REFERENCE_N0
+        contact = 0.0
+        if c.contact.enabled:
+            contact_sums = 1.0 if numerics.fluid_step is not None else PAIR_SUMS_PER_CONTACT_STEP[numerics.contact_steps]
+            contact = contact_share * contact_sums * (seconds + (overhead - 1.0) * reference)
+        free_sums = per_step
+        if numerics.integrator in ADAMS_BASHFORTH and numerics.fluid_step is None:
+            # a contact-free step after a contact step restarts with Heun's 2: at most f(1 − f) of the steps
+            # (the listed pairs change between independent steps; persisting pairs make it rarer)
+            free_sums += contact_share * (PAIR_SUMS_PER_STEP["heun"] - per_step)
+        free = (1.0 - contact_share) * free_sums * (seconds + (FREE_STEP_OVERHEAD - 1.0) * reference)
+        return float(steps * (contact + free))
     if c.hydrodynamics == "stokesian":
         per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
         far = 2.0 * seconds if c.interaction == "oseen" else 0.0  # the ambient flow's two far-field sums

@@ -273,6 +273,8 @@ def test_cost_estimate_follows_its_model(monkeypatch):
     base = expand(parse_sweep(SMALL))[0]  # N0 = 12, overdamped rk4, t_end 0.2, dt 0.01, contacts on
     assert estimate.job_seconds(base) == pytest.approx(estimate.JOB_SETUP_SECONDS + estimate._steps_seconds(base))
     monkeypatch.setattr(estimate, "JOB_SETUP_SECONDS", 0.0)  # the steps' model from here on
+    share = {"f": 1.0}  # every step a contact step, until said otherwise below
+    monkeypatch.setattr(estimate, "contact_step_fraction", lambda resolved: share["f"])
 
     def with_contacts(n, sums, overhead, per_pair=1e-9):
         # every overdamped step with contacts is a contact step: its pair sums (∝ N²) plus the contact work,
@@ -290,7 +292,9 @@ def test_cost_estimate_follows_its_model(monkeypatch):
     assert estimate.job_seconds(mixed) == pytest.approx(0.5 * estimate.job_seconds(base))  # timed in its precision
     no_contacts = base.__class__(case=base.case.model_copy(update={"contact": base.case.contact.model_copy(update={"enabled": False})}),
                                  numerics=base.numerics, swept=())
-    assert estimate.job_seconds(no_contacts) == pytest.approx(20 * 4 * 1e-9 * 144 * 1.2)  # rk4's 4
+    # rk4's 4, and the rest of a step without contacts: 0.2 of the pair sums at N0 = 300, scaled as N
+    free_rest = (estimate.FREE_STEP_OVERHEAD - 1) * 1e-9 * 300 ** 2 * 12 / 300
+    assert estimate.job_seconds(no_contacts) == pytest.approx(20 * 4 * (1e-9 * 144 + free_rest))
     longer = base.__class__(case=base.case, numerics=base.numerics.model_copy(update={"t_end": 2.0}), swept=())
     assert estimate.job_seconds(longer) == pytest.approx(10 * estimate.job_seconds(base))
     particle = base.__class__(case=base.case.model_copy(update={"oseen_velocity": "particle"}),
@@ -305,7 +309,49 @@ def test_cost_estimate_follows_its_model(monkeypatch):
     assert estimate.job_seconds(direct) == pytest.approx(20 * 2 * (1e-9 * 100_000 ** 2 + contact_work))
     big_mixed = big.__class__(case=big.case, numerics=big.numerics.model_copy(update={"precision": "mixed"}), swept=())
     assert estimate.job_seconds(big_mixed) == pytest.approx(estimate.job_seconds(big))  # the tree sums in double
+    # a dilute droplet: no step a contact step — the integrator's own pair sums (ab3: 1) and the free steps' overhead
+    ab3 = base.__class__(case=base.case, numerics=base.numerics.model_copy(update={"integrator": "ab3"}), swept=())
+    share["f"] = 0.0
+    assert estimate.job_seconds(ab3) == pytest.approx(20 * 1 * (1e-9 * 144 + free_rest))
+    # a quarter of them: heun contact steps with their contact work, and after one a Heun restart (2 sums, not 1)
+    share["f"] = 0.25
+    free = 0.75 * (1 + 0.25 * (2 - 1)) * (1e-9 * 144 + free_rest)
+    assert estimate.job_seconds(ab3) == pytest.approx(20 * (0.25 * with_contacts(12, 2, 1.8) / 20 + free))
     assert estimate.human(42) == "42 s" and estimate.human(600) == "10.0 min" and estimate.human(7200) == "2.0 h"
+
+
+@pytest.mark.parametrize("case", ["{N0: 2000, eps: 0.008, beta: 0.5, alpha: 0.3, population: two_kinds}",
+                                  "{N0: 2000, eps: 0.008, population: distribution, sigma: 0.3}",
+                                  "{N0: 300, eps: 0.04}"])
+def test_expected_listed_pairs_match_the_placed_droplets(case):
+    """`plan`'s share of contact steps rests on E, the pairs expected within the contact list's reach of the
+    placed droplet: the mean count over 10 placements (seeds) agrees with it within Poisson noise (3σ) and
+    5% (the shells cut by the droplet's surface), for two sizes, a size distribution and the thesis case."""
+    from segdrop import estimate
+    from segdrop.kernels import neighbours
+    from segdrop.population import initial_state
+
+    resolved = expand(parse_sweep(f"name: e\ncase: {case}\nseeds: 1\n"))[0]
+    expected = estimate.expected_listed_pairs(resolved)
+    counts = []
+    for seed in range(10):
+        x, population = initial_state(resolved.case, resolved.seed_sequence(seed))
+        radius = 0.5 * resolved.case.eps * population.diameter
+        counts.append(len(neighbours.neighbour_pairs(x, radius, resolved.case.contact.skin * resolved.case.eps)))
+    assert expected > 10
+    assert abs(np.mean(counts) - expected) < 3 * np.sqrt(expected / len(counts)) + 0.05 * expected
+    assert estimate.contact_step_fraction(resolved) == pytest.approx(-np.expm1(-expected))
+    off = resolved.__class__(case=resolved.case.model_copy(update={"contact": resolved.case.contact.model_copy(
+        update={"enabled": False})}), numerics=resolved.numerics, swept=())
+    assert estimate.contact_step_fraction(off) == 0.0
+    # explicit positions (and sizes): their own count
+    from segdrop.config import InitialState
+
+    x, population = initial_state(resolved.case, resolved.seed_sequence(0))
+    initial = InitialState(positions=x.tolist(), diameter=population.diameter.tolist())
+    given = resolved.__class__(case=resolved.case.model_copy(update={"initial": initial}),
+                               numerics=resolved.numerics, swept=())
+    assert estimate.expected_listed_pairs(given) == counts[0]
 
 
 def test_iterative_stokesian_estimate_scales_its_calibration_by_parts(monkeypatch):
