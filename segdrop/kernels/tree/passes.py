@@ -9,8 +9,8 @@ by a memoised factory over the loops of `kernels.loops`:
 
 Float32 pair terms (`Treecode.single`): each target's near sources and proxies are copied into two
 contiguous buffers (`gather_interactions`), so that its near and far field are two long loops (the
-near one in blocks of LANES, `kernels.loops`) instead of one short call per range (median ≈ 50
-sources: the calls and their reductions cost as much as the pairs). Float64 makes one call per
+near one in blocks of LANES, or staged where `loops.runs_staged` says so) instead of one short call per
+range (median ≈ 50 sources: the calls and their reductions cost as much as the pairs). Float64 makes one call per
 interaction, in list order (gathered float64 buffers outgrow the L2 cache).
 
 Every output element is written by one thread visiting clusters and sources in a fixed order:
@@ -26,7 +26,7 @@ import numpy as np
 from .._jit import jit, prange, specialise
 from ..fields import FIELD_NAMES, POS, PROXY_ROWS, arithmetic, rows_read
 from ..loops import (LANES, VELOCITY, blocked_far_sum, blocked_near_sum, far_loop, far_pair_loop, near_loop,
-                     near_pair_loop)
+                     near_pair_loop, runs_staged)
 from ..special import EXP_FULL
 from .build import CC, CHAIN_SIZE, CP, MAX_DEPTH, PC, PP
 from .grids import _interpolate_local
@@ -100,7 +100,11 @@ def _range_sums(field: int, precision: str, exp_range: int):
     inv_two_nu) -> 6 float64: the buffers of `gather_interactions` (near in LANES blocks, then far)."""
     near_loop2 = near_pair_loop(field, precision, exp_range, VELOCITY)
     far_loop2 = far_pair_loop(field, precision, exp_range)
-    near_blocked = blocked_near_sum(field, precision, exp_range, VELOCITY, LANES)
+    # the gathered near field staged where the direct sum is (the full range in float32 on CPUs without AVX-512:
+    # measured 1.04-1.05x a whole evaluation, A/B in one process, 2-core Zen 3, N = 3·10^4 and 10^5, ν* = 1.44),
+    # else in blocks of LANES
+    near_lanes = 0 if runs_staged(field, precision, exp_range, VELOCITY, 0) else LANES
+    near_blocked = blocked_near_sum(field, precision, exp_range, VELOCITY, near_lanes)
     far_blocked = blocked_far_sum(field, precision, exp_range)
 
     @specialise(_key("tree_near_range", field, precision, exp_range))
