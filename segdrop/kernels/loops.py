@@ -11,7 +11,7 @@
   provides (finite values) and masking them out.
 * `staged_pair_loop`: `near_pair_loop`'s velocity (no lanes) as three loops over blocks of sources,
   one per stage of the pair field (loop fission: shorter dependency chains in flight at once); the
-  direct sums of the Oseen fields run it.
+  direct sums of the Oseen fields run it, and the treecode's gathered float32 near field in the full range.
 * `far_pair_loop`: the proxies [f0, f1) at two targets (the treecode's far field).
 * `near_loop` / `far_loop`: one target, sources with or without a masked own source (field points,
   Gauss–Seidel, the treecode's exact checks) or proxies (the treecode's vorticity traversal).
