@@ -48,7 +48,15 @@ def test_mixed_equals_numpy_reference_to_float32_rounding(n, seed, log_nu, use_o
     targets = rng.choice(n, size=rng.integers(0, n + 1), replace=False)
     u, omega = ws.velocity_and_vorticity(x, s, targets)
     slow = reference.induced_velocity(x, a, s, nu, use_oseen)
-    assert np.max(np.abs(u - slow)) <= 2e-6 * np.max(np.abs(slow))
+    # + the wake's exponent: y = (S + r̂·s) r/2ν cancels along the wake (r̂·s → −S), where its float32 rounding,
+    # ~ε32 S r/2ν absolute, is no longer small beside y (hypothesis found n = 6, seed = 1, ν = 0.01: a pair
+    # with S r/2ν = 105, 1 + cos = 0.017, y = 1.8 erred by 2.6e-6 of the field's scale, in this commit's
+    # kernels and the previous ones alike)
+    wake = 0.0
+    if use_oseen:
+        reach = np.max(np.linalg.norm(s, axis=1)) * np.max(np.linalg.norm(x[:, None] - x[None], axis=2)) / (2 * nu)
+        wake = np.finfo(np.float32).eps * reach
+    assert np.max(np.abs(u - slow)) <= (2e-6 + wake) * np.max(np.abs(slow))
     # the vorticity targets' pass computes the same u (its code differs only in the compiler's contractions)
     assert np.max(np.abs(ws.velocity(x, s) - u)) <= 5e-7 * np.max(np.abs(slow))
     if len(targets):
@@ -84,11 +92,11 @@ def exp32_in_range():
 
 @pytest.mark.parametrize("exp_range, top, rtol", [(EXP_SHORT, EXP_SHORT_MAX, 3e-7),
                                                   (EXP_MEDIUM, EXP_MEDIUM_MAX, 5e-7),
-                                                  (EXP_FULL, 40.0, 1e-7)])
+                                                  (EXP_FULL, 40.0, 4e-7)])
 def test_float32_exponential_ranges_equal_numpy(rng, exp32_in_range, exp_range, top, rtol):
-    """Each range's e^{−y} and 1 − e^{−y} to float32 accuracy (the full range's seven squarings
-    double the relative error each, ≈ 2^7 ε32/2 at the top); the complement keeps relative accuracy
-    at tiny y."""
+    """Each range's e^{−y} and 1 − e^{−y} to float32 accuracy (the medium range's three squarings
+    double the relative error each; the full range scales by 2^−k in the exponent bits, its complement
+    up to y = 1 the medium form's); the complement keeps relative accuracy at tiny y."""
     y, e, one_minus = exp32_in_range(np.concatenate([rng.uniform(0.0, top, 4000),
                                                       10.0 ** rng.uniform(-30, 0, 200) * top, [0.0, top]]), exp_range)
     assert np.all(np.abs(e - np.exp(-y)) <= rtol * np.exp(-y))

@@ -20,14 +20,18 @@ range      y            float64                          float32
 =========  ===========  ===============================  ===============================
 SHORT      ≤ 1/8        series to degree 10, q = 0       degree 5 (< 8e-10), q = 0
 MEDIUM     ≤ 1          degree 10 at y/8, q = 3          degree 5 at y/8, q = 3 (8 × 3e-8)
-FULL       any          y clamped to 40, degree 11, q=7  the float64 form, rounded
+FULL       any          y clamped to 40, degree 11, q=7  e^{−y} = 2^{−k} e^{−u}, |u| ≤ ln2/2
+                                                         (degree 7, 2^{−k} in the exponent
+                                                         bits); 1 − e^{−y} by MEDIUM to y = 1
 =========  ===========  ===============================  ===============================
 
 Truncation: degree 10 leaves < z^11/12! < 1.5e-18 at z ≤ 1/8; degree 11 < 2e-16 at z ≤ 0.3125. In
-float32 seven squarings would grow the rounding of e^{−y/128} 128-fold (to 4e-6), so the full range
-is the float64 form. Clamping at 40 is harmless: e^{−40} = 4e-18 is below every term's precision. A
-y slightly beyond its range (rounding in the caller's bound) loses nothing measurable: the
-series' truncation grows as y^11.
+float32 seven squarings would grow the rounding of e^{−y/128} 128-fold (to 4e-6), so the float32 full
+range reduces y by powers of two instead (`_float32_full_exponential`: ≤ 1.7e-7 relative; it was the
+float64 form rounded, which ran in 4-lane halves inside the 8-lane float32 loops: the float32 treecode
+at 10^5 particles, ν* = 1.44, is 1.33–1.47× faster without it, 2-core Zen 3). Clamping at 40 is
+harmless: e^{−40} = 4e-18 is below every term's precision. A y slightly beyond its range (rounding in
+the caller's bound) loses nothing measurable: the series' truncation grows as y^11.
 
 m(X) (the particle-convected field): −m(X) = Σ_{n≥0} (−X)^n (n + 1)/(n + 2)! (Estrin) — degree 9
 in SHORT (truncation < X^10 11/12! < 2e-17 for X ≤ 1/8), degree 18 in MEDIUM (= SERIES_LIMIT, < 1e-17
@@ -43,6 +47,9 @@ import functools
 import math
 
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
 
 from ._jit import specialise
 
@@ -137,20 +144,79 @@ def _alternating_series(coefficients: tuple, key: tuple):
     return series
 
 
+@intrinsic
+def _float32_bits(typingctx, x):
+    """The int32 whose bits are the float32 x's (an LLVM bitcast: free, and it vectorises)."""
+    if x != types.float32:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(32))
+
+    return types.int32(types.float32), codegen
+
+
+@intrinsic
+def _bits_float32(typingctx, i):
+    """The float32 whose bits are the int32 i's."""
+    if i != types.int32:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.FloatType())
+
+    return types.float32(types.int32), codegen
+
+
+# e^{−u} for |u| ≤ ln2/2 by its Taylor series to degree 7 (truncation < 0.347^8/8! = 5e-9)
+_EXP2_DEGREE = 7
+FLOAT32_SCALED_FROM = EXP_MEDIUM_MAX  # the float32 full range's 1 − e^{−y} is 1 − e^{−y} from here; below, the MEDIUM form's
+
+
+@functools.cache
+def _float32_full_exponential():
+    """Inlined ``f(y) -> (e^{−y}, 1 − e^{−y})`` in float32 for any y ≥ 0, all in float32 lanes.
+
+    e^{−y} by a range reduction by powers of two: y = k ln2 + u with k = round(y/ln2), |u| ≤ ln2/2,
+    e^{−u} by its series, and 2^{−k} put into the exponent bits (k ≤ 58, y clamped at 40): measured
+    ≤ 1.7e-7 relative at every y. 1 − e^{−y}: beyond y = 1 as 1 − e^{−y} ≥ 0.63 (no cancellation to
+    speak of); up to 1 by the MEDIUM form, whose complement keeps relative accuracy at tiny y (≤ 3.5e-7). u = y − k ln2 by one fused multiply-add, so its error is u's own rounding (k ln2 ≈ 40
+    rounded alone would cost 2e-6); ln2 in float32 is off by 1.9e-9, at most 1.1e-7 in u at k = 58.
+    Branch-free: both forms are computed and one selected, so the pair loops stay vectorised.
+    Why not the float64 form rounded (as before): in a loop of 8 float32 lanes the double
+    exponential's series and seven squarings ran in 4-lane halves with conversions around them."""
+    medium = exponential("float32", EXP_MEDIUM)
+    dtype = np.float32
+    series = _alternating_series(tuple(dtype(1.0 / math.factorial(n)) for n in range(_EXP2_DEGREE + 1)),
+                                 ("exp2", "float32"))
+    zero = dtype(0.0)
+    one = dtype(1.0)
+    lower = dtype(FLOAT32_SCALED_FROM)
+    clamp = dtype(EXP_ARG_MAX)
+    inv_ln2 = dtype(1.0 / math.log(2.0))
+    ln2 = dtype(math.log(2.0))
+    half = dtype(0.5)
+
+    @specialise(("exponential", "float32", EXP_FULL), inline="always")
+    def exp_neg_and_one_minus(y):
+        _, one_minus_small = medium(min(y, lower))
+        z = min(max(y, zero), clamp)
+        k = np.floor(z * inv_ln2 + half)
+        u = z - k * ln2
+        shift = np.int32(np.int32(k) << np.int32(23))  # Numba widens int32 arithmetic; LLVM folds the casts
+        e = _bits_float32(np.int32(_float32_bits(series(u)) - shift))
+        return e, (one - e if y > lower else one_minus_small)
+
+    return exp_neg_and_one_minus
+
+
 @functools.cache
 def exponential(precision: str, exp_range: int):
     """Inlined ``f(y) -> (e^{−y}, 1 − e^{−y})`` for 0 ≤ y within ``exp_range``, in ``precision``
     (module docstring: series degree and squarings per range)."""
     dtype = np.dtype(precision).type
     if precision == "float32" and exp_range == EXP_FULL:
-        wide = exponential("float64", EXP_FULL)
-
-        @specialise(("exponential", precision, exp_range), inline="always")
-        def rounded(y):
-            e, one_minus = wide(np.float64(y))
-            return dtype(e), dtype(one_minus)
-
-        return rounded
+        return _float32_full_exponential()
     degree = 11 if exp_range == EXP_FULL else _SERIES_DEGREE[precision]
     squarings = {EXP_SHORT: 0, EXP_MEDIUM: 3, EXP_FULL: 7}[exp_range]
     ratio = _alternating_series(tuple(dtype(1.0 / math.factorial(n + 1)) for n in range(degree + 1)),
