@@ -4,10 +4,13 @@ and the Oseen tensor's m(X) = −(1 − (1 + X)e^{−X})/X² — branch-free, ve
 Why not ``math.exp``: it does not vectorise with the PyPI llvmlite (no SVML), and 1 − e^{−y} must
 keep its *relative* accuracy for tiny y (S = 0 gives exactly zero field, small Re loses nothing).
 
-How. Take z = y/2^q, evaluate p(z) = (1 − e^{−z})/z by its Taylor series Σ_n (−z)^n/(n + 1)! by
-Estrin's scheme, set w = e^{−z} = 1 − z p(z), then square w q times. The complement comes from the
-telescoping product 1 − w^{2^q} = (1 − w) Π_{k<q} (1 + w^{2^k}) with 1 − w = z p(z), so it keeps
-full relative accuracy for tiny y and needs no division.
+How (SHORT, MEDIUM). Take z = y/2^q, evaluate p(z) = (1 − e^{−z})/z by its Taylor series
+Σ_n (−z)^n/(n + 1)! by Estrin's scheme, set w = e^{−z} = 1 − z p(z), then square w q times. The
+complement comes from the telescoping product 1 − w^{2^q} = (1 − w) Π_{k<q} (1 + w^{2^k}) with
+1 − w = z p(z), so it keeps full relative accuracy for tiny y and needs no division.
+How (FULL). A range reduction by powers of two instead of squarings: y = k ln2 + u, |u| ≤ ln2/2,
+e^{−y} = 2^{−k} e^{−u} with 2^{−k} put into the float's exponent bits by a bit cast
+(`_float64_full_exponential`, `_float32_full_exponential`).
 
 Exponent ranges. How far an evaluation's exponents reach decides how much of that work it needs:
 every pair's y = (S + r̂·s) r_eval/2ν is at most S_max max(D, a_max)/ν (D the diagonal of the
@@ -20,18 +23,18 @@ range      y            float64                          float32
 =========  ===========  ===============================  ===============================
 SHORT      ≤ 1/8        series to degree 10, q = 0       degree 5 (< 8e-10), q = 0
 MEDIUM     ≤ 1          degree 10 at y/8, q = 3          degree 5 at y/8, q = 3 (8 × 3e-8)
-FULL       any          y clamped to 40, degree 11, q=7  e^{−y} = 2^{−k} e^{−u}, |u| ≤ ln2/2
-                                                         (degree 7, 2^{−k} in the exponent
-                                                         bits); 1 − e^{−y} by MEDIUM to y = 1
+FULL       any          y clamped to 40, 2^{−k} e^{−u};  y clamped to 40, 2^{−k} e^{−u};
+                        (1 − e^{−u})/u to degree 12,     e^{−u} to degree 7, 1 − e^{−y}
+                        1 − e^{−y} = u·that at k = 0     by MEDIUM up to y = 1
 =========  ===========  ===============================  ===============================
 
-Truncation: degree 10 leaves < z^11/12! < 1.5e-18 at z ≤ 1/8; degree 11 < 2e-16 at z ≤ 0.3125. In
+Truncation: degree 10 leaves < z^11/12! < 1.5e-18 at z ≤ 1/8; degree 12 < 1.2e-17 at |u| ≤ ln2/2. In
 float32 seven squarings would grow the rounding of e^{−y/128} 128-fold (to 4e-6), so the float32 full
 range reduces y by powers of two instead (`_float32_full_exponential`: ≤ 1.7e-7 relative; it was the
 float64 form rounded, which ran in 4-lane halves inside the 8-lane float32 loops: the float32 treecode
 at 10^5 particles, ν* = 1.44, is 1.33–1.47× faster without it, 2-core Zen 3). Clamping at 40 is
 harmless: e^{−40} = 4e-18 is below every term's precision. A y slightly beyond its range (rounding in
-the caller's bound) loses nothing measurable: the series' truncation grows as y^11.
+the caller's bound) loses nothing measurable: the series' truncation grows as y^11 (SHORT, MEDIUM).
 
 m(X) (the particle-convected field): −m(X) = Σ_{n≥0} (−X)^n (n + 1)/(n + 2)! (Estrin) — degree 9
 in SHORT (truncation < X^10 11/12! < 2e-17 for X ≤ 1/8), degree 18 in MEDIUM (= SERIES_LIMIT, < 1e-17
@@ -210,6 +213,67 @@ def _float32_full_exponential():
     return exp_neg_and_one_minus
 
 
+@intrinsic
+def _float64_bits(typingctx, x):
+    """The int64 whose bits are the float64 x's (an LLVM bitcast)."""
+    if x != types.float64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return types.int64(types.float64), codegen
+
+
+@intrinsic
+def _bits_float64(typingctx, i):
+    """The float64 whose bits are the int64 i's."""
+    if i != types.int64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return types.float64(types.int64), codegen
+
+
+_RATIO_DEGREE_FLOAT64 = 12  # (1 − e^{−u})/u for |u| ≤ ln2/2: truncation < 0.347^13/14! = 1.2e-17
+
+
+@functools.cache
+def _float64_full_exponential():
+    """Inlined ``f(y) -> (e^{−y}, 1 − e^{−y})`` in float64 for any y ≥ 0 (clamped at 40) by one series.
+
+    y = k ln2 + u, k = round(y/ln2), |u| ≤ ln2/2 (u by fused multiply-adds with ln2 split in two);
+    q(u) = (1 − e^{−u})/u by its Taylor series (Estrin); e^{−u} = 1 − u q(u), and e^{−y} = 2^{−k} e^{−u}
+    with 2^{−k} put into the exponent bits (k ≤ 58: k to int32, widened, shifted by 52 — AVX2 has no
+    packed double → int64 conversion). 1 − e^{−y} = u q(u) where k = 0 (y < ln2/2: relative accuracy at
+    tiny y), else 1 − e^{−y} ≥ 0.29 (≤ 2 bits lost). Why: the seven squarings of the form it replaces were
+    a chain of 7 dependent multiplies after the series, plus 7 for the complement's product."""
+    dtype = np.float64
+    series = _alternating_series(tuple(dtype(1.0 / math.factorial(n + 1)) for n in range(_RATIO_DEGREE_FLOAT64 + 1)),
+                                 ("exp_ratio", "float64"))
+    zero = dtype(0.0)
+    one = dtype(1.0)
+    half = dtype(0.5)
+    clamp = dtype(EXP_ARG_MAX)
+    inv_ln2 = dtype(1.0 / math.log(2.0))
+    ln2_hi = dtype(float.fromhex("0x1.62e42fee00000p-1"))  # 32 significant bits: k ln2_hi is exact for k < 2^21
+    ln2_lo = dtype(math.log(2.0) - float.fromhex("0x1.62e42fee00000p-1"))
+
+    @specialise(("exponential", "float64", EXP_FULL), inline="always")
+    def exp_neg_and_one_minus(y):
+        z = min(max(y, zero), clamp)
+        k = np.floor(z * inv_ln2 + half)
+        u = (z - k * ln2_hi) - k * ln2_lo
+        one_minus_u = u * series(u)  # 1 − e^{−u}
+        shift = np.int64(np.int32(k)) << np.int64(52)
+        e = _bits_float64(_float64_bits(one - one_minus_u) - shift)
+        return e, (one_minus_u if k == zero else one - e)
+
+    return exp_neg_and_one_minus
+
+
 @functools.cache
 def exponential(precision: str, exp_range: int):
     """Inlined ``f(y) -> (e^{−y}, 1 − e^{−y})`` for 0 ≤ y within ``exp_range``, in ``precision``
@@ -217,6 +281,8 @@ def exponential(precision: str, exp_range: int):
     dtype = np.dtype(precision).type
     if precision == "float32" and exp_range == EXP_FULL:
         return _float32_full_exponential()
+    if precision == "float64" and exp_range == EXP_FULL:
+        return _float64_full_exponential()
     degree = 11 if exp_range == EXP_FULL else _SERIES_DEGREE[precision]
     squarings = {EXP_SHORT: 0, EXP_MEDIUM: 3, EXP_FULL: 7}[exp_range]
     ratio = _alternating_series(tuple(dtype(1.0 / math.factorial(n + 1)) for n in range(degree + 1)),
