@@ -50,7 +50,6 @@ import functools
 import math
 
 import numpy as np
-from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
@@ -147,28 +146,35 @@ def _alternating_series(coefficients: tuple, key: tuple):
     return series
 
 
-@intrinsic
-def _float32_bits(typingctx, x):
-    """The int32 whose bits are the float32 x's (an LLVM bitcast: free, and it vectorises)."""
-    if x != types.float32:
-        return None
-
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], ir.IntType(32))
-
-    return types.int32(types.float32), codegen
+_BITS_OF = {types.float32: types.int32, types.float64: types.int64}  # a float type → the integer of its width
+_FLOAT_OF = {bits: real for real, bits in _BITS_OF.items()}
 
 
 @intrinsic
-def _bits_float32(typingctx, i):
-    """The float32 whose bits are the int32 i's."""
-    if i != types.int32:
+def _float_bits(typingctx, x):
+    """The integer of x's width whose bits are the float x's (float32 → int32, float64 → int64): an LLVM
+    bitcast, free, and it vectorises — what `.view` would be, which Numba's scalar code lacks."""
+    if x not in _BITS_OF:
         return None
+    bits = _BITS_OF[x]
 
     def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], ir.FloatType())
+        return builder.bitcast(args[0], context.get_value_type(bits))
 
-    return types.float32(types.int32), codegen
+    return bits(x), codegen
+
+
+@intrinsic
+def _bits_float(typingctx, i):
+    """The float of i's width whose bits are the integer i's (int32 → float32, int64 → float64)."""
+    if i not in _FLOAT_OF:
+        return None
+    real = _FLOAT_OF[i]
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], context.get_value_type(real))
+
+    return real(i), codegen
 
 
 # e^{−u} for |u| ≤ ln2/2 by its Taylor series to degree 7 (truncation < 0.347^8/8! = 5e-9)
@@ -183,8 +189,9 @@ def _float32_full_exponential():
     e^{−y} by a range reduction by powers of two: y = k ln2 + u with k = round(y/ln2), |u| ≤ ln2/2,
     e^{−u} by its series, and 2^{−k} put into the exponent bits (k ≤ 58, y clamped at 40): measured
     ≤ 1.7e-7 relative at every y. 1 − e^{−y}: beyond y = 1 as 1 − e^{−y} ≥ 0.63 (no cancellation to
-    speak of); up to 1 by the MEDIUM form, whose complement keeps relative accuracy at tiny y (≤ 3.5e-7). u = y − k ln2 by one fused multiply-add, so its error is u's own rounding (k ln2 ≈ 40
-    rounded alone would cost 2e-6); ln2 in float32 is off by 1.9e-9, at most 1.1e-7 in u at k = 58.
+    speak of); up to 1 by the MEDIUM form, whose complement keeps relative accuracy at tiny y (≤ 3.5e-7).
+    u = y − k ln2 by one fused multiply-add, so its error is u's own rounding (k ln2 ≈ 40 rounded alone
+    would cost 2e-6); ln2 in float32 is off by 1.9e-9, at most 1.1e-7 in u at k = 58.
     Branch-free: both forms are computed and one selected, so the pair loops stay vectorised.
     Why not the float64 form rounded (as before): in a loop of 8 float32 lanes the double
     exponential's series and seven squarings ran in 4-lane halves with conversions around them."""
@@ -207,34 +214,10 @@ def _float32_full_exponential():
         k = np.floor(z * inv_ln2 + half)
         u = z - k * ln2
         shift = np.int32(np.int32(k) << np.int32(23))  # Numba widens int32 arithmetic; LLVM folds the casts
-        e = _bits_float32(np.int32(_float32_bits(series(u)) - shift))
+        e = _bits_float(np.int32(_float_bits(series(u)) - shift))
         return e, (one - e if y > lower else one_minus_small)
 
     return exp_neg_and_one_minus
-
-
-@intrinsic
-def _float64_bits(typingctx, x):
-    """The int64 whose bits are the float64 x's (an LLVM bitcast)."""
-    if x != types.float64:
-        return None
-
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], ir.IntType(64))
-
-    return types.int64(types.float64), codegen
-
-
-@intrinsic
-def _bits_float64(typingctx, i):
-    """The float64 whose bits are the int64 i's."""
-    if i != types.int64:
-        return None
-
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], ir.DoubleType())
-
-    return types.float64(types.int64), codegen
 
 
 _RATIO_DEGREE_FLOAT64 = 12  # (1 − e^{−u})/u for |u| ≤ ln2/2: truncation < 0.347^13/14! = 1.2e-17
@@ -268,7 +251,7 @@ def _float64_full_exponential():
         u = (z - k * ln2_hi) - k * ln2_lo
         one_minus_u = u * series(u)  # 1 − e^{−u}
         shift = np.int64(np.int32(k)) << np.int64(52)
-        e = _bits_float64(_float64_bits(one - one_minus_u) - shift)
+        e = _bits_float(_float_bits(one - one_minus_u) - shift)
         return e, (one_minus_u if k == zero else one - e)
 
     return exp_neg_and_one_minus
