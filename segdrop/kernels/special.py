@@ -261,20 +261,15 @@ def _float64_full_exponential():
 def exponential(precision: str, exp_range: int):
     """Inlined ``f(y) -> (e^{−y}, 1 − e^{−y})`` for 0 ≤ y within ``exp_range``, in ``precision``
     (module docstring: series degree and squarings per range)."""
+    if exp_range == EXP_FULL:
+        return _float32_full_exponential() if precision == "float32" else _float64_full_exponential()
     dtype = np.dtype(precision).type
-    if precision == "float32" and exp_range == EXP_FULL:
-        return _float32_full_exponential()
-    if precision == "float64" and exp_range == EXP_FULL:
-        return _float64_full_exponential()
-    degree = 11 if exp_range == EXP_FULL else _SERIES_DEGREE[precision]
-    squarings = {EXP_SHORT: 0, EXP_MEDIUM: 3, EXP_FULL: 7}[exp_range]
-    ratio = _alternating_series(tuple(dtype(1.0 / math.factorial(n + 1)) for n in range(degree + 1)),
+    squarings = {EXP_SHORT: 0, EXP_MEDIUM: 3}[exp_range]
+    ratio = _alternating_series(tuple(dtype(1.0 / math.factorial(n + 1)) for n in range(_SERIES_DEGREE[precision] + 1)),
                                 ("exp", precision, exp_range))
     zero = dtype(0.0)
     one = dtype(1.0)
-    clamp = dtype(EXP_ARG_MAX)
     scale = dtype(1.0 / 2**squarings)
-    clamped = exp_range == EXP_FULL
 
     @specialise(("exponential", precision, exp_range), inline="always")
     def exp_neg_and_one_minus(y):
@@ -282,7 +277,7 @@ def exponential(precision: str, exp_range: int):
             z = max(y, zero)
             one_minus = z * ratio(z)
             return one - one_minus, one_minus
-        z = (min(max(y, zero), clamp) if clamped else max(y, zero)) * scale
+        z = max(y, zero) * scale
         one_minus_w = z * ratio(z)
         w = one - one_minus_w
         product = one + w
