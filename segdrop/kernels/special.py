@@ -150,31 +150,26 @@ _BITS_OF = {types.float32: types.int32, types.float64: types.int64}  # a float t
 _FLOAT_OF = {bits: real for real, bits in _BITS_OF.items()}
 
 
-@intrinsic
-def _float_bits(typingctx, x):
-    """The integer of x's width whose bits are the float x's (float32 → int32, float64 → int64): an LLVM
-    bitcast, free, and it vectorises — what `.view` would be, which Numba's scalar code lacks."""
-    if x not in _BITS_OF:
-        return None
-    bits = _BITS_OF[x]
+def _bitcast(targets: dict):
+    """An intrinsic ``f(x)`` that reinterprets x's bits as ``targets[type of x]`` (a type of the same width):
+    an LLVM bitcast, free, and it vectorises — what `.view` would be, which Numba's scalar code lacks."""
 
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], context.get_value_type(bits))
+    @intrinsic
+    def reinterpret(typingctx, x):
+        if x not in targets:
+            return None
+        target = targets[x]
 
-    return bits(x), codegen
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], context.get_value_type(target))
+
+        return target(x), codegen
+
+    return reinterpret
 
 
-@intrinsic
-def _bits_float(typingctx, i):
-    """The float of i's width whose bits are the integer i's (int32 → float32, int64 → float64)."""
-    if i not in _FLOAT_OF:
-        return None
-    real = _FLOAT_OF[i]
-
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], context.get_value_type(real))
-
-    return real(i), codegen
+_float_bits = _bitcast(_BITS_OF)  # float32 → int32, float64 → int64: the same bits
+_bits_float = _bitcast(_FLOAT_OF)  # int32 → float32, int64 → float64
 
 
 # e^{−u} for |u| ≤ ln2/2 by its Taylor series to degree 7 (truncation < 0.347^8/8! = 5e-9)
