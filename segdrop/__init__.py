@@ -3,7 +3,7 @@
 Public API: ``load_sweep`` (validate a sweep file), ``expand`` (cases), ``simulate`` (one case
 and seed → xarray.Dataset), ``view`` (an interactive 3D view of a trajectory, for notebooks).
 """
-__version__ = "0.2.0"
+from ._version import __version__  # noqa: E402
 
 from .cases import expand, load_sweep  # noqa: E402
 

@@ -9,7 +9,6 @@ version are unchanged; otherwise it is reduced again. The combined Dataset has d
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import numpy as np
 import xarray as xr
 import yaml
 
+from .atomic import replaced_atomically
 from .analysis import ANALYSIS_VERSION, EFFECTIVE_DIAMETER, annotate, ensemble, reduce, table1
 from .errors import StoreError
 from .store import finished_hash, read_trajectory
@@ -70,9 +70,8 @@ def reduce_cached(path: Path, effective_diameter: float, stats: AnalyzeStats) ->
             pass
     reduced = reduce(read_trajectory(path), effective_diameter)
     reduced.attrs.update(key)
-    tmp = cache.with_name(cache.name + ".tmp")
-    reduced.to_netcdf(tmp, engine="netcdf4")
-    os.replace(tmp, cache)
+    with replaced_atomically(cache) as tmp:
+        reduced.to_netcdf(tmp, engine="netcdf4")
     stats.reduced += 1
     return reduced
 
@@ -121,9 +120,8 @@ def case_label(analysis: xr.Dataset, case) -> str:
 
 def write_analysis(ds: xr.Dataset, path: Path) -> Path:
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    ds.to_netcdf(tmp, engine="netcdf4")
-    os.replace(tmp, path)
+    with replaced_atomically(path) as tmp:
+        ds.to_netcdf(tmp, engine="netcdf4")
     return path
 
 

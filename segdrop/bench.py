@@ -14,14 +14,13 @@ import functools
 import json
 import math
 import os
-import platform
 import statistics
 import time
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import numpy as np
 
+from .provenance import cpu_info, machine_description
 from .config import Case, Numerics
 from .kernels.direct import PairSumWorkspace, velocity_and_vorticity_kernel
 from .kernels.fields import OSEEN_PARTICLE, OSEEN_SLIP, STOKES
@@ -36,28 +35,9 @@ FLOPS_PER_PAIR = {"oseen": 100, "oseen-compact": 80, "stokes": 36, "particle": 1
 COMPACT_NU = 60.0
 
 
-def cpu_description() -> dict:
-    """Machine, cores, CPU model (as the trajectories record it), clock and the vector flags that set
-    the arithmetic limit."""
-    from .store import software_versions
-
-    info = {"machine": platform.machine(), "cores": os.cpu_count(), "model": software_versions()["cpu_model"]}
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-        for line in text.splitlines():
-            if line.startswith("cpu MHz") and "mhz" not in info:
-                info["mhz"] = float(line.split(":", 1)[1])
-            if line.startswith("flags") and "flags" not in info:
-                flags = set(line.split(":", 1)[1].split())
-                info["flags"] = sorted(flags & {"avx2", "fma", "avx512f"})
-    except OSError:
-        pass
-    return info
-
-
 def arithmetic_limit(kernel: str, threads: int) -> tuple[float, str]:
     """Peak pairs/s = threads × GHz × DP flops/cycle / flops per pair, and how it was derived."""
-    info = cpu_description()
+    info = cpu_info()
     ghz = info.get("mhz", 2500.0) / 1000.0
     flags = info.get("flags", [])
     # two FMA pipes; AVX-512 on Zen 4 runs as 2 x 256-bit, so 4 lanes x 2 flops x 2 pipes either way
@@ -112,7 +92,7 @@ class KernelRecord:
     seconds: float
 
 
-def _median_time(fn, repeats: int) -> float:
+def median_seconds(fn, repeats: int) -> float:
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -168,9 +148,9 @@ def bench_kernel(sizes=(300, 3000, 10000), threads=(1, 2), budget: float = 0.5) 
                         continue
                     numba.set_num_threads(t)
                     run()
-                    single = _median_time(run, 1)
+                    single = median_seconds(run, 1)
                     repeats = max(3, min(50, int(budget / max(single, 1e-6))))
-                    seconds = _median_time(run, repeats)
+                    seconds = median_seconds(run, repeats)
                     err = None
                     if ref is not None:
                         got = ws.out.T[:reference_block]
@@ -178,7 +158,7 @@ def bench_kernel(sizes=(300, 3000, 10000), threads=(1, 2), budget: float = 0.5) 
                     records.append(KernelRecord(kernel, impl, n, t, pairs / seconds, err, seconds))
                 numba.set_num_threads(previous)
             if n <= 3000 and kernel in ("oseen", "stokes"):
-                seconds = _median_time(lambda: numpy_pair_sum(x, radius, slip, nu, use_oseen), 3 if n <= 300 else 1)
+                seconds = median_seconds(lambda: numpy_pair_sum(x, radius, slip, nu, use_oseen), 3 if n <= 300 else 1)
                 records.append(KernelRecord(kernel, "numpy", n, 1, pairs / seconds, 0.0, seconds))
             if have_pystokes and kernel == "stokes":
                 records.extend(_pystokes_record(x, radius, n))
@@ -193,7 +173,7 @@ def _pystokes_record(x, radius, n):
     velocity = np.zeros(3 * n)
     positions = np.ascontiguousarray(x.T).ravel()
     rbm.mobilityTT(velocity, positions, forces)
-    seconds = _median_time(lambda: rbm.mobilityTT(velocity, positions, forces), 3)
+    seconds = median_seconds(lambda: rbm.mobilityTT(velocity, positions, forces), 3)
     # PyStokes's OpenMP loop runs on every thread OpenMP gives it
     threads = int(os.environ.get("OMP_NUM_THREADS", "0") or 0) or (os.cpu_count() or 1)
     return [KernelRecord("stokes", "pystokes", n, threads, n * (n - 1) / seconds, None, seconds)]
@@ -425,12 +405,6 @@ def contacts_table(result: dict) -> str:
     return "\n".join(lines)
 
 
-def machine_description() -> str:
-    """CPU model and core count, for benchmark tables."""
-    info = cpu_description()
-    return f"{info['model']}, {info['cores']} cores"
-
-
 def accuracy_table(result: dict) -> str:
     noise = result.get("noise_floor_rms", math.sqrt(2.0 / result["seeds"]))
     lines = [f"Thesis case N0={result.get('n0', 300)}, Re_d=10, beta=0.5, t*={result['t_end']:g}; {result['seeds']} seeds; reference "
@@ -502,7 +476,7 @@ def bench_scaling(sizes=(300, 1000, 3000, 10000, 20000), end_to_end_max: int = 1
             kernel(ws.sources, ws.nu, order, 0, ws.out, np.empty((3, 0)))
 
         run()
-        seconds = _median_time(run, max(1, min(20, int(1.0 / max(_median_time(run, 1), 1e-6)))))
+        seconds = median_seconds(run, max(1, min(20, int(1.0 / max(median_seconds(run, 1), 1e-6)))))
         per_t = seconds * 4 / Numerics().dt  # rk4: 4 evaluations per step
         row = {"n": n, "seconds_per_eval": seconds, "seconds_per_unit_t": per_t}
         if n <= end_to_end_max:
@@ -560,7 +534,7 @@ def bench_stokesian(n0: int = 156, phi: float = 0.5, evaluations: int = 40, seed
     parts = {name: 1e3 * value / evaluations for name, value in solver.part_seconds.items()}
     products = getattr(solver, "iterations", 0) / max(getattr(solver, "solves", 1), 1)
     return {"N0": n0, "phi": phi, "pairs": solver.pairs, "evaluations": evaluations, "ms_per_evaluation": 1e3 * total,
-            "parts_ms": parts, "cpu": cpu_description(), "solver": name, "products": products}
+            "parts_ms": parts, "cpu": cpu_info(), "solver": name, "products": products}
 
 
 def stokesian_table(result: dict) -> str:

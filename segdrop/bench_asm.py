@@ -111,7 +111,7 @@ def inner_loop_mix(kernel: str = "stokes", exp_range: str = "full", precision: s
 def divider_cycles(n: int = 4096, repeats: int = 2000) -> float:
     """Cycles (at the clock /proc/cpuinfo reports) per element of a vectorised loop of 1/√x: one
     square root and one division per element, as a pair term needs."""
-    from .bench import cpu_description
+    from .provenance import cpu_info
     from .kernels._jit import jit
 
     @jit(cache=False)
@@ -129,4 +129,4 @@ def divider_cycles(n: int = 4096, repeats: int = 2000) -> float:
         start = time.perf_counter()
         inverse_roots(x, repeats)
         best = min(best, time.perf_counter() - start)
-    return best / (n * repeats) * cpu_description().get("mhz", 2500.0) * 1e6
+    return best / (n * repeats) * cpu_info().get("mhz", 2500.0) * 1e6

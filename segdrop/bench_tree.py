@@ -11,7 +11,8 @@ import time
 
 import numpy as np
 
-from .bench import THESIS_CASE, _median_time, ensemble_difference, machine_description
+from .bench import THESIS_CASE, ensemble_difference, median_seconds
+from .provenance import machine_description
 from .config import Case, Numerics
 
 TREE_KERNELS = {"oseen": 1, "stokes": 0, "oseen_particle": 2}  # kernels.tree.OSEEN_SLIP, STOKES, OSEEN_PARTICLE
@@ -77,7 +78,7 @@ def bench_tree(sizes=(10_000, 30_000, 100_000), tols=(1e-3, 1e-4, 1e-5, 1e-6), k
                     if n <= direct_max:
                         direct = _direct_sum(kernel, radius, nu)
                         direct(x, slip, convection)
-                        direct_seconds = _median_time(lambda: direct(x, slip, convection), 2 if n > 10_000 else 5)
+                        direct_seconds = median_seconds(lambda: direct(x, slip, convection), 2 if n > 10_000 else 5)
                         measured = True
                     else:
                         direct_seconds = exact_seconds * n / len(check)

@@ -145,7 +145,8 @@ def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, hel
     """One large droplet (thesis parameters, contacts on) end to end: wall, pair sums, overlaps."""
     import json
 
-    from .bench import end_to_end_rate, machine_description
+    from .bench import end_to_end_rate
+    from .provenance import machine_description
     from .params import resolving_dt
 
     dt = dt or resolving_dt(n0, eps)
@@ -172,7 +173,7 @@ def bench_convection_cmd(n0: int = typer.Option(300, "--n0", min=2, max=100000, 
     import time
 
     from . import simulate
-    from .bench import machine_description
+    from .provenance import machine_description
     from .config import Case, Numerics
 
     if dynamics not in ("auto", "overdamped", "inertial"):
@@ -209,7 +210,7 @@ def bench_tree_cmd(sizes: str = typer.Option("10000,30000,100000", help="comma-s
     """Treecode against the direct sum: seconds, error and speed-up per N and tree_tol; Pareto and scaling plots."""
     import json
 
-    from .bench import machine_description
+    from .provenance import machine_description
     from .bench_tree import bench_tree, tree_fit, tree_table
     from .figures import tree_plots
 

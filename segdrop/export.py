@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from .atomic import replaced_atomically
 from .analysis import droplet_centre, eps_of
 from .errors import SegdropError
 from .store import read_trajectory
@@ -159,6 +160,5 @@ def _write_vtu(snap: Snapshot, indices, out_dir: Path, stem: str) -> list[Path]:
 
 
 def _atomic(target: Path, write) -> None:
-    tmp = target.with_name(target.name + ".tmp" + target.suffix)
-    write(str(tmp))
-    tmp.replace(target)
+    with replaced_atomically(target) as tmp:
+        write(str(tmp))

@@ -21,7 +21,7 @@ SUMMARY_CAPTION = ("P: % of the group within the 1.25 L droplet; v_ave: mean fal
                    "error of that mean. t* in L/U.")
 
 
-def _pyplot():
+def pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -32,7 +32,7 @@ def _pyplot():
 
 def summary_figure(analysis: xr.Dataset, path: Path) -> Path:
     """P, v_ave, y_rms and G against t* for every case (rows) and group (colours); PNG at path."""
-    plt = _pyplot()
+    plt = pyplot()
     cases = list(analysis["case"].values)
     fig, axes = plt.subplots(len(cases), len(PANELS), figsize=(4 * len(PANELS), 2.8 * len(cases)), squeeze=False)
     for row, case in enumerate(cases):
@@ -73,7 +73,7 @@ def summary_figure(analysis: xr.Dataset, path: Path) -> Path:
 
 
 def scaling_plot(result: dict, path: Path) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     n = np.array([r["n"] for r in result["rows"]])
     s = np.array([r["seconds_per_eval"] for r in result["rows"]])
     fig, ax = plt.subplots(figsize=(4.5, 3.5))
@@ -92,7 +92,7 @@ def tree_plots(records: list[dict], folder: Path) -> list[Path]:
     """`segdrop bench tree` figures: error against time for each tree_tol (Pareto, one line per
     field, cloud and σ at the largest N) and seconds per evaluation against N (tree per tree_tol,
     direct; dashed N log N and N² guides)."""
-    plt = _pyplot()
+    plt = pyplot()
     groups: dict[tuple, list[dict]] = {}
     for r in records:
         groups.setdefault((r["kernel"], r["cloud"], r["sigma"]), []).append(r)
@@ -135,7 +135,7 @@ def tree_plots(records: list[dict], folder: Path) -> list[Path]:
 
 
 def pareto_plot(result: dict, path: Path) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 4))
     for r in result["rows"]:
         err = max(r["P_err_over_spread"], r["y_rms_err_over_spread"], r["G_light_err_over_spread"])
@@ -185,12 +185,12 @@ def _cases_by(analysis: xr.Dataset, key: str) -> list[tuple[float, object]]:
     return sorted(((float(analysis[key].sel(case=c)), c) for c in analysis["case"].values), key=lambda p: p[0])
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return path
 
 
@@ -202,7 +202,7 @@ def fig15(path: Path, re_p: float = 0.1) -> Path:
     from .kernels.direct import field_velocity
     from .kernels.fields import OSEEN_SLIP, STOKES
 
-    plt = _pyplot()
+    plt = pyplot()
     a, speed = 1.0, 1.0
     nu = a * speed / (re_p / 2)
     r = np.geomspace(1.0, 200.0, 300)
@@ -218,12 +218,12 @@ def fig15(path: Path, re_p: float = 0.1) -> Path:
         ax.set_xlabel("r / r_p")
         ax.set_ylabel("|u| / U_s")
     axes[0].legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def snapshots(trajectory: xr.Dataset, centres: np.ndarray, times, path: Path, title: str, colour_by: str = "kind") -> Path:
     """x–y scatter in the droplet frame at the frames nearest to times; marker size ∝ diameter."""
-    plt = _pyplot()
+    plt = pyplot()
     t = trajectory["time"].values
     fig, axes = plt.subplots(1, len(times), figsize=(2.6 * len(times), 4.2), sharey=True, squeeze=False)
     diameter = trajectory["diameter"].values
@@ -245,7 +245,7 @@ def snapshots(trajectory: xr.Dataset, centres: np.ndarray, times, path: Path, ti
     if colour_by == "density":
         fig.colorbar(artist, ax=axes[0, -1], label="ρ*")
     fig.suptitle(title, fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig17(trajectory: xr.Dataset, centre: np.ndarray, droplet_velocity: float, t_wanted: float, path: Path,
@@ -259,7 +259,7 @@ def fig17(trajectory: xr.Dataset, centre: np.ndarray, droplet_velocity: float, t
     from .kernels.fields import OSEEN_SLIP, STOKES
     import yaml
 
-    plt = _pyplot()
+    plt = pyplot()
     t = trajectory["time"].values
     k = int(np.argmin(np.abs(t - t_wanted)))
     x = np.stack([trajectory[c].values[k] for c in ("x", "y", "z")], axis=1)
@@ -287,12 +287,12 @@ def fig17(trajectory: xr.Dataset, centre: np.ndarray, droplet_velocity: float, t
     ax.set_xlabel("x* − x_c")
     ax.set_ylabel("y* − y_c")
     ax.set_title(f"t* = {t[k]:g}, droplet frame (U_d = {droplet_velocity:.2f})", fontsize=9)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def uniform_figures(analysis: xr.Dataset, out: Path) -> list[Path]:
     """Figs. 18–20 for the uniform Re_d sweep (cases with Re_d = 58, 144, 360)."""
-    plt = _pyplot()
+    plt = pyplot()
     cases = [(re, c) for re, c in _cases_by(analysis, "Re_d") if re > 10.0 + 1e-9]
     specs = (("fig18.png", (("y_ave", "y_ave*"), ("v_ave", "v_ave*"))),
              ("fig19.png", (("P", "P [%]"), ("U_d_ratio", "U_d* / ((6/5) N ε)"))))
@@ -305,7 +305,7 @@ def uniform_figures(analysis: xr.Dataset, out: Path) -> list[Path]:
             ax.set_xlabel("t*")
             ax.set_ylabel(label)
         axes[0].legend(fontsize=8)
-        paths.append(_save(fig, out / name))
+        paths.append(save_figure(fig, out / name))
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     for re, case in cases:
         _series(ax, analysis, case, "y_rms", "all", _colour(RE_COLOURS, re), "-", f"y_rms, Re_d = {re:g}")
@@ -313,13 +313,13 @@ def uniform_figures(analysis: xr.Dataset, out: Path) -> list[Path]:
     ax.set_xlabel("t*")
     ax.set_ylabel("y_rms*, (y_max* − y_min*)/4")
     ax.legend(fontsize=7)
-    paths.append(_save(fig, out / "fig20.png"))
+    paths.append(save_figure(fig, out / "fig20.png"))
     return paths
 
 
 def two_kind_figures(analysis: xr.Dataset, key: str, out: Path, numbers: tuple[int, int, int]) -> list[Path]:
     """β sweep (Figs. 23–25) or α sweep (Figs. 27–29): per-kind v_ave, U_d; y_rms, P; G of the slow kind."""
-    plt = _pyplot()
+    plt = pyplot()
     colours = BETA_COLOURS if key == "beta" else ALPHA_COLOURS
     slow, fast = ("light", "heavy") if key == "beta" else ("small", "large")
     cases = _cases_by(analysis, key)
@@ -338,7 +338,7 @@ def two_kind_figures(analysis: xr.Dataset, key: str, out: Path, numbers: tuple[i
     for ax in axes:
         ax.set_xlabel("t*")
     axes[1].legend(fontsize=7)
-    paths.append(_save(fig, out / f"fig{fig_a}.png"))
+    paths.append(save_figure(fig, out / f"fig{fig_a}.png"))
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     for value, case in cases:
         colour = _colour(colours, value)
@@ -350,7 +350,7 @@ def two_kind_figures(analysis: xr.Dataset, key: str, out: Path, numbers: tuple[i
     for ax in axes:
         ax.set_xlabel("t*")
     axes[0].legend(fontsize=7)
-    paths.append(_save(fig, out / f"fig{fig_b}.png"))
+    paths.append(save_figure(fig, out / f"fig{fig_b}.png"))
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     for value, case in cases:
         if value > 0:
@@ -359,13 +359,13 @@ def two_kind_figures(analysis: xr.Dataset, key: str, out: Path, numbers: tuple[i
     ax.set_xlabel("t*")
     ax.set_ylabel(f"G_{slow}")
     ax.legend(fontsize=7)
-    paths.append(_save(fig, out / f"fig{fig_c}.png"))
+    paths.append(save_figure(fig, out / f"fig{fig_c}.png"))
     return paths
 
 
 def sigma_figures(analysis: xr.Dataset, out: Path) -> list[Path]:
     """Figs. 30–31: per-bin y_ave, v_ave and y_rms, P for every σ (rows)."""
-    plt = _pyplot()
+    plt = pyplot()
     cases = _cases_by(analysis, "sigma")
     bins = [g for g in analysis["group"].values if str(g).startswith("bin")]
     cmap = plt.get_cmap("viridis")
@@ -381,7 +381,7 @@ def sigma_figures(analysis: xr.Dataset, out: Path) -> list[Path]:
                 ax.set_title(f"σ = {sigma:g}", fontsize=9, loc="left")
                 ax.set_xlabel("t*")
         axes[0, 1].legend(fontsize=7)
-        paths.append(_save(fig, out / name))
+        paths.append(save_figure(fig, out / name))
     return paths
 
 
@@ -470,7 +470,7 @@ VARIANT_STYLE = {"slip": ("tab:blue", "-"), "particle": ("tab:red", "--")}
 
 def validation_law_plot(law: dict, path: Path) -> Path:
     """V(Re_d) of the frozen cloud for both variants, with the derived slopes and the drop law."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 4))
     slopes = {r["variant"]: r for r in law["slopes"]}
     for variant, (grid, speeds) in law["curves"].items():
@@ -484,12 +484,12 @@ def validation_law_plot(law: dict, path: Path) -> Path:
     ax.set_xlabel("Re_d")
     ax.set_ylabel("mean initial fall speed V / U")
     ax.legend(fontsize=7)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def validation_shape_plot(rows: list[dict], key: str, path: Path, title: str) -> Path:
     """Leaked fraction and main-cloud aspect against distance fallen (R₀), one line per row (seed mean)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     cmap = plt.get_cmap("viridis")
     for k, row in enumerate(rows):
@@ -510,7 +510,7 @@ def validation_shape_plot(rows: list[dict], key: str, path: Path, title: str) ->
         ax.set_xlabel("distance fallen / R₀")
     axes[1].legend(fontsize=7)
     fig.suptitle(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # ------------------------------------------------------------------------------------- laboratory
@@ -524,7 +524,7 @@ def lab_figure(results: dict, measured: dict, derived, path: Path) -> Path:
     """One experiment set (`lab`): (a) the droplet's fall velocity over eq. 2.9 against time in seconds,
     per model (seed mean, ±1 sd band) with the measured value and its uncertainty; (b) each kind's tail
     percentage against time, per model. ``derived``: the experiment's `experiment.Derived` (time scale)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
     seconds = derived.L / derived.U
     for style, (model, r) in zip(LAB_STYLES, results.items()):
@@ -550,4 +550,4 @@ def lab_figure(results: dict, measured: dict, derived, path: Path) -> Path:
     axes[1].set_ylabel("particles of the kind in the tail [%]")
     axes[1].legend(fontsize=6)
     fig.suptitle(measured["title"])
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -185,7 +185,7 @@ def _reading(results: dict, analytic: dict, experiments: dict) -> list[str]:
 
 
 def report(results: dict, sensitivity: dict, timestep: dict, experiments: dict, seconds: float) -> str:
-    from .bench import machine_description
+    from .provenance import machine_description
     from .experiment import derive, wall_factor
 
     integration = sum(r.get("wall", 0.0) for group in (results, sensitivity) for r in group.values()) + \
@@ -410,7 +410,7 @@ def build_pignatel(out: Path, runs_dir: Path, stream=None, say=print, macro: boo
 
 
 def pignatel_report(rows: list[dict], seconds: float) -> str:
-    from .bench import machine_description
+    from .provenance import machine_description
     from .lab import (FLAT_ASPECT, HOLE_RADIUS, LEAK_HEIGHT, PIGNATEL, SIGNIFICANT_LEAK, TORUS_HOLE)
 
     lines = ["# Pignatel, Nicolas & Guazzelli (2011): two clouds, simulated", "",

@@ -27,6 +27,7 @@ from typing import Callable
 import numpy as np
 import yaml
 
+from .atomic import write_text_atomically
 from .cases import Job, ResolvedCase, expand, jobs as sweep_jobs
 from .cluster import make_client, run_on_dask
 from .config import Case, Numerics, Sweep
@@ -143,18 +144,12 @@ def write_sweep_records(sweep: Sweep, runs_dir: Path) -> None:
     root = sweep_dir(runs_dir, sweep)
     try:
         root.mkdir(parents=True, exist_ok=True)
-        _atomic_write(root / "sweep.yaml", sweep_record(sweep, cases))
+        write_text_atomically(root / "sweep.yaml", sweep_record(sweep, cases))
         for case in cases:
             (root / case.case_id).mkdir(exist_ok=True)
-            _atomic_write(root / case.case_id / "config.yaml", config_yaml(case.resolved))
+            write_text_atomically(root / case.case_id / "config.yaml", config_yaml(case.resolved))
     except OSError as exc:
         raise StoreError(f"cannot write to runs directory {root}: {exc.strerror or exc}") from None
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 # ----------------------------------------------------------------------------- one job

@@ -22,10 +22,8 @@ from __future__ import annotations
 
 import datetime as _dt
 import errno
-import functools
 import json
 import os
-import subprocess
 import zipfile
 import zlib
 from pathlib import Path
@@ -36,7 +34,9 @@ import numpy as np
 import xarray as xr
 import yaml
 
-from . import __version__
+from .atomic import replaced_atomically, write_text_atomically
+from ._version import __version__
+from .provenance import git_commit, software_versions
 from .cases import ResolvedCase, canonical_json
 from .errors import DiskError, StoreError
 from .integrate import DIAGNOSTICS, Frame
@@ -68,47 +68,6 @@ def particle_vars(pop) -> dict[str, tuple[np.ndarray, dict]]:
 
 
 SCALING = "dimensionless: lengths / L (droplet diameter), velocities / U (isolated nominal settling speed), time / (L/U)"
-
-
-@functools.lru_cache(maxsize=1)
-def git_commit() -> str:
-    """The git commit of the segdrop source tree (``+dirty`` when modified), or ``unknown``."""
-    root = Path(__file__).resolve().parent.parent
-    try:
-        sha = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
-                             timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no", "--", "segdrop"],
-                               capture_output=True, text=True, timeout=10).stdout.strip()
-        return sha + ("+dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
-@functools.lru_cache(maxsize=1)
-def software_versions() -> dict[str, str]:
-    """Versions of everything that can change the bits of a result, and the CPU model (the fast-math
-    kernels vectorise differently per instruction set)."""
-    import platform
-    import sys
-
-    import llvmlite
-    import numba
-    import numpy
-
-    versions = {"version_python": platform.python_version(), "version_numpy": numpy.__version__,
-                "version_numba": numba.__version__, "version_llvmlite": llvmlite.__version__,
-                "version_netcdf4": netCDF4.__version__, "version_segdrop": __version__}
-    model = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    versions["cpu_model"] = model
-    versions["python_implementation"] = f"{platform.python_implementation()} {sys.version.split()[0]}"
-    return versions
 
 
 def resolved_config(case: ResolvedCase, seed: int) -> dict[str, Any]:
@@ -249,16 +208,9 @@ class TrajectoryWriter:
     def _checkpoint(self, state: dict) -> None:
         """Write the state to a temporary file and rename it over the checkpoint: a failure at any
         point leaves the previous checkpoint whole."""
-        tmp = self.checkpoint_path.with_name(self.checkpoint_path.name + ".tmp.npz")
-        try:
+        with replaced_atomically(self.checkpoint_path, durable=True) as tmp:
             with open(tmp, "wb") as handle:
                 np.savez(handle, **state, **checkpoint_identity(), resumed_from=np.str_(" ".join(self.resumed_from)))
-                handle.flush()
-                os.fsync(handle.fileno())
-            os.replace(tmp, self.checkpoint_path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
 
     def finalize(self, totals: dict[str, float]) -> Path:
         self.ds.setncattr("wall_time", float(totals["wall_time"]) + self.elapsed_before)
@@ -412,10 +364,7 @@ def finished_hash(path: Path) -> str | None:
 
 
 def write_failure(final_path: Path, message: str) -> None:
-    path = failure_path(final_path)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"error": message}, indent=1))
-    os.replace(tmp, path)
+    write_text_atomically(failure_path(final_path), json.dumps({"error": message}, indent=1))
 
 
 def read_failure(final_path: Path) -> str | None:
@@ -426,8 +375,3 @@ def read_failure(final_path: Path) -> str | None:
         return json.loads(path.read_text()).get("error", "failed")
     except (OSError, ValueError):
         return "failed"
-
-
-def config_from_attrs(ds: xr.Dataset) -> dict[str, Any]:
-    """The resolved config stored in a trajectory's attributes, parsed back into a dict."""
-    return yaml.safe_load(ds.attrs["config"])

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from .atomic import write_text_atomically
 from . import analysis, theory
 from .cases import ResolvedCase
 from .config import Case, Numerics
@@ -312,10 +313,6 @@ def segregation_results(scale: Scale) -> dict:
     return out
 
 
-def _verdict(ok: bool) -> str:
-    return "reproduces" if ok else "does not"
-
-
 def report(law: dict, clouds: list, regimes: list, thesis: dict, segregation: dict, scale: Scale, wall: float,
            machine: str, figures: dict[str, str]) -> str:
     """docs/validation.md text from the measured results."""
@@ -432,7 +429,7 @@ def report(law: dict, clouds: list, regimes: list, thesis: dict, segregation: di
 
 def run_validation(root: Path, smoke: bool = False) -> Path:
     """Run every validation case and write ``root/docs/validation.md`` and ``root/validation/*.png``."""
-    from .bench import machine_description
+    from .provenance import machine_description
     from .figures import validation_law_plot, validation_shape_plot
 
     import sys
@@ -458,7 +455,4 @@ def run_validation(root: Path, smoke: bool = False) -> Path:
                   machine_description(), {k: f"../validation/{k}.png" for k in ("law", "clouds", "regimes")})
     doc = Path(root) / "docs" / "validation.md"
     doc.parent.mkdir(parents=True, exist_ok=True)
-    tmp = doc.with_suffix(".md.tmp")
-    tmp.write_text(text)
-    tmp.replace(doc)
-    return doc
+    return write_text_atomically(doc, text)

@@ -15,7 +15,6 @@ effective-medium theory — the measurements behind docs/validation-dense.md (``
 from __future__ import annotations
 
 import math
-import platform
 import time
 from pathlib import Path
 
@@ -164,7 +163,7 @@ def dt_check(t_short: float = 0.1, t_long: float = 0.5) -> dict:
 
 
 def _machine() -> str:
-    from .bench import machine_description  # the CPU name the other reports print
+    from .provenance import machine_description
 
     return machine_description()
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import replaced_atomically
 from .analysis import EFFECTIVE_DIAMETER
 from .errors import SegdropError
 
@@ -143,7 +144,6 @@ def write_html(run_file: Path, out: Path, **options) -> Path:
     fig = figure(Path(run_file), **options)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    fig.write_html(str(tmp), include_plotlyjs=True, full_html=True, auto_play=False)
-    tmp.replace(out)
+    with replaced_atomically(out) as tmp:
+        fig.write_html(str(tmp), include_plotlyjs=True, full_html=True, auto_play=False)
     return out

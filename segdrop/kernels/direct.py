@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from ._jit import jit, prange, specialise
-from .fields import (FIELD_NAMES, INV_RADIUS, OSEEN_PARTICLE, OSEEN_SLIP, POS, POS_LO, RADIUS, SLIP,
+from .fields import (FIELD_NAMES, INV_RADIUS, OSEEN_PARTICLE, POS, POS_LO, RADIUS, SLIP,
                      SOURCE_ROWS, SPEED, STOKES, DIRECTION, WAVENUMBER)
 from .loops import BOTH, VELOCITY, VORTICITY, blocked_near_sum, near_loop
 from .special import EXP_FULL, EXP_SHORT, exp_range_for
@@ -364,10 +364,6 @@ def serial_dot(a, b):
 
 # ----------------------------------------------------------------------------------------------
 # one-call conveniences (tests, figures): x, slip, convection (N, 3); radius (N,); nu = ν*
-
-
-def _field_of(oseen: bool) -> int:
-    return OSEEN_SLIP if oseen else STOKES
 
 
 def induced_velocity(x, radius, slip, nu: float, field: int, convection=None, precision: str = "float64"):

@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from ._jit import jit, prange
+from .contacts import HERTZ_PREFACTOR
 
 SCALARS = ("X11A", "X12A", "Y11A", "Y12A", "Y11B", "Y12B", "X11C", "X12C", "Y11C", "Y12C")
 
@@ -445,7 +446,7 @@ def normal_contact_forces(x, radius, pairs, eps, elasticity, force):
     force[:, :] = 0.0
     contacts = 0
     worst = 0.0
-    prefactor = 4.0 / (9.0 * math.pi) * elasticity
+    prefactor = HERTZ_PREFACTOR * elasticity  # the normal law of `kernels.contacts`, not a second copy
     for p in range(pairs.shape[0]):
         i = pairs[p, 0]
         j = pairs[p, 1]
