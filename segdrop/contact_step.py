@@ -1,20 +1,79 @@
-"""The contact step (SPEC §6), one interface for both dynamics: the neighbour pairs and spring
-histories carried across fluid steps (`ContactState`), the contact sub-steps with the fluid velocity
-held — overdamped (`ContactState.substeps`, with the held-velocity estimates of `HeldVelocityStep`)
-and inertial (`ContactState.inertial_substeps`) — and the per-frame contact diagnostics. The pair
-search and force laws are the Numba kernels of `kernels.contacts` and `kernels.contact_clusters`;
-no I/O here.
+"""Contacts (SPEC §6): the two contact models behind one declared interface, `ContactModel`.
+
+* `ContactState` — the far-field model's DEM contacts: the neighbour pairs and spring histories carried
+  across fluid steps, the contact sub-steps with the fluid velocity held — overdamped
+  (`ContactState.substeps`, with the held-velocity estimates of `HeldVelocityStep`) and inertial
+  (`ContactState.inertial_substeps`) — and the per-frame contact diagnostics.
+* `NormalRepulsion` — Stokesian dynamics' contacts: the Hertz normal force, evaluated from the
+  positions inside every velocity evaluation and solved for with the resistance problem.
+
+`contact_model` picks the one a scene needs; the stepping (`integrate`) talks to either through the
+interface only. The pair search and force laws are the Numba kernels of `kernels.contacts` and
+`kernels.contact_clusters`; no I/O here.
 """
 from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from .dynamics import FluidVelocity
-from .errors import SegdropError
+from .errors import SegdropError, SolverError
 from .kernels import contact_clusters as cluster_kernels
 from .kernels import contacts as contact_kernels
 from .kernels import neighbours
+from .kernels.geometry import smallest_gap
 from .scene import Scene
+
+__all__ = ["ContactModel", "ContactState", "HeldVelocityStep", "NormalRepulsion", "contact_model"]
+
+
+@runtime_checkable
+class ContactModel(Protocol):
+    """What the stepping asks of a contact model, whichever way its forces enter the dynamics.
+
+    A model either *sub-steps* its contacts (`refresh` lists pairs; the step then sub-cycles them with the
+    fluid velocity held through ``evaluate`` / ``substeps`` / ``inertial_substeps``, as `ContactState`
+    does) or acts *inside every velocity evaluation* (`evaluation_slip` adds its contact slip F*/d*, as
+    `NormalRepulsion` does; its `refresh` lists nothing, so it is never asked to sub-step). Arrays are
+    (N, 3) in units of L and U unless said.
+    """
+
+    enabled: bool
+    force: np.ndarray  # (N, 3) the sub-stepped contact force at the last `evaluate` (zero for the other kind)
+
+    def refresh(self, x: np.ndarray, v: np.ndarray | None = None, h: float = 0.0) -> bool:
+        """List the pairs the coming step of length h may bring into contact; True when it must sub-step."""
+
+    def evaluation_slip(self, x: np.ndarray, slip: np.ndarray) -> np.ndarray:
+        """The slip of a velocity evaluation at positions x: ``slip`` plus this model's contact slip, or
+        ``slip`` itself (the same array) for a model whose contacts are sub-stepped."""
+
+    def touching(self, x: np.ndarray) -> int:
+        """Pairs in contact (overlapping) at positions x: the frame diagnostic ``contacts``."""
+
+    def take_diagnostics(self) -> dict[str, float]:
+        """max_overlap, substeps, cluster_substeps, contact_steps since the last call (a frame interval), reset."""
+
+    def check_frame(self, overlap: float, t: float) -> None:
+        """Stop the run (SolverError) when the frame's largest overlap (d̄) says its contacts went unresolved."""
+
+    def state(self) -> dict[str, np.ndarray]:
+        """What a resumed run needs (checkpoint arrays)."""
+
+    def restore(self, state) -> None:
+        """Take back `state`'s arrays (keys this model does not know are ignored)."""
+
+
+def contact_model(scene: Scene, fluid: FluidVelocity, placed: np.ndarray | None = None) -> ContactModel:
+    """The contact model of a scene: `NormalRepulsion` under Stokesian dynamics (lubrication resists
+    approach; the contact force is solved with it), `ContactState` otherwise."""
+    if scene.case.hydrodynamics == "stokesian":
+        case = scene.case
+        return NormalRepulsion(scene.hydrodynamics.radius, scene.population.diameter, case.eps, case.contact.elasticity,
+                               case.contact.enabled, scene.positions if placed is None else placed,
+                               scene.numerics.dt, scene.params.U_d_HR)
+    return ContactState(scene, fluid)
 
 
 def _reindexed(array: np.ndarray, index: np.ndarray, size: int) -> np.ndarray:
@@ -203,6 +262,20 @@ class ContactState:
         self.max_overlap = 0.0
         return out
 
+    def evaluation_slip(self, x: np.ndarray, slip: np.ndarray) -> np.ndarray:
+        """``slip`` itself: these contacts act in the sub-steps, not inside a velocity evaluation."""
+        return slip
+
+    def touching(self, x: np.ndarray) -> int:
+        """Listed pairs whose spheres overlap at x."""
+        if not len(self.pairs):
+            return 0
+        return int(np.sum(self.radius[self.pairs[:, 0]] + self.radius[self.pairs[:, 1]]
+                          > np.linalg.norm(x[self.pairs[:, 1]] - x[self.pairs[:, 0]], axis=1)))
+
+    def check_frame(self, overlap: float, t: float) -> None:
+        """Nothing: the sub-steps resolve every contact they list (`_check_substeps` stops them otherwise)."""
+
     def state(self) -> dict[str, np.ndarray]:
         """The contact state a resumed run needs (pair list, springs, twists, spins)."""
         return {"pairs": self.pairs.copy(), "spring": self.spring.copy(), "twist": self.twist.copy(),
@@ -333,3 +406,99 @@ class HeldVelocityStep:
             return
         self.history = [np.array(state["ab2_u"]), float(state["ab2_h"]), np.array(state["ab2_spin"]),
                         np.array(state["ab2_targets"], dtype=np.int64) if self.contact.spins else None]
+
+
+OVERLAP_LIMIT = 0.05  # d̄: a Stokesian run whose particles overlap more stops (`check_resolved_contacts`)
+
+
+def check_resolved_contacts(overlap: float, t: float, dt: float, droplet_speed: float, placed: float = 0.0) -> None:
+    """SolverError when the largest overlap (in d̄) since the last frame exceeds OVERLAP_LIMIT beyond the initial
+    state's own overlap ``placed`` (a given configuration may start overlapping; SD's placement does not). Lubrication
+    and the contact force keep resolved Stokesian runs at ≤ 0.01 d̄ (measured: thesis sets 1–3, Pignatel's
+    cloud, the φ = 0.5 droplets of 156 and 600: 0.0002–0.0125 d̄); past a few per cent the step has carried
+    particles through each other's gap in one go — at φ = 0.5, N0 = 1600 and dt = 0.005 (the droplet
+    strains by 1.3 per step) into 0.95 d̄ overlaps within two frames — and the trajectory is not SD's.
+    Stopping names the lever instead of writing such frames, with the step at which the droplet moves 0.1 L at
+    its speed scale ``droplet_speed`` ((6/5) N0 ε U; the resolved runs above move 0.05–0.14 L per step)."""
+    if overlap > placed + OVERLAP_LIMIT:
+        travel = dt * droplet_speed
+        if travel > 0.1:
+            lever = (f"reduce numerics.dt (now {dt:g}, the droplet moving {travel:.2g} L per step at (6/5) N0 ε U) to "
+                     f"about {0.1 / droplet_speed:.2g} or less (0.1 L per step)")
+        else:  # the step already resolves the droplet's own motion: say so rather than suggest a longer one
+            lever = (f"the step already moves the droplet only {travel:.2g} L (dt = {dt:g}); something faster than "
+                     f"the droplet's motion (particle inertia, contacts) is not resolved: try numerics.dt = {dt / 4:.2g}")
+        raise SolverError(f"stokesian: particles overlap by {overlap:.3g} d̄ at t* = {t:.4g} (the limit: "
+                          f"{placed + OVERLAP_LIMIT:.3g} d̄): the step carries them through their gaps; {lever}")
+
+
+
+
+class NormalRepulsion:
+    """Contacts under Stokesian dynamics: the Hertz normal force of overlapping pairs, evaluated from
+    the positions inside every velocity evaluation and solved for with the resistance problem.
+
+    Why not the far-field model's contact sub-steps: they move a particle by its contact force with
+    the isolated mobility while the fluid velocity is held, but under lubrication the same force moves
+    a touching pair ~1/ξ_min times less — holding that inconsistency let overlaps grow by a constant
+    increment every step (measured: 0.85% d̄ after t* = 0.5 at φ = 0.47). Solved together with the
+    resistance, the spring is no longer stiff (its rate is the lubricated mobility × the stiffness), an
+    explicit step integrates it. Friction and twisting springs are not modelled here: tangential
+    motion of a near pair is resisted by the Y lubrication functions instead (docs/decisions.md)."""
+
+    def __init__(self, radius: np.ndarray, diameter: np.ndarray, eps: float, elasticity: float, enabled: bool,
+                 placed: np.ndarray, dt: float, droplet_speed: float):
+        self.radius = np.ascontiguousarray(radius, dtype=float)
+        self.diameter = np.ascontiguousarray(diameter, dtype=float)
+        self.eps = float(eps)
+        self.elasticity = float(elasticity)
+        self.enabled = enabled and len(radius) > 1
+        self.force = np.zeros((len(radius), 3))  # no sub-stepped force: the repulsion is in the evaluations
+        self.repulsion = np.zeros((len(radius), 3))  # (N, 3) the Hertz forces at the last `slip`
+        self.contacts = 0
+        self.max_overlap = 0.0
+        self.dt = float(dt)
+        self.droplet_speed = float(droplet_speed)
+        # the placed state's own overlap (d̄): the frame check watches what the steps add to it
+        self.placed_overlap = 0.0
+        if len(radius) > 1:
+            self.placed_overlap = max(0.0, -smallest_gap(np.asarray(placed, dtype=float), self.radius) / self.eps)
+
+    def slip(self, x: np.ndarray) -> np.ndarray:
+        """The contact slip F*/d* (N, 3) at positions x (N, 3)."""
+        if not self.enabled:
+            return np.zeros_like(x)
+        pairs = neighbours.neighbour_pairs(np.ascontiguousarray(x), self.radius, 0.0)
+        self.contacts, worst = contact_kernels.normal_contact_forces(np.ascontiguousarray(x), self.radius, pairs,
+                                                                     self.eps, self.elasticity, self.repulsion)
+        self.max_overlap = max(self.max_overlap, worst)
+        return self.repulsion / self.diameter[:, None]
+
+    def refresh(self, x: np.ndarray, v: np.ndarray | None = None, h: float = 0.0) -> bool:
+        """False: nothing is sub-stepped (the repulsion acts inside each evaluation)."""
+        return False
+
+    def evaluation_slip(self, x: np.ndarray, slip: np.ndarray) -> np.ndarray:
+        """``slip`` plus the contact slip at x."""
+        return slip + self.slip(x)
+
+    def touching(self, x: np.ndarray) -> int:
+        """Overlapping pairs at x (evaluates the repulsion there, which also updates ``max_overlap``)."""
+        self.slip(x)
+        return self.contacts
+
+    def check_frame(self, overlap: float, t: float) -> None:
+        """`check_resolved_contacts` on the frame's largest overlap, beyond the placed state's own."""
+        check_resolved_contacts(overlap, t, self.dt, self.droplet_speed, self.placed_overlap)
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Nothing: the repulsion is a function of the positions alone."""
+        return {}
+
+    def restore(self, state) -> None:
+        """Nothing to restore (`state`)."""
+
+    def take_diagnostics(self) -> dict[str, float]:
+        out = {"max_overlap": self.max_overlap, "substeps": 0, "cluster_substeps": 0, "contact_steps": 0}
+        self.max_overlap = 0.0
+        return out

@@ -34,7 +34,7 @@ from typing import Callable
 
 import numpy as np
 
-from .contact_step import ContactState, HeldVelocityStep
+from .contact_step import ContactModel, ContactState, HeldVelocityStep, contact_model
 from .dynamics import ADDED_MASS_COEFFICIENT, FluidVelocity, PairSum, gravity_slip, phi1, relaxation_time
 from .errors import SegdropError
 from .kernels.geometry import smallest_gap
@@ -110,25 +110,17 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     hydro = scene.hydrodynamics
     pair_sum = PairSum(hydro, scene.numerics.oseen_skip_tol, scene.summation, scene.numerics.tree_tol,
                        scene.pair_precision, scene.differentiated_pair_sum)
-    repulsion = None
     if scene.case.hydrodynamics == "stokesian":  # the near field as a layer over the far field
-        from .stokesian.layer import NormalRepulsion, StokesianPairSum, check_resolved_contacts, reuses_factorisation
+        from .stokesian.layer import StokesianPairSum, reuses_factorisation
 
         numerics, case = scene.numerics, scene.case
         pair_sum = StokesianPairSum(pair_sum, numerics.lubrication_cutoff, numerics.lubrication_min_gap,
                                     numerics.stokesian_solver, numerics.solver_tol, case.stresslets,
                                     reuses_factorisation(scene.dynamics, case.interaction, case.oseen_velocity))
-        repulsion = NormalRepulsion(hydro.radius, scene.population.diameter, scene.case.eps,
-                                    scene.case.contact.elasticity, scene.case.contact.enabled)
     fluid = FluidVelocity(pair_sum, scene.convection_tol, scene.numerics.solver_max_iter,
                           scene.numerics.anderson_depth)
     counters = _Counters()
-    contact = ContactState(scene, fluid)
-    if repulsion is not None:
-        contact.enabled = False  # contacts are the repulsion inside each velocity evaluation
-    placed_overlap = 0.0  # the initial state's own overlap (d̄): the Stokesian contact check watches what steps add
-    if repulsion is not None and scene.population.size > 1:
-        placed_overlap = max(0.0, -smallest_gap(scene.positions, hydro.radius) / scene.case.eps)
+    contact = contact_model(scene, fluid)
     started = time.perf_counter()
     emitted = [0]
     if resume is not None:
@@ -142,22 +134,14 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
 
     def emit(t, x, v, extra=None):
         gap = smallest_gap(x, hydro.radius) / scene.case.eps
-        in_contact = int(np.sum(contact.radius[contact.pairs[:, 0]] + contact.radius[contact.pairs[:, 1]]
-                                > np.linalg.norm(x[contact.pairs[:, 1]] - x[contact.pairs[:, 0]], axis=1))) \
-            if len(contact.pairs) else 0
-        if repulsion is not None:
-            repulsion.slip(x)
-            in_contact = repulsion.contacts
+        in_contact = contact.touching(x)
         counters.solver_iterations += fluid.iterations  # particle convection: fixed-point iterations
         fluid.iterations = 0
         diagnostics = {"steps": counters.steps, "rejected_steps": counters.rejected,
                        "kernel_evaluations": pair_sum.evaluations, "solver_iterations": counters.solver_iterations,
                        "solver_residual": counters.solver_residual, "min_gap": gap, "contacts": in_contact,
-                       **(contact if repulsion is None else repulsion).take_diagnostics(),
-                       "tree_error": pair_sum.take_error()}
-        if repulsion is not None:
-            check_resolved_contacts(max(diagnostics["max_overlap"], -gap), t, scene.numerics.dt,
-                                    scene.params.U_d_HR, placed_overlap)
+                       **contact.take_diagnostics(), "tree_error": pair_sum.take_error()}
+        contact.check_frame(max(diagnostics["max_overlap"], -gap), t)
         counters.solver_iterations = 0
         counters.solver_residual = 0.0
         state = {"frame_index": np.int64(emitted[0]), "t": np.float64(t), "x": x.copy(), "v": v.copy(),
@@ -174,9 +158,9 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
             raise SegdropError("numerics.fluid_step: the coarse-fluid-step reproduction exists for overdamped dynamics only")
         _run_lagged_fluid(scene, fluid, contact, counters, times, emit, resume)
     elif scene.dynamics == "overdamped":
-        _run_overdamped(scene, fluid, contact, counters, times, emit, resume, repulsion)
+        _run_overdamped(scene, fluid, contact, counters, times, emit, resume)
     else:
-        _run_inertial(scene, fluid, contact, counters, times, emit, resume, repulsion)
+        _run_inertial(scene, fluid, contact, counters, times, emit, resume)
     return {"wall_time": time.perf_counter() - started, "steps": counters.steps,
             "kernel_evaluations": pair_sum.evaluations, "rejected_steps": counters.rejected,
             "pair_sum_time": pair_sum.seconds, "pair_sum": pair_sum.summation.name}
@@ -187,12 +171,13 @@ def _check_finite(x: np.ndarray, t: float):
         raise SegdropError(f"integration: non-finite particle state at t*={t:.6g}; reduce numerics.dt or numerics.tol")
 
 
-def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, counters: _Counters,
-                    times: np.ndarray, emit, resume=None, repulsion=None):
+def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactModel, counters: _Counters,
+                    times: np.ndarray, emit, resume=None):
     """Overdamped stepping. Steps with no pair near contact use the configured RK scheme and do no
     contact work; steps with listed pairs use Heun on the hydrodynamics with contact sub-steps
-    (fluid velocity held within each Heun pass; `ContactState.substeps`). Under Stokesian dynamics
-    (``repulsion``) every step is the RK scheme, the contact force part of each evaluation."""
+    (fluid velocity held within each Heun pass; `ContactState.substeps`). A contact model acting inside
+    the evaluations (Stokesian dynamics' `NormalRepulsion`) lists no pairs: every step is the RK scheme,
+    the contact force part of each evaluation (`ContactModel.evaluation_slip`)."""
     gravity = gravity_slip(scene.population.settling_speed)
     diameter = scene.population.diameter[:, None]
     numerics = scene.numerics
@@ -202,12 +187,9 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
     work = np.empty_like(gravity)
 
     def velocity(x):
-        if repulsion is not None:
-            slip = gravity + repulsion.slip(x)
-            fluid(x, slip, work)
-            return work + slip
-        fluid(x, gravity, work)
-        return work + gravity
+        slip = contact.evaluation_slip(x, gravity)
+        fluid(x, slip, work)
+        return work + slip
 
     contact_step = HeldVelocityStep(contact, fluid, gravity, scene.population.diameter, numerics.contact_steps)
     h = numerics.dt
@@ -216,8 +198,8 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactState, c
         t = 0.0
         if contact.refresh(x):
             contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
-        slip = gravity + contact.force / diameter
-        v = fluid(x, slip) + slip if repulsion is None else velocity(x).copy()
+        slip = contact.evaluation_slip(x, gravity + contact.force / diameter)
+        v = fluid(x, slip) + slip
         frame = 0
         if times[0] <= 0.0:
             emit(0.0, x, v, {"h": h})
@@ -381,8 +363,8 @@ def _rk_step(velocity, x, v0, h, c, a, b, b_low, fsal):
     return x_new, ks[-1], err
 
 
-def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactState, counters: _Counters,
-                  times: np.ndarray, emit, resume=None, repulsion=None):
+def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactModel, counters: _Counters,
+                  times: np.ndarray, emit, resume=None):
     """Exponential-midpoint stepping (module doc). Particles in near-contact pairs are instead
     sub-cycled over the fluid step with the fluid velocity from the step's solve held
     (`kernels.contacts.inertial_substeps`): the thesis's multiple time steps Δt > Δt_c."""
@@ -422,7 +404,7 @@ def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactState, cou
         # the step drove such pairs into each other — measured in thesis set 3 (St = 0.004, h/τ ≈ 0.5):
         # overlaps of 0.06 d̄ after 13 steps, 0.9 d̄ after 24, with the contact force at 10³ weights;
         # without it, no contact in the first 33 steps (docs/decisions.md, "Dense droplets").
-        relax = 0.0 if repulsion is not None else phi1(h / tau.ravel())[:, None]
+        relax = 0.0 if case.hydrodynamics == "stokesian" else phi1(h / tau.ravel())[:, None]
         for _ in range(n_sub):
             near = contact.refresh(x, v, h)
             contact_force = 0.0
@@ -430,9 +412,8 @@ def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactState, cou
                 contact.evaluate(x, v, mass)
                 contact_force = contact.force / diameter
             x_mid = x + 0.5 * h * v
-            if repulsion is not None:  # Stokesian dynamics: the contact force at the midpoint, in the solve
-                contact_force = repulsion.slip(x_mid)
-            forcing = gravity + added_mass * fluid_acceleration + contact_force
+            # a contact model acting inside the evaluations (Stokesian dynamics): its force at the midpoint, in the solve
+            forcing = contact.evaluation_slip(x_mid, gravity + added_mass * fluid_acceleration + contact_force)
             rhs = (h * forcing + tau * v) / (h + tau)
             slip, report = fluid.solve_slip(x_mid, rhs, kappa, slip, numerics.solver, scene.solver_tol,
                                             numerics.solver_max_iter, numerics.anderson_depth)

@@ -363,3 +363,36 @@ def inertial_substeps(x, v, held, tau, diameter, radius, mass, fluid_spin, pairs
         elapsed += dt
         steps += 1
     return steps, contacts, worst
+
+
+@jit(fastmath=False)
+def normal_contact_forces(x, radius, pairs, eps, elasticity, force):
+    """Frictionless Hertz repulsion of overlapping pairs (the normal law of `contact_forces`,
+    F* = (4Ê/9π) √R̂ δ̂^{3/2} in units of 3πμd̄U) into force (N, 3); a function of the positions only.
+    Returns (pairs in contact, largest overlap / d̄)."""
+    force[:, :] = 0.0
+    contacts = 0
+    worst = 0.0
+    prefactor = HERTZ_PREFACTOR * elasticity  # the normal law of `contact_forces`
+    for p in range(pairs.shape[0]):
+        i = pairs[p, 0]
+        j = pairs[p, 1]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        dz = x[j, 2] - x[i, 2]
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        overlap = radius[i] + radius[j] - dist
+        if overlap <= 0.0 or dist == 0.0:
+            continue
+        contacts += 1
+        overlap_hat = overlap / eps
+        worst = max(worst, overlap_hat)
+        reduced = radius[i] * radius[j] / (radius[i] + radius[j]) / eps
+        f = prefactor * math.sqrt(reduced * overlap_hat) * overlap_hat / dist
+        force[i, 0] -= f * dx
+        force[i, 1] -= f * dy
+        force[i, 2] -= f * dz
+        force[j, 0] += f * dx
+        force[j, 1] += f * dy
+        force[j, 2] += f * dz
+    return contacts, worst

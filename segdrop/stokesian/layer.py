@@ -32,36 +32,11 @@ import time
 import numpy as np
 
 from ..dynamics import PairSum
-from ..errors import SolverError
 from ..kernels._jit import numba_threads
 from ..kernels.direct import PairSumWorkspace
 from ..kernels.fields import STOKES
 from .iterative import StokesianIterative
 from .solver import StokesianResistance
-
-
-OVERLAP_LIMIT = 0.05  # d̄: a Stokesian run whose particles overlap more stops (`check_resolved_contacts`)
-
-
-def check_resolved_contacts(overlap: float, t: float, dt: float, droplet_speed: float, placed: float = 0.0) -> None:
-    """SolverError when the largest overlap (in d̄) since the last frame exceeds OVERLAP_LIMIT beyond the initial
-    state's own overlap ``placed`` (a given configuration may start overlapping; SD's placement does not). Lubrication
-    and the contact force keep resolved Stokesian runs at ≤ 0.01 d̄ (measured: thesis sets 1–3, Pignatel's
-    cloud, the φ = 0.5 droplets of 156 and 600: 0.0002–0.0125 d̄); past a few per cent the step has carried
-    particles through each other's gap in one go — at φ = 0.5, N0 = 1600 and dt = 0.005 (the droplet
-    strains by 1.3 per step) into 0.95 d̄ overlaps within two frames — and the trajectory is not SD's.
-    Stopping names the lever instead of writing such frames, with the step at which the droplet moves 0.1 L at
-    its speed scale ``droplet_speed`` ((6/5) N0 ε U; the resolved runs above move 0.05–0.14 L per step)."""
-    if overlap > placed + OVERLAP_LIMIT:
-        travel = dt * droplet_speed
-        if travel > 0.1:
-            lever = (f"reduce numerics.dt (now {dt:g}, the droplet moving {travel:.2g} L per step at (6/5) N0 ε U) to "
-                     f"about {0.1 / droplet_speed:.2g} or less (0.1 L per step)")
-        else:  # the step already resolves the droplet's own motion: say so rather than suggest a longer one
-            lever = (f"the step already moves the droplet only {travel:.2g} L (dt = {dt:g}); something faster than "
-                     f"the droplet's motion (particle inertia, contacts) is not resolved: try numerics.dt = {dt / 4:.2g}")
-        raise SolverError(f"stokesian: particles overlap by {overlap:.3g} d̄ at t* = {t:.4g} (the limit: "
-                          f"{placed + OVERLAP_LIMIT:.3g} d̄): the step carries them through their gaps; {lever}")
 
 
 DENSE_MAX_PARTICLES = 800  # auto, where a factorisation is reused (inertial, particle-convected): dense up to here
@@ -214,46 +189,3 @@ class StokesianPairSum:
         model's free spin). Stokesian runs do not use it: their contacts are frictionless forces
         (`NormalRepulsion`) and each particle's spin is the SD solution's Ω."""
         return self.far.vorticity_at(targets, x, slip, convection)
-
-
-class NormalRepulsion:
-    """Contacts under Stokesian dynamics: the Hertz normal force of overlapping pairs, evaluated from
-    the positions inside every velocity evaluation and solved for with the resistance problem.
-
-    Why not the far-field model's contact sub-steps: they move a particle by its contact force with
-    the isolated mobility while the fluid velocity is held, but under lubrication the same force moves
-    a touching pair ~1/ξ_min times less — holding that inconsistency let overlaps grow by a constant
-    increment every step (measured: 0.85% d̄ after t* = 0.5 at φ = 0.47). Solved together with the
-    resistance, the spring is no longer stiff (its rate is the lubricated mobility × the stiffness), an
-    explicit step integrates it. Friction and twisting springs are not modelled here: tangential
-    motion of a near pair is resisted by the Y lubrication functions instead (docs/decisions.md)."""
-
-    def __init__(self, radius: np.ndarray, diameter: np.ndarray, eps: float, elasticity: float, enabled: bool):
-        from ..kernels import neighbours
-
-        self._neighbours = neighbours
-        self.radius = np.ascontiguousarray(radius, dtype=float)
-        self.diameter = np.ascontiguousarray(diameter, dtype=float)
-        self.eps = float(eps)
-        self.elasticity = float(elasticity)
-        self.enabled = enabled and len(radius) > 1
-        self.force = np.zeros((len(radius), 3))
-        self.contacts = 0
-        self.max_overlap = 0.0
-
-    def slip(self, x: np.ndarray) -> np.ndarray:
-        """The contact slip F*/d* (N, 3) at positions x (N, 3)."""
-        from ..kernels.stokesian import normal_contact_forces
-
-        if not self.enabled:
-            return np.zeros_like(x)
-        pairs = self._neighbours.neighbour_pairs(np.ascontiguousarray(x), self.radius, 0.0)
-        self.contacts, worst = normal_contact_forces(np.ascontiguousarray(x), self.radius, pairs, self.eps,
-                                                     self.elasticity, self.force)
-        self.max_overlap = max(self.max_overlap, worst)
-        return self.force / self.diameter[:, None]
-
-    def take_diagnostics(self) -> dict[str, float]:
-        out = {"max_overlap": self.max_overlap, "substeps": 0, "cluster_substeps": 0, "contact_steps": 0}
-        self.max_overlap = 0.0
-        return out
