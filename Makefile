@@ -22,13 +22,13 @@ run: $(STAMP)
 	@echo "trajectories: runs/quickstart/<case_id>/seed-<k>.nc; analysis: runs/quickstart/analysis.nc; figure: runs/quickstart/figures/summary.png"
 
 # -n auto: the tests (and the kernels they compile on a fresh install) spread over every core;
-# the tutorial notebooks (examples/, nbmake) and the docs build (tests/test_docs.py) run with them
+# the tutorial notebooks (examples/, nbmake) and the docs build (tests/integration/test_docs.py) run with them
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto --dist worksteal tests examples --nbmake
 
-# the documentation site: sources assembled by segdrop/docgen.py, built by mkdocs with warnings as errors
+# the documentation site: sources assembled by segdrop/cli/docgen.py, built by mkdocs with warnings as errors
 docs: $(STAMP)
-	$(BIN)/python -m segdrop.docgen
+	$(BIN)/python -m segdrop.cli.docgen
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 	@echo "site: build/site/index.html"
 

@@ -1,7 +1,7 @@
 # The documentation site (`make docs`): mkdocs-material with mkdocstrings. mkdocs because the docs are
 # already Markdown (README, docs/*.md) and mkdocstrings renders the API from the docstrings by static
 # analysis (griffe), without importing Numba kernels; Sphinx would mean converting every page to reST
-# or adding MyST. The sources are assembled by segdrop/docgen.py into build/site-src.
+# or adding MyST. The sources are assembled by segdrop/cli/docgen.py into build/site-src.
 site_name: segdrop
 site_description: Oseen-dynamics simulator and sweep runner for falling suspension droplets
 docs_dir: build/site-src

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from segdrop.cases import ResolvedCase
-from segdrop.config import Case, Numerics
+from segdrop.inputs.sweep import ResolvedCase
+from segdrop.inputs.schema import Case, Numerics
 
 
 @pytest.fixture
@@ -20,8 +20,8 @@ def short_experiment_run(tmp_path, name: str, replacements: dict[str, str]):
     (the sweep file's path, seed 0's trajectory path)."""
     from pathlib import Path
 
-    from segdrop.cases import load_sweep
-    from segdrop.runner import run_sweep
+    from segdrop.inputs.sweep import load_sweep
+    from segdrop.run.runner import run_sweep
 
     text = (Path(__file__).resolve().parents[1] / "configs" / "experiments" / f"{name}.yaml").read_text()
     for old, new in replacements.items():

@@ -9,7 +9,7 @@ Precision: ``float64`` (the default, every analytic check and the thesis cases) 
 terms with float64 totals (``numerics.precision: mixed``): the pair terms set the pace of a large
 droplet, and a vector holds twice as many float32 lanes — measured on the 2-core Xeon ≈ 2× the pairs
 per second. Relative RMS error 1e-7 (largest component 1e-6 of the field's scale) against the
-float64 sum in every exponent range, for Stokes and for vorticity (tests/test_mixed_precision.py).
+float64 sum in every exponent range, for Stokes and for vorticity (tests/kernels/test_mixed_precision.py).
 
 Each kernel is made per (field, precision, exponent range) by a memoised factory; the workspace picks
 the exponent range of each evaluation from the cloud (`exp_range_of`), so each of the three loops
@@ -24,8 +24,7 @@ import math
 import numpy as np
 
 from ._jit import jit, prange, specialise
-from .fields import (FIELD_NAMES, INV_RADIUS, OSEEN_PARTICLE, POS, POS_LO, RADIUS, SLIP,
-                     SOURCE_ROWS, SPEED, STOKES, DIRECTION, WAVENUMBER)
+from .fields import (FIELD_NAMES, INV_RADIUS, OSEEN_PARTICLE, POS, POS_LO, RADIUS, SLIP, SOURCE_ROWS, SPEED, STOKES, DIRECTION, WAVENUMBER)
 from .loops import BOTH, VELOCITY, VORTICITY, blocked_near_sum, near_loop
 from .special import EXP_FULL, EXP_SHORT, exp_range_for
 

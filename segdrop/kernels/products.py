@@ -6,7 +6,7 @@ are the solver's O(N²) inner loop, written for LLVM's vectoriser (sources as ro
 branches selected), while `kernels.stokesian` builds the dense matrices and the pairs' blocks. Both products
 are parallel over the particles whose velocities they write, each particle's sum serial in a fixed order, so
 their bits do not depend on the thread count. Units 6πμ = 1, lengths in L; NumPy references: the dense
-matrices (tests/test_stokesian.py)."""
+matrices (tests/model/test_stokesian.py)."""
 from __future__ import annotations
 
 import math

@@ -2,7 +2,7 @@
 mobility with its overlap regularisation, the list of near pairs, and the pairwise lubrication
 correction R2B_exact − (M2B_RPY)⁻¹ added to the resistance matrix (the FTS level's stresslet rows:
 `kernels.stresslets`; the iterative solver's matrix-free products: `kernels.products`). No I/O; NumPy references in
-`segdrop.stokesian.reference` (tests compare the two on random inputs).
+`segdrop.model.stokesian.reference` (tests compare the two on random inputs).
 
 Units: 6πμ = 1 (forces in 6πμ L U, torques in 6πμ L² U), lengths in L, so a sphere's self mobility is
 1/a and its drag a (SPEC §4's slip s = F/(6πμa)). Ordering of the 6N unknowns: U₁..U_N (3N) then

@@ -52,12 +52,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..direct import fill_sources, split_positions, to_float32
-from ..fields import (OSEEN_PARTICLE, OSEEN_SLIP, POS, PROXY_POS, PROXY_POS_LO, PROXY_ROWS, RADIUS, INV_RADIUS,
-                      SOURCE_ROWS, STOKES, rows_read)
+from ..fields import (OSEEN_PARTICLE, OSEEN_SLIP, POS, PROXY_POS, PROXY_POS_LO, PROXY_ROWS, RADIUS, INV_RADIUS, SOURCE_ROWS, STOKES, rows_read)
 from ..loops import LANES
 from ..special import EXP_FULL, exp_range_for
-from .build import CC, CP, PARAM_POINTS_MAX, PARAM_TOL_SHARE, PC, PP, build_tree, dual_traversal, node_geometry, \
-    parameter_sensitivity
+from .build import (CC, CP, PARAM_POINTS_MAX, PARAM_TOL_SHARE, PC, PP, build_tree, dual_traversal, node_geometry, parameter_sensitivity)
 from .grids import grid_axes, proxy_charges, proxy_layout, push_local_down, target_grid_layout
 from .passes import evaluate_kernel, exact_kernel, local_fields_kernel, vorticity_kernel
 
@@ -65,7 +63,7 @@ __all__ = ["STOKES", "OSEEN_SLIP", "OSEEN_PARTICLE", "Treecode", "exact_velocity
            "TOLERANCE_SETTINGS", "TREE_FLOAT32_MIN_TOL", "LEAF_SIZE", "PARAM_POINTS_MAX", "build_tree"]
 
 # tree_tol → (θ, position degree): the first row whose tolerance the requested one reaches. Chosen by
-# measurement (tests/test_tree.py's clouds: compact, a 50-diameter tail, σ = 0.4, pushed slips; each
+# measurement (tests/kernels/test_tree.py's clouds: compact, a 50-diameter tail, σ = 0.4, pushed slips; each
 # field): the relative RMS error of every setting stays below its tolerance; the tail sets the rows.
 TOLERANCE_SETTINGS = ((1e-3, 0.75, 3), (1e-4, 0.65, 3), (1e-5, 0.6, 4), (1e-6, 0.5, 5), (1e-7, 0.5, 6),
                       (1e-8, 0.4, 7), (0.0, 0.4, 8))
@@ -140,7 +138,7 @@ class Treecode:
         # whole budget)
         self.param_tol = PARAM_TOL_SHARE * self.tol
         # float32 pair terms (near and far field; every field) where their rounding (~1e-7 relative;
-        # the particle field's ≤ 7e-7, tests/test_mixed_precision.py) is at most 1% of the error asked for
+        # the particle field's ≤ 7e-7, tests/kernels/test_mixed_precision.py) is at most 1% of the error asked for
         self.single = self.tol >= TREE_FLOAT32_MIN_TOL
         self.stats: dict[str, int] = {}
 

@@ -25,8 +25,7 @@ import numpy as np
 
 from .._jit import jit, prange, specialise
 from ..fields import FIELD_NAMES, POS, PROXY_ROWS, arithmetic, rows_read
-from ..loops import (LANES, VELOCITY, blocked_far_sum, blocked_near_sum, far_loop, far_pair_loop, near_loop,
-                     near_pair_loop, runs_staged)
+from ..loops import (LANES, VELOCITY, blocked_far_sum, blocked_near_sum, far_loop, far_pair_loop, near_loop, near_pair_loop, runs_staged)
 from ..special import EXP_FULL
 from .build import CC, CHAIN_SIZE, CP, MAX_DEPTH, PC, PP
 from .grids import _interpolate_local

@@ -1,0 +1,224 @@
+"""Sweep expansion: a Sweep → resolved cases (each with a stable case_id) × seeds; and loading a sweep
+file, which validates every swept case (`load_sweep`, `parse_sweep`).
+
+``case_id`` is the first 12 hex digits of SHA-256 over the canonical JSON (sorted keys, no
+whitespace, floats in repr form) of ``{"case": <resolved Case>, "numerics": <resolved
+Numerics>}``: every parameter that changes the result, and nothing else (not the sweep name,
+not the seed list, not the package version — that is stored beside it in every file).
+
+``population_key`` hashes only what decides the random draws (N0, eps, population, alpha,
+sigma, bins, initial): cases differing only in Re_d, chi, beta, buoyancy, dynamics,
+interaction or numerics get the *same* initial state for the same seed (common random numbers,
+so a sweep over those compares like with like).
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from .schema import Case, Numerics, Sweep, line_of, one_line, read_sweep_file, read_sweep_text, with_experiment_values
+from .physical import case_fields, derive, numerics_fields
+from ..errors import ConfigError
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep YAML file, every swept case included (``yaml.safe_load`` only).
+
+    Parameters
+    ----------
+    path : str or Path
+        The sweep file (`configs/*.yaml`; schema in the README's config reference).
+
+    Returns
+    -------
+    Sweep
+        The validated sweep: its base ``case``, ``numerics``, ``sweep``/``zip`` keys and seeds.
+
+    Raises
+    ------
+    ConfigError
+        One line, ``file:line: field: rule``, for the first value that breaks a rule.
+    """
+    path = Path(path)
+    return _expanded(*read_sweep_file(path), str(path))
+
+
+def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = None) -> Sweep:
+    """`load_sweep` for YAML text.
+
+    Parameters
+    ----------
+    text : str
+        The sweep file's text.
+    source : str
+        The name errors give as the file.
+    base_dir : Path, optional
+        Where relative paths in the text (``initial.positions: file.npy``) are read from.
+
+    Returns
+    -------
+    Sweep
+    """
+    return _expanded(*read_sweep_text(text, source, base_dir), source)
+
+
+def _expanded(sweep: Sweep, node, source: str) -> Sweep:
+    try:
+        expand(sweep)
+    except ConfigError as exc:
+        raise ConfigError(one_line(f"{source}{line_of(node, ('sweep',))}: {exc}")) from None
+    return sweep
+
+
+def canonical_json(data: Any) -> str:
+    """Deterministic JSON text: sorted keys, compact, repr floats (round-trips exactly)."""
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
+
+
+def short_hash(data: Any, digits: int = 12) -> str:
+    return hashlib.sha256(canonical_json(data).encode()).hexdigest()[:digits]
+
+
+# Fields added after runs existed, left out of the case_id while they hold their default: a far-field
+# run keeps its id (and its runs directory) when the schema grows a model it does not use.
+HASH_NEUTRAL_DEFAULTS = {("case", "hydrodynamics"): "far_field", ("numerics", "lubrication_cutoff"): 8.0,
+                         ("numerics", "lubrication_min_gap"): 1e-5, ("numerics", "stokesian_solver"): "auto",
+                         ("case", "stresslets"): False}
+
+
+def hash_view(resolved: dict) -> dict:
+    """The resolved config as the case_id sees it (`HASH_NEUTRAL_DEFAULTS` dropped at their defaults)."""
+    view = {section: dict(values) for section, values in resolved.items()}
+    for (section, key), default in HASH_NEUTRAL_DEFAULTS.items():
+        if section in view and view[section].get(key, object()) == default:
+            view[section].pop(key)
+    return view
+
+
+@dataclass(frozen=True)
+class ResolvedCase:
+    """One point of a sweep: validated Case and Numerics plus the values that were swept."""
+
+    case: Case
+    numerics: Numerics
+    swept: tuple[tuple[str, Any], ...]
+
+    @property
+    def resolved(self) -> dict:
+        return {"case": self.case.model_dump(mode="json"), "numerics": self.numerics.model_dump(mode="json")}
+
+    @property
+    def case_id(self) -> str:
+        return short_hash(hash_view(self.resolved))
+
+    @property
+    def population_key(self) -> str:
+        c = self.case
+        key = {"N0": c.N0, "eps": c.eps, "population": c.resolved_population, "alpha": c.alpha,
+               "sigma": c.sigma, "bins": c.bins,
+               "initial": None if c.initial is None else c.initial.model_dump(mode="json")}
+        return short_hash(key, digits=32)
+
+    def seed_sequence(self, seed: int) -> np.random.SeedSequence:
+        """The per-(case, seed) RNG seed: independent of process, order and thread count."""
+        words = [int(self.population_key[k:k + 8], 16) for k in range(0, 32, 8)]
+        return np.random.SeedSequence([int(seed), *words])
+
+    @property
+    def label(self) -> str:
+        return ", ".join(f"{k}={v}" for k, v in self.swept) or "base"
+
+
+@dataclass(frozen=True)
+class Job:
+    """A (case, seed) pair: the unit of work the runner executes."""
+
+    case: ResolvedCase
+    seed: int
+
+    @property
+    def key(self) -> str:
+        return f"{self.case.case_id}/seed-{self.seed}"
+
+
+def expand(sweep: Sweep) -> list[ResolvedCase]:
+    """The resolved cases of a sweep: the Cartesian product over its sweep keys, each ``zip`` group varied
+    together, every case validated.
+
+    Parameters
+    ----------
+    sweep : Sweep
+
+    Returns
+    -------
+    list of ResolvedCase
+        In a stable order; each with its ``case`` and ``numerics``, the swept values and a ``case_id``
+        (12 hex, a hash of the resolved config: the runs folder's name for the case).
+    """
+    zipped = {k for group in sweep.zip for k in group}
+    axes: list[list[tuple[tuple[str, Any], ...]]] = []
+    for group in sweep.zip:
+        axes.append([tuple(zip(group, values)) for values in zip(*(sweep.sweep[k] for k in group))])
+    for key, values in sweep.sweep.items():
+        if key not in zipped:
+            axes.append([((key, v),) for v in values])
+    base_case = sweep.case.model_dump()
+    base_numerics = sweep.numerics.model_dump()
+    cases: list[ResolvedCase] = []
+    seen: set[str] = set()
+    for combo in itertools.product(*axes) if axes else [()]:
+        swept = tuple(item for part in combo for item in part)
+        case_data = dict(base_case)
+        numerics_data = dict(base_numerics)
+        if sweep.experiment is not None:  # physical units → the dimensionless case (segdrop.inputs.physical)
+            try:
+                experiment = with_experiment_values(sweep.experiment, dict(k for k in swept if k[0].startswith("experiment.")))
+            except ValidationError as exc:
+                raise ConfigError(one_line(f"{', '.join(f'{k}={v!r}' for k, v in swept)}: {exc.errors()[0]['msg']}")) from None
+            derived = derive(experiment)  # parsed and converted once for both sets of fields
+            case_data.update(case_fields(experiment, derived))
+            derived_numerics = numerics_fields(derived, Numerics.model_fields["dt"].default)
+            if "dt" in sweep.numerics.model_fields_set or any(k == "numerics.dt" for k, _ in swept):
+                derived_numerics.pop("dt")  # the sweep file's own step wins
+            numerics_data.update(derived_numerics)
+        for key, value in swept:
+            if key.startswith("experiment."):
+                continue
+            if key.startswith("numerics."):
+                numerics_data[key.removeprefix("numerics.")] = value
+            elif key.startswith("contact."):
+                case_data["contact"] = {**case_data["contact"], key.removeprefix("contact."): value}
+            else:
+                case_data[key] = value
+        label = ", ".join(f"{k}={v!r}" for k, v in swept)
+        try:
+            case = Case.model_validate(case_data)
+            numerics = Numerics.model_validate(numerics_data)
+        except ValidationError as exc:
+            error = exc.errors(include_url=False)[0]
+            loc = ".".join(str(p) for p in error["loc"])
+            msg = error["msg"].removeprefix("Value error, ")
+            where = f"{loc}: " if loc else ""
+            if not label:  # the base case made from an experiment block: name the case field itself
+                section = "numerics" if error["loc"] and error["loc"][0] in Numerics.model_fields and \
+                    error["loc"][0] not in Case.model_fields else "case"
+                raise ConfigError(f"{section}.{where}{msg}") from None  # model rules start with their field
+            raise ConfigError(f"sweep: case {label}: {where}{msg}") from None
+        resolved = ResolvedCase(case=case, numerics=numerics, swept=swept)
+        if resolved.case_id in seen:
+            raise ConfigError(f"sweep: case {label} duplicates an earlier case (same resolved parameters)")
+        seen.add(resolved.case_id)
+        cases.append(resolved)
+    return cases
+
+
+def jobs(sweep: Sweep) -> list[Job]:
+    """Every case × seed, in sweep order then seed order."""
+    return [Job(case, seed) for case in expand(sweep) for seed in sweep.seed_list]

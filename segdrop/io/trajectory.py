@@ -1,0 +1,387 @@
+"""NetCDF trajectory layout: write frames as they come, finalize atomically, read, check.
+
+One file per (case, seed): ``<runs>/<sweep>/<case_id>/seed-<k>.nc``. While running it is
+``seed-<k>.partial.nc`` (frames appended and flushed as computed, so an interrupted run keeps
+what it had); on success the global attribute ``complete = 1`` is written and the file is
+renamed into place with ``os.replace`` (atomic on one filesystem), so a file under the final
+name is always complete. A failed job leaves ``seed-<k>.failed.json`` with the error instead.
+
+Layout (CF-style, every variable has ``long_name`` and ``units = "1"``; lengths in units of the
+droplet diameter L, velocities in units of U, time in L/U)::
+
+    dims      time (unlimited), particle
+    coords    time (t*), particle (index)
+    (time, particle)  x, y, z, vx, vy, vz        float64, zlib-compressed
+    (particle)        diameter (d*), density (ρ*), settling_speed (U_n*), kind (int32, flag_values/flag_meanings)
+    (time)            steps, rejected_steps, kernel_evaluations, solver_iterations, solver_residual, min_gap
+    global attrs      Conventions, title, source, history, segdrop_version, git_commit, config (resolved
+                      YAML), config_hash, case_id, seed, dynamics, derived parameters, wall_time, pair_sum_time (seconds in
+                      pair sums, whole run), resumed_from (t* of each resume after an interruption), complete
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import errno
+import json
+import os
+import zipfile
+import zlib
+from pathlib import Path
+from typing import Any
+
+import netCDF4
+import numpy as np
+import xarray as xr
+import yaml
+
+from .atomic import replaced_atomically, write_text_atomically
+from .._version import __version__
+from .provenance import git_commit, software_versions
+from ..inputs.sweep import ResolvedCase, canonical_json
+from ..errors import DiskError, StoreError
+from ..model.frame import DIAGNOSTICS, Frame
+from ..model.scene import Scene
+
+POSITION_VARS = {"x": "x position", "y": "y position (gravity along -y)", "z": "z position"}
+VELOCITY_VARS = {"vx": "x velocity", "vy": "y velocity", "vz": "z velocity"}
+TIME_ATTRS = {"long_name": "time t*", "units": "1", "standard_name": "time", "scaling": "t / (L/U)"}
+PARTICLE_ATTRS = {"long_name": "particle index", "units": "1"}
+
+
+def frame_var_attrs(name: str) -> dict[str, str]:
+    """Attributes of a (time, particle) position or velocity variable."""
+    if name in POSITION_VARS:
+        return {"long_name": POSITION_VARS[name], "units": "1", "scaling": "length / L"}
+    return {"long_name": VELOCITY_VARS[name], "units": "1", "scaling": "velocity / U"}
+
+
+def particle_vars(pop) -> dict[str, tuple[np.ndarray, dict]]:
+    """The per-particle variables (values (N,), attributes) of a population, in file order."""
+    return {
+        "diameter": (pop.diameter, {"long_name": "particle diameter d*", "units": "1"}),
+        "density": (pop.density, {"long_name": "particle density rho*", "units": "1"}),
+        "settling_speed": (pop.settling_speed, {"long_name": "isolated settling speed U_n*", "units": "1"}),
+        "kind": (pop.kind.astype(np.int32), {"long_name": "particle kind (species index or bin number)", "units": "1",
+                                             "flag_values": np.asarray(pop.kind_values, dtype=np.int32),
+                                             "flag_meanings": " ".join(pop.kind_labels)}),
+    }
+
+
+SCALING = "dimensionless: lengths / L (droplet diameter), velocities / U (isolated nominal settling speed), time / (L/U)"
+
+
+def resolved_config(case: ResolvedCase, seed: int) -> dict[str, Any]:
+    return {**case.resolved, "seed": int(seed)}
+
+
+def config_yaml(config: dict[str, Any]) -> str:
+    return yaml.safe_dump(config, sort_keys=True, default_flow_style=None, width=1_000_000)
+
+
+def config_hash(case: ResolvedCase) -> str:
+    """Full SHA-256 of the canonical resolved case + numerics (its first 12 digits are the case_id)."""
+    import hashlib
+
+    from ..inputs.sweep import hash_view
+
+    return hashlib.sha256(canonical_json(hash_view(case.resolved)).encode()).hexdigest()
+
+
+def global_attrs(case: ResolvedCase, seed: int, scene: Scene) -> dict[str, Any]:
+    params = scene.params.as_dict()
+    return {
+        "Conventions": "CF-1.8",
+        "title": f"segdrop suspension-droplet trajectory, case {case.case_id} seed {seed}",
+        "source": f"segdrop {__version__}",
+        "history": f"{_dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds')} created by segdrop {__version__}",
+        "segdrop_version": __version__,
+        "git_commit": git_commit(),
+        **software_versions(),
+        "config": config_yaml(resolved_config(case, seed)),
+        "config_hash": config_hash(case),
+        "case_id": case.case_id,
+        "seed": int(seed),
+        "dynamics": scene.dynamics,
+        "pair_sum": scene.summation,
+        "scaling": SCALING,
+        "kind_labels": " ".join(scene.population.kind_labels),
+        **{f"param_{k}": float(v) for k, v in params.items()},
+        **physical_attrs(case.case),
+    }
+
+
+def physical_attrs(case) -> dict[str, float]:
+    """The physical scales of a case made from an experiment (README "experiment"): L in m, U in m/s and
+    the time unit L/U in s, for figures and exports in mm and s; empty for a dimensionless case."""
+    if case.physical is None:
+        return {}
+    scale = case.physical
+    return {"physical_length_m": float(scale.length_m), "physical_velocity_m_s": float(scale.velocity_m_s),
+            "physical_time_s": float(scale.length_m / scale.velocity_m_s)}
+
+
+class TrajectoryWriter:
+    """Appends frames to ``<final>.partial.nc``; `finalize` marks complete and renames atomically.
+
+    After every frame the integrator's full state is checkpointed to ``<final>.checkpoint.npz``
+    (written to a temporary name and renamed), so a killed run resumes after its last checkpoint
+    (`open_resume`) and produces the same file, bit for bit, as an uninterrupted run.
+    """
+
+    def __init__(self, final_path: Path, case: ResolvedCase, seed: int, scene: Scene, keep_checkpoint: bool = False):
+        self.final_path = Path(final_path)
+        self.partial_path = partial_path(self.final_path)
+        self.checkpoint_path = checkpoint_path(self.final_path)
+        self.elapsed_before = 0.0
+        self.resumed_from: list[str] = []  # t* of every resume of this job (provenance)
+        self.final_path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.partial_path.unlink(missing_ok=True)
+            if not keep_checkpoint:
+                self.checkpoint_path.unlink(missing_ok=True)
+            self.ds = netCDF4.Dataset(self.partial_path, "w", format="NETCDF4")
+        except OSError as exc:
+            raise StoreError(f"cannot write {self.partial_path}: {exc.strerror or exc}") from None
+        n = scene.population.size
+        self.n_frames = 0
+        ds = self.ds
+        ds.setncatts(global_attrs(case, seed, scene))
+        ds.setncattr("complete", 0)
+        ds.createDimension("time", None)
+        ds.createDimension("particle", n)
+        chunk = (min(16, max(1, 65536 // max(n, 1))), n)
+        t = ds.createVariable("time", "f8", ("time",))
+        t.setncatts(TIME_ATTRS)
+        p = ds.createVariable("particle", "i4", ("particle",))
+        p.setncatts(PARTICLE_ATTRS)
+        p[:] = np.arange(n, dtype=np.int32)
+        for name in {**POSITION_VARS, **VELOCITY_VARS}:
+            var = ds.createVariable(name, "f8", ("time", "particle"), zlib=True, complevel=4, shuffle=True, chunksizes=chunk)
+            var.setncatts(frame_var_attrs(name))
+        for name, (values, attrs) in particle_vars(scene.population).items():
+            var = ds.createVariable(name, "i4" if name == "kind" else "f8", ("particle",))
+            var.setncatts(attrs)
+            var[:] = values
+        for name, long_name in DIAGNOSTICS.items():
+            var = ds.createVariable(name, "f8", ("time",))
+            var.setncatts({"long_name": long_name, "units": "1"})
+        ds.sync()
+
+    def copy_frames(self, source: Path, frames: int) -> None:
+        """Append the first ``frames`` frames of another trajectory file (a resumed job's old partial)."""
+        with netCDF4.Dataset(source) as old:
+            ds = self.ds
+            ds["time"][0:frames] = old["time"][0:frames]
+            for name in {**POSITION_VARS, **VELOCITY_VARS}:
+                ds[name][0:frames, :] = old[name][0:frames, :]
+            for name in DIAGNOSTICS:
+                ds[name][0:frames] = old[name][0:frames]
+        self.n_frames = frames
+        ds.sync()
+
+    def write(self, frame: Frame) -> None:
+        """Append a frame (flushed), then checkpoint its state. A failed write raises DiskError naming
+        the file; the partial file and the previous checkpoint are left as they were for a resume."""
+        try:
+            self._write(frame)
+        except (OSError, RuntimeError) as exc:  # netCDF/HDF5 report a full disk as RuntimeError
+            raise _disk_error(self.partial_path, exc) from None
+        if frame.state is not None:
+            try:
+                self._checkpoint(frame.state)
+            except OSError as exc:
+                raise _disk_error(self.checkpoint_path, exc) from None
+
+    def _write(self, frame: Frame) -> None:
+        k = self.n_frames
+        ds = self.ds
+        ds["time"][k] = frame.t
+        for axis, name in enumerate(POSITION_VARS):
+            ds[name][k, :] = frame.x[:, axis]
+        for axis, name in enumerate(VELOCITY_VARS):
+            ds[name][k, :] = frame.v[:, axis]
+        for name in DIAGNOSTICS:
+            ds[name][k] = frame.diagnostics.get(name, np.nan)
+        self.n_frames += 1
+        ds.sync()
+
+    def _checkpoint(self, state: dict) -> None:
+        """Write the state to a temporary file and rename it over the checkpoint: a failure at any
+        point leaves the previous checkpoint whole."""
+        with replaced_atomically(self.checkpoint_path, durable=True) as tmp:
+            with open(tmp, "wb") as handle:
+                np.savez(handle, **state, **checkpoint_identity(), resumed_from=np.str_(" ".join(self.resumed_from)))
+
+    def finalize(self, totals: dict[str, float]) -> Path:
+        self.ds.setncattr("wall_time", float(totals["wall_time"]) + self.elapsed_before)
+        self.ds.setncattr("pair_sum_time", float(totals.get("pair_sum_time", 0.0)))
+        self.ds.setncattr("resumed_from", " ".join(self.resumed_from))  # t* of each resume ("" if none)
+        self.ds.setncattr("complete", 1)
+        self.ds.close()
+        os.replace(self.partial_path, self.final_path)
+        self.checkpoint_path.unlink(missing_ok=True)
+        return self.final_path
+
+    def abort(self) -> None:
+        """Close and remove the partial file (the job failed; nothing half-written remains)."""
+        try:
+            if self.ds.isopen():
+                self.ds.close()
+        finally:
+            self.partial_path.unlink(missing_ok=True)
+            self.checkpoint_path.unlink(missing_ok=True)
+
+    def close(self) -> None:
+        """Close without finishing (interrupted): partial file and checkpoint stay for a resume."""
+        if self.ds.isopen():
+            self.ds.close()
+
+
+def checkpoint_identity() -> dict[str, np.ndarray]:
+    """What a checkpoint must share with the code that resumes it: the checkpoint layout, segdrop's
+    version and commit (another version may step differently: its state is not this one's)."""
+    return {"checkpoint_format": np.int64(CHECKPOINT_FORMAT), "segdrop_version": np.str_(__version__),
+            "segdrop_commit": np.str_(git_commit())}
+
+
+CHECKPOINT_FORMAT = 1
+
+
+def _disk_error(path: Path, exc: Exception) -> DiskError:
+    reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        reason += " (the partial file and the last checkpoint are kept: `segdrop run` resumes once there is room)"
+    return DiskError(f"cannot write {path}: {reason}")
+
+
+def open_resume(final_path: Path, case: ResolvedCase, seed: int, scene: Scene,
+                note=None) -> tuple[TrajectoryWriter, dict] | None:
+    """(writer appending after the checkpointed frame, integrator state) for an interrupted job, or
+    None when there is nothing usable to resume (no checkpoint, another config, an unreadable or
+    truncated file, a checkpoint of another segdrop version): the job then starts from t* = 0, and
+    ``note(text)`` (if given) is told why."""
+    final_path = Path(final_path)
+    partial, checkpoint = partial_path(final_path), checkpoint_path(final_path)
+    if not (partial.is_file() and checkpoint.is_file()):
+        return None
+    say = note or (lambda text: None)
+    try:
+        with np.load(checkpoint, allow_pickle=False) as data:
+            state = {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:  # truncated, not a checkpoint
+        say(f"checkpoint {checkpoint.name} unreadable ({exc.__class__.__name__}): rerun from t* = 0")
+        return None
+    identity = checkpoint_identity()
+    found = {k: state.pop(k).item() if k in state else None for k in identity}
+    expected = {k: v.item() for k, v in identity.items()}
+    if found != expected:
+        say(f"checkpoint {checkpoint.name} is from segdrop {found['segdrop_version']} ({found['segdrop_commit']}), "
+            f"not {expected['segdrop_version']} ({expected['segdrop_commit']}): rerun from t* = 0")
+        return None
+    try:
+        with netCDF4.Dataset(partial) as ds:
+            if str(ds.getncattr("config_hash")) != config_hash(case) or int(ds.getncattr("seed")) != int(seed):
+                return None
+            frames = int(state["frame_index"]) + 1
+            if len(ds.dimensions["time"]) < frames:
+                return None
+    except (OSError, ValueError, KeyError, RuntimeError, AttributeError):
+        say(f"partial file {partial.name} unreadable: rerun from t* = 0")
+        return None
+    # The finished frames are copied into a fresh partial file rather than appended to in place: an
+    # HDF5 file killed mid-write can read back fine yet fail on the next write ("HDF error").
+    stale = partial.with_name(partial.name + ".stale")
+    os.replace(partial, stale)
+    writer = TrajectoryWriter(final_path, case, seed, scene, keep_checkpoint=True)
+    try:
+        writer.copy_frames(stale, frames)
+    except (OSError, RuntimeError, IndexError, KeyError):
+        writer.abort()  # the old frames cannot be read back: nothing usable, the job starts afresh
+        return None
+    finally:
+        stale.unlink(missing_ok=True)
+    writer.elapsed_before = float(state.get("wall_time", 0.0))
+    writer.resumed_from = str(state.pop("resumed_from", np.str_(""))).split() + [f"{float(state['t']):.6g}"]
+    return writer, state
+
+
+def partial_path(final_path: Path) -> Path:
+    return final_path.with_name(final_path.stem + ".partial.nc")
+
+
+def checkpoint_path(final_path: Path) -> Path:
+    return final_path.with_name(final_path.stem + ".checkpoint.npz")
+
+
+def failure_path(final_path: Path) -> Path:
+    return final_path.with_name(final_path.stem + ".failed.json")
+
+
+def dataset_from_frames(frames: list[Frame], case: ResolvedCase, seed: int, scene: Scene,
+                        totals: dict[str, float]) -> xr.Dataset:
+    """The in-memory Dataset with the same variables and attributes as a finished file."""
+    pop = scene.population
+    n = pop.size
+    times = np.array([f.t for f in frames])
+    data_vars: dict[str, Any] = {}
+    for axis, name in enumerate(POSITION_VARS):
+        data_vars[name] = (("time", "particle"), np.stack([f.x[:, axis] for f in frames]), frame_var_attrs(name))
+    for axis, name in enumerate(VELOCITY_VARS):
+        data_vars[name] = (("time", "particle"), np.stack([f.v[:, axis] for f in frames]), frame_var_attrs(name))
+    for name, (values, attrs) in particle_vars(pop).items():
+        data_vars[name] = ("particle", values, attrs)
+    for name, long_name in DIAGNOSTICS.items():
+        data_vars[name] = ("time", np.array([f.diagnostics.get(name, np.nan) for f in frames], dtype=float),
+                           {"long_name": long_name, "units": "1"})
+    coords = {"time": ("time", times, TIME_ATTRS), "particle": ("particle", np.arange(n, dtype=np.int32), PARTICLE_ATTRS)}
+    attrs = global_attrs(case, seed, scene)
+    attrs.update(complete=1, wall_time=float(totals["wall_time"]), pair_sum_time=float(totals.get("pair_sum_time", 0.0)),
+                 resumed_from="")
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def read_trajectory(path: str | Path) -> xr.Dataset:
+    """Open a finished trajectory, loaded into memory (the file is closed).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    xarray.Dataset
+        The layout `simulate` returns.
+    """
+    with xr.open_dataset(path, engine="netcdf4") as ds:
+        return ds.load()
+
+
+def finished_hash(path: Path) -> str | None:
+    """The stored config_hash of a complete, readable trajectory file, else None (missing/partial/corrupt)."""
+    if not path.is_file():
+        return None
+    try:
+        with netCDF4.Dataset(path) as ds:
+            if int(getattr(ds, "complete", 0)) != 1:
+                return None
+            n_time = len(ds.dimensions["time"])
+            if n_time == 0 or ds["x"].shape != (n_time, len(ds.dimensions["particle"])):
+                return None
+            ds["x"][-1, :]  # force a read of the last frame: a truncated file fails here
+            return str(ds.getncattr("config_hash"))
+    except (OSError, RuntimeError, KeyError, AttributeError, IndexError, ValueError):
+        return None
+
+
+def write_failure(final_path: Path, message: str) -> None:
+    write_text_atomically(failure_path(final_path), json.dumps({"error": message}, indent=1))
+
+
+def read_failure(final_path: Path) -> str | None:
+    path = failure_path(final_path)
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text()).get("error", "failed")
+    except (OSError, ValueError):
+        return "failed"

@@ -1,0 +1,191 @@
+"""The near field as a layer over the far field (`case.hydrodynamics: stokesian`).
+
+The far-field model gives each particle the fluid velocity u = U_far(x; s) of the other particles'
+Oseen (or Stokes) fields driven by their slips s, and moves it with v = u + s (SPEC §4). Stokesian
+dynamics replaces the Stokes part of that by the FT resistance problem, with the forces F = a s
+(6πμ = 1; a the radius in L), no torques, and the far field's inertial part as an ambient flow
+
+    u'(x) = U_far(x; s, c) − U_Stokes(x; s),     R [U; Ω] = [a s; 0] + (M∞)⁻¹ [u'; 0],    v = U,
+
+U_far the Oseen field the case asks for (slip- or particle-convected), U_Stokes the Stokes field of the
+same point forces, both summed by the far-field code; u' = 0 for ``interaction: stokes``. Why u'
+enters through the far-field resistance (M∞)⁻¹ only (docs/decisions.md, "Dense droplets"): in the
+dilute limit this is v = u' + M∞ a s, the far-field model itself (to the Faxén terms of RPY); near
+contact, the singular lubrication forces depend on the two surfaces' relative velocity and not on the
+ambient flow, so a pair that u' strains together is resisted like any approaching pair. (Adding u' to
+the velocities instead — tried first — lets the cloud-scale Oseen strain close gaps at its own rate,
+0.2 d̄ per t* at φ = 0.47, Re_d = 1, through lubrication and into 0.9 d̄ overlaps.) The ambient
+vorticity is left out: it is O(Re_d U/L) and its lubrication (the C functions) only logarithmic.
+
+The resistance problem is solved densely (`solver`, LAPACK Cholesky) or iteratively (`iterative`, GMRES on
+matrix-free products), as numerics.stokesian_solver says (`resistance_solver`); both give the same velocities
+to the iterative solver's tolerance.
+
+The layer has the pair sum's interface (`dynamics.PairSum`): ``u = v − s``, so every integrator
+(overdamped RK, the inertial slip solve) runs on it unchanged. In the inertial dynamics the
+hydrodynamic force a·(−s) then equals the quasi-steady SD resistance force.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..far_field import PairSum
+from ...kernels._jit import numba_threads
+from ...kernels.direct import PairSumWorkspace
+from ...kernels.fields import STOKES
+from .iterative import StokesianIterative
+from .solver import StokesianResistance
+
+
+DENSE_MAX_PARTICLES = 800  # auto, where a factorisation is reused (inertial, particle-convected): dense up to here
+DENSE_MAX_PARTICLES_ONE_SOLVE = 200  # auto, one solve per configuration (overdamped, slip-convected or Stokes), FT
+DENSE_MAX_PARTICLES_ONE_SOLVE_FTS = 120  # the same with stresslets
+
+
+def resistance_solver(radius: np.ndarray, cutoff: float, xi_min: float, choice: str = "auto", tol: float = 1e-8,
+                      stresslets: bool = False, reuses_factorisation: bool = True):
+    """The resistance problem's solver for spheres of radii (N,) (numerics.stokesian_solver): `StokesianResistance`
+    (dense) or `StokesianIterative` (GMRES to the relative residual tol), by `solver_kind`'s rule."""
+    if solver_kind(choice, len(radius), stresslets, reuses_factorisation) == "dense":
+        return StokesianResistance(radius, cutoff, xi_min, stresslets)
+    return StokesianIterative(radius, cutoff, xi_min, tol, stresslets=stresslets)
+
+
+def reuses_factorisation(dynamics: str, interaction: str, oseen_velocity: str) -> bool:
+    """Whether a run solves several times at each configuration: the inertial dynamics' Krylov iterations
+    and the particle-convected fixed point do (the dense solver factorises once for all of them, the
+    iterative one reruns GMRES); an overdamped slip-convected or Stokes run solves once per evaluation."""
+    return dynamics == "inertial" or (interaction == "oseen" and oseen_velocity == "particle")
+
+
+def solver_kind(choice: str, n: int, stresslets: bool = False, reuses: bool = True) -> str:
+    """"dense" or "iterative": what numerics.stokesian_solver ``choice`` means for n spheres (the rule of
+    `resistance_solver`, also read by `segdrop plan`'s estimate). auto takes the dense solver up to
+    DENSE_MAX_PARTICLES where the run ``reuses`` a factorisation, and up to DENSE_MAX_PARTICLES_ONE_SOLVE(_FTS)
+    where it does not; the iterative one past them. Measured whole runs (`segdrop run`, φ = 0.5, Re_d = 0.69,
+    2-core Zen 3; wall dense / iterative): overdamped FT N0 = 85 to t* = 1 9.1 / 16.9 s, 156 28.7 / 30.9 s,
+    300 to t* = 0.3 37.6 / 23.7 s; FTS 85 22.4 / 24.7 s, 156 61.9 / 45.2 s, 300 80.2 / 36.2 s; inertial FT 156
+    to t* = 0.3 4.2 / 18.8 s, 300 14.6 / 51.9 s (FTS 24.3 / 62.7 s); particle-convected 300 FT 50.5 / 64.3 s,
+    FTS 82.0 / 82.3 s. Past 800 the dense solver's N³ and three (6N)² matrices lose for every run."""
+    if choice not in ("auto", "dense", "iterative"):
+        raise ValueError(f"stokesian_solver must be auto, dense or iterative, not {choice!r}")
+    if choice != "auto":
+        return choice
+    limit = DENSE_MAX_PARTICLES if reuses else (DENSE_MAX_PARTICLES_ONE_SOLVE_FTS if stresslets
+                                                 else DENSE_MAX_PARTICLES_ONE_SOLVE)
+    return "dense" if n <= limit else "iterative"
+
+
+class StokesianPairSum:
+    """u (N, 3) = U_SD(x; a s, u') − s with u' = far(x; s, c) − Stokes(x; s); the far-field `PairSum` is
+    kept for u', the vorticity and the counters."""
+
+    gauss_seidel = None  # the SD solve is not a pair sum: the inertial solver uses Krylov
+
+    def __init__(self, far: PairSum, cutoff: float, xi_min: float, solver: str = "auto", tol: float = 1e-8,
+                 stresslets: bool = False, reuses_factorisation: bool = True):
+        self.far = far
+        self.hydro = far.hydro
+        self.summation = far.summation
+        self.resistance = resistance_solver(self.hydro.radius, cutoff, xi_min, solver, tol, stresslets,
+                                            reuses_factorisation)
+        self._stokes = PairSumWorkspace(self.hydro.radius, self.hydro.nu, STOKES) if self.hydro.oseen else None
+        self._cache_key = None
+        self._cache = None
+
+    # counters shared with the far-field sum (integrate reads and restores them)
+    @property
+    def evaluations(self) -> int:
+        return self.far.evaluations
+
+    @evaluations.setter
+    def evaluations(self, value: int) -> None:
+        self.far.evaluations = value
+
+    @property
+    def seconds(self) -> float:
+        return self.far.seconds
+
+    @seconds.setter
+    def seconds(self, value: float) -> None:
+        self.far.seconds = value
+
+    @property
+    def linear(self) -> bool:
+        return self.far.linear
+
+    def take_error(self) -> float:
+        return self.far.take_error()
+
+    def stokesian_velocity(self, x: np.ndarray, slip: np.ndarray, ambient: np.ndarray | None) -> np.ndarray:
+        """U_SD (N, 3) for forces a s and ambient flow u'; the last call is remembered (the
+        inertial solve and resumed evaluations call again with the same arguments)."""
+        key = (x.tobytes(), slip.tobytes(), None if ambient is None else ambient.tobytes())
+        if key != self._cache_key:
+            velocity, _ = self.resistance.solve(x, self.hydro.radius[:, None] * slip, ambient=ambient)
+            self._cache_key, self._cache = key, velocity
+        return self._cache
+
+    def __call__(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None,
+                 convection: np.ndarray | None = None) -> np.ndarray:
+        x = np.ascontiguousarray(x, dtype=float)
+        slip = np.ascontiguousarray(slip, dtype=float)
+        ambient = None
+        if self._stokes is not None:
+            # the far-field sums on the calling thread only: they are ~1% of an evaluation, and a Numba
+            # parallel region here leaves its OpenMP threads spin-waiting into the LAPACK calls that
+            # follow, on the cores OpenBLAS's threads need (measured at N0 = 156, φ = 0.5: 68 → 51 ms
+            # per evaluation; the sums' results do not depend on the thread count)
+            with numba_threads(1):
+                ambient = self.far(x, slip, convection=convection) - self._stokes.velocity(x, slip)
+        else:
+            self.far.evaluations += 1
+        started = time.perf_counter()
+        u = self.stokesian_velocity(x, slip, ambient) - slip
+        self.far.seconds += time.perf_counter() - started
+        if out is None:
+            return u
+        out[...] = u
+        return out
+
+    def preconditioner(self, x: np.ndarray, kappa: np.ndarray):
+        """For the inertial slip system s = b − κ⊙U(s) (`solvers.solve_slip`'s Newton–Krylov): v (N, 3) ↦ P⁻¹v,
+        P the system's Jacobian without the far field's Oseen part and the pairs' background drive (both a few
+        per cent), or None with the iterative solver (no matrix to factorise).
+
+        Why: with U(s) = M a s − s (M = [R⁻¹]_UU, the torque-free SD mobility) the Jacobian is
+        P = (I − K) + K M a, K = diag(κ). As h/τ → 0, κ → 1 and P → M a, whose spectrum spans the
+        lubricated relative motions (mobility ~ ξ, down to ξ_min = 1e-5) to the droplet's collective fall
+        (~(6/5) N0 ε) — GMRES stalled on it at Pignatel et al.'s micro cloud (φ = 0.45, h/τ ≈ 0.01). P⁻¹ is
+        exact and cheap from one more Cholesky: with F = a s, P = K (M + D) a, D = K⁻¹(I − K)a⁻¹, and by
+        Woodbury (M + D)⁻¹ = D⁻¹ − D⁻¹ [(R + diag(D⁻¹, 0))⁻¹]_UU D⁻¹ — R shifted on its translations by
+        D⁻¹ = κa/(1 − κ) = aτ/h, each particle's mass over the step (the resistance form of backward Euler)."""
+        from .solver import StokesianResistance
+
+        if not isinstance(self.resistance, StokesianResistance):
+            return None
+        a = self.hydro.radius
+        k = np.ascontiguousarray(kappa, dtype=float)
+        mass = k * a / (1.0 - k)
+        solve = self.resistance.shifted_solver(np.ascontiguousarray(x, dtype=float), mass)
+        n = len(a)
+        rhs = np.zeros(6 * n)
+
+        def apply(v: np.ndarray) -> np.ndarray:
+            drive = mass[:, None] * (np.asarray(v).reshape(n, 3) / k[:, None])
+            rhs[:3 * n] = drive.reshape(-1)
+            y = solve(rhs)[:3 * n].reshape(n, 3)
+            return (drive - mass[:, None] * y) / a[:, None]
+
+        return apply
+
+    def velocity_and_vorticity(self, x, slip, targets, out=None):
+        return self(x, slip, out), self.vorticity_at(targets, x, slip)
+
+    def vorticity_at(self, targets, x, slip, convection=None):
+        """The far field's vorticity, for the pair-sum interface (diagnostics, the far-field contact
+        model's free spin). Stokesian runs do not use it: their contacts are frictionless forces
+        (`NormalRepulsion`) and each particle's spin is the SD solution's Ω."""
+        return self.far.vorticity_at(targets, x, slip, convection)

@@ -1,0 +1,290 @@
+"""Cost estimates of jobs before they run (`segdrop plan`): a quick calibration, not a promise.
+
+wall ≈ fluid steps × pair sums per step × seconds per pair sum × overhead, where the seconds per
+pair sum are measured here once per (N, kernel) on a random cloud (N capped at 4000, then scaled by
+N², the cost of the direct sum), pair sums per step are those of the integrator (rk4: 4; heun: 2;
+euler, ab2 and ab3: 1; inertial: 4, counting its solve) — but in an overdamped droplet with contacts a
+share f of the steps (`contact_step_fraction`: 1 − e^−E, E the pairs expected within the contact list's
+reach of the placed droplet) has a pair near contact, and a contact step costs those of
+`numerics.contact_steps` (heun: 2, ab2: 1), and an Adams–Bashforth step after one restarts with Heun —,
+the direct pair sum is timed in the case's `numerics.precision` (mixed:
+`kernels.direct`), the particle-convected variant costs ≈ 6 pair sums per evaluation (its
+fixed point, measured: docs/decisions.md), and the overhead of contacts and I/O is that of the thesis case with
+contacts (`segdrop bench contacts`: wall / pair sums 1.78 with heun, 2.16 with ab2) — added, in the contact
+steps, as work that grows as N from its share at N0 = 300, since the pair sums grow as N² — and 1.2× in
+steps without contacts; every job adds
+JOB_SETUP_SECONDS before its first step.
+With the treecode (``numerics.pair_sum``: tree, or auto from `dynamics.TREE_CROSSOVER` particles) a
+pair sum is one treecode evaluation timed here at the case's tree_tol, ε and ν* on a uniform one-kind
+cloud (N capped at TREE_CALIBRATION_CAP, then scaled by N^1.15, the tree's measured growth). Stokesian dynamics
+(``case.hydrodynamics: stokesian``): every step is the RK scheme's evaluations, each one factorisation
+of the resistance matrix timed here once per N on a φ = 0.3 droplet placed as SD places one (N capped at
+STOKESIAN_CALIBRATION_CAP, then scaled by N³, the Cholesky's cost); the iterative solver's at the case's φ,
+past 600 particles its RPY products scaled by N² and the rest as the pairs (`seconds_per_stokesian_evaluation`),
+plus the far field's Oseen and Stokes sums for the ambient flow, overhead 1.1.
+"""
+from __future__ import annotations
+
+import functools
+import time
+
+import numpy as np
+
+from ..inputs.sweep import ResolvedCase
+from ..model.far_field import resolve_summation
+from ..model.scene import resolve_dynamics
+from ..inputs.dimensionless import derive
+
+CALIBRATION_CAP = 4000
+PAIR_SUMS_PER_STEP = {"rk4": 4.0, "heun": 2.0, "euler": 1.0, "ab2": 1.0, "ab3": 1.0, "dp45": 6.0}
+PAIR_SUMS_PER_CONTACT_STEP = {"heun": 2.0, "ab2": 1.0}
+CONTACT_OVERHEAD = {"heun": 1.8, "ab2": 2.2}  # wall / pair sums of the thesis case, bench contacts
+CONTACT_REFERENCE_N0 = 300  # the thesis case, where CONTACT_OVERHEAD was measured
+# a job's fixed cost before its first step (a worker loading the cached kernels, placing the droplet, opening
+# its writer): a t* = 0.01 quickstart job's wall_time, 0.52-0.60 s on the 2-core Zen 3 — most of a short job
+JOB_SETUP_SECONDS = 0.5
+PARTICLE_CONVECTION_FACTOR = 6.0
+FREE_STEP_OVERHEAD = 1.2  # wall / pair sums of a step without contacts
+ADAMS_BASHFORTH = ("ab2", "ab3")
+
+
+def expected_listed_pairs(resolved: ResolvedCase) -> float:
+    """E: the pairs expected within the contact list's reach (r_i + r_j + skin, `ContactState.refresh`) in
+    the case's droplet as placed — explicit positions: their count; else centres uniform in the droplet's
+    unit-diameter sphere without overlaps: N(N − 1)/2 pairs, each listed with the probability that its
+    shell r_i + r_j < r < r_i + r_j + s holds the other centre, (4/3)π((a + s)³ − a³) / (π/6), averaged
+    over the pairs' a = r_i + r_j (from the first and second moments of the radii of seed 0's population;
+    exact for i ≠ j). Boundary losses (the shells that reach out of the sphere: ~1% here) are neglected."""
+    from ..model.population import make_population, particle_count
+
+    case = resolved.case
+    population_rng = np.random.Generator(np.random.PCG64(resolved.seed_sequence(0).spawn(2)[0]))  # as initial_state
+    population = make_population(case, population_rng, particle_count(case, population_rng))
+    radius = 0.5 * case.eps * population.diameter
+    skin = case.contact.skin * case.eps
+    n = radius.shape[0]
+    if n < 2:
+        return 0.0
+    if case.initial is not None:
+        from ..kernels import neighbours
+
+        x = np.ascontiguousarray(np.asarray(case.initial.positions, dtype=float).reshape(-1, 3))
+        return float(len(neighbours.neighbour_pairs(x, radius, skin)))
+    total, squares = float(radius.sum()), float(np.sum(radius**2))
+    ordered = n * (n - 1)
+    mean_a = 2.0 * (n - 1) * total / ordered  # Σ_{i≠j} (r_i + r_j) / (n(n − 1))
+    mean_a2 = (2.0 * (n - 1) * squares + 2.0 * (total**2 - squares)) / ordered
+    shell = 3.0 * mean_a2 * skin + 3.0 * mean_a * skin**2 + skin**3  # ⟨(a + s)³ − a³⟩
+    return float(0.5 * ordered * 8.0 * shell)  # (4/3)π / (π/6) = 8
+
+
+def contact_step_fraction(resolved: ResolvedCase) -> float:
+    """The estimated share of an overdamped case's fluid steps that are contact steps: 1 − e^−E (the
+    chance that the placed droplet lists a pair, E from `expected_listed_pairs`), as if the listed pairs
+    stayed listed and no others came: the thesis case (E ≈ 50) and N0 = 10^4, ε = 0.02 (E ≈ 7600) give 1;
+    configs/droplet_1e5.yaml (E = 0.16) gives 0.15, where its measured run (seed 0: none listed at the start)
+    took no contact step. Why: counting every step of a case with contacts on as a contact step put that
+    droplet's ab3 run at Heun's cost (+54% on the 2-core Zen 3)."""
+    if not resolved.case.contact.enabled:
+        return 0.0
+    return float(-np.expm1(-expected_listed_pairs(resolved)))
+
+
+@functools.lru_cache(maxsize=64)
+def seconds_per_pair_sum(n: int, kernel: str, precision: str = "double") -> float:
+    """Measured wall time of one pair sum of n particles ('oseen', 'stokes' or 'particle') in
+    ``numerics.precision`` double or mixed."""
+    from ..kernels.direct import PRECISION_OF, PairSumWorkspace
+    from ..kernels.fields import OSEEN_PARTICLE, OSEEN_SLIP, STOKES
+
+    m = min(n, CALIBRATION_CAP)
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-0.5, 0.5, (m, 3))
+    radius = np.full(m, 0.02)
+    slip = np.tile([0.0, -1.0, 0.0], (m, 1))
+    if kernel == "particle":
+        ws = PairSumWorkspace(radius, 1.44, OSEEN_PARTICLE, PRECISION_OF[precision])
+        run = functools.partial(ws.velocity, x, slip, 10.0 * slip)
+    else:
+        ws = PairSumWorkspace(radius, 1.44, OSEEN_SLIP if kernel == "oseen" else STOKES, PRECISION_OF[precision])
+        run = functools.partial(ws.velocity, x, slip)
+    run()
+    best = np.inf
+    for _ in range(3):
+        start = time.perf_counter()
+        run()
+        best = min(best, time.perf_counter() - start)
+    return float(best * (n / m) ** 2)
+
+
+STOKESIAN_CALIBRATION_CAP = 400
+ITERATIVE_CALIBRATION_SIZE = 600
+GMRES_GROWTH = 0.15  # GMRES products ∝ N^0.15 (docs/validation-dense.md: 54 → 62 → 70 at φ = 0.5, N = 600 → 3200)
+PAIR_GROWTH = 1.15  # pairs within the cut-off ∝ N^1.15 as the surface's share falls (73 → 95 per sphere, same rows)
+
+
+def best_solve_seconds(solver, x: np.ndarray, force: np.ndarray, repeats: int) -> float:
+    """The shortest of ``repeats`` Stokesian solves at x (N, 3), each at a fresh configuration (x scaled by
+    1 + 1e-12 k, so that every solve factorises), for forces (N, 3)."""
+    best = np.inf
+    for k in range(repeats):  # the first solves may meet OpenMP threads still spinning from the pair-sum calibration
+        start = time.perf_counter()
+        solver.solve(x * (1.0 + 1e-12 * k), force)
+        best = min(best, time.perf_counter() - start)
+    return float(best)
+
+
+@functools.lru_cache(maxsize=16)
+def _iterative_solve(n: int, phi: float, stresslets: bool = False) -> tuple[float, float, float]:
+    """(seconds per solve, mobility products per solve, seconds per product) of the iterative solver on
+    the droplet SD places (`population.dense_droplet`) of n spheres at φ: RPY products (FT), or FTS
+    grand-mobility products (RPY + stresslet couplings) with ``stresslets``, GMRES's and the stresslet
+    conjugate gradients' together."""
+    from ..kernels.products import rpy_apply
+    from ..kernels.stresslets import stresslet_apply
+    from ..model.population import dense_droplet
+    from ..model.stokesian.iterative import StokesianIterative
+
+    x, radius = dense_droplet(n, min(max(phi, 0.01), 0.55), np.random.SeedSequence(n))
+    solver = StokesianIterative(radius, stresslets=stresslets)
+    seconds = best_solve_seconds(solver, x, radius[:, None] * np.array([0.0, -1.0, 0.0]), 2)
+    products = (solver.iterations + solver.stresslet_products) / solver.solves
+    f, u, w, s, e = np.ones((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.zeros((n, 6)), np.empty((n, 6))
+    product = np.inf
+    for _ in range(5):
+        start = time.perf_counter()
+        rpy_apply(x, radius, f, f, u, w)
+        if stresslets:
+            stresslet_apply(x, radius, f, f, s, u, w, e)
+        product = min(product, time.perf_counter() - start)
+    return seconds, products, float(product)
+
+
+@functools.lru_cache(maxsize=64)
+def seconds_per_stokesian_evaluation(n: int, solver: str = "dense", phi: float = 0.3, stresslets: bool = False) -> float:
+    """Measured wall time of one Stokesian-dynamics evaluation (assembly, factorisations, solve) of n
+    particles. Dense: on a φ = 0.3 droplet placed as SD places one, scaled past the calibration's size by N³ (FT, or FTS with
+    ``stresslets``). Iterative (FT or FTS): on
+    the droplet SD places at the case's φ — its GMRES products grow with φ (1.6× the time at φ = 0.5 as
+    at 0.3, docs/validation-dense.md) — at n itself up to ITERATIVE_CALIBRATION_SIZE; past it the solve at
+    that size is split into its RPY products (timed alone: the N² part) and the rest (pair blocks and
+    preconditioner: as the pairs), each scaled by its power, times the GMRES count's slow growth."""
+    if solver == "iterative":
+        if n <= ITERATIVE_CALIBRATION_SIZE:
+            return _iterative_solve(n, phi, stresslets)[0]
+        seconds, products, product = _iterative_solve(ITERATIVE_CALIBRATION_SIZE, phi, stresslets)
+        scale = n / ITERATIVE_CALIBRATION_SIZE
+        quadratic = min(products * product, seconds)
+        return float(scale**GMRES_GROWTH * (quadratic * scale**2 + (seconds - quadratic) * scale**PAIR_GROWTH))
+    from ..model.stokesian.solver import StokesianResistance
+
+    from ..model.population import dense_droplet
+
+    m = min(n, STOKESIAN_CALIBRATION_CAP)
+    # placed as SD places a droplet (every gap ≥ 0.01 d̄): uniform random centres overlap deeply, where the FTS
+    # mobility (its couplings held at contact distance) need not be positive definite — `plan` of a dense FTS
+    # case stopped with "the RPY mobility is not positive definite" on such a calibration
+    x, radius = dense_droplet(m, 0.3, np.random.SeedSequence(m))
+    force = np.tile([0.0, -1.0, 0.0], (len(x), 1)) * radius[:, None]
+    best = best_solve_seconds(StokesianResistance(radius, stresslets=stresslets), x, force, 4)
+    return float(best * (n / len(x)) ** 3) if n > len(x) else float(best)
+
+
+TREE_CALIBRATION_CAP = 100_000
+TREE_GROWTH = 1.15  # treecode seconds ∝ N^1.15 (docs/performance.md, treecode: fitted slope 10^4 → 10^6, compact)
+
+
+@functools.lru_cache(maxsize=16)
+def seconds_per_tree_evaluation(n: int, eps: float, nu: float, tol: float, kernel: str) -> float:
+    """Measured wall time of one treecode evaluation ('oseen' or 'stokes') at tree_tol of n particles: a
+    uniform one-kind cloud of min(n, TREE_CALIBRATION_CAP) spheres of diameter eps in a sphere of diameter
+    1 at the case's ν*, slips −e_y, best of 2 after an untimed one; past the cap × (n/cap)^TREE_GROWTH.
+    Why measured at the case's ε and ν*, not a constant × the direct sum: the tree's cost per particle
+    depends on the exponent range and on how far a cluster's wake reaches — the benchmark cloud's
+    constant (ν* = 60) put configs/droplet_1e5.yaml (ν* = 1.44) at 0.88 s an evaluation on the 2-core
+    Zen 3 against 2.07 s measured; this calibration measures 1.82 s there."""
+    from ..model.scene import tree_cloud
+    from ..kernels import tree
+    from ..kernels.fields import OSEEN_SLIP, STOKES
+
+    m = min(n, TREE_CALIBRATION_CAP)
+    x, radius, slip, _, _ = tree_cloud(m, eps)  # `segdrop bench tree`'s compact one-kind cloud (its ν* not used)
+    code = tree.Treecode.for_tolerance(radius, nu, OSEEN_SLIP if kernel == "oseen" else STOKES, tol)
+    code.velocity(x, slip)
+    best = np.inf
+    for _ in range(2):
+        start = time.perf_counter()
+        code.velocity(x, slip)
+        best = min(best, time.perf_counter() - start)
+    return float(best * (n / m) ** TREE_GROWTH)
+
+
+def job_seconds(case: ResolvedCase) -> float:
+    """Estimated wall time (s) of one job of a resolved case: JOB_SETUP_SECONDS and its steps."""
+    c, numerics = case.case, case.numerics
+    if c.N0 < 2:
+        return 0.0
+    return JOB_SETUP_SECONDS + _steps_seconds(case)
+
+
+def _steps_seconds(case: ResolvedCase) -> float:
+    """The steps' part of `job_seconds` (the module doc's model)."""
+    c, numerics = case.case, case.numerics
+    params = derive(c.N0, c.eps, c.chi, c.Re_d)
+    dynamics = resolve_dynamics(c, numerics, params.St)
+    per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
+    overhead = 1.9 if c.contact.enabled else FREE_STEP_OVERHEAD
+    contact_share = 0.0
+    if dynamics == "overdamped" and c.contact.enabled:
+        overhead = CONTACT_OVERHEAD[numerics.contact_steps]
+        contact_share = contact_step_fraction(case)
+    if numerics.fluid_step is not None:
+        steps, per_step = numerics.t_end / numerics.fluid_step, 1.0
+    else:
+        steps = numerics.t_end / numerics.dt
+    kernel = "stokes" if c.interaction == "stokes" else "oseen"
+    summation = resolve_summation(numerics.pair_sum, c.N0)
+    precision = numerics.precision if summation == "direct" else "double"
+    seconds = seconds_per_pair_sum(c.N0, kernel, precision)
+    if c.interaction == "oseen" and c.oseen_velocity == "particle":
+        seconds = seconds_per_pair_sum(c.N0, "particle", precision) * PARTICLE_CONVECTION_FACTOR
+    if summation == "tree":
+        tree_seconds = seconds_per_tree_evaluation(c.N0, c.eps, params.nu, numerics.tree_tol, kernel)
+        seconds = tree_seconds * seconds / seconds_per_pair_sum(c.N0, kernel, precision)  # (particle: its factor)
+    if c.hydrodynamics != "stokesian" and dynamics == "overdamped":
+        # the rest of a step (contacts, lists, output) grows as N, the pair sums as N²: the thesis case's overhead
+        # is that share at N0 = 300, so the rest of a step is (overhead − 1) × its pair sums there, × N/300 (one
+        # overhead factor at every N overestimated N0 = 10^4, 2-core Zen 3: 30.9 min against 18.8 measured; and the
+        # 10^5 droplet's contact-free steps, where 1.2 predicted 0.73 s a step beside its pair sums against 0.13 s)
+        reference = seconds_per_pair_sum(CONTACT_REFERENCE_N0, kernel, precision) * c.N0 / CONTACT_REFERENCE_N0
+        contact = 0.0
+        if c.contact.enabled:
+            contact_sums = 1.0 if numerics.fluid_step is not None else PAIR_SUMS_PER_CONTACT_STEP[numerics.contact_steps]
+            contact = contact_share * contact_sums * (seconds + (overhead - 1.0) * reference)
+        free_sums = per_step
+        if numerics.integrator in ADAMS_BASHFORTH and numerics.fluid_step is None:
+            # a contact-free step after a contact step restarts with Heun's 2: at most f(1 − f) of the steps
+            # (the listed pairs change between independent steps; persisting pairs make it rarer)
+            free_sums += contact_share * (PAIR_SUMS_PER_STEP["heun"] - per_step)
+        free = (1.0 - contact_share) * free_sums * (seconds + (FREE_STEP_OVERHEAD - 1.0) * reference)
+        return float(steps * (contact + free))
+    if c.hydrodynamics == "stokesian":
+        per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
+        far = 2.0 * seconds if c.interaction == "oseen" else 0.0  # the ambient flow's two far-field sums
+        from ..model.stokesian.layer import reuses_factorisation, solver_kind
+
+        solver = solver_kind(numerics.stokesian_solver, c.N0, c.stresslets,
+                             reuses_factorisation(dynamics, c.interaction, c.oseen_velocity))
+        phi = round(params.phi, 2)  # the calibration's φ (rounded: one calibration per case family)
+        seconds = seconds_per_stokesian_evaluation(c.N0, solver, phi if solver == "iterative" else 0.3, c.stresslets)
+        seconds, overhead = seconds + far, 1.1
+    return float(steps * per_step * seconds * overhead)
+
+
+def human(seconds: float) -> str:
+    """'42 s', '3.5 min', '2.1 h'."""
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"

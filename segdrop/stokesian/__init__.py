@@ -1,1 +1,0 @@
-"""Stokesian dynamics (`case.hydrodynamics: stokesian`): the near field as a layer over the far field."""
