@@ -194,8 +194,9 @@ def save_figure(fig, path: Path) -> Path:
     return path
 
 
-def fig15(path: Path, re_p: float = 0.1) -> Path:
-    """|u| along rays θ = 0, π/4, π/2, π from a sphere: Oseen (solid) vs Stokes + doublet (dashed).
+def oseen_vs_stokes_rays_figure(path: Path, re_p: float = 0.1) -> Path:
+    """The thesis's Fig. 15: |u| along rays θ = 0, π/4, π/2, π from a sphere: Oseen (solid) vs Stokes +
+    doublet (dashed).
 
     The thesis's Re_p = 0.1 is diameter-based; eq. 3.1 takes the radius-based Re = Re_p/2 (SPEC §4).
     """
@@ -248,9 +249,10 @@ def snapshots(trajectory: xr.Dataset, centres: np.ndarray, times, path: Path, ti
     return save_figure(fig, path)
 
 
-def fig17(trajectory: xr.Dataset, centre: np.ndarray, droplet_velocity: float, t_wanted: float, path: Path,
-          half_width: float = 1.5, grid: int = 121) -> Path:
-    """|u| contours and streamlines in the plane z = z_c, in the frame falling with the droplet.
+def droplet_flow_field_figure(trajectory: xr.Dataset, centre: np.ndarray, droplet_velocity: float, t_wanted: float,
+                              path: Path, half_width: float = 1.5, grid: int = 121) -> Path:
+    """The thesis's Fig. 17: |u| contours and streamlines in the plane z = z_c, in the frame falling with
+    the droplet.
 
     Sources are driven by the gravity slips −U_n* e_y (contact-force dipoles are left out: they are
     short-ranged); the droplet frame subtracts the droplet velocity −U_d e_y.
@@ -405,7 +407,7 @@ def build_thesis_figures(runs_root: Path, out: Path) -> tuple[list[Path], list[s
     from .collect import open_analysis
 
     runs_root, out = Path(runs_root), Path(out)
-    written = [fig15(out / "fig15.png")]
+    written = [oseen_vs_stokes_rays_figure(out / "fig15.png")]
     missing: list[str] = []
 
     def load(sweep):
@@ -433,7 +435,7 @@ def build_thesis_figures(runs_root: Path, out: Path) -> tuple[list[Path], list[s
             trajectory = _trajectory(runs_root, "uniform_re", case)
             reduced = reduce(trajectory)
             k = int(np.argmin(np.abs(reduced["time"].values - 4.5)))
-            written.append(fig17(trajectory, reduced["x_c"].values[k], float(reduced["U_d"].sel(group="all")[k]), 4.5,
+            written.append(droplet_flow_field_figure(trajectory, reduced["x_c"].values[k], float(reduced["U_d"].sel(group="all")[k]), 4.5,
                                  out / "fig17.png"))
         written.extend(uniform_figures(uniform, out))
     contrast = load("n0_contrast")
