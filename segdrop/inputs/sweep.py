@@ -3,8 +3,10 @@ file, which validates every swept case (`load_sweep`, `parse_sweep`).
 
 ``case_id`` is the first 12 hex digits of SHA-256 over the canonical JSON (sorted keys, no
 whitespace, floats in repr form) of ``{"case": <resolved Case>, "numerics": <resolved
-Numerics>}``: every parameter that changes the result, and nothing else (not the sweep name,
-not the seed list, not the package version — that is stored beside it in every file).
+Numerics>}`` as `hash_view` sees it: every parameter that changes the result, and nothing else (not
+the sweep name, not the seed list, not the package version — that is stored beside it in every file;
+fields added since at their behaviour-preserving defaults are left out, so an upgrade keeps finished
+runs valid; `MODEL_VERSION` changes every id when the model's results change).
 
 ``population_key`` hashes only what decides the random draws (N0, eps, population, alpha,
 sigma, bins, initial): cases differing only in Re_d, chi, beta, buoyancy, dynamics,
@@ -86,19 +88,76 @@ def short_hash(data: Any, digits: int = 12) -> str:
     return hashlib.sha256(canonical_json(data).encode()).hexdigest()[:digits]
 
 
-# Fields added after runs existed, left out of the case_id while they hold their default: a far-field
-# run keeps its id (and its runs directory) when the schema grows a model it does not use.
-HASH_NEUTRAL_DEFAULTS = {("case", "hydrodynamics"): "far_field", ("numerics", "lubrication_cutoff"): 8.0,
-                         ("numerics", "lubrication_min_gap"): 1e-5, ("numerics", "stokesian_solver"): "auto",
-                         ("case", "stresslets"): False}
+# ------------------------------------------------------------------------- case ids across upgrades
+# The rule (docs/decisions.md, "Case ids across upgrades"): a case_id hashes the resolved config as
+# `hash_view` sees it, so that
+#   * a field added to the schema at a default that reproduces the old behaviour leaves every existing id —
+#     and so every finished run — valid: such a field is registered in HASH_NEUTRAL_DEFAULTS with that value
+#     and left out of the hash while it holds it (tests/inputs/test_sweep.py fails for a schema field that
+#     is neither in ID_BASELINE nor registered there);
+#   * a change that alters results for an unchanged config bumps MODEL_VERSION, which enters the hash from 1
+#     on: every id changes, and finished runs read as pending (they are another model's).
+# ID_BASELINE: the fields hashed since ids were frozen (release 0.2.0), each always hashed (their values are
+# part of every existing id). Dotted paths; ``[]`` is each element of a list (``case.kinds[].label``).
+ID_BASELINE = frozenset("""
+case.N0 case.N0_sd case.eps case.chi case.Re_d case.beta case.alpha case.sigma case.bins case.population case.kinds
+case.kinds[].label case.kinds[].fraction case.kinds[].diameter case.kinds[].diameter_sd case.kinds[].density
+case.kinds[].density_sd case.buoyancy case.dynamics case.interaction case.oseen_velocity case.initial
+case.initial.positions case.initial.diameter case.initial.density case.contact case.contact.enabled
+case.contact.elasticity case.contact.poisson case.contact.friction case.contact.twisting case.contact.damping_ratio
+case.contact.skin case.contact.substep_safety case.contact.max_substeps case.contact.integrator
+case.contact.cluster_margin case.dense_far_field case.physical case.physical.length_m case.physical.velocity_m_s
+case.physical.velocity_scale
+numerics.t_end numerics.output_every numerics.output_times numerics.integrator numerics.dt numerics.contact_steps
+numerics.tol numerics.solver numerics.solver_tol numerics.convection_tol numerics.solver_max_iter
+numerics.anderson_depth numerics.st_threshold numerics.oseen_skip_tol numerics.pair_sum numerics.precision
+numerics.tree_tol numerics.fluid_step
+""".split())
+# Fields added after ids existed, at the value that reproduces the behaviour before them (left out of the
+# hash while they hold it): a far-field run keeps its id when the schema grows a model it does not use.
+HASH_NEUTRAL_DEFAULTS = {"case.hydrodynamics": "far_field", "case.stresslets": False,
+                         "numerics.lubrication_cutoff": 8.0, "numerics.lubrication_min_gap": 1e-5,
+                         "numerics.stokesian_solver": "auto"}
+MODEL_VERSION = 0  # bump with any change that alters results for an unchanged config (then every id changes)
+
+
+def _drop_at(node: Any, path: list[str], neutral: Any) -> None:
+    """Remove the field at ``path`` below ``node`` (dicts; ``name[]`` walks each list element) where it holds
+    ``neutral``."""
+    head, rest = path[0], path[1:]
+    if head.endswith("[]"):
+        items = node.get(head[:-2]) if isinstance(node, dict) else None
+        for item in items or []:
+            if rest:
+                _drop_at(item, rest, neutral)
+        return
+    if not isinstance(node, dict) or head not in node:
+        return
+    if rest:
+        _drop_at(node[head], rest, neutral)
+    elif node[head] == neutral:
+        node.pop(head)
 
 
 def hash_view(resolved: dict) -> dict:
-    """The resolved config as the case_id sees it (`HASH_NEUTRAL_DEFAULTS` dropped at their defaults)."""
-    view = {section: dict(values) for section, values in resolved.items()}
-    for (section, key), default in HASH_NEUTRAL_DEFAULTS.items():
-        if section in view and view[section].get(key, object()) == default:
-            view[section].pop(key)
+    """The resolved config as the case_id sees it: `HASH_NEUTRAL_DEFAULTS` dropped where they hold their
+    neutral value, ``model_version`` added once `MODEL_VERSION` > 0.
+
+    Parameters
+    ----------
+    resolved : dict
+        ``{"case": {...}, "numerics": {...}}`` as `ResolvedCase.resolved` gives it.
+
+    Returns
+    -------
+    dict
+        A new dict (``resolved`` is not changed).
+    """
+    view = json.loads(canonical_json(resolved))  # a deep copy
+    for dotted, neutral in HASH_NEUTRAL_DEFAULTS.items():
+        _drop_at(view, dotted.split("."), neutral)
+    if MODEL_VERSION > 0:
+        view["model_version"] = MODEL_VERSION
     return view
 
 

@@ -120,6 +120,8 @@ def sweep_change(sweep: Sweep, runs_dir: Path) -> str | None:
     except yaml.YAMLError:
         return "the recorded sweep.yaml is unreadable"
     new = yaml.safe_load(new_text)
+    if old.get("seeds") == new["seeds"] and set(old.get("cases") or {}) == set(new["cases"]):
+        return None  # the same jobs: the record's text may differ by fields that keep every case_id (an upgrade)
     changes = []
     if old.get("seeds") != new["seeds"]:
         changes.append(f"seeds {old.get('seeds')} -> {new['seeds']}")
