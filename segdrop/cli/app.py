@@ -253,6 +253,22 @@ def status(runs_dir: Path = typer.Argument(Path("runs"), help="runs directory or
 
 
 @app.command()
+def configs(destination: Path = typer.Argument(Path("configs"), help="folder to copy them into"),
+            force: bool = typer.Option(False, "--force", help="overwrite files that exist there")):
+    """Copy the sweep files that ship with segdrop (quickstart, the thesis's sweeps, the large droplets, the
+    experiments, Pignatel's clouds, the dense droplet) into a folder, e.g. to run them from a wheel install."""
+    from ..inputs.shipped import configs_dir, copy_configs
+
+    try:
+        written = copy_configs(destination, overwrite=force)
+    except SegdropError as exc:
+        _fail(str(exc))
+    for path in written:
+        typer.echo(f"  {path}")
+    typer.echo(f"{len(written)} sweep files copied from {configs_dir()} to {destination}")
+
+
+@app.command()
 def unlock(runs_dir: Path = typer.Argument(..., help="a sweep folder (or a runs directory of them)"),
            job: Optional[str] = typer.Option(None, "--job", help="only this job, <case_id>/seed-<k>"),
            force: bool = typer.Option(False, "--force", help="also remove locks whose owner looks alive "

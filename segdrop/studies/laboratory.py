@@ -187,8 +187,11 @@ def fmt(value, digits: int = 3) -> str:
 
 
 def config_path(name: str, folder: str = "experiments") -> Path:
-    """configs/<folder>/<name>.yaml of the repository (the thesis's sets; ``folder="pignatel"``: their clouds)."""
-    return Path(__file__).resolve().parents[2] / "configs" / folder / f"{name}.yaml"
+    """The shipped configs/<folder>/<name>.yaml (the thesis's sets; ``folder="pignatel"``: their clouds), from
+    the source tree or an installed wheel (`inputs.shipped`)."""
+    from ..inputs.shipped import shipped_config
+
+    return shipped_config(f"{folder}/{name}.yaml")
 
 
 # ------------------------------------------------------------------ an analytic dense-droplet reference

@@ -28,7 +28,7 @@ SEEDS = 5
 COST_SIZES = (50, 100, 200, 400, 600, 800, 1600, 3200)
 COST_PHIS = (0.3, 0.5)
 COST_DENSE_MAX = 800  # the dense solver needs three (6N)² matrices: 3 GB each at N = 3200
-EVOLUTION_CONFIG = "configs/dense/dense_156.yaml"
+EVOLUTION_CONFIG = "dense/dense_156.yaml"  # a shipped config (`inputs.shipped`)
 
 
 def hadamard_rybczynski_ratio(viscosity_ratio: float) -> float:
@@ -111,7 +111,9 @@ def evolution(root: Path, runs_dir: Path, stream=None) -> dict:
     from ..run.runner import job_path, run_sweep
     from ..io.trajectory import read_trajectory
 
-    sweep = load_sweep(root / EVOLUTION_CONFIG)
+    from ..inputs.shipped import shipped_config
+
+    sweep = load_sweep(shipped_config(EVOLUTION_CONFIG))
     started = time.perf_counter()
     summary = run_sweep(sweep, runs_dir, stream=stream, force=True)
     if summary.failed or summary.failed_before:

@@ -161,3 +161,15 @@ def test_long_modules_say_why():
         if len(path.read_text().splitlines()) > LONG_MODULE_LINES:
             doc = ast.get_docstring(ast.parse(path.read_text())) or ""
             assert "Why one module" in doc, f"{path.relative_to(PACKAGE)}: over {LONG_MODULE_LINES} lines, no reason given"
+
+
+def test_pyproject_lists_every_package():
+    """pyproject lists the packages by hand (one, segdrop.configs, maps the source tree's configs/): the list
+    must hold every folder with an __init__.py, so none is left out of the wheel."""
+    import tomllib
+
+    pyproject = tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())
+    listed = set(pyproject["tool"]["setuptools"]["packages"])
+    folders = {module_name(p) for p in PACKAGE.rglob("__init__.py")}
+    assert listed == folders | {"segdrop.configs"}, (listed ^ (folders | {"segdrop.configs"}))
+    assert pyproject["tool"]["setuptools"]["package-dir"] == {"segdrop.configs": "configs"}

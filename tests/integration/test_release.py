@@ -57,6 +57,7 @@ def test_wheel_and_sdist_carry_the_package(built):
                    "segdrop/analysis/view.py", "segdrop/inputs/physical.py"):
         assert module in names, module
     assert not [n for n in names if n.startswith(("tests/", "examples/"))]
+    assert "segdrop/configs/quickstart.yaml" in names and "segdrop/configs/experiments/faletra_set2.yaml" in names
     with tarfile.open(sdist) as archive:
         members = archive.getnames()
     assert any(m.endswith("CITATION.cff") for m in members) and any(m.endswith("pyproject.toml") for m in members)
@@ -81,7 +82,24 @@ def test_the_wheel_installs_clean_and_runs_the_quickstart(built, tmp_path):
     where = subprocess.run([str(python), "-c", "import segdrop; print(segdrop.__file__)"], capture_output=True, text=True,
                            cwd=work, env=env, check=True).stdout.strip()
     assert str(venv) in where and str(ROOT) not in where  # the installed copy, not the source tree
-    text = (ROOT / "configs" / "quickstart.yaml").read_text()
+    # the shipped sweep files come with the wheel: copied out by `segdrop configs`, and found by the laboratory
+    copied = subprocess.run([str(venv / "bin" / "segdrop"), "configs", "shipped"], capture_output=True, text=True,
+                            cwd=work, env=env)
+    assert copied.returncode == 0, copied.stderr[-2000:]
+    shipped = sorted(p.relative_to(ROOT / "configs").as_posix() for p in (ROOT / "configs").rglob("*.yaml"))
+    assert sorted(p.relative_to(work / "shipped").as_posix() for p in (work / "shipped").rglob("*.yaml")) == shipped
+    assert "experiments/faletra_set1.yaml" in shipped and "pignatel/pignatel_micro.yaml" in shipped
+    lab = subprocess.run([str(python), "-c", "from segdrop.studies.laboratory import config_path\n"
+                          "from segdrop.inputs.sweep import load_sweep\n"
+                          "p = config_path('faletra_set1'); print(p); print(load_sweep(p).name)\n"
+                          "p = config_path('pignatel_micro', 'pignatel'); print(p); print(load_sweep(p).name)"],
+                         capture_output=True, text=True, cwd=work, env=env)
+    assert lab.returncode == 0, lab.stderr[-2000:]
+    assert all(str(venv) in line for line in lab.stdout.splitlines()[0::2])  # from the wheel, not the source tree
+    again = subprocess.run([str(venv / "bin" / "segdrop"), "configs", "shipped"], capture_output=True, text=True,
+                           cwd=work, env=env)
+    assert again.returncode == 2 and "--force" in again.stderr and "Traceback" not in again.stderr
+    text = (work / "shipped" / "quickstart.yaml").read_text()
     (work / "quickstart.yaml").write_text(text)
     run = subprocess.run([str(venv / "bin" / "segdrop"), "run", "quickstart.yaml", "--runs-dir", "runs"],
                          capture_output=True, text=True, cwd=work, env=env)
