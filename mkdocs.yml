@@ -9,6 +9,7 @@ site_dir: build/site
 strict: true
 theme:
   name: material
+  font: false  # no web fonts fetched from Google: the site renders offline (tests/integration/test_docs.py)
   features: [navigation.sections, content.code.copy]
 markdown_extensions:
   - tables
@@ -22,7 +23,7 @@ plugins:
         python:
           paths: [.]
           options:
-            docstring_style: null
+            docstring_style: numpy  # Parameters / Returns sections render as tables
             show_source: false
             show_signature_annotations: true
             filters: ["!^_"]

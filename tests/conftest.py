@@ -32,3 +32,46 @@ def short_experiment_run(tmp_path, name: str, replacements: dict[str, str]):
     run_sweep(load_sweep(path), tmp_path / "runs")
     (trajectory,) = sorted((tmp_path / "runs").rglob("seed-0.nc"))
     return path, trajectory
+
+
+CHROMIUM_PATHS = ("/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome")
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """A real headless Chromium driven by Playwright (Debian's chromium package, installed by .ci/run), with
+    WebGL on SwiftShader (no GPU here). Skips, saying why, where either is missing."""
+    import shutil
+
+    executable = next((p for p in CHROMIUM_PATHS if shutil.which(p)), None)
+    if executable is None:
+        pytest.skip("no Chromium (apt-get install chromium; .ci/run installs it)")
+    sync_api = pytest.importorskip("playwright.sync_api", reason="no Playwright (pip install playwright)")
+    with sync_api.sync_playwright() as playwright:
+        chromium = playwright.chromium.launch(executable_path=executable, args=[
+            "--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+            "--ignore-gpu-blocklist"])
+        yield chromium
+        chromium.close()
+
+
+def open_offline(browser, url: str, viewport=(900, 700)):
+    """A page at ``url`` with every request that leaves the machine refused and recorded. Returns (page,
+    requests to the network, console errors and page errors)."""
+    page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
+    outside: list[str] = []
+    errors: list[str] = []
+
+    def route(request_route):
+        address = request_route.request.url
+        if address.startswith(("file:", "data:", "blob:", "about:")):
+            request_route.continue_()
+        else:
+            outside.append(address)
+            request_route.abort()
+
+    page.route("**/*", route)
+    page.on("console", lambda message: errors.append(message.text) if message.type == "error" else None)
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.goto(url)
+    return page, outside, errors

@@ -6,8 +6,8 @@ GPU, and writes one HTML file holding its own JavaScript — which is also why i
 pyvista (needs an OpenGL context, awkward headless) and k3d (needs the kernel's widget manager, so
 no stand-alone page). The view is the droplet's co-moving frame, as in `segdrop movie`: positions
 minus the droplet centre (`analysis.droplet_centre`), the droplet sphere (effective diameter
-`analysis.EFFECTIVE_DIAMETER`) drawn translucent, particles sized by diameter and coloured by kind or
-density, a time slider and play button. Marker sizes are screen pixels proportional to each
+`analysis.EFFECTIVE_DIAMETER`) drawn translucent, particles sized by diameter and coloured by kind (one
+legend entry per kind, named and in its colour) or by density (a colour bar), a time slider and play button. Marker sizes are screen pixels proportional to each
 particle's diameter (plotly draws 3D markers in pixels, not in data units).
 """
 from __future__ import annotations
@@ -88,22 +88,30 @@ def figure(source, frames=None, colour: str = "kind", units: str = "scaled", wid
     scale = 1.0 if length == "L" else 1e3 * float(snap.attrs["physical_length_m"])
     half = 0.5 * width_L * scale
     size = marker_px * snap.diameter / snap.diameter.max()
+    hover = np.array([f"{snap.kind_labels[int(k)] if int(k) < len(snap.kind_labels) else k}, d = {d:.3g} {length}"
+                      for k, d in zip(snap.kind, snap.diameter)])
+    # one trace (and legend entry) per kind, in its colour; by density one trace with a colour bar. Each trace
+    # carries its particles' indices (customdata), so that the frames can be read back in particle order.
     if colour == "kind":
-        colours = np.array([KIND_COLOURS[int(k) % len(KIND_COLOURS)] for k in snap.kind])
-        marker = dict(size=size, color=colours, opacity=0.9, line=dict(width=0))
+        groups = []
+        for k in np.unique(snap.kind):
+            members = np.flatnonzero(snap.kind == k)
+            label = snap.kind_labels[int(k)] if int(k) < len(snap.kind_labels) else f"kind {int(k)}"
+            groups.append((label, members, dict(size=size[members], color=KIND_COLOURS[int(k) % len(KIND_COLOURS)],
+                                                opacity=0.9, line=dict(width=0))))
     else:
-        marker = dict(size=size, color=snap.density, colorscale="Viridis", opacity=0.9, line=dict(width=0),
-                      colorbar=dict(title="ρ*"))
+        members = np.arange(len(snap.kind))
+        groups = [("particles (colour: ρ*)", members, dict(size=size, color=snap.density, colorscale="Viridis",
+                                                          opacity=0.9, line=dict(width=0), colorbar=dict(title="ρ*")))]
     sx, sy, sz, si, sj, sk = _sphere(0.5 * EFFECTIVE_DIAMETER * scale)
     sphere = go.Mesh3d(x=sx, y=sy, z=sz, i=si, j=sj, k=sk, color="lightgrey", opacity=0.12, hoverinfo="skip",
                        name=f"droplet (diameter {EFFECTIVE_DIAMETER:g} L)", showlegend=True)
-    hover = [f"{snap.kind_labels[int(k)] if int(k) < len(snap.kind_labels) else k}, d = {d:.3g} {length}"
-             for k, d in zip(snap.kind, snap.diameter)]
 
-    def particles(k: int):
+    def particles(k: int) -> list:
         x = frame_positions(snap, k)
-        return go.Scatter3d(x=x[:, 0], y=x[:, 1], z=x[:, 2], mode="markers", marker=marker, text=hover,
-                            hoverinfo="text", name="particles")
+        return [go.Scatter3d(x=x[members, 0], y=x[members, 1], z=x[members, 2], mode="markers", marker=marker,
+                             text=hover[members], customdata=members, hoverinfo="text", name=label, showlegend=True)
+                for label, members, marker in groups]
 
     time_unit = snap.units["time"]
 
@@ -112,8 +120,9 @@ def figure(source, frames=None, colour: str = "kind", units: str = "scaled", wid
                 f"droplet, centre at y = {snap.centres[k][1]:.4g} {length}")
 
     first = int(indices[0])
-    fig = go.Figure(data=[particles(first), sphere],
-                    frames=[go.Frame(data=[particles(int(k))], traces=[0], name=str(int(k)),
+    traces = list(range(len(groups)))  # the particle traces; the sphere, after them, does not move
+    fig = go.Figure(data=[*particles(first), sphere],
+                    frames=[go.Frame(data=particles(int(k)), traces=traces, name=str(int(k)),
                                      layout=go.Layout(title_text=title(int(k)))) for k in indices])
     axis = dict(range=[-half, half], autorange=False)
     fig.update_layout(

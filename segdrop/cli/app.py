@@ -487,22 +487,29 @@ def stress(full: bool = typer.Option(False, "--full", help="full sizes (N0 = 300
            only: Optional[str] = typer.Option(None, "--only", help="comma-separated scene names"),
            out: Optional[Path] = typer.Option(None, "--out", help="also write stress.md to this folder"),
            chaos_run: bool = typer.Option(False, "--chaos", help="instead: the chaos benchmark — a sweep on a loopback "
-                                          "Dask cluster whose workers are killed at random (segdrop/studies/fault_injection.py)"),
+                                          "Dask cluster whose workers are killed at random, then one write-heavy job SIGKILLed and resumed "
+                                          "max(30, 3 x --kills) times (segdrop/studies/fault_injection.py)"),
            jobs: int = typer.Option(24, "--jobs", min=4, max=400, help="--chaos: jobs in the sweep"),
            kills: int = typer.Option(10, "--kills", min=0, max=1000, help="--chaos: workers to kill")):
     """Run the stress scenes and print the table; exit 1 if any scene fails. With --chaos, the chaos
     benchmark: exit 1 if a job is lost or an output differs from the undisturbed run."""
     if chaos_run:
-        from ..studies.fault_injection import chaos, chaos_table
+        from ..studies.fault_injection import chaos, chaos_table, kill_and_resume, kill_table
 
-        result = chaos(jobs=jobs, kills=kills, progress=lambda line: typer.echo(line, err=True))
-        table = chaos_table(result)
+        say = lambda line: typer.echo(line, err=True)  # noqa: E731
+        result = chaos(jobs=jobs, kills=kills, progress=say)
+        # one write-heavy job SIGKILLed 3x as often, a third of the kills at chosen crash points
+        single = kill_and_resume(kills=max(30, 3 * kills), progress=say)
+        table = (chaos_table(result) + "\n\nOne write-heavy job killed and resumed (`kill_and_resume`):\n\n"
+                 + kill_table(single))
         typer.echo(table)
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
             (out / "chaos.md").write_text(table + "\n")
-        raise typer.Exit(EXIT_OK if result["jobs_lost"] == 0 and result["bitwise_equal"] and not result["failed"]
-                         else EXIT_FAILED)
+        ok = result["jobs_lost"] == 0 and result["bitwise_equal"] and not result["failed"]
+        ok = ok and single["frames_lost"] == 0 and single["restarts_from_zero"] == 0 and single["bitwise_equal"] \
+            and not single["leftovers"]
+        raise typer.Exit(EXIT_OK if ok else EXIT_FAILED)
     from ..studies.stress_scenes import SCENES, run_scene, stress_table
 
     names = {s.name for s in SCENES}

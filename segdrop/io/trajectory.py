@@ -1,10 +1,12 @@
-"""NetCDF trajectory layout: write frames as they come, finalize atomically, read, check.
+"""NetCDF trajectory layout: frames journalled as they come, consolidated and renamed atomically, read, check.
 
-One file per (case, seed): ``<runs>/<sweep>/<case_id>/seed-<k>.nc``. While running it is
-``seed-<k>.partial.nc`` (frames appended and flushed as computed, so an interrupted run keeps
-what it had); on success the global attribute ``complete = 1`` is written and the file is
-renamed into place with ``os.replace`` (atomic on one filesystem), so a file under the final
-name is always complete. A failed job leaves ``seed-<k>.failed.json`` with the error instead.
+One file per (case, seed): ``<runs>/<sweep>/<case_id>/seed-<k>.nc``. While running, its frames go to the
+append-only journal ``seed-<k>.partial.journal`` and its state to ``seed-<k>.checkpoint.npz`` after every
+frame (`TrajectoryWriter`: a SIGKILL at any instant costs at most the frames since the last checkpoint); on
+success the journal is written out as the NetCDF file under ``seed-<k>.partial.nc``, the global attribute
+``complete = 1`` set, and the file renamed into place with ``os.replace`` (atomic on one filesystem), so a
+file under the final name is always complete. A failed job leaves ``seed-<k>.failed.json`` with the error
+instead.
 
 Layout (CF-style, every variable has ``long_name`` and ``units = "1"``; lengths in units of the
 droplet diameter L, velocities in units of U, time in L/U)::
@@ -22,8 +24,10 @@ from __future__ import annotations
 
 import datetime as _dt
 import errno
+import itertools
 import json
 import os
+import struct
 import zipfile
 import zlib
 from pathlib import Path
@@ -35,6 +39,7 @@ import xarray as xr
 import yaml
 
 from .atomic import replaced_atomically, write_text_atomically
+from .faults import fault_point
 from .._version import __version__
 from .provenance import git_commit, software_versions
 from ..inputs.sweep import ResolvedCase, canonical_json
@@ -121,89 +126,74 @@ def physical_attrs(case) -> dict[str, float]:
 
 
 class TrajectoryWriter:
-    """Appends frames to ``<final>.partial.nc``; `finalize` marks complete and renames atomically.
+    """Journals frames as they come; `finalize` consolidates them into the one NetCDF trajectory, atomically.
 
-    After every frame the integrator's full state is checkpointed to ``<final>.checkpoint.npz``
-    (written to a temporary name and renamed), so a killed run resumes after its last checkpoint
-    (`open_resume`) and produces the same file, bit for bit, as an uninterrupted run.
+    Why a journal and not the NetCDF file itself while running: HDF5 is not crash-consistent — a SIGKILL inside
+    a flush can leave its metadata unreadable (measured: 2 of 16 kills of a write-heavy job, "NetCDF: HDF
+    error"), and the job then lost every checkpointed frame. The journal ``<final>.partial.journal`` is
+    append-only: each frame one record (a header with its index, length and CRC-32, then t, x, v and the
+    diagnostics as float64). A kill can leave at most a torn last record, which its CRC or length gives away;
+    nothing before it is ever rewritten. After every frame the integrator's full state is checkpointed to
+    ``<final>.checkpoint.npz`` (the journal fsynced first, then the state written under a temporary name,
+    fsynced and renamed), so a killed run resumes after its last checkpoint (`open_resume`) with every frame
+    up to it, and produces the same trajectory, bit for bit, as an uninterrupted run. `finalize` writes the
+    NetCDF file from the journal under ``<final>.partial.nc``, marks it complete and renames it into place; a
+    kill during that leaves the journal and checkpoint, and the resumed job consolidates again.
     """
 
-    def __init__(self, final_path: Path, case: ResolvedCase, seed: int, scene: Scene, keep_checkpoint: bool = False):
+    def __init__(self, final_path: Path, case: ResolvedCase, seed: int, scene: Scene, keep_checkpoint: bool = False,
+                 frames: int = 0):
+        """Start a journal (``frames = 0``), or go on appending to a resumed one holding ``frames`` frames."""
         self.final_path = Path(final_path)
         self.partial_path = partial_path(self.final_path)
+        self.journal_path = journal_path(self.final_path)
         self.checkpoint_path = checkpoint_path(self.final_path)
+        self.case, self.seed, self.scene = case, seed, scene
         self.elapsed_before = 0.0
         self.resumed_from: list[str] = []  # t* of every resume of this job (provenance)
+        self.n_frames = frames
+        self.record_values = 1 + 6 * scene.population.size + len(DIAGNOSTICS)
         self.final_path.parent.mkdir(parents=True, exist_ok=True)
         try:
             self.partial_path.unlink(missing_ok=True)
-            if not keep_checkpoint:
-                self.checkpoint_path.unlink(missing_ok=True)
-            self.ds = netCDF4.Dataset(self.partial_path, "w", format="NETCDF4")
+            if frames == 0:
+                if not keep_checkpoint:
+                    self.checkpoint_path.unlink(missing_ok=True)
+                header = json.dumps({"format": JOURNAL_FORMAT, "config_hash": config_hash(case), "seed": int(seed),
+                                     "particles": int(scene.population.size), "diagnostics": list(DIAGNOSTICS)})
+                with replaced_atomically(self.journal_path, durable=True) as tmp:
+                    tmp.write_bytes(JOURNAL_MAGIC + struct.pack("<I", len(header)) + header.encode())
+            self.journal = open(self.journal_path, "ab")
         except OSError as exc:
-            raise StoreError(f"cannot write {self.partial_path}: {exc.strerror or exc}") from None
-        n = scene.population.size
-        self.n_frames = 0
-        ds = self.ds
-        ds.setncatts(global_attrs(case, seed, scene))
-        ds.setncattr("complete", 0)
-        ds.createDimension("time", None)
-        ds.createDimension("particle", n)
-        chunk = (min(16, max(1, 65536 // max(n, 1))), n)
-        t = ds.createVariable("time", "f8", ("time",))
-        t.setncatts(TIME_ATTRS)
-        p = ds.createVariable("particle", "i4", ("particle",))
-        p.setncatts(PARTICLE_ATTRS)
-        p[:] = np.arange(n, dtype=np.int32)
-        for name in {**POSITION_VARS, **VELOCITY_VARS}:
-            var = ds.createVariable(name, "f8", ("time", "particle"), zlib=True, complevel=4, shuffle=True, chunksizes=chunk)
-            var.setncatts(frame_var_attrs(name))
-        for name, (values, attrs) in particle_vars(scene.population).items():
-            var = ds.createVariable(name, "i4" if name == "kind" else "f8", ("particle",))
-            var.setncatts(attrs)
-            var[:] = values
-        for name, long_name in DIAGNOSTICS.items():
-            var = ds.createVariable(name, "f8", ("time",))
-            var.setncatts({"long_name": long_name, "units": "1"})
-        ds.sync()
-
-    def copy_frames(self, source: Path, frames: int) -> None:
-        """Append the first ``frames`` frames of another trajectory file (a resumed job's old partial)."""
-        with netCDF4.Dataset(source) as old:
-            ds = self.ds
-            ds["time"][0:frames] = old["time"][0:frames]
-            for name in {**POSITION_VARS, **VELOCITY_VARS}:
-                ds[name][0:frames, :] = old[name][0:frames, :]
-            for name in DIAGNOSTICS:
-                ds[name][0:frames] = old[name][0:frames]
-        self.n_frames = frames
-        ds.sync()
+            raise StoreError(f"cannot write {self.journal_path}: {exc.strerror or exc}") from None
 
     def write(self, frame: Frame) -> None:
-        """Append a frame (flushed), then checkpoint its state. A failed write raises DiskError naming
-        the file; the partial file and the previous checkpoint are left as they were for a resume."""
+        """Append a frame to the journal, then checkpoint its state. A failed write raises DiskError naming
+        the file; the journal and the previous checkpoint are left as they were for a resume."""
         try:
             self._write(frame)
-        except (OSError, RuntimeError) as exc:  # netCDF/HDF5 report a full disk as RuntimeError
-            raise _disk_error(self.partial_path, exc) from None
+        except OSError as exc:
+            raise _disk_error(self.journal_path, exc) from None
         if frame.state is not None:
             try:
+                self.journal.flush()
+                os.fsync(self.journal.fileno())  # the frames a checkpoint counts are on disk before it is
                 self._checkpoint(frame.state)
             except OSError as exc:
                 raise _disk_error(self.checkpoint_path, exc) from None
 
     def _write(self, frame: Frame) -> None:
-        k = self.n_frames
-        ds = self.ds
-        ds["time"][k] = frame.t
-        for axis, name in enumerate(POSITION_VARS):
-            ds[name][k, :] = frame.x[:, axis]
-        for axis, name in enumerate(VELOCITY_VARS):
-            ds[name][k, :] = frame.v[:, axis]
-        for name in DIAGNOSTICS:
-            ds[name][k] = frame.diagnostics.get(name, np.nan)
+        values = np.concatenate([[frame.t], frame.x[:, 0], frame.x[:, 1], frame.x[:, 2], frame.v[:, 0],
+                                 frame.v[:, 1], frame.v[:, 2],
+                                 [frame.diagnostics.get(name, np.nan) for name in DIAGNOSTICS]]).astype("<f8")
+        payload = values.tobytes()
+        record = RECORD_HEADER.pack(RECORD_MAGIC, self.n_frames, len(payload), zlib.crc32(payload)) + payload
+        half = len(record) // 2
+        self.journal.write(record[:half])
+        fault_point("journal-append", lambda: self.journal.flush())  # a kill here tears the record
+        self.journal.write(record[half:])
+        self.journal.flush()
         self.n_frames += 1
-        ds.sync()
 
     def _checkpoint(self, state: dict) -> None:
         """Write the state to a temporary file and rename it over the checkpoint: a failure at any
@@ -211,30 +201,142 @@ class TrajectoryWriter:
         with replaced_atomically(self.checkpoint_path, durable=True) as tmp:
             with open(tmp, "wb") as handle:
                 np.savez(handle, **state, **checkpoint_identity(), resumed_from=np.str_(" ".join(self.resumed_from)))
+            fault_point("checkpoint-rename")  # written, not yet renamed over the old one
+        fault_point("checkpoint-done")
+
+    def frames(self):
+        """The journal's frames in order: (t, x (N, 3), v (N, 3), diagnostics (D,)) per frame."""
+        n = self.scene.population.size
+        for values in read_journal(self.journal_path, self.n_frames, self.record_values):
+            t = values[0]
+            xv = values[1:1 + 6 * n].reshape(6, n)
+            yield t, xv[:3].T, xv[3:].T, values[1 + 6 * n:]
+
+    def consolidate(self, totals: dict[str, float]) -> None:
+        """Write every journalled frame into ``<final>.partial.nc`` (today's layout), marked complete."""
+        scene, n = self.scene, self.scene.population.size
+        with netCDF4.Dataset(self.partial_path, "w", format="NETCDF4") as ds:
+            ds.setncatts(global_attrs(self.case, self.seed, scene))
+            ds.setncattr("complete", 0)
+            ds.createDimension("time", None)
+            ds.createDimension("particle", n)
+            chunk = (min(16, max(1, 65536 // max(n, 1))), n)
+            t = ds.createVariable("time", "f8", ("time",))
+            t.setncatts(TIME_ATTRS)
+            p = ds.createVariable("particle", "i4", ("particle",))
+            p.setncatts(PARTICLE_ATTRS)
+            p[:] = np.arange(n, dtype=np.int32)
+            for name in {**POSITION_VARS, **VELOCITY_VARS}:
+                var = ds.createVariable(name, "f8", ("time", "particle"), zlib=True, complevel=4, shuffle=True,
+                                        chunksizes=chunk)
+                var.setncatts(frame_var_attrs(name))
+            for name, (values, attrs) in particle_vars(scene.population).items():
+                var = ds.createVariable(name, "i4" if name == "kind" else "f8", ("particle",))
+                var.setncatts(attrs)
+                var[:] = values
+            for name, long_name in DIAGNOSTICS.items():
+                var = ds.createVariable(name, "f8", ("time",))
+                var.setncatts({"long_name": long_name, "units": "1"})
+            for k, (time_k, x, v, diagnostics) in enumerate(self.frames()):
+                ds["time"][k] = time_k
+                for axis, name in enumerate(POSITION_VARS):
+                    ds[name][k, :] = x[:, axis]
+                for axis, name in enumerate(VELOCITY_VARS):
+                    ds[name][k, :] = v[:, axis]
+                for j, name in enumerate(DIAGNOSTICS):
+                    ds[name][k] = diagnostics[j]
+                if k == self.n_frames // 2:
+                    fault_point("consolidate", ds.sync)  # a kill here leaves a half-written partial file
+            ds.setncattr("wall_time", float(totals["wall_time"]) + self.elapsed_before)
+            ds.setncattr("pair_sum_time", float(totals.get("pair_sum_time", 0.0)))
+            ds.setncattr("resumed_from", " ".join(self.resumed_from))  # t* of each resume ("" if none)
+            ds.setncattr("complete", 1)
 
     def finalize(self, totals: dict[str, float]) -> Path:
-        self.ds.setncattr("wall_time", float(totals["wall_time"]) + self.elapsed_before)
-        self.ds.setncattr("pair_sum_time", float(totals.get("pair_sum_time", 0.0)))
-        self.ds.setncattr("resumed_from", " ".join(self.resumed_from))  # t* of each resume ("" if none)
-        self.ds.setncattr("complete", 1)
-        self.ds.close()
-        os.replace(self.partial_path, self.final_path)
+        """Consolidate, rename into place (atomic), then remove the journal and the checkpoint."""
+        self.journal.close()
+        try:
+            self.consolidate(totals)
+            with open(self.partial_path, "rb+") as handle:
+                os.fsync(handle.fileno())
+            os.replace(self.partial_path, self.final_path)
+        except (OSError, RuntimeError) as exc:
+            raise _disk_error(self.partial_path, exc) from None
+        fault_point("finalize-rename")  # the trajectory is in place; the journal not yet removed
+        self.journal_path.unlink(missing_ok=True)
         self.checkpoint_path.unlink(missing_ok=True)
         return self.final_path
 
     def abort(self) -> None:
-        """Close and remove the partial file (the job failed; nothing half-written remains)."""
+        """Close and remove the journal (the job failed; nothing half-written remains)."""
         try:
-            if self.ds.isopen():
-                self.ds.close()
+            self.journal.close()
         finally:
-            self.partial_path.unlink(missing_ok=True)
-            self.checkpoint_path.unlink(missing_ok=True)
+            for path in (self.journal_path, self.partial_path, self.checkpoint_path):
+                path.unlink(missing_ok=True)
 
     def close(self) -> None:
-        """Close without finishing (interrupted): partial file and checkpoint stay for a resume."""
-        if self.ds.isopen():
-            self.ds.close()
+        """Close without finishing (interrupted): journal and checkpoint stay for a resume."""
+        self.journal.close()
+
+
+JOURNAL_FORMAT = 1
+JOURNAL_MAGIC = b"SEGDROP-JOURNAL\n"
+RECORD_MAGIC = b"FRM1"
+RECORD_HEADER = struct.Struct("<4sIQI")  # magic, frame index, payload bytes, CRC-32 of the payload
+
+
+def journal_header(path: Path) -> tuple[dict, int]:
+    """(the journal's header, the offset of its first record); ValueError when it is not a journal."""
+    with open(path, "rb") as handle:
+        magic = handle.read(len(JOURNAL_MAGIC))
+        size = handle.read(4)
+        if magic != JOURNAL_MAGIC or len(size) != 4:
+            raise ValueError("not a segdrop journal")
+        (length,) = struct.unpack("<I", size)
+        header = json.loads(handle.read(length).decode())
+    return header, len(JOURNAL_MAGIC) + 4 + length
+
+
+def _records(path: Path):
+    """(payload bytes, byte offset after the record) of each whole record in order; stops at the first torn
+    or foreign one (a short read, another magic, an index out of order, a CRC that does not match)."""
+    _, offset = journal_header(path)
+    with open(path, "rb") as handle:
+        handle.seek(offset)
+        k = 0
+        while True:
+            head = handle.read(RECORD_HEADER.size)
+            if len(head) < RECORD_HEADER.size:
+                return
+            magic, index, length, crc = RECORD_HEADER.unpack(head)
+            payload = handle.read(length)
+            if magic != RECORD_MAGIC or index != k or len(payload) != length or zlib.crc32(payload) != crc:
+                return
+            offset += RECORD_HEADER.size + length
+            yield payload, offset
+            k += 1
+
+
+def read_journal(path: Path, frames: int, values: int):
+    """The first ``frames`` records of a journal, as float64 arrays of ``values`` each (ValueError if fewer)."""
+    count = 0
+    for payload, _ in itertools.islice(_records(path), frames):
+        record = np.frombuffer(payload, dtype="<f8")
+        if record.size != values:
+            raise ValueError(f"{path.name}: record {count} holds {record.size} values, not {values}")
+        yield record
+        count += 1
+    if count < frames:
+        raise ValueError(f"{path.name}: {count} whole frames, {frames} expected")
+
+
+def whole_records(path: Path, upto: int | None = None) -> tuple[int, int]:
+    """(whole records in the journal, at most ``upto``; the byte offset after the last of them)."""
+    count, end = 0, journal_header(path)[1]
+    for _, end in itertools.islice(_records(path), upto):
+        count += 1
+    return count, end
 
 
 def checkpoint_identity() -> dict[str, np.ndarray]:
@@ -244,25 +346,25 @@ def checkpoint_identity() -> dict[str, np.ndarray]:
             "segdrop_commit": np.str_(git_commit())}
 
 
-CHECKPOINT_FORMAT = 1
+CHECKPOINT_FORMAT = 2  # 2: the frames are in a journal beside it (1: in the partial NetCDF file)
 
 
 def _disk_error(path: Path, exc: Exception) -> DiskError:
     reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
     if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
-        reason += " (the partial file and the last checkpoint are kept: `segdrop run` resumes once there is room)"
+        reason += " (the journal and the last checkpoint are kept: `segdrop run` resumes once there is room)"
     return DiskError(f"cannot write {path}: {reason}")
 
 
 def open_resume(final_path: Path, case: ResolvedCase, seed: int, scene: Scene,
                 note=None) -> tuple[TrajectoryWriter, dict] | None:
     """(writer appending after the checkpointed frame, integrator state) for an interrupted job, or
-    None when there is nothing usable to resume (no checkpoint, another config, an unreadable or
-    truncated file, a checkpoint of another segdrop version): the job then starts from t* = 0, and
-    ``note(text)`` (if given) is told why."""
+    None when there is nothing usable to resume (no checkpoint, another config, an unreadable journal or
+    one that lacks a checkpointed frame, a checkpoint of another segdrop version): the job then starts from
+    t* = 0, and ``note(text)`` (if given) is told why."""
     final_path = Path(final_path)
-    partial, checkpoint = partial_path(final_path), checkpoint_path(final_path)
-    if not (partial.is_file() and checkpoint.is_file()):
+    journal, checkpoint = journal_path(final_path), checkpoint_path(final_path)
+    if not (journal.is_file() and checkpoint.is_file()):
         return None
     say = note or (lambda text: None)
     try:
@@ -278,31 +380,43 @@ def open_resume(final_path: Path, case: ResolvedCase, seed: int, scene: Scene,
         say(f"checkpoint {checkpoint.name} is from segdrop {found['segdrop_version']} ({found['segdrop_commit']}), "
             f"not {expected['segdrop_version']} ({expected['segdrop_commit']}): rerun from t* = 0")
         return None
+    frames = int(state["frame_index"]) + 1
     try:
-        with netCDF4.Dataset(partial) as ds:
-            if str(ds.getncattr("config_hash")) != config_hash(case) or int(ds.getncattr("seed")) != int(seed):
-                return None
-            frames = int(state["frame_index"]) + 1
-            if len(ds.dimensions["time"]) < frames:
-                return None
-    except (OSError, ValueError, KeyError, RuntimeError, AttributeError):
-        say(f"partial file {partial.name} unreadable: rerun from t* = 0")
+        header, _ = journal_header(journal)
+        if header.get("config_hash") != config_hash(case) or header.get("seed") != int(seed) \
+                or header.get("particles") != scene.population.size or header.get("diagnostics") != list(DIAGNOSTICS):
+            return None
+        whole, end = whole_records(journal, frames)
+        if whole < frames:
+            say(f"journal {journal.name} holds {whole} whole frames, the checkpoint {frames}: rerun from t* = 0")
+            return None
+        # drop what follows the checkpointed frame (a torn record, or frames whose checkpoint never landed:
+        # the resumed run computes them again, to the same bits)
+        with open(journal, "rb+") as handle:
+            handle.truncate(end)
+            os.fsync(handle.fileno())
+    except (OSError, ValueError, KeyError, UnicodeDecodeError):
+        say(f"journal {journal.name} unreadable: rerun from t* = 0")
         return None
-    # The finished frames are copied into a fresh partial file rather than appended to in place: an
-    # HDF5 file killed mid-write can read back fine yet fail on the next write ("HDF error").
-    stale = partial.with_name(partial.name + ".stale")
-    os.replace(partial, stale)
-    writer = TrajectoryWriter(final_path, case, seed, scene, keep_checkpoint=True)
-    try:
-        writer.copy_frames(stale, frames)
-    except (OSError, RuntimeError, IndexError, KeyError):
-        writer.abort()  # the old frames cannot be read back: nothing usable, the job starts afresh
-        return None
-    finally:
-        stale.unlink(missing_ok=True)
+    writer = TrajectoryWriter(final_path, case, seed, scene, keep_checkpoint=True, frames=frames)
     writer.elapsed_before = float(state.get("wall_time", 0.0))
     writer.resumed_from = str(state.pop("resumed_from", np.str_(""))).split() + [f"{float(state['t']):.6g}"]
     return writer, state
+
+
+def remove_leftovers(final_path: Path) -> list[Path]:
+    """Remove a finished trajectory's journal, checkpoint and partial file, which a kill between its rename into
+    place and their removal (`TrajectoryWriter.finalize`) leaves behind; returns what was removed."""
+    removed = []
+    for path in (journal_path(final_path), checkpoint_path(final_path), partial_path(final_path)):
+        if path.exists():
+            path.unlink(missing_ok=True)
+            removed.append(path)
+    return removed
+
+
+def journal_path(final_path: Path) -> Path:
+    return final_path.with_name(final_path.stem + ".partial.journal")
 
 
 def partial_path(final_path: Path) -> Path:

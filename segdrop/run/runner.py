@@ -8,7 +8,8 @@ Layout under the runs directory::
 
 A job is *done* when its file is complete and its stored ``config_hash`` equals the case's;
 *failed* when a ``.failed.json`` marker is there (re-run with ``--rerun-failed``); otherwise
-*pending* (a leftover ``.partial.nc`` is an interrupted run and is redone). Jobs run in a local
+*partial* when an interrupted run left its frame journal (``.partial.journal``) and checkpoint: the next run
+resumes it after the last checkpoint; otherwise *pending*. Jobs run in a local
 process pool (spawned workers, Numba threads per worker set so that jobs × threads ≤ cores);
 with one job they run in this process. One failing job never stops the others.
 """
@@ -37,7 +38,8 @@ from .progress import Progress
 from ..model.stepping import integrate
 from ..model.scene import build_scene
 from .warmup import prepare
-from ..io.trajectory import (TrajectoryWriter, config_hash, config_yaml, dataset_from_frames, failure_path, finished_hash, open_resume, partial_path, read_failure, write_failure)
+from ..io.trajectory import (TrajectoryWriter, config_hash, config_yaml, dataset_from_frames, failure_path, finished_hash,
+                             journal_path, open_resume, read_failure, remove_leftovers, write_failure)
 
 
 def cpu_count() -> int:
@@ -92,7 +94,7 @@ def job_status(path: Path, digest: str) -> tuple[str, str | None]:
     if (error := read_failure(path)) is not None:
         return "failed", error
     stale = f"stale lock: {lock.describe()}" if lock is not None else None
-    if partial_path(path).exists():
+    if journal_path(path).exists():
         return "partial", stale
     return "pending", stale
 
@@ -343,6 +345,10 @@ def run_sweep(sweep: Sweep, runs_dir: Path, n_jobs: int | None = None, force: bo
     for state in job_states(sweep, runs_dir):
         if state.status == "done":
             summary.finished_before.append(state)
+            if remove_leftovers(state.path):  # killed after its rename, before it tidied up
+                lock = read_lock(lock_path(state.path))
+                if lock is not None and not lock.is_live(lock_timeout()):
+                    lock_path(state.path).unlink(missing_ok=True)
         elif state.status == "running":
             summary.running.append(state)
         elif state.status == "failed" and not rerun_failed:

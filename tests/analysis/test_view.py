@@ -75,14 +75,20 @@ def test_view_html_holds_the_trajectory(run_file, tmp_path):
     centres, _ = droplet_centre(positions)
     assert len(frames) == positions.shape[0]
     for k, frame in enumerate(frames):
-        trace = frame["data"][0]
-        got = np.stack([_decode(trace[a]) for a in "xyz"], axis=-1)
+        got = np.full(positions.shape[1:], np.nan)
+        for trace in frame["data"]:  # a trace per kind, each with its particles' indices
+            got[_decode(trace["customdata"]).astype(int)] = np.stack([_decode(trace[a]) for a in "xyz"], axis=-1)
         assert np.allclose(got, positions[k] - centres[k], rtol=0, atol=1e-12), k
-    # particles coloured by kind: two colours, split as the kinds are
-    colours = np.asarray(data[0]["marker"]["color"])
-    assert len(set(colours)) == 2 and np.array_equal(colours == colours[0], kind == kind[0])
+    # particles coloured by kind: a legend entry per kind, named by its label, each in its own colour
+    with read_trajectory(run_file) as ds:
+        labels = ds["kind"].attrs["flag_meanings"].split()
+    particles = [trace for trace in data if trace["type"] == "scatter3d"]
+    assert [trace["name"] for trace in particles] == labels and len(labels) == 2
+    assert len({trace["marker"]["color"] for trace in particles}) == 2
+    for j, trace in enumerate(particles):
+        assert np.array_equal(np.sort(_decode(trace["customdata"]).astype(int)), np.flatnonzero(kind == j))
     # the droplet sphere is drawn, the slider has a step per frame
-    assert data[1]["type"] == "mesh3d"
+    assert data[-1]["type"] == "mesh3d"
     assert len(layout["sliders"][0]["steps"]) == len(frames)
 
 
@@ -106,3 +112,62 @@ def test_view_bad_options_exit_2(run_file, tmp_path, args, pattern):
     assert proc.returncode == 2 and re.search(pattern, proc.stderr), proc.stderr
     assert "Traceback" not in proc.stderr
     assert not list(tmp_path.glob("*.html*"))
+
+
+def _pixels_of(png: bytes, colour: str, rows: slice, tolerance: int = 60) -> int:
+    """Pixels of a screenshot's ``rows`` within ``tolerance`` (per channel) of a #rrggbb colour (the markers are
+    drawn at opacity 0.9 over the scene's background)."""
+    import io
+
+    from PIL import Image
+
+    image = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)[rows]
+    target = np.array([int(colour[i:i + 2], 16) for i in (1, 3, 5)])
+    return int(np.sum(np.all(np.abs(image - target) <= tolerance, axis=-1)))
+
+
+def test_the_page_in_a_real_browser_draws_plays_and_fetches_nothing(run_file, tmp_path, browser):
+    """`segdrop view`'s page opened in headless Chromium: the WebGL scene draws the particles in their kinds'
+    colours (a screenshot's pixels), the legend names each kind, the slider and the play button change the
+    frame, no console error, nothing fetched from the network."""
+    from conftest import open_offline
+
+    from segdrop.analysis.view import KIND_COLOURS
+
+    out = tmp_path / "droplet.html"
+    subprocess.run([sys.executable, "-m", "segdrop", "view", str(run_file), "-o", str(out)], check=True)
+    page, outside, errors = open_offline(browser, out.as_uri())
+    page.wait_for_function("() => { const g = document.querySelector('.js-plotly-plot');"
+                           " return g && g._fullLayout && document.querySelector('.gl-container canvas'); }")
+    page.wait_for_timeout(1500)  # the first WebGL draw
+    shot = page.screenshot()
+    (tmp_path / "view.png").write_bytes(shot)
+    assert not errors, errors
+    assert not outside, outside
+    # both kinds drawn by WebGL: markers of each kind's colour in the scene (below the legend, above the slider)
+    scene = slice(130, 600)
+    assert _pixels_of(shot, KIND_COLOURS[0], scene) > 100 and _pixels_of(shot, KIND_COLOURS[1], scene) > 100
+    assert _pixels_of(shot, KIND_COLOURS[2], scene) < 10  # and not a colour that no kind has
+    legend = page.eval_on_selector_all(".legend .legendtext", "nodes => nodes.map(n => n.textContent)")
+    with __import__("segdrop").read_trajectory(run_file) as ds:
+        labels = ds["kind"].attrs["flag_meanings"].split()
+    assert legend[:len(labels)] == labels
+    title = "() => document.querySelector('.gtitle').textContent"
+    first = page.evaluate(title)
+    state = "() => { const g = document.querySelector('.js-plotly-plot'); return Array.from(g._fullData[0].x).slice(0, 3); }"
+    x_first = page.evaluate(state)
+    assert len(x_first) == 3 and all(isinstance(v, float) for v in x_first)
+    # the slider: a click at the end of its rail shows the last frame
+    rail = page.locator(".slider-rail-rect").bounding_box()
+    page.mouse.click(rail["x"] + rail["width"] - 2, rail["y"] + rail["height"] / 2)
+    page.wait_for_timeout(800)
+    last = page.evaluate(title)
+    assert last != first and page.evaluate(state) != x_first
+    # back to the start by the slider, then the play button runs the frames forward
+    page.mouse.click(rail["x"] + 2, rail["y"] + rail["height"] / 2)
+    page.wait_for_timeout(800)
+    assert page.evaluate(title) == first
+    page.locator(".updatemenu-button").first.click()
+    page.wait_for_timeout(2000)
+    assert page.evaluate(title) != first
+    assert not errors, errors

@@ -53,8 +53,14 @@ def build_site(tmp_path, extra_page: str | None = None):
     return proc.returncode, [line for line in log.splitlines() if line.startswith(("WARNING", "ERROR"))], log
 
 
-def test_site_builds_strict(tmp_path):
-    code, warnings, log = build_site(tmp_path)
+@pytest.fixture(scope="module")
+def built_site(tmp_path_factory):
+    root = tmp_path_factory.mktemp("docs")
+    return root, *build_site(root)
+
+
+def test_site_builds_strict(built_site):
+    tmp_path, code, warnings, log = built_site
     assert code == 0 and not warnings, (warnings or log.splitlines())[-30:]
     site = tmp_path / "site"
     for page in ("index.html", "reference/config/index.html", "reference/cli/index.html", "reference/api/index.html",
@@ -69,3 +75,21 @@ def test_a_broken_cross_reference_fails_the_build(tmp_path):
     link) makes the same build exit non-zero with a warning naming it."""
     code, warnings, _ = build_site(tmp_path, "# Extra\n\nThe system [A, B; C, D] [y; σ] = [b; c].\n")
     assert code != 0 and any("y; σ" in line for line in warnings), warnings
+
+
+def test_a_docs_page_renders_in_a_real_browser_offline(built_site, browser):
+    """The built site's front page and API page in headless Chromium: they render their headings and the
+    rendered docstrings, with no console error and nothing fetched from the network (the theme's web fonts are
+    off: `theme.font: false`), so the site works from a folder or an intranet."""
+    from conftest import open_offline
+
+    tmp_path, code, _, _ = built_site
+    assert code == 0
+    for page_path, expected in (("index.html", "segdrop"), ("reference/api/index.html", "simulate")):
+        page, outside, errors = open_offline(browser, (tmp_path / "site" / page_path).as_uri())
+        page.wait_for_load_state("load")
+        assert expected in page.locator("article h1").first.inner_text() + page.locator("article").inner_text()
+        assert page.locator("article h1").first.is_visible()
+        assert not outside, outside
+        assert not errors, errors
+        page.close()

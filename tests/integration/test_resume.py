@@ -108,7 +108,7 @@ def test_sigkill_mid_case_resumes_to_the_same_file(tmp_path):
     process.send_signal(signal.SIGKILL)
     process.wait()
     assert not list(runs.glob("kill/*/seed-0.nc")), "a killed run must not leave a file that looks finished"
-    assert list(runs.glob("kill/*/seed-0.partial.nc"))
+    assert list(runs.glob("kill/*/seed-0.partial.journal"))
     status = runner.invoke(app, ["status", str(runs)])
     assert "partial=1" in status.stdout
     assert run_cli(config, runs).returncode == 0
@@ -162,7 +162,7 @@ def test_truncated_output_is_redone(tmp_path):
 
 def test_failing_writer_is_a_clear_error_and_leaves_nothing_finished(tmp_path, monkeypatch):
     """A full disk, simulated by a writer whose frame write raises ENOSPC: exit 1 with the file named,
-    nothing finished, and the job left resumable — its partial file is kept, it is not marked failed
+    nothing finished, and the job left resumable — its frame journal is kept, it is not marked failed
     (tests/run/test_locks.py resumes such a job to a clean run's bits)."""
     import errno
 
@@ -177,7 +177,7 @@ def test_failing_writer_is_a_clear_error_and_leaves_nothing_finished(tmp_path, m
     runs = tmp_path / "runs"
     result = runner.invoke(app, ["run", str(config), "--runs-dir", str(runs), "--jobs", "1"])
     assert result.exit_code == 1
-    assert "No space left on device" in result.stderr and "seed-0.partial.nc" in result.stderr
-    assert not list(runs.rglob("seed-0.nc")) and list(runs.rglob("*.partial.nc"))
+    assert "No space left on device" in result.stderr and "seed-0.partial.journal" in result.stderr
+    assert not list(runs.rglob("seed-0.nc")) and list(runs.rglob("*.partial.journal"))
     assert not list(runs.rglob("seed-0.failed.json"))
     assert "partial=1" in runner.invoke(app, ["status", str(runs)]).stdout

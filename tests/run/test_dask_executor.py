@@ -1,10 +1,5 @@
 """Dask executor (loopback LocalCluster), SLURM export, run-case and the missing-extra message."""
-import os
-import signal
 import sys
-import threading
-import time
-import zipfile
 
 import numpy as np
 import pytest
@@ -59,9 +54,10 @@ def test_failing_case_reported_others_finish(tmp_path):
     assert len(list(runs.glob("dsk/*/seed-*.nc"))) == 2
 
 
-def test_killed_worker_job_resumes_elsewhere_from_its_checkpoint(tmp_path):
-    """The worker running a job is killed (SIGKILL) after the job's first checkpoints: Dask reruns the
-    job on another worker, which takes over the dead process's lock, resumes from the checkpoint
+def test_killed_worker_job_resumes_elsewhere_from_its_checkpoint(tmp_path, monkeypatch):
+    """The worker running a job is killed (SIGKILL) half-way through writing its 6th frame (a chosen crash
+    point, `io.faults`, not a timing: the first worker to get there dies, once): Dask reruns the job on
+    another worker, which takes over the dead process's lock, resumes from the checkpoint of its 5th frame
     (recorded in the file's ``resumed_from``) and finishes with data equal to an undisturbed run."""
     from distributed import Client, LocalCluster
 
@@ -70,43 +66,22 @@ def test_killed_worker_job_resumes_elsewhere_from_its_checkpoint(tmp_path):
 
     config = write(tmp_path, SWEEP.replace("t_end: 0.3", "t_end: 3.0").replace("seeds: 2", "seeds: 1"))
     runs = tmp_path / "runs"
+    once = tmp_path / "killed-once"
+    monkeypatch.setenv("SEGDROP_FAULT", f"journal-append:6:{once}")  # the workers inherit it
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None)
     client = Client(cluster)
-    killed = []
-
-    def kill_the_busy_worker():  # bounded: one kill, loopback only
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not killed:
-            # the worker to kill is one whose own job is mid-run (its checkpoint at frame ≥ 3, no finished
-            # file): a worker whose job has just finished can still look busy to the scheduler, and killing
-            # it would leave nothing to resume (seen once in CI on the 2-core Zen 3)
-            for address, keys in client.processing().items():
-                for key in keys:
-                    job = str(key).removeprefix("segdrop-")  # cluster.run_on_dask's task key
-                    checkpoint = runs / "dsk" / f"{job}.checkpoint.npz"
-                    try:
-                        mid_run = np.load(checkpoint)["frame_index"] >= 3 and not (runs / "dsk" / f"{job}.nc").exists()
-                    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):  # not there yet
-                        mid_run = False
-                    if mid_run and not killed:
-                        os.kill(client.run(os.getpid)[address], signal.SIGKILL)
-                        killed.append(address)
-            time.sleep(0.05)
-
-    killer = threading.Thread(target=kill_the_busy_worker)
-    killer.start()
     try:
         summary = run_sweep(load_sweep(config), runs, executor="dask", scheduler=cluster.scheduler_address)
     finally:
-        killer.join()
         client.close()
         cluster.close()
-    assert killed, "no worker was killed (the jobs finished too fast)"
+    monkeypatch.delenv("SEGDROP_FAULT")
+    assert once.exists(), "no worker reached the crash point"
     assert not summary.failed and len(summary.done) == 2
     finished = sorted(runs.glob("dsk/*/seed-0.nc"))
-    assert len(finished) == 2 and not list(runs.glob("dsk/*/*.lock*"))
-    resumed = [f for f in finished if xr.open_dataset(f).attrs["resumed_from"]]
-    assert len(resumed) >= 1  # the killed job went on from its checkpoint, not from t* = 0
+    assert len(finished) == 2 and not list(runs.glob("dsk/*/*.lock*")) and not list(runs.glob("dsk/*/*.partial.*"))
+    resumed = [xr.open_dataset(f).attrs["resumed_from"] for f in finished]
+    assert sorted(resumed) == ["", "0.4"]  # the killed job went on from its 5th frame (t* = 0.4), not from t* = 0
     clean = tmp_path / "clean"
     run_sweep(load_sweep(config), clean, n_jobs=1)
     for path in finished:

@@ -21,7 +21,7 @@ from segdrop.inputs.sweep import load_sweep
 from segdrop.errors import JobLocked
 from segdrop.run.locks import HOST_ENV, JobLock, LockLost, lock_path, read_lock, release
 from segdrop.run.runner import run_sweep
-from segdrop.io.trajectory import TrajectoryWriter, checkpoint_path, partial_path
+from segdrop.io.trajectory import TrajectoryWriter, checkpoint_path, journal_path
 
 SWEEP = {"name": "locks", "case": {"N0": 40, "Re_d": 10.0, "beta": 0.5, "population": "two_kinds"},
          "numerics": {"t_end": 0.3, "output_every": 0.05}, "seeds": [0]}
@@ -189,10 +189,10 @@ def test_disk_full_in_the_writer_and_the_checkpoint_keeps_the_last_checkpoint_an
         monkeypatch.setattr(owner, target, original)
         assert len(summary.failed) == 1
         message = summary.failed[0][1]
-        expected_file = "checkpoint.npz" if target == "savez" else "partial.nc"
+        expected_file = "checkpoint.npz" if target == "savez" else "partial.journal"
         assert message.startswith("cannot write ") and expected_file in message and "No space left" in message
         final = next(p for p in runs.glob("locks/*") if p.is_dir()) / "seed-0.nc"  # the case folder, not sweep.yaml
-        assert not final.exists() and partial_path(final).exists() and checkpoint_path(final).exists()
+        assert not final.exists() and journal_path(final).exists() and checkpoint_path(final).exists()
         assert not list(final.parent.glob("*.failed.json"))  # not a failure of the job: it resumes
         assert not list(final.parent.glob("*.tmp.npz"))
         with np.load(checkpoint_path(final)) as state:
@@ -212,7 +212,7 @@ def test_broken_or_foreign_checkpoint_reruns_from_the_start(tmp_path, clean_run,
     def interrupted(self, frame):
         calls["n"] += 1
         if calls["n"] == 4:
-            raise KeyboardInterrupt  # the job stops like a killed run: partial file and checkpoint stay
+            raise KeyboardInterrupt  # the job stops like a killed run: journal and checkpoint stay
         return original(self, frame)
 
     monkeypatch.setattr(TrajectoryWriter, "write", interrupted)
