@@ -38,7 +38,24 @@ ANALYSIS_VERSION = 2
 
 def droplet_centre(positions: np.ndarray, radius: float = EFFECTIVE_DIAMETER / 2, tol: float = 1e-12,
                    max_iter: int = 200) -> tuple[np.ndarray, np.ndarray]:
-    """Mean-shift droplet centre per frame. positions: (T, N, 3). Returns (centres (T, 3), inside (T, N) bool)."""
+    """The droplet's centre per frame, by mean shift over the particles within ``radius`` of it.
+
+    Parameters
+    ----------
+    positions : (T, N, 3) array
+        Positions in L.
+    radius : float
+        The effective droplet's radius in L (thesis: 1.25 / 2).
+    tol, max_iter
+        The mean shift's convergence (L) and iteration cap per frame.
+
+    Returns
+    -------
+    centres : (T, 3) array
+        In L.
+    inside : (T, N) bool array
+        The particles within ``radius`` of each frame's centre.
+    """
     n_time = positions.shape[0]
     centres = np.empty((n_time, 3))
     inside = np.zeros(positions.shape[:2], dtype=bool)

@@ -7,6 +7,7 @@ from typing import Optional
 
 import typer
 
+from ..errors import SegdropError
 from .exits import fail as _fail
 
 bench_app = typer.Typer(help="Benchmarks: they print numbers and assert nothing.", no_args_is_help=True)
@@ -54,6 +55,25 @@ def bench_stokesian_cmd(n0: int = typer.Option(156, "--n0", min=2, max=20000, he
     if solver == "dense" and n0 > 2000:
         raise typer.BadParameter("--n0: at most 2000 with --solver dense (three (6 N0)² matrices)")
     typer.echo(stokesian_table(bench_stokesian(n0, phi, evaluations, solver=solver)))
+
+
+@bench_app.command("slip-spectrum")
+def bench_slip_spectrum_cmd(config: Path = typer.Argument(..., help="a sweep file: its first case's placed cloud"),
+                            seed: int = typer.Option(0, "--seed", min=0, help="placement seed")):
+    """The spectrum of the inertial slip system's linearisation (I + K J) per far-field model: why the
+    fixed point or GMRES converge or stall at a dense cloud (segdrop/studies/slip_spectrum.py)."""
+    from ..inputs.shipped import configs_dir
+    from ..studies.slip_spectrum import slip_spectrum, spectrum_table
+
+    if not config.is_file():
+        _fail(f"config: {config} does not exist")
+    try:
+        rows = slip_spectrum(config, seed)
+    except SegdropError as exc:
+        _fail(str(exc))
+    shown = config.resolve().relative_to(configs_dir().resolve().parent) if config.resolve().is_relative_to(
+        configs_dir().resolve().parent) else config
+    typer.echo(spectrum_table(rows, str(shown)))
 
 
 @bench_app.command("asm")

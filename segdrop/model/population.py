@@ -70,7 +70,22 @@ def two_kind_values(case: Case) -> tuple[tuple[float, float], tuple[float, float
 
 
 def make_population(case: Case, rng: np.random.Generator, n: int | None = None) -> Population:
-    """Draw the population of one case (deterministic given rng); ``n`` particles (default N0)."""
+    """Draw the population of one case (deterministic given ``rng``).
+
+    Parameters
+    ----------
+    case : Case
+    rng : numpy.random.Generator
+        The case's population generator (`model.population.initial_state` derives it from the seed).
+    n : int, optional
+        Particles to draw (default N0).
+
+    Returns
+    -------
+    Population
+        Per particle (N,): diameter d* and density ρ* (units of the mean), settling speed U_n* (units of U),
+        kind index; the kinds' labels and values.
+    """
     n = case.N0 if n is None else int(n)
     kind_name = case.resolved_population
     initial = case.initial

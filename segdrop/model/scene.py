@@ -102,7 +102,21 @@ def resolve_dynamics(case: Case, numerics: Numerics, St: float) -> str:
 
 
 def build_scene(case, seed: int) -> Scene:
-    """Initial state of a resolved case (`cases.ResolvedCase`) for one seed: placement + population."""
+    """The initial state of one run: a resolved case's particles placed for one seed.
+
+    Parameters
+    ----------
+    case : ResolvedCase
+        A resolved case (`inputs.sweep.expand`).
+    seed : int
+        The placement seed (with the case's population key it decides every random draw).
+
+    Returns
+    -------
+    Scene
+        ``positions`` (N, 3) in L, the ``population`` (diameters d*, densities ρ*, settling speeds U_n*,
+        kinds), the case and numerics, the derived parameters and the far-field choices.
+    """
     positions, population = initial_state(case.case, case.seed_sequence(seed))
     return Scene(positions=positions, population=population, case=case.case, numerics=case.numerics)
 

@@ -71,11 +71,26 @@ class _Counters:
 
 def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None = None,
               resume: dict[str, np.ndarray] | None = None) -> dict[str, float]:
-    """Run the scene through every frame time, calling on_frame at each. Returns totals.
+    """Run the scene through every frame time, handing each frame to ``on_frame``.
 
-    ``resume`` is the ``state`` of an earlier Frame: the run continues after that frame and
-    produces exactly the frames an uninterrupted run would (positions, velocities, spring
-    histories, step controller and counters are all restored).
+    Parameters
+    ----------
+    scene : Scene
+        The initial state (`model.scene.build_scene`).
+    on_frame : callable
+        Called with each `model.frame.Frame` (t*, positions and velocities (N, 3), diagnostics, and the
+        state a resume needs) in time order.
+    frame_times : (F,) array, optional
+        The frame times t* (default: the numerics' ``output_every`` / ``output_times``).
+    resume : dict, optional
+        The ``state`` of an earlier Frame: the run continues after that frame and produces exactly the frames
+        an uninterrupted run would (positions, velocities, spring histories, step controller and counters are
+        all restored).
+
+    Returns
+    -------
+    dict
+        Totals: wall_time and pair_sum_time (s), steps, kernel_evaluations, rejected_steps, pair_sum.
     """
     times = scene.numerics.frame_times() if frame_times is None else np.asarray(frame_times, dtype=float)
     hydro = scene.hydrodynamics

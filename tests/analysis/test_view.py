@@ -1,7 +1,7 @@
 """The interactive 3D view (segdrop.analysis.view, `segdrop view`): the page is self-contained and its particle
-data equal the trajectory's. No headless browser can be installed here (Playwright's Chromium comes
-from a CDN this CI cannot reach), so the page's structure and data are checked instead: the plotly
-figure is read back out of the HTML exactly as the browser would receive it."""
+data equal the trajectory's — the plotly figure read back out of the HTML exactly as the browser receives it —
+and, in a real headless Chromium (Debian's, driven by Playwright; skipped with the reason where it is
+missing), the WebGL scene draws, the slider and play button work, nothing is fetched and nothing errs."""
 from __future__ import annotations
 
 import base64
