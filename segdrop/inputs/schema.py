@@ -78,6 +78,32 @@ class Contact(_Model):
                                   "within this many d_bar during the fluid step")
 
 
+class Wall(_Model):
+    """A plane no-slip wall: the plane through ``point`` with the liquid on the side ``normal`` points to
+    (units of L; gravity is −y, so a floor under the droplet is ``{point: [0, -3, 0], normal: [0, 1, 0]}``)."""
+
+    point: list[float] = Field(..., description="a point of the plane [x, y, z], units of L")
+    normal: list[float] = Field(..., description="[nx, ny, nz] towards the liquid (any length but zero)")
+
+    @field_validator("point", "normal")
+    @classmethod
+    def _three(cls, value, info):
+        if len(value) != 3:
+            raise ValueError(f"needs three components [x, y, z], got {len(value)}")
+        if info.field_name == "normal" and math.sqrt(sum(c * c for c in value)) < 1e-12:
+            raise ValueError("must not be the zero vector")
+        return value
+
+    def unit_normal(self) -> tuple[float, float, float]:
+        length = math.sqrt(sum(c * c for c in self.normal))
+        return tuple(c / length for c in self.normal)
+
+    def height(self, position) -> float:
+        """Signed distance of a position from the plane along the unit normal (positive: in the liquid)."""
+        n = self.unit_normal()
+        return sum((x - p) * c for x, p, c in zip(position, self.point, n))
+
+
 class Kind(_Model):
     """One particle kind of the ``kinds`` population (a measured mixture), dimensionless: diameters in
     units of d̄, densities in units of ρ̄ (the mixture's RMS diameter and mean density, eq. 4.2);
@@ -131,6 +157,9 @@ class Case(_Model):
     stresslets: bool = Field(False, description="with hydrodynamics: stokesian, the rigid particles' stresslets in the "
                              "far field (FTS: each particle resists the straining flow of the others); the dense solver only")
     physical: Optional[PhysicalScales] = None
+    walls: list[Wall] = Field(default_factory=list, description="plane no-slip walls (one so far, interaction: stokes, "
+                                    "hydrodynamics: far_field; the Blake image system with the Swan-Brady self "
+                                    "mobility; docs/decisions.md, \"Walls\")")
 
     @property
     def resolved_population(self) -> str:
@@ -191,11 +220,50 @@ class Case(_Model):
                              "are points)")
         if self.hydrodynamics == "stokesian" and self.dense_far_field:
             raise ValueError("dense_far_field: only the far_field hydrodynamics takes this override")
+        if self.walls:
+            _check_walls(self, population)
         if self.hydrodynamics == "stokesian" and _nominal_size_ratio(self) > STOKESIAN_SIZE_RATIO_MAX:
             raise ValueError(f"{'alpha' if population == 'two_kinds' else 'kinds'}: hydrodynamics: stokesian covers "
                              f"size ratios up to {STOKESIAN_SIZE_RATIO_MAX:g} (its lubrication table), this case has "
                              f"{_nominal_size_ratio(self):.3g}")
         return self
+
+
+def _check_walls(case: "Case", population: str) -> None:
+    """The walls' rules: the models that take them so far, one wall, and a droplet clear of it (placed
+    droplets: the droplet sphere, diameter 1 L at the origin, farther than 0.5 L + its largest particle's
+    radius from the plane; explicit positions: each particle farther than its own radius)."""
+    if case.interaction != "stokes" or case.hydrodynamics != "far_field":
+        raise ValueError("walls: walls are supported with interaction: stokes and hydrodynamics: far_field so far "
+                         "(the Oseen and Stokesian-dynamics walls are not built yet)")
+    if len(case.walls) > 1:
+        raise ValueError("walls: one plane wall so far (the image system of several walls does not compose)")
+    for k, wall in enumerate(case.walls):
+        if case.initial is not None and isinstance(case.initial.positions, list):
+            diameters = case.initial.diameter if isinstance(case.initial.diameter, list) else None
+            for i, position in enumerate(case.initial.positions):
+                radius = 0.5 * case.eps * (diameters[i] if diameters else 1.0)
+                if wall.height(position) <= radius:
+                    raise ValueError(f"walls[{k}]: particle {i} is {wall.height(position):.4g} L from the wall, not "
+                                     f"clear of it (its radius is {radius:.4g} L; the liquid is on the normal's side)")
+            continue
+        largest = 0.5 * case.eps * _largest_nominal_diameter(case, population)
+        clearance = wall.height((0.0, 0.0, 0.0))
+        if clearance <= 0.5 + largest:
+            raise ValueError(f"walls[{k}]: the wall crosses or touches the droplet: its centre (the origin) is "
+                             f"{clearance:.4g} L from the plane on the liquid side, needs more than 0.5 L + the largest "
+                             f"particle radius {largest:.3g} L")
+
+
+def _largest_nominal_diameter(case: "Case", population: str) -> float:
+    """The largest diameter d* a placement can draw (Gaussian tails to 4 sd)."""
+    if population == "kinds":
+        return max(k.diameter + 4 * k.diameter_sd for k in case.kinds)
+    if population == "two_kinds":
+        return math.sqrt(1 - case.alpha**2) + case.alpha
+    if population == "distribution":
+        return 1 + 4 * case.sigma
+    return 1.0
 
 
 STOKESIAN_SIZE_RATIO_MAX = 8.0  # = stokesian.tables.RATIO_MAX (the correction table's reach; a test ties them)

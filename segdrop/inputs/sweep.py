@@ -117,7 +117,7 @@ numerics.tree_tol numerics.fluid_step
 # hash while they hold it): a far-field run keeps its id when the schema grows a model it does not use.
 HASH_NEUTRAL_DEFAULTS = {"case.hydrodynamics": "far_field", "case.stresslets": False,
                          "numerics.lubrication_cutoff": 8.0, "numerics.lubrication_min_gap": 1e-5,
-                         "numerics.stokesian_solver": "auto"}
+                         "numerics.stokesian_solver": "auto", "case.walls": []}
 MODEL_VERSION = 0  # bump with any change that alters results for an unchanged config (then every id changes)
 
 

@@ -116,3 +116,74 @@ def convected_induced_velocity(x, radius, slip, convection, nu) -> np.ndarray:
         others = np.arange(n) != j
         out[others] += convected_oseenlet_velocity(x[others] - x[j], radius[j], slip[j], convection[j], nu)
     return out
+
+
+def _wall_frame(normal):
+    """An orthonormal frame (3, 3) whose last row is the wall's unit normal (rows: the local x, y, z)."""
+    e = np.asarray(normal, float) / np.linalg.norm(normal)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(e[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    t1 = np.cross(e, helper)
+    t1 /= np.linalg.norm(t1)
+    return np.stack([t1, np.cross(e, t1), e])
+
+
+def blake_tensor(target, source, height):
+    """Blake's (1971) tensor for a wall z = 0 in its own frame, written component by component as in his
+    paper: 8πμ u_i = G_ij f_j, G = S(r) − S(R) + 2h M_jk ∂_{R_k}[h R_i/R³ − (δ_i3/R + R_i R_3/R³)], S the
+    Stokeslet (δ/r + r r/r³), R from the image point, M = diag(1, 1, −1). ``target`` (3,) and ``source``
+    (3,) local coordinates, ``height`` the source's z. Returns (free part (3, 3), wall part (3, 3))."""
+    r = target - source
+    image = source.copy()
+    image[2] = -image[2]
+    big = target - image
+    eye = np.eye(3)
+    free = eye / np.linalg.norm(r) + np.outer(r, r) / np.linalg.norm(r) ** 3 if np.any(r) else np.zeros((3, 3))
+    rn = np.linalg.norm(big)
+    wall = -(eye / rn + np.outer(big, big) / rn**3)
+    h = height
+    mirror = np.diag([1.0, 1.0, -1.0])
+    for i in range(3):
+        for j in range(3):
+            total = 0.0
+            for k in range(3):
+                d_phi = (h * (eye[i, k] / rn**3 - 3 * big[i] * big[k] / rn**5) + eye[i, 2] * big[k] / rn**3
+                         - (eye[i, k] * big[2] + big[i] * eye[k, 2]) / rn**3 + 3 * big[i] * big[2] * big[k] / rn**5)
+                total += mirror[j, k] * d_phi
+            wall[i, j] += 2 * h * total
+    return free, wall
+
+
+def blake_velocity_at(points, x, radius, slip, point, normal) -> np.ndarray:
+    """u (M, 3) at arbitrary points of the point forces f_j = 6πμ a_j s_j at x (N, 3) above a wall: the
+    free Stokeslets and their Blake images (no finite-size terms). Vanishes on the plane."""
+    frame = _wall_frame(normal)
+    local_points = (np.asarray(points) - point) @ frame.T
+    local_x = (np.asarray(x) - point) @ frame.T
+    local_s = np.asarray(slip) @ frame.T
+    out = np.zeros((len(local_points), 3))
+    for m, p in enumerate(local_points):
+        for j in range(len(local_x)):
+            free, wall = blake_tensor(p, local_x[j], local_x[j, 2])
+            out[m] += 0.75 * radius[j] * (free + wall) @ local_s[j]
+    return out @ frame
+
+
+def wall_image_velocity_reference(x, radius, slip, point, normal) -> np.ndarray:
+    """The wall's part of every particle's velocity (`kernels.walls.wall_image_velocity`), from `blake_tensor`
+    for pairs and the Swan–Brady self mobility for each sphere itself."""
+    frame = _wall_frame(normal)
+    local_x = (np.asarray(x) - point) @ frame.T
+    local_s = np.asarray(slip) @ frame.T
+    n = len(local_x)
+    out = np.zeros((n, 3))
+    for i in range(n):
+        for j in range(n):
+            if i == j:
+                q = radius[j] / local_x[j, 2]
+                par = -9 / 16 * q + q**3 / 8 - q**5 / 16
+                perp = -9 / 8 * q + q**3 / 2 - q**5 / 8
+                out[i] += np.array([par, par, perp]) * local_s[j]
+                continue
+            _, wall = blake_tensor(local_x[i], local_x[j], local_x[j, 2])
+            out[i] += 0.75 * radius[j] * wall @ local_s[j]
+    return out @ frame

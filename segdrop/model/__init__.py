@@ -9,6 +9,7 @@
   `NormalRepulsion`; SPEC §6);
 * `stepping` — time integration, handing `frame.Frame` objects to a writer;
 * `stokesian` — the near field (Stokesian dynamics) as a layer over the far field;
+* `boundaries` — the walls as a layer over the far field (`WalledPairSum`);
 * `theory` — the analytic limits the simulations are tested against.
 
 Imports `inputs` and `kernels`, never I/O.

@@ -96,6 +96,10 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     hydro = scene.hydrodynamics
     pair_sum = PairSum(hydro, scene.numerics.oseen_skip_tol, scene.summation, scene.numerics.tree_tol,
                        scene.pair_precision, scene.differentiated_pair_sum)
+    if scene.case.walls:  # the boundary as a layer over the far field
+        from .boundaries import WalledPairSum
+
+        pair_sum = WalledPairSum(pair_sum, scene.case.walls, hydro.radius)
     if scene.case.hydrodynamics == "stokesian":  # the near field as a layer over the far field
         from .stokesian.layer import StokesianPairSum, reuses_factorisation
 

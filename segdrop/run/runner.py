@@ -170,6 +170,7 @@ def execute_job(job: Job, path: Path, on_progress: Callable[..., None] | None = 
 
 def _execute_locked(job: Job, path: Path, on_progress, lock: JobLock) -> Path:
     if finished_hash(path) == config_hash(job.case):  # finished by another run meanwhile
+        remove_leftovers(path)  # of a kill between that run's rename and its tidying up
         return path
     failure_path(path).unlink(missing_ok=True)
     writer = None

@@ -100,7 +100,7 @@ def _pinned():
     # fields added after runs existed are left out at their defaults (cases.HASH_NEUTRAL_DEFAULTS)
     del resolved["case"]["hydrodynamics"], resolved["case"]["stresslets"]
     del resolved["numerics"]["lubrication_cutoff"], resolved["numerics"]["lubrication_min_gap"]
-    del resolved["numerics"]["stokesian_solver"]
+    del resolved["numerics"]["stokesian_solver"], resolved["case"]["walls"]
     text = json.dumps(resolved, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 

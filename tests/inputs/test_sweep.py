@@ -36,7 +36,8 @@ def schema_paths(model, prefix: str) -> dict[str, object]:
     out = {}
     for name, info in model.model_fields.items():
         path = f"{prefix}.{name}"
-        out[path] = info.default
+        default = info.get_default(call_default_factory=True)
+        out[path] = list(default) if isinstance(default, tuple) else default  # as the resolved JSON has it
         inner, listed = _model_of(info.annotation)
         if inner is not None:
             out.update(schema_paths(inner, path + ("[]" if listed else "")))
@@ -48,7 +49,11 @@ def test_every_schema_field_is_in_the_id_baseline_or_registered_neutral():
     fails here: register it in HASH_NEUTRAL_DEFAULTS at the value that reproduces the behaviour before it
     (existing ids stay valid), or bump MODEL_VERSION if no such value exists."""
     fields = {**schema_paths(Case, "case"), **schema_paths(Numerics, "numerics")}
-    undecided = sorted(set(fields) - ID_BASELINE - set(HASH_NEUTRAL_DEFAULTS))
+    registered = set(HASH_NEUTRAL_DEFAULTS)
+    # the fields inside a registered one exist only where it differs from its neutral value (which changes the
+    # id anyway): a wall's point and normal are decided with case.walls itself
+    undecided = sorted(p for p in set(fields) - ID_BASELINE - registered
+                       if not any(p.startswith(f"{r}.") or p.startswith(f"{r}[].") for r in registered))
     assert not undecided, undecided
     assert not (ID_BASELINE & set(HASH_NEUTRAL_DEFAULTS))
     assert not sorted(ID_BASELINE - set(fields))  # the baseline names no field that is gone

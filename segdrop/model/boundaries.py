@@ -1,0 +1,90 @@
+"""The boundary as a layer over the far field (`case.walls`): the pair sum's velocities plus the walls' image
+field, with the pair sum's interface, so that every integrator (overdamped RK, the inertial slip solve) runs
+on it unchanged.
+
+What is built: one plane no-slip wall under the Stokes far field (`interaction: stokes`): the exact Blake
+(1971) image system of each particle's point force, and the Rotne–Prager–Blake self mobility of Swan & Brady
+(2007) for each sphere itself (`kernels.walls`; validated against the exact normal mobility of Brenner 1961
+and Faxén's parallel series, tests/kernels/test_walls.py). Not yet (issue #42): the image's finite-size terms
+for pairs, the Oseen fields' walls (no closed-form image: a surface of regularised Stokeslets), several walls
+and vessels, Stokesian dynamics' sphere–wall lubrication, and contacts with a wall — a particle that reaches
+the wall stops the run with a SolverError instead of passing through it.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import SolverError
+from ..kernels.walls import wall_image_velocity
+
+__all__ = ["WalledPairSum"]
+
+
+class WalledPairSum:
+    """A pair sum (`model.far_field.PairSum`) with the walls' image field added to every evaluation.
+
+    Parameters
+    ----------
+    pair_sum : PairSum
+        The unbounded far field.
+    walls : list of inputs.schema.Wall
+    radius : (N,) array
+        The particles' radii in L.
+    """
+
+    gauss_seidel = None  # the wall's coupling is not split per particle: the slip solve uses Newton–Krylov
+
+    def __init__(self, pair_sum, walls, radius: np.ndarray):
+        self.far = pair_sum
+        self.walls = [(np.asarray(w.point, dtype=float), np.asarray(w.unit_normal(), dtype=float)) for w in walls]
+        self.radius = np.ascontiguousarray(radius, dtype=float)
+        self.summation = pair_sum.summation
+
+    @property
+    def evaluations(self) -> int:
+        return self.far.evaluations
+
+    @evaluations.setter
+    def evaluations(self, value: int) -> None:
+        self.far.evaluations = value
+
+    @property
+    def seconds(self) -> float:
+        return self.far.seconds
+
+    @seconds.setter
+    def seconds(self, value: float) -> None:
+        self.far.seconds = value
+
+    @property
+    def linear(self) -> bool:
+        return self.far.linear
+
+    def take_error(self) -> float:
+        return self.far.take_error()
+
+    def __getattr__(self, name: str):
+        """Everything else the far field's interface has (its hydrodynamics, skip counters, …) is the far field's."""
+        if name == "far":  # not set yet (unpickling): no recursion
+            raise AttributeError(name)
+        return getattr(self.far, name)
+
+    def vorticity_at(self, targets, x, slip, convection=None):
+        """The far field's vorticity (the contact model's free spin); the wall's image vorticity is left out."""
+        return self.far.vorticity_at(targets, x, slip, convection)
+
+    def __call__(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None,
+                 convection: np.ndarray | None = None) -> np.ndarray:
+        """u (N, 3) at the particles x (N, 3) for slips (N, 3): the far field and each wall's image field."""
+        u = self.far(x, slip, out, convection=convection)
+        image = np.empty_like(u)
+        for k, (point, normal) in enumerate(self.walls):
+            heights = (x - point) @ normal
+            inside = np.flatnonzero(heights <= self.radius)
+            if len(inside):
+                i = int(inside[0])
+                raise SolverError(f"walls[{k}]: particle {i} reached the wall (centre {heights[i]:.3g} L from the plane, "
+                                  f"radius {self.radius[i]:.3g} L): walls have no contact force yet (issue #42)")
+            wall_image_velocity(np.ascontiguousarray(x), self.radius, np.ascontiguousarray(slip), point, normal, image)
+            u += image
+        return u

@@ -1,0 +1,182 @@
+"""A plane wall under the Stokes far field (`kernels.walls`, `model.boundaries`), against published physics:
+Blake's (1971) image system makes the flow vanish on the wall and obeys the reciprocal theorem; the self
+mobility approaches Brenner's (1961) exact normal mobility and Faxén's parallel series as the wall recedes
+(the table docs/decisions.md gives); a wall 10³ L away leaves the unbounded run; the Numba kernel equals the
+component-by-component NumPy reference (Blake's own index form) on random inputs."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from segdrop.kernels.reference import blake_velocity_at, wall_image_velocity_reference
+from segdrop.kernels.walls import wall_image_velocity
+
+
+def brenner_normal_mobility(h_over_a: float) -> float:
+    """Brenner's (1961) exact mobility of a sphere moving normal to a plane wall, 1/λ, by his series."""
+    alpha = np.arccosh(h_over_a)
+    n = np.arange(1, int(min(400, max(20, 340 / alpha))) + 1)
+    terms = n * (n + 1) / ((2 * n - 1) * (2 * n + 3)) * (
+        (2 * np.sinh((2 * n + 1) * alpha) + (2 * n + 1) * np.sinh(2 * alpha))
+        / (4 * np.sinh((n + 0.5) * alpha) ** 2 - (2 * n + 1) ** 2 * np.sinh(alpha) ** 2) - 1)
+    return 1.0 / (4.0 / 3.0 * np.sinh(alpha) * terms.sum())
+
+
+def faxen_parallel_mobility(h_over_a: float) -> float:
+    """Faxén's series for a sphere moving parallel to a wall, to (a/h)^5."""
+    q = 1.0 / h_over_a
+    return 1 - 9 / 16 * q + q**3 / 8 - 45 / 256 * q**4 - q**5 / 16
+
+
+def random_wall_scene(rng, n):
+    point = rng.normal(size=3)
+    normal = rng.normal(size=3)
+    normal /= np.linalg.norm(normal)
+    x = rng.normal(size=(n, 3))
+    heights = (x - point) @ normal
+    x += np.outer(np.maximum(0.0, -heights) + 0.1 + rng.random(n), normal)  # every particle in the liquid
+    radius = 0.01 + 0.04 * rng.random(n)
+    return x, radius, rng.normal(size=(n, 3)), point, normal
+
+
+def self_mobility(h_over_a: float, axis: str) -> float:
+    """The model's mobility of one sphere (a = 0.02) at h/a above the wall y = 0, along y or x."""
+    a = 0.02
+    x = np.array([[0.0, h_over_a * a, 0.0]])
+    slip = np.array([[0.0, 1.0, 0.0]]) if axis == "normal" else np.array([[1.0, 0.0, 0.0]])
+    out = np.empty((1, 3))
+    wall_image_velocity(x, np.array([a]), slip, np.zeros(3), np.array([0.0, 1.0, 0.0]), out)
+    return 1.0 + float(out[0] @ slip[0])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_kernel_equals_the_component_reference(seed):
+    rng = np.random.default_rng(seed)
+    x, radius, slip, point, normal = random_wall_scene(rng, 9)
+    out = np.empty((9, 3))
+    wall_image_velocity(x, radius, slip, point, normal, out)
+    reference = wall_image_velocity_reference(x, radius, slip, point, normal)
+    assert np.abs(out - reference).max() <= 1e-12 * np.abs(reference).max()
+
+
+def test_the_blake_flow_vanishes_on_the_wall(rng):
+    x, radius, slip, point, normal = random_wall_scene(rng, 6)
+    on_wall = rng.normal(size=(8, 3))
+    on_wall -= np.outer((on_wall - point) @ normal, normal)
+    scale = np.abs(blake_velocity_at(on_wall + 0.5 * normal, x, radius, slip, point, normal)).max()
+    assert scale > 1e-3  # the flow half a length above the wall is not small: the check can fail
+    assert np.abs(blake_velocity_at(on_wall, x, radius, slip, point, normal)).max() <= 1e-13 * scale
+
+
+def test_the_image_coupling_is_reciprocal(rng):
+    """Lorentz's reciprocal theorem: the wall's coupling of two point forces is symmetric, B(x_i, x_j) =
+    B(x_j, x_i)ᵀ, in force units (u_i = (3/4) a_j B s_j)."""
+    x, radius, _, point, normal = random_wall_scene(rng, 2)
+    couplings = np.zeros((2, 2, 3, 3))
+    for j in range(2):
+        for k in range(3):
+            slip = np.zeros((2, 3))
+            slip[j, k] = 1.0
+            out = np.empty((2, 3))
+            wall_image_velocity(x, radius, slip, point, normal, out)
+            couplings[:, j, :, k] = out / (0.75 * radius[j])
+    assert np.allclose(couplings[0, 1], couplings[1, 0].T, rtol=1e-12, atol=1e-14)
+
+
+def test_the_point_image_at_its_source_gives_the_leading_wall_corrections():
+    """A target next to the source sees the image's −(9/16) a/h parallel and −(9/8) a/h normal (Lorentz 1907),
+    the leading terms of the self mobility that replaces them at the source itself."""
+    a, h = 0.01, 0.5
+    x = np.array([[0.0, h, 0.0], [1e-7, h, 0.0]])  # the target, the source a hair away along the wall
+    radius = np.array([a, a])
+    for slip, expected in ((np.array([1.0, 0.0, 0.0]), -9 / 16 * a / h), (np.array([0.0, 1.0, 0.0]), -9 / 8 * a / h)):
+        out = np.empty((2, 3))
+        wall_image_velocity(x, radius, np.array([np.zeros(3), slip]), np.zeros(3), np.array([0.0, 1.0, 0.0]), out)
+        assert np.isclose(out[0] @ slip, expected, rtol=1e-5)
+
+
+@pytest.mark.parametrize("h_over_a,bound", [(3.0, 1e-2), (5.0, 1.2e-3), (10.0, 1e-4), (100.0, 1e-8)])
+def test_normal_self_mobility_approaches_brenner(h_over_a, bound):
+    """The Rotne–Prager–Blake self mobility against Brenner's exact series: within 1% from h/a = 3 on, the
+    error falling as (a/h)^6 (the far-field model has no lubrication: 5% at h/a = 2, 22% at 1.5)."""
+    assert abs(self_mobility(h_over_a, "normal") / brenner_normal_mobility(h_over_a) - 1.0) < bound
+
+
+@pytest.mark.parametrize("h_over_a", [3.0, 5.0, 10.0, 20.0])
+def test_parallel_self_mobility_matches_faxen_to_his_fourth_order_term(h_over_a):
+    q = 1.0 / h_over_a
+    assert abs(self_mobility(h_over_a, "parallel") - faxen_parallel_mobility(h_over_a)) <= 45 / 256 * q**4 + 1e-12
+
+
+def test_brenner_series_reproduces_its_known_values():
+    """The reference itself: Brenner's λ(h/a) = 1/μ⊥ is 2.125 at h/a = 2 and ≈ a/(h − a) near contact."""
+    assert abs(1.0 / brenner_normal_mobility(2.0) - 2.1255) < 1e-3
+    assert abs(brenner_normal_mobility(1.01) * 100.0 - 1.0) < 0.05
+
+
+def _run(walls_text: str, n0: int = 40, t_end: float = 0.3):
+    import segdrop
+
+    sweep = segdrop.parse_sweep(f"name: w\ncase: {{N0: {n0}, eps: 0.04, beta: 0.4, interaction: stokes, "
+                                f"dynamics: overdamped{walls_text}}}\nnumerics: {{t_end: {t_end}, output_every: 0.1}}\n")
+    return segdrop.simulate(segdrop.expand(sweep)[0], 0)
+
+
+def test_a_wall_far_away_leaves_the_unbounded_run_as_its_distance_says():
+    """A wall 10³ L below moves the droplet by ~1e-4 of its fall (a Stokes wall reaches as L/h: the droplet's
+    collective force against its image, (9/16) × 0.5 L / h ≈ 3e-4 of its drag), and ten times less from 10⁴ L —
+    the unbounded run is the limit, approached as 1/h."""
+    free = _run("")
+    moved = np.abs(free.y.values[-1] - free.y.values[0]).max()
+    differences = []
+    for depth in (1000, 10000):
+        far = _run(f", walls: [{{point: [0, -{depth}, 0], normal: [0, 1, 0]}}]")
+        differences.append(max(np.abs(far[a].values - free[a].values).max() for a in "xyz") / moved)
+    assert differences[0] < 2e-4 and differences[1] < 2e-5
+    assert 8.0 < differences[0] / differences[1] < 12.0
+
+
+def test_a_sphere_above_a_floor_settles_at_the_wall_corrected_speed(tmp_path):
+    """The whole chain (config → scene → the boundary layer → stepping → trajectory): one sphere released at
+    h = 2.5 a above a floor moves at μ⊥(a/h) U_n, and a floor slows a droplet's fall."""
+    import segdrop
+
+    text = ("name: w1\ncase: {N0: 1, eps: 0.04, interaction: stokes, dynamics: overdamped, "
+            "initial: {positions: [[0.0, 0.0, 0.0]]}, walls: [{point: [0, -0.05, 0], normal: [0, 1, 0]}]}\n"
+            "numerics: {t_end: 0.001, output_every: 0.001, dt: 0.001}\n")
+    ds = segdrop.simulate(segdrop.expand(segdrop.parse_sweep(text))[0], 0)
+    q = 0.02 / 0.05
+    assert np.isclose(ds.vy.values[0, 0], -(1 - 9 / 8 * q + q**3 / 2 - q**5 / 8), rtol=1e-12)
+    free = _run("", t_end=0.2)
+    floor = _run(", walls: [{point: [0, -0.8, 0], normal: [0, 1, 0]}]", t_end=0.2)
+    assert floor.vy.values[0].mean() > 1.05 * free.vy.values[0].mean()  # falls (vy < 0) slower
+
+
+@pytest.mark.parametrize("walls,pattern", [
+    ("[{point: [0, -3, 0], normal: [0, 0, 0]}]", r"walls\.0\.normal: must not be the zero vector"),
+    ("[{point: [0, -0.5, 0], normal: [0, 1, 0]}]", r"walls\[0\]: the wall crosses or touches the droplet"),
+    ("[{point: [0, -3, 0], normal: [0, 1, 0]}, {point: [0, 3, 0], normal: [0, -1, 0]}]", r"walls: one plane wall"),
+    ("[{point: [0, -3], normal: [0, 1, 0]}]", r"walls\.0\.point: needs three components"),
+])
+def test_bad_walls_are_one_line_errors(tmp_path, walls, pattern):
+    import re
+    import subprocess
+    import sys
+
+    path = tmp_path / "s.yaml"
+    path.write_text(f"name: w\ncase: {{N0: 20, interaction: stokes, walls: {walls}}}\n")
+    proc = subprocess.run([sys.executable, "-m", "segdrop", "validate", str(path)], capture_output=True, text=True)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert re.search(pattern, proc.stderr), proc.stderr
+
+
+def test_walls_with_a_model_that_has_none_yet_are_refused():
+    import segdrop
+    from segdrop.errors import ConfigError
+
+    for extra in ("interaction: oseen", "interaction: stokes, hydrodynamics: stokesian"):
+        with pytest.raises(ConfigError, match="walls: walls are supported with interaction: stokes"):
+            segdrop.parse_sweep(f"name: w\ncase: {{N0: 20, {extra}, walls: [{{point: [0, -3, 0], normal: [0, 1, 0]}}]}}\n")
+    with pytest.raises(ConfigError, match=r"walls\[0\]: particle 0 is 0.01 L from the wall"):
+        segdrop.parse_sweep("name: w\ncase: {N0: 1, interaction: stokes, initial: {positions: [[0.0, 0.0, 0.0]]}, "
+                            "walls: [{point: [0, -0.01, 0], normal: [0, 1, 0]}]}\n")
