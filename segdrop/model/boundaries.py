@@ -16,11 +16,12 @@ import numpy as np
 
 from ..errors import SolverError
 from ..kernels.walls import wall_image_velocity
+from .far_field import PairSumLayerBase
 
 __all__ = ["WalledPairSum"]
 
 
-class WalledPairSum:
+class WalledPairSum(PairSumLayerBase):
     """A pair sum (`model.far_field.PairSum`) with the walls' image field added to every evaluation.
 
     Parameters
@@ -32,39 +33,13 @@ class WalledPairSum:
         The particles' radii in L.
     """
 
-    gauss_seidel = None  # the wall's coupling is not split per particle: the slip solve uses Newton–Krylov
-
     def __init__(self, pair_sum, walls, radius: np.ndarray):
-        self.far = pair_sum
+        super().__init__(pair_sum)
         self.walls = [(np.asarray(w.point, dtype=float), np.asarray(w.unit_normal(), dtype=float)) for w in walls]
         self.radius = np.ascontiguousarray(radius, dtype=float)
-        self.summation = pair_sum.summation
-
-    @property
-    def evaluations(self) -> int:
-        return self.far.evaluations
-
-    @evaluations.setter
-    def evaluations(self, value: int) -> None:
-        self.far.evaluations = value
-
-    @property
-    def seconds(self) -> float:
-        return self.far.seconds
-
-    @seconds.setter
-    def seconds(self, value: float) -> None:
-        self.far.seconds = value
-
-    @property
-    def linear(self) -> bool:
-        return self.far.linear
-
-    def take_error(self) -> float:
-        return self.far.take_error()
 
     def __getattr__(self, name: str):
-        """Everything else the far field's interface has (its hydrodynamics, skip counters, …) is the far field's."""
+        """Everything else the far field's interface has (its skip counters, …) is the far field's."""
         if name == "far":  # not set yet (unpickling): no recursion
             raise AttributeError(name)
         return getattr(self.far, name)

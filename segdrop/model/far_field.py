@@ -283,6 +283,42 @@ class _FixedConvection:
         return None if make is None else make(x, kappa)
 
 
+class PairSumLayerBase:
+    """A layer over a far-field pair sum with the pair sum's interface (the walls, `model.boundaries`; the near
+    field, `model.stokesian.layer`): it keeps the far sum as ``far`` and shares its counters, which the stepping
+    reads and restores on resume, its summation, linearity and error sample. A subclass gives ``__call__``."""
+
+    gauss_seidel = None  # a layer's coupling is not split per particle: the slip solve uses Newton–Krylov
+
+    def __init__(self, far: "PairSum"):
+        self.far = far
+        self.hydro = far.hydro
+        self.summation = far.summation
+
+    @property
+    def evaluations(self) -> int:
+        return self.far.evaluations
+
+    @evaluations.setter
+    def evaluations(self, value: int) -> None:
+        self.far.evaluations = value
+
+    @property
+    def seconds(self) -> float:
+        return self.far.seconds
+
+    @seconds.setter
+    def seconds(self, value: float) -> None:
+        self.far.seconds = value
+
+    @property
+    def linear(self) -> bool:
+        return self.far.linear
+
+    def take_error(self) -> float:
+        return self.far.take_error()
+
+
 class ConvectionPredictor:
     """The particle velocities c at new positions, predicted from the run's own last converged
     evaluations (x_j, c_j), j = 1..m (m ≤ ``depth``, newest last): c ≈ c_m + Σ_j γ_j (c_j − c_m) with γ the

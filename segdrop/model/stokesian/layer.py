@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 
-from ..far_field import PairSum
+from ..far_field import PairSum, PairSumLayerBase
 from ...kernels._jit import numba_threads
 from ...kernels.direct import PairSumWorkspace
 from ...kernels.fields import STOKES
@@ -78,46 +78,20 @@ def solver_kind(choice: str, n: int, stresslets: bool = False, reuses: bool = Tr
     return "dense" if n <= limit else "iterative"
 
 
-class StokesianPairSum:
+class StokesianPairSum(PairSumLayerBase):
     """u (N, 3) = U_SD(x; a s, u') − s with u' = far(x; s, c) − Stokes(x; s); the far-field `PairSum` is
-    kept for u', the vorticity and the counters."""
+    kept for u', the vorticity and the counters (shared through `PairSumLayerBase`)."""
 
     gauss_seidel = None  # the SD solve is not a pair sum: the inertial solver uses Krylov
 
     def __init__(self, far: PairSum, cutoff: float, xi_min: float, solver: str = "auto", tol: float = 1e-8,
                  stresslets: bool = False, reuses_factorisation: bool = True):
-        self.far = far
-        self.hydro = far.hydro
-        self.summation = far.summation
+        super().__init__(far)
         self.resistance = resistance_solver(self.hydro.radius, cutoff, xi_min, solver, tol, stresslets,
                                             reuses_factorisation)
         self._stokes = PairSumWorkspace(self.hydro.radius, self.hydro.nu, STOKES) if self.hydro.oseen else None
         self._cache_key = None
         self._cache = None
-
-    # counters shared with the far-field sum (integrate reads and restores them)
-    @property
-    def evaluations(self) -> int:
-        return self.far.evaluations
-
-    @evaluations.setter
-    def evaluations(self, value: int) -> None:
-        self.far.evaluations = value
-
-    @property
-    def seconds(self) -> float:
-        return self.far.seconds
-
-    @seconds.setter
-    def seconds(self, value: float) -> None:
-        self.far.seconds = value
-
-    @property
-    def linear(self) -> bool:
-        return self.far.linear
-
-    def take_error(self) -> float:
-        return self.far.take_error()
 
     def stokesian_velocity(self, x: np.ndarray, slip: np.ndarray, ambient: np.ndarray | None) -> np.ndarray:
         """U_SD (N, 3) for forces a s and ambient flow u'; the last call is remembered (the
