@@ -26,9 +26,9 @@ __all__ = ["wall_image_velocity"]
 
 
 @jit(parallel=True)
-def wall_image_velocity(x, radius, slip, point, normal, out):
+def wall_image_velocity(x, radius, slip, height, normal, out):
     """The wall's part of every particle's velocity (N, 3) into ``out``. x, slip: (N, 3); radius (N,);
-    point (3,) on the plane; normal (3,) unit, into the liquid."""
+    height (N,) each particle's distance from the plane along ``normal`` (3,), unit, into the liquid."""
     n = x.shape[0]
     e0 = normal[0]
     e1 = normal[1]
@@ -41,7 +41,7 @@ def wall_image_velocity(x, radius, slip, point, normal, out):
             s0 = slip[j, 0]
             s1 = slip[j, 1]
             s2 = slip[j, 2]
-            h = (x[j, 0] - point[0]) * e0 + (x[j, 1] - point[1]) * e1 + (x[j, 2] - point[2]) * e2
+            h = height[j]
             if i == j:
                 q = radius[j] / h
                 q3 = q * q * q

@@ -60,6 +60,6 @@ class WalledPairSum(PairSumLayerBase):
                 i = int(inside[0])
                 raise SolverError(f"walls[{k}]: particle {i} reached the wall (centre {heights[i]:.3g} L from the plane, "
                                   f"radius {self.radius[i]:.3g} L): walls have no contact force yet (issue #42)")
-            wall_image_velocity(np.ascontiguousarray(x), self.radius, np.ascontiguousarray(slip), point, normal, image)
+            wall_image_velocity(np.ascontiguousarray(x), self.radius, np.ascontiguousarray(slip), heights, normal, image)
             u += image
         return u

@@ -65,14 +65,13 @@ class ContactModel(Protocol):
         """Take back `state`'s arrays (keys this model does not know are ignored)."""
 
 
-def contact_model(scene: Scene, fluid: FluidVelocity, placed: np.ndarray | None = None) -> ContactModel:
+def contact_model(scene: Scene, fluid: FluidVelocity) -> ContactModel:
     """The contact model of a scene: `NormalRepulsion` under Stokesian dynamics (lubrication resists
     approach; the contact force is solved with it), `ContactState` otherwise."""
     if scene.case.hydrodynamics == "stokesian":
         case = scene.case
         return NormalRepulsion(scene.hydrodynamics.radius, scene.population.diameter, case.eps, case.contact.elasticity,
-                               case.contact.enabled, scene.positions if placed is None else placed,
-                               scene.numerics.dt, scene.params.U_d_HR)
+                               case.contact.enabled, scene.positions, scene.numerics.dt, scene.params.U_d_HR)
     return ContactState(scene, fluid)
 
 

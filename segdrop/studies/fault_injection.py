@@ -215,7 +215,7 @@ def kill_and_resume(kills: int = 30, seed: int = 0, folder: Path | None = None, 
                     lost += round(before / 0.02)
             if killed:
                 done_kills += 1
-                say(f"kill {done_kills}/{kills}{' at ' + fault if fault else ''}: checkpoint t* = {checkpointed_t(wild)}")
+                say(f"kill {done_kills}/{kills}{' at ' + fault if fault else ''}: checkpoint t* = {after}")
             elif proc.returncode != 0:
                 raise RuntimeError(f"a run failed: {err[-500:]}")
             if finished:  # the job got to its end: its trajectory must be the undisturbed one's, bit for bit

@@ -45,7 +45,7 @@ def self_mobility(h_over_a: float, axis: str) -> float:
     x = np.array([[0.0, h_over_a * a, 0.0]])
     slip = np.array([[0.0, 1.0, 0.0]]) if axis == "normal" else np.array([[1.0, 0.0, 0.0]])
     out = np.empty((1, 3))
-    wall_image_velocity(x, np.array([a]), slip, np.zeros(3), np.array([0.0, 1.0, 0.0]), out)
+    wall_image_velocity(x, np.array([a]), slip, x[:, 1].copy(), np.array([0.0, 1.0, 0.0]), out)
     return 1.0 + float(out[0] @ slip[0])
 
 
@@ -54,7 +54,7 @@ def test_kernel_equals_the_component_reference(seed):
     rng = np.random.default_rng(seed)
     x, radius, slip, point, normal = random_wall_scene(rng, 9)
     out = np.empty((9, 3))
-    wall_image_velocity(x, radius, slip, point, normal, out)
+    wall_image_velocity(x, radius, slip, (x - point) @ normal, normal, out)
     reference = wall_image_velocity_reference(x, radius, slip, point, normal)
     assert np.abs(out - reference).max() <= 1e-12 * np.abs(reference).max()
 
@@ -78,7 +78,7 @@ def test_the_image_coupling_is_reciprocal(rng):
             slip = np.zeros((2, 3))
             slip[j, k] = 1.0
             out = np.empty((2, 3))
-            wall_image_velocity(x, radius, slip, point, normal, out)
+            wall_image_velocity(x, radius, slip, (x - point) @ normal, normal, out)
             couplings[:, j, :, k] = out / (0.75 * radius[j])
     assert np.allclose(couplings[0, 1], couplings[1, 0].T, rtol=1e-12, atol=1e-14)
 
@@ -91,7 +91,7 @@ def test_the_point_image_at_its_source_gives_the_leading_wall_corrections():
     radius = np.array([a, a])
     for slip, expected in ((np.array([1.0, 0.0, 0.0]), -9 / 16 * a / h), (np.array([0.0, 1.0, 0.0]), -9 / 8 * a / h)):
         out = np.empty((2, 3))
-        wall_image_velocity(x, radius, np.array([np.zeros(3), slip]), np.zeros(3), np.array([0.0, 1.0, 0.0]), out)
+        wall_image_velocity(x, radius, np.array([np.zeros(3), slip]), x[:, 1].copy(), np.array([0.0, 1.0, 0.0]), out)
         assert np.isclose(out[0] @ slip, expected, rtol=1e-5)
 
 
