@@ -332,6 +332,16 @@ class Numerics(_Model):
         "double; docs/numerics.md)")
     tree_tol: float = Field(1e-5, ge=1e-12, le=1e-2, description="treecode: target relative RMS error of the induced "
                             "velocity (each evaluation is checked against the direct sum at 64 particles)")
+    far_field_every: Union[int, Literal["auto"]] = Field(
+        1, description="multi-rate far field: a full pair sum every this many steps (1: every step, the "
+        "single-rate default); between them each particle's velocity is the last full sum, its far part extrapolated "
+        "linearly in time and its near neighbours' terms updated every evaluation; auto: the interval from the "
+        "far part's measured extrapolation error (far_field_tol), at most 64 steps (docs/numerics.md)")
+    far_field_near: float = Field(3.0, ge=1.0, le=20.0, description="multi-rate far field: pairs closer than this "
+                                  "many largest diameters are updated every evaluation (switched off smoothly over "
+                                  "one more diameter)")
+    far_field_tol: float = Field(1e-4, gt=0, lt=1, description="far_field_every auto: the far part's extrapolation "
+                                 "error allowed over an interval, relative to the largest particle velocity")
     fluid_step: Optional[float] = Field(
         None, gt=0, le=100, description="thesis reproduction only (not physics): coarse fluid step; the fluid velocity "
         "used during each fluid step is the one of the configuration one fluid step earlier (zero during the first)")
@@ -359,6 +369,25 @@ class Numerics(_Model):
         if self.fluid_step is not None and self.integrator == "dp45":
             raise ValueError("fluid_step: the coarse-fluid-step reproduction uses fixed steps (integrator rk4/heun/euler/ab2/ab3)")
         return self
+
+    @field_validator("far_field_every")
+    @classmethod
+    def _far_field_every(cls, value):
+        if isinstance(value, bool) or (isinstance(value, int) and not 1 <= value <= 1000):
+            raise ValueError(f"must be auto or a step count in [1, 1000], got {value!r}")
+        return value
+
+    @model_validator(mode="after")
+    def _multirate(self):
+        if self.far_field_every != 1 and self.fluid_step is not None:
+            raise ValueError("far_field_every: the coarse-fluid-step reproduction (fluid_step) holds the fluid velocity "
+                             "already; give one of them")
+        return self
+
+    @property
+    def multirate(self) -> bool:
+        """Whether the far field runs on its own clock (``far_field_every`` other than 1)."""
+        return self.far_field_every != 1
 
     def frame_times(self) -> np.ndarray:
         """Frame times (F,), always starting at t* = 0 and ending at t_end."""

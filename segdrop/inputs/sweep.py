@@ -117,7 +117,8 @@ numerics.tree_tol numerics.fluid_step
 # hash while they hold it): a far-field run keeps its id when the schema grows a model it does not use.
 HASH_NEUTRAL_DEFAULTS = {"case.hydrodynamics": "far_field", "case.stresslets": False,
                          "numerics.lubrication_cutoff": 8.0, "numerics.lubrication_min_gap": 1e-5,
-                         "numerics.stokesian_solver": "auto", "case.walls": []}
+                         "numerics.stokesian_solver": "auto", "case.walls": [],
+                         "numerics.far_field_every": 1, "numerics.far_field_near": 3.0, "numerics.far_field_tol": 1e-4}
 MODEL_VERSION = 0  # bump with any change that alters results for an unchanged config (then every id changes)
 
 
@@ -270,12 +271,24 @@ def expand(sweep: Sweep) -> list[ResolvedCase]:
                     error["loc"][0] not in Case.model_fields else "case"
                 raise ConfigError(f"{section}.{where}{msg}") from None  # model rules start with their field
             raise ConfigError(f"sweep: case {label}: {where}{msg}") from None
+        clash = _cross_rule(case, numerics)
+        if clash:
+            raise ConfigError(clash if not label else f"sweep: case {label}: {clash}")
         resolved = ResolvedCase(case=case, numerics=numerics, swept=swept)
         if resolved.case_id in seen:
             raise ConfigError(f"sweep: case {label} duplicates an earlier case (same resolved parameters)")
         seen.add(resolved.case_id)
         cases.append(resolved)
     return cases
+
+
+def _cross_rule(case: Case, numerics: Numerics) -> str | None:
+    """The rules between a case and its numerics (each model's own rules are the schema's): the broken one's
+    message, naming the field, or None."""
+    if numerics.multirate and case.hydrodynamics == "stokesian":
+        return ("numerics.far_field_every: the multi-rate far field is built for hydrodynamics: far_field (the "
+                "Stokesian solve needs the far field as a linear operator every evaluation); use 1")
+    return None
 
 
 def jobs(sweep: Sweep) -> list[Job]:

@@ -324,6 +324,7 @@ class HeldVelocityStep:
         The spin at x is summed in the pass that sums u0, at the targets predicted from ``v_hint``
         (the velocity or last motion, (N, 3)); targets the held motion adds are summed after."""
         contact, fluid, gravity = self.contact, self.fluid, self.gravity
+        fluid.clock.t = t  # the pair sums at x, then at the step's end
         contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
         slip0 = gravity + contact.force / self.diameter
         if contact.spins:
@@ -350,6 +351,7 @@ class HeldVelocityStep:
         if not exact_end:
             return x_new, (x_new - x) / h
         slip = gravity + contact.force / self.diameter
+        fluid.clock.t = t + h
         return x_new, fluid(x_new, slip) + slip
 
     def _heun(self, x, h, t, slip0, u0, start_spin):
@@ -365,6 +367,7 @@ class HeldVelocityStep:
         contact.substeps_taken += steps
         contact.max_overlap = max(contact.max_overlap, worst)
         slip1 = gravity + contact.force / self.diameter
+        self.fluid.clock.t = t + h
         u1 = self.fluid(x_pred, slip1)
         held = 0.5 * (u0 + u1) + gravity
         spring0, twist0 = contact.cover(x, held, h, spring0, twist0)

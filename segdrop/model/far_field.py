@@ -319,6 +319,14 @@ class PairSumLayerBase:
         return self.far.take_error()
 
 
+class Clock:
+    """The time (t*) of the evaluation the integrator is about to make: the integrator sets ``t``, a layer that
+    keeps time (the multi-rate far field, `model.multirate`) reads it; other pair sums ignore it."""
+
+    def __init__(self):
+        self.t = 0.0
+
+
 class ConvectionPredictor:
     """The particle velocities c at new positions, predicted from the run's own last converged
     evaluations (x_j, c_j), j = 1..m (m ≤ ``depth``, newest last): c ≈ c_m + Σ_j γ_j (c_j − c_m) with γ the
@@ -402,6 +410,7 @@ class FluidVelocity:
         self.pair_sum = pair_sum
         self.hydro = pair_sum.hydro
         self.convected = pair_sum.hydro.particle_convected
+        self.clock = getattr(pair_sum, "clock", None) or Clock()  # shared with a layer that keeps time
         self.tol = tol
         self.max_iter = max_iter
         self.depth = depth

@@ -25,6 +25,8 @@ DIAGNOSTICS = {
     "cluster_substeps": "contact sub-steps summed over clusters in the last frame interval (the clustered integrator's work)",
     "contact_steps": "fluid steps in the last frame interval that had pairs near contact",
     "tree_error": "treecode: largest sampled relative RMS error of the velocity in the last frame interval (0: direct)",
+    "far_field_error": "multi-rate far field: largest extrapolation error of the far part at a refresh in the last "
+                       "frame interval, relative to the largest velocity (0: single-rate)",
 }
 
 

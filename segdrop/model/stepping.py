@@ -96,6 +96,13 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     hydro = scene.hydrodynamics
     pair_sum = PairSum(hydro, scene.numerics.oseen_skip_tol, scene.summation, scene.numerics.tree_tol,
                        scene.pair_precision, scene.differentiated_pair_sum)
+    multirate = None
+    if scene.numerics.multirate:  # the far field on its own clock, a layer over the full pair sum
+        from .multirate import MultiRatePairSum
+
+        numerics = scene.numerics
+        pair_sum = multirate = MultiRatePairSum(pair_sum, numerics.far_field_every, numerics.dt,
+                                                numerics.far_field_near, numerics.far_field_tol)
     if scene.case.walls:  # the boundary as a layer over the far field
         from .boundaries import WalledPairSum
 
@@ -120,6 +127,8 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         pair_sum.seconds = float(resume.get("pair_sum_time", 0.0))
         contact.restore(resume)
         fluid.restore(resume)
+        if multirate is not None:
+            multirate.restore(resume)
         emitted[0] = int(resume["frame_index"]) + 1
 
     def emit(t, x, v, extra=None):
@@ -130,7 +139,8 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         diagnostics = {"steps": counters.steps, "rejected_steps": counters.rejected,
                        "kernel_evaluations": pair_sum.evaluations, "solver_iterations": counters.solver_iterations,
                        "solver_residual": counters.solver_residual, "min_gap": gap, "contacts": in_contact,
-                       **contact.take_diagnostics(), "tree_error": pair_sum.take_error()}
+                       **contact.take_diagnostics(), "tree_error": pair_sum.take_error(),
+                       "far_field_error": 0.0 if multirate is None else multirate.take_diagnostics()["far_field_error"]}
         contact.check_frame(max(diagnostics["max_overlap"], -gap), t)
         counters.solver_iterations = 0
         counters.solver_residual = 0.0
@@ -140,6 +150,8 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
                  **contact.state()}
         state.update({k: np.array(v_, copy=True) for k, v_ in (extra or {}).items()})
         state.update(fluid.state())
+        if multirate is not None:
+            state.update(multirate.state())
         emitted[0] += 1
         on_frame(Frame(t=float(t), x=x.copy(), v=v.copy(), diagnostics=diagnostics, state=state))
 
@@ -176,7 +188,10 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactModel, c
     previous: list = []  # ab2/ab3: (v, h) at the start of the last contact-free steps, latest first; empty: afresh
     work = np.empty_like(gravity)
 
-    def velocity(x):
+    clock = fluid.clock
+
+    def velocity(x, at):
+        clock.t = at
         slip = contact.evaluation_slip(x, gravity)
         fluid(x, slip, work)
         return work + slip
@@ -189,6 +204,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactModel, c
         if contact.refresh(x):
             contact.evaluate(x, np.zeros_like(x), np.zeros(len(x)))
         slip = contact.evaluation_slip(x, gravity + contact.force / diameter)
+        clock.t = t
         v = fluid(x, slip) + slip
         frame = 0
         if times[0] <= 0.0:
@@ -211,7 +227,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactModel, c
             last = step >= t_next - t - 1e-12 * max(1.0, abs(t_next))
             listed = contact.refresh(x, v, step)
             if not listed and not v_exact:  # a contact-free step is decided on, and starts from, v(x)
-                v = velocity(x).copy()
+                v = velocity(x, t).copy()
                 v_exact = True
                 listed = contact.refresh(x, v, step)
             if listed:
@@ -222,7 +238,7 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactModel, c
                 counters.steps += 1
             elif numerics.integrator == "dp45":
                 contact_step.forget()
-                x_new, v_new, err = _rk_step(velocity, x, v, step, c, a, b, b_low, fsal=True)
+                x_new, v_new, err = _rk_step(velocity, x, v, t, step, c, a, b, b_low, fsal=True)
                 ratio = err / numerics.tol
                 if ratio <= 1.0 or step <= 1e-12:
                     t = t_next if last else t + step
@@ -241,11 +257,11 @@ def _run_overdamped(scene: Scene, fluid: FluidVelocity, contact: ContactModel, c
                         increment += w_k * v_k
                     x = x + increment
                 else:
-                    x, _, _ = _rk_step(velocity, x, v, step, c, a, b, None, fsal=False)
+                    x, _, _ = _rk_step(velocity, x, v, t, step, c, a, b, None, fsal=False)
                 if order:
                     previous = [(v, step)] + previous[:order - 2]
-                v = velocity(x).copy()
                 t = t_next if last else t + step
+                v = velocity(x, t).copy()
                 counters.steps += 1
             _check_finite(x, t)
         history = {}
@@ -327,8 +343,9 @@ def adams_bashforth_weights(h: float, past: list[float]) -> list[float]:
             (cube + h1 * square) / (h2 * (h1 + h2))]
 
 
-def _rk_step(velocity, x, v0, h, c, a, b, b_low, fsal):
-    """One explicit RK step from (x, v0 = v(x)). Returns (x_new, v(x_new) if fsal else None, error)."""
+def _rk_step(velocity, x, v0, t, h, c, a, b, b_low, fsal):
+    """One explicit RK step from (x, v0 = v(x)) at time t; ``velocity(x, t)``. Returns (x_new, v(x_new) if fsal
+    else None, error)."""
     ks = [v0.copy()]
     for stage in range(1, len(c)):
         xs = x.copy()
@@ -336,9 +353,9 @@ def _rk_step(velocity, x, v0, h, c, a, b, b_low, fsal):
             if coeff:
                 xs += (h * coeff) * k
         if fsal and stage == len(c) - 1:
-            ks.append(velocity(xs).copy())
+            ks.append(velocity(xs, t + c[stage] * h).copy())
             break
-        ks.append(velocity(xs).copy())
+        ks.append(velocity(xs, t + c[stage] * h).copy())
     x_new = x.copy()
     for coeff, k in zip(b, ks):
         if coeff:
@@ -395,7 +412,8 @@ def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactModel, cou
         # overlaps of 0.06 d̄ after 13 steps, 0.9 d̄ after 24, with the contact force at 10³ weights;
         # without it, no contact in the first 33 steps (docs/decisions.md, "Dense droplets").
         relax = 0.0 if case.hydrodynamics == "stokesian" else phi1(h / tau.ravel())[:, None]
-        for _ in range(n_sub):
+        for sub in range(n_sub):
+            fluid.clock.t = t + (sub + 0.5) * h  # the step's solve and velocity are at its midpoint
             near = contact.refresh(x, v, h)
             contact_force = 0.0
             if near:
