@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit, prange
 
 
 @jit
@@ -163,11 +163,11 @@ def swept_neighbour_pairs(x, v, radius, h, skin, method=SWEPT_AUTO):
             widest = spread
             axis = k
     order = np.argsort(lo[:, axis], kind="mergesort")
+    scans = _sweep_scans(lo, hi, order, axis)
     if method == SWEPT_AUTO:
-        starts = lo[order, axis]
         scanned = 0
         for a in range(n):
-            scanned += np.searchsorted(starts, hi[order[a], axis], side="right") - a - 1
+            scanned += scans[a]
         method = SWEPT_SWEEP if scanned <= SWEEP_MAX_CANDIDATES * n else SWEPT_GRID
     if method == SWEPT_SWEEP:
         out_i, out_j, count = _sweep_and_prune(x, v, radius, h, skin, lo, hi, order, axis)
@@ -176,10 +176,25 @@ def swept_neighbour_pairs(x, v, radius, h, skin, method=SWEPT_AUTO):
     return _sorted_pairs(out_i, out_j, count, n)
 
 
+@jit(parallel=True)
+def _sweep_scans(lo, hi, order, axis):
+    """Per row a of sweep and prune: how many boxes start after box order[a] and before it ends (n,)."""
+    n = order.shape[0]
+    starts = np.empty(n)
+    for a in range(n):
+        starts[a] = lo[order[a], axis]
+    scans = np.empty(n, np.int64)
+    for a in prange(n):
+        scans[a] = np.searchsorted(starts, hi[order[a], axis], side="right") - a - 1
+    return scans
+
+
 @jit
 def _sweep_and_prune(x, v, radius, h, skin, lo, hi, order, axis):
     """Candidate pairs of `swept_neighbour_pairs` by sweep and prune on ``axis`` (order: boxes by
-    lower end); returns the pair buffers and their count."""
+    lower end); returns the pair buffers and their count. Serial: sweep and prune is picked where every
+    row's scan is short, and a parallel version (rows in parallel, each into its own region) measured 2x
+    slower on one thread and no faster on two (N0 = 10^4 droplet state, forced sweep)."""
     n = x.shape[0]
     count = 0
     out_i = np.empty(16 * n, np.int64)
@@ -204,7 +219,36 @@ def _sweep_and_prune(x, v, radius, h, skin, lo, hi, order, axis):
     return out_i, out_j, count
 
 
-@jit
+@jit(inline="always")
+def _grid_cell(x, v, radius, h, skin, lo, hi, keys, owner, order, start, stop, cells, origin, cell, out_i, out_j, at):
+    """The grid's cell of the sorted entries [start, stop): its box pairs whose intersection's low corner lies
+    in it and that pass the exact test, stored from index ``at``. Returns their count."""
+    key = keys[order[start]]
+    c0 = key % cells[0]
+    c1 = (key // cells[0]) % cells[1]
+    c2 = key // (cells[0] * cells[1])
+    count = 0
+    for a in range(start, stop):
+        i = owner[order[a]]
+        for b in range(a + 1, stop):
+            j = owner[order[b]]
+            if (lo[j, 0] > hi[i, 0] or lo[i, 0] > hi[j, 0] or lo[j, 1] > hi[i, 1] or lo[i, 1] > hi[j, 1]
+                    or lo[j, 2] > hi[i, 2] or lo[i, 2] > hi[j, 2]):
+                continue
+            # report the pair only in the cell of the intersection's low corner
+            if (int((max(lo[i, 0], lo[j, 0]) - origin[0]) / cell) != c0
+                    or int((max(lo[i, 1], lo[j, 1]) - origin[1]) / cell) != c1
+                    or int((max(lo[i, 2], lo[j, 2]) - origin[2]) / cell) != c2):
+                continue
+            reach = radius[i] + radius[j] + skin
+            if closest_approach_squared(x, v, i, j, h) < reach * reach:
+                out_i[at + count] = min(i, j)
+                out_j[at + count] = max(i, j)
+                count += 1
+    return count
+
+
+@jit(parallel=True)
 def _grid_pairs(x, v, radius, h, skin, lo, hi, mean_travel):
     """Candidate pairs of `swept_neighbour_pairs` on a uniform grid; returns the pair buffers and
     their count."""
@@ -249,37 +293,37 @@ def _grid_pairs(x, v, radius, h, skin, lo, hi, mean_travel):
                     owner[e] = i
                     e += 1
     order = _argsort_keys(keys, cells[0] * cells[1] * cells[2])
+    # the runs of equal keys (one cell each)
+    runs = np.empty(entries + 1, np.int64)
+    n_runs = 0
+    for e in range(entries):
+        if e == 0 or keys[order[e]] != keys[order[e - 1]]:
+            runs[n_runs] = e
+            n_runs += 1
+    runs[n_runs] = entries
+    # one pass over the cells in parallel, each writing into its own region (room for all its candidate pairs),
+    # then the regions packed in cell order: the same buffers whatever the thread count
+    room = np.zeros(n_runs + 1, np.int64)
+    for r in range(n_runs):
+        m = runs[r + 1] - runs[r]
+        room[r + 1] = room[r] + m * (m - 1) // 2
+    region_i = np.empty(max(room[n_runs], 1), np.int64)
+    region_j = np.empty(max(room[n_runs], 1), np.int64)
+    found = np.zeros(n_runs, np.int64)
+    for r in prange(n_runs):
+        found[r] = _grid_cell(x, v, radius, h, skin, lo, hi, keys, owner, order, runs[r], runs[r + 1], cells, origin,
+                              cell, region_i, region_j, room[r])
     count = 0
-    out_i = np.empty(16 * n, np.int64)
-    out_j = np.empty(16 * n, np.int64)
-    start = 0
-    while start < entries:
-        key = keys[order[start]]
-        stop = start + 1
-        while stop < entries and keys[order[stop]] == key:
-            stop += 1
-        c0 = key % cells[0]
-        c1 = (key // cells[0]) % cells[1]
-        c2 = key // (cells[0] * cells[1])
-        for a in range(start, stop):
-            i = owner[order[a]]
-            for b in range(a + 1, stop):
-                j = owner[order[b]]
-                if (lo[j, 0] > hi[i, 0] or lo[i, 0] > hi[j, 0] or lo[j, 1] > hi[i, 1] or lo[i, 1] > hi[j, 1]
-                        or lo[j, 2] > hi[i, 2] or lo[i, 2] > hi[j, 2]):
-                    continue
-                # report the pair only in the cell of the intersection's low corner
-                if (int((max(lo[i, 0], lo[j, 0]) - origin[0]) / cell) != c0
-                        or int((max(lo[i, 1], lo[j, 1]) - origin[1]) / cell) != c1
-                        or int((max(lo[i, 2], lo[j, 2]) - origin[2]) / cell) != c2):
-                    continue
-                reach = radius[i] + radius[j] + skin
-                if closest_approach_squared(x, v, i, j, h) < reach * reach:
-                    out_i, out_j = _room_for_one(out_i, out_j, count)
-                    out_i[count] = min(i, j)
-                    out_j[count] = max(i, j)
-                    count += 1
-        start = stop
+    for r in range(n_runs):
+        count += found[r]
+    out_i = np.empty(max(16 * n, count + 1), np.int64)
+    out_j = np.empty(max(16 * n, count + 1), np.int64)
+    count = 0
+    for r in range(n_runs):
+        for q in range(room[r], room[r] + found[r]):
+            out_i[count] = region_i[q]
+            out_j[count] = region_j[q]
+            count += 1
     for i in range(n):
         if binned[i]:
             continue

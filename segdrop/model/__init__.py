@@ -10,6 +10,7 @@
 * `stepping` — time integration, handing `frame.Frame` objects to a writer;
 * `stokesian` — the near field (Stokesian dynamics) as a layer over the far field;
 * `boundaries` — the walls as a layer over the far field (`WalledPairSum`);
+* `multirate` — the far field on its own clock, a layer over the pair sum (`MultiRatePairSum`);
 * `theory` — the analytic limits the simulations are tested against.
 
 Imports `inputs` and `kernels`, never I/O.

@@ -10,7 +10,7 @@ positions x::
     u(x, t) = u_k + D_k (t − t_k) + Δ_near(x; x_k)
 
 u_k the full sum at the last refresh (t_k, x_k, slips s_k, convection c_k), Δ_near the change since then
-of the terms of every pair now within the near cut-off (`kernels.multirate`, switched smoothly to zero
+of the terms of every pair now within the near cut-off (`kernels.near_change`, switched smoothly to zero
 between ``far_field_near`` and one more largest diameter), and D_k the far part's drift: the change of
 the full sum between the last two refreshes less the near pairs' share, over their interval. So the near
 part is exact at every evaluation and the far part is extrapolated linearly in time (the first interval
@@ -35,10 +35,11 @@ import numpy as np
 
 from ..kernels.direct import fill_sources
 from ..kernels.fields import OSEEN_PARTICLE, SOURCE_ROWS
-from ..kernels.multirate import both_ways, near_change_kernel
+from ..kernels.near_change import both_ways, near_change_kernel
 from ..kernels.neighbours import neighbour_pairs
 from .far_field import Clock, PairSum, PairSumLayerBase
 
+EXTRAPOLATION_ORDER = 1  # the far part's extrapolation: a polynomial through the last (order + 1) refreshes
 MAX_EVERY = 64  # auto: the longest interval, in steps (a hard ceiling whatever the error says)
 DUE_SLACK = 0.25  # a refresh is due from a quarter step before its time (stage times are t + c h)
 
@@ -69,7 +70,8 @@ class MultiRatePairSum(PairSumLayerBase):
         ``auto``: the extrapolation error allowed, relative to the largest particle velocity.
     """
 
-    def __init__(self, far: PairSum, every, dt: float, near: float = 3.0, tol: float = 1e-4):
+    def __init__(self, far: PairSum, every, dt: float, near: float = 3.0, tol: float = 1e-4,
+                 order: int = None):
         super().__init__(far)
         radius = np.ascontiguousarray(far.hydro.radius, dtype=float)
         self.radius = radius
@@ -80,20 +82,23 @@ class MultiRatePairSum(PairSumLayerBase):
         self.auto = every == "auto"
         self.dt = float(dt)
         self.tol = float(tol)
+        self.order = EXTRAPOLATION_ORDER if order is None else int(order)
         self.interval = self.dt if self.auto else int(every) * self.dt  # auto: a slope first, then the controller
         self.clock = Clock()
         self.reference: _Reference | None = None
-        self.previous: _Reference | None = None
-        self.drift = np.zeros((len(radius), 3))  # D_k (N, 3), L/t*²: the far part's drift
-        self.carried_drift = np.zeros((len(radius), 3))  # the drift the last interval was carried with
+        self.history: list[_Reference] = []  # the references at earlier times, latest first (at most `order`)
+        n = len(radius)
+        # the far part's extrapolation u_far(t) − u_far(t_k) = Σ_p coefficients[p − 1] (t − t_k)^p, (order, N, 3)
+        self.coefficients = np.zeros((self.order, n, 3))
+        self.carried = np.zeros((self.order, n, 3))  # the coefficients the interval just ended was carried with
         self.due = -math.inf
         self.last_error = 0.0  # the last refresh's measured extrapolation error (relative)
         self.interval_error = 0.0  # the largest since the last frame
         self.full_evaluations = 0
         self.carried_evaluations = 0
         self.carried_seconds = 0.0
-        self._now = np.zeros((SOURCE_ROWS, len(radius)))
-        self._change = np.empty((3, len(radius)))
+        self._now = np.zeros((SOURCE_ROWS, n))
+        self._change = np.empty((3, n))
 
     # ------------------------------------------------------------------ evaluations
 
@@ -110,7 +115,7 @@ class MultiRatePairSum(PairSumLayerBase):
             return u
         started = time.perf_counter()
         change = self._near_change(x, slip, convection, ref)
-        u = ref.u + self.drift * (t - ref.t) + change
+        u = ref.u + self._far_extrapolation(self.coefficients, t - ref.t) + change
         self.carried_evaluations += 1
         self.carried_seconds += time.perf_counter() - started
         if out is None:
@@ -147,49 +152,67 @@ class MultiRatePairSum(PairSumLayerBase):
                                                              self.outer, self._change)
         return self._change.T.copy()
 
+    @staticmethod
+    def _far_extrapolation(coefficients, span):
+        total = coefficients[0] * span
+        for p in range(1, len(coefficients)):
+            total = total + coefficients[p] * span ** (p + 1)
+        return total
+
     def _commit(self, t, x, slip, convection, u) -> None:
-        """A full sum at (t, x) becomes the reference (replacing one at the same time); the drift, the measured
-        extrapolation error and, for auto, the next interval follow from the reference at the time before."""
+        """A full sum at (t, x) becomes the reference (replacing one at the same time); the extrapolation's
+        coefficients, the measured error and, for auto, the next interval follow from the references before."""
         ref = self.reference
         if ref is not None and t != ref.t:
-            self.previous = ref
-            self.carried_drift = self.drift  # the drift the interval just ended was carried with
+            self.history = [ref] + self.history[:self.order - 1]
+            self.carried = self.coefficients  # what the interval just ended was carried with
         sources = self._sources(x, slip, convection, np.zeros((SOURCE_ROWS, len(self.radius))))
         self.reference = _Reference(float(t), np.array(x, dtype=float), np.array(slip, dtype=float),
                                     None if convection is None else np.array(convection, dtype=float),
                                     np.array(u, dtype=float), sources)
-        prev = self.previous
-        if prev is None:
+        if not self.history:
             self.due = t + self.interval
             return
-        span = t - prev.t
-        # the full sum's change less the near pairs' share: what the far part did over the interval
-        far_change = self.reference.u - prev.u - self._near_change(x, slip, convection, prev)
+        # the far part at each earlier reference relative to now: the full sum's change less the near pairs' share
+        # (the pairs near now, at both configurations), at offsets tau < 0
+        taus, values = [], []
+        for old in self.history:
+            taus.append(old.t - t)
+            values.append(old.u - self.reference.u + self._near_change(x, slip, convection, old))
+        span = -taus[0]
         scale = max(float(np.max(np.abs(self.reference.u))), 1e-300)
-        self.last_error = float(np.max(np.abs(far_change - self.carried_drift * span))) / scale
+        self.last_error = float(np.max(np.abs(-values[0] - self._far_extrapolation(self.carried, span)))) / scale
         self.interval_error = max(self.interval_error, self.last_error)
-        self.drift = far_change / span
+        m = len(taus)  # a polynomial through (0, 0) and the m earlier points: p(tau) = sum_q c_q tau^q, q = 1..m
+        vander = np.array([[tau ** q for q in range(1, m + 1)] for tau in taus])
+        inverse = np.linalg.inv(vander)
+        coefficients = np.zeros_like(self.coefficients)
+        for q in range(m):
+            for k in range(m):
+                coefficients[q] += inverse[q, k] * values[k]
+        self.coefficients = coefficients
         if self.auto:
-            grow = 2.0 if self.last_error == 0.0 else min(2.0, math.sqrt(self.tol / self.last_error))
+            exponent = 1.0 / (m + 1)  # an extrapolation through m + 1 points errs as the interval^(m + 1)
+            grow = 2.0 if self.last_error == 0.0 else min(2.0, (self.tol / self.last_error) ** exponent)
             self.interval = self.dt * min(MAX_EVERY, max(1.0, math.floor(span / self.dt * grow + 1e-9)))
         self.due = t + self.interval
 
     # ------------------------------------------------------------------ resume
 
     def state(self) -> dict[str, np.ndarray]:
-        """What a resumed run needs to continue bit for bit (the references, drifts, due time, interval)."""
+        """What a resumed run needs to continue bit for bit (the references, coefficients, due time, interval)."""
         out = {"multirate_due": np.float64(self.due), "multirate_interval": np.float64(self.interval),
-               "multirate_drift": self.drift.copy(), "multirate_carried_drift": self.carried_drift.copy(),
+               "multirate_coefficients": self.coefficients.copy(), "multirate_carried": self.carried.copy(),
                "multirate_error": np.float64(self.last_error)}
-        for name, ref in (("reference", self.reference), ("previous", self.previous)):
+        for k, ref in enumerate([self.reference] + self.history):
             if ref is None:
                 continue
-            out[f"multirate_{name}_t"] = np.float64(ref.t)
-            out[f"multirate_{name}_x"] = ref.x.copy()
-            out[f"multirate_{name}_slip"] = ref.slip.copy()
-            out[f"multirate_{name}_u"] = ref.u.copy()
+            out[f"multirate_ref{k}_t"] = np.float64(ref.t)
+            out[f"multirate_ref{k}_x"] = ref.x.copy()
+            out[f"multirate_ref{k}_slip"] = ref.slip.copy()
+            out[f"multirate_ref{k}_u"] = ref.u.copy()
             if ref.convection is not None:
-                out[f"multirate_{name}_convection"] = ref.convection.copy()
+                out[f"multirate_ref{k}_convection"] = ref.convection.copy()
         return out
 
     def restore(self, state) -> None:
@@ -197,20 +220,22 @@ class MultiRatePairSum(PairSumLayerBase):
             return
         self.due = float(state["multirate_due"])
         self.interval = float(state["multirate_interval"])
-        self.drift = np.array(state["multirate_drift"], dtype=float)
-        self.carried_drift = np.array(state["multirate_carried_drift"], dtype=float)
+        self.coefficients = np.array(state["multirate_coefficients"], dtype=float)
+        self.carried = np.array(state["multirate_carried"], dtype=float)
         self.last_error = float(state["multirate_error"])
-        for name in ("reference", "previous"):
-            if f"multirate_{name}_t" not in state:
-                setattr(self, name, None)
-                continue
-            x = np.array(state[f"multirate_{name}_x"], dtype=float)
-            slip = np.array(state[f"multirate_{name}_slip"], dtype=float)
-            key = f"multirate_{name}_convection"
+        refs = []
+        k = 0
+        while f"multirate_ref{k}_t" in state:
+            x = np.array(state[f"multirate_ref{k}_x"], dtype=float)
+            slip = np.array(state[f"multirate_ref{k}_slip"], dtype=float)
+            key = f"multirate_ref{k}_convection"
             convection = np.array(state[key], dtype=float) if key in state else None
             sources = self._sources(x, slip, convection, np.zeros((SOURCE_ROWS, len(self.radius))))
-            setattr(self, name, _Reference(float(state[f"multirate_{name}_t"]), x, slip, convection,
-                                           np.array(state[f"multirate_{name}_u"], dtype=float), sources))
+            refs.append(_Reference(float(state[f"multirate_ref{k}_t"]), x, slip, convection,
+                                   np.array(state[f"multirate_ref{k}_u"], dtype=float), sources))
+            k += 1
+        self.reference = refs[0] if refs else None
+        self.history = refs[1:]
 
     def take_error(self) -> float:
         """The far field's sampled error (the treecode's), as the pair sum's."""

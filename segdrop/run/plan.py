@@ -22,6 +22,9 @@ of the resistance matrix timed here once per N on a φ = 0.3 droplet placed as S
 STOKESIAN_CALIBRATION_CAP, then scaled by N³, the Cholesky's cost); the iterative solver's at the case's φ,
 past 600 particles its RPY products scaled by N² and the rest as the pairs (`seconds_per_stokesian_evaluation`),
 plus the far field's Oseen and Stokes sums for the ambient flow, overhead 1.1.
+The multi-rate far field (``numerics.far_field_every`` = k, far-field hydrodynamics): a pair sum costs 1/k of a
+full one plus (1 − 1/k) carried evaluations (`carried_seconds`: the near list and the near pairs' change, linear
+in N); ``auto`` is planned as single-rate (its interval is only known as it runs: an upper bound).
 """
 from __future__ import annotations
 
@@ -46,6 +49,19 @@ JOB_SETUP_SECONDS = 0.5
 PARTICLE_CONVECTION_FACTOR = 6.0
 FREE_STEP_OVERHEAD = 1.2  # wall / pair sums of a step without contacts
 ADAMS_BASHFORTH = ("ab2", "ab3")
+# the multi-rate far field's carried evaluation (`model.multirate`), 2-core Zen 3: 2.3 µs a particle (its near
+# list) + 0.17 µs a near neighbour (two pair terms), measured at N = 3000 (ε = 0.004: no neighbours, 6.9 ms) and
+# N = 10^4 (radius 0.02 in a unit ball: 41 neighbours, 93 ms)
+CARRIED_SECONDS_PER_PARTICLE = 2.3e-6
+CARRIED_SECONDS_PER_NEIGHBOUR = 1.7e-7
+
+
+def carried_seconds(n: int, phi: float, near: float) -> float:
+    """Seconds of one carried multi-rate evaluation of n particles at phi = Σ (d_n/L)³ (`inputs.dimensionless`):
+    in a droplet of radius L each particle's neighbours within the switch's outer radius (near + 1 diameters)
+    number ≈ N (near + 1)³ d³/L³ = phi (near + 1)³."""
+    neighbours = phi * (near + 1.0) ** 3
+    return n * (CARRIED_SECONDS_PER_PARTICLE + CARRIED_SECONDS_PER_NEIGHBOUR * neighbours)
 
 
 def expected_listed_pairs(resolved: ResolvedCase) -> float:
@@ -251,6 +267,9 @@ def _steps_seconds(case: ResolvedCase) -> float:
     if summation == "tree":
         tree_seconds = seconds_per_tree_evaluation(c.N0, c.eps, params.nu, numerics.tree_tol, kernel)
         seconds = tree_seconds * seconds / seconds_per_pair_sum(c.N0, kernel, precision)  # (particle: its factor)
+    if numerics.far_field_every not in (1, "auto") and c.hydrodynamics != "stokesian":
+        every = float(numerics.far_field_every)
+        seconds = seconds / every + (1.0 - 1.0 / every) * carried_seconds(c.N0, params.phi, numerics.far_field_near)
     if c.hydrodynamics != "stokesian" and dynamics == "overdamped":
         # the rest of a step (contacts, lists, output) grows as N, the pair sums as N²: the thesis case's overhead
         # is that share at N0 = 300, so the rest of a step is (overhead − 1) × its pair sums there, × N/300 (one

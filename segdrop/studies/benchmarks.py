@@ -244,7 +244,10 @@ def ladder() -> list[tuple[str, dict, dict]]:
 # (integrator, dt / dt_default, pair_sum): the last row puts the treecode's own error (configs/droplet_1e5.yaml's
 # tree_tol 1e-3) beside the time step's
 INTEGRATOR_SETTINGS = (("rk4", 1.0, "direct"), ("heun", 1.0, "direct"), ("ab2", 1.0, "direct"), ("ab2", 0.5, "direct"),
-                       ("ab3", 1.0, "direct"), ("ab3", 2.0, "direct"), ("heun", 1.0, "tree"))
+                       ("ab3", 1.0, "direct"), ("ab3", 2.0, "direct"), ("heun", 1.0, "tree"),
+                       # the multi-rate far field (numerics.far_field_every), against the single-rate rows above
+                       ("rk4", 1.0, "direct", 2), ("rk4", 1.0, "direct", 4), ("rk4", 1.0, "direct", "auto"),
+                       ("rk4", 2.0, "direct"), ("rk4", 4.0, "direct"), ("ab3", 1.0, "direct", 2))
 
 
 def bench_integrators(n0: int = 3000, t_end: float = 1.0, seeds: int = 2, dt: float = 0.005) -> dict:
@@ -257,18 +260,19 @@ def bench_integrators(n0: int = 3000, t_end: float = 1.0, seeds: int = 2, dt: fl
 
     case = Case(N0=n0, eps=12.0 / n0, Re_d=10.0, contact={"enabled": False})
 
-    def run(integrator, step, seed, pair_sum="direct"):
+    def run(integrator, step, seed, pair_sum="direct", every=1):
         started = time.perf_counter()
         ds = simulate(case, seed, Numerics(t_end=t_end, output_every=t_end, dt=step, integrator=integrator,
-                                           pair_sum=pair_sum, tree_tol=1e-3))
+                                           pair_sum=pair_sum, tree_tol=1e-3, far_field_every=every))
         return ds, time.perf_counter() - started
 
     references = [run("rk4", dt / 4, seed)[0] for seed in range(seeds)]
     rows = []
-    for integrator, factor, pair_sum in INTEGRATOR_SETTINGS:
-        runs = [run(integrator, dt * factor, seed, pair_sum) for seed in range(seeds)]
+    for integrator, factor, pair_sum, *multirate in INTEGRATOR_SETTINGS:
+        every = multirate[0] if multirate else 1
+        runs = [run(integrator, dt * factor, seed, pair_sum, every) for seed in range(seeds)]
         errors = [position_error(ds, ref, case.eps) for (ds, _), ref in zip(runs, references)]
-        rows.append({"integrator": integrator, "dt": dt * factor, "pair_sum": pair_sum,
+        rows.append({"integrator": integrator, "dt": dt * factor, "pair_sum": pair_sum, "far_field_every": every,
                      "rms_position_error_dbar": float(np.median(errors)),
                      "rms_position_error_L": float(np.median(errors)) * case.eps,
                      "pair_sums": int(statistics.median(int(ds["kernel_evaluations"].values[-1]) for ds, _ in runs)),
@@ -279,10 +283,11 @@ def bench_integrators(n0: int = 3000, t_end: float = 1.0, seeds: int = 2, dt: fl
 def integrators_table(result: dict) -> str:
     lines = [f"N0={result['n0']}, eps={result['eps']:.3g}, Re_d=10, one kind, t*={result['t_end']:g}, "
              f"{result['seeds']} seeds, contacts off; reference {result['reference']}, direct sums. {machine_description()}", "",
-             "| integrator | dt | pair sum | RMS position error / d̄ | / L | pair sums | wall s (median) |",
-             "|---|---|---|---|---|---|---|"]
+             "| integrator | dt | pair sum | far_field_every | RMS position error / d̄ | / L | pair sums | wall s (median) |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
-        lines.append(f"| {r['integrator']} | {r['dt']:g} | {r['pair_sum']} | {r['rms_position_error_dbar']:.2e} | "
+        lines.append(f"| {r['integrator']} | {r['dt']:g} | {r['pair_sum']} | {r.get('far_field_every', 1)} | "
+                     f"{r['rms_position_error_dbar']:.2e} | "
                      f"{r['rms_position_error_L']:.2e} | {r['pair_sums']} | {r['wall_s']:.1f} |")
     return "\n".join(lines)
 

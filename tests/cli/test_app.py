@@ -317,6 +317,13 @@ def test_cost_estimate_follows_its_model(monkeypatch):
     share["f"] = 0.25
     free = 0.75 * (1 + 0.25 * (2 - 1)) * (1e-9 * 144 + free_rest)
     assert estimate.job_seconds(ab3) == pytest.approx(20 * (0.25 * with_contacts(12, 2, 1.8) / 20 + free))
+    # the multi-rate far field: 1/k of the full pair sums, the rest carried at the calibrated per-particle cost
+    multirate = base.__class__(case=base.case, numerics=ab3.numerics.model_copy(update={"far_field_every": 4}), swept=())
+    share["f"] = 0.0
+    pair = 0.25 * 1e-9 * 144 + 0.75 * estimate.carried_seconds(12, multirate.case.eps ** 3 * 12, 3.0)
+    assert estimate.job_seconds(multirate) == pytest.approx(20 * 1 * (pair + free_rest))
+    auto = base.__class__(case=base.case, numerics=ab3.numerics.model_copy(update={"far_field_every": "auto"}), swept=())
+    assert estimate.job_seconds(auto) == pytest.approx(estimate.job_seconds(ab3))  # planned as single-rate
     assert estimate.human(42) == "42 s" and estimate.human(600) == "10.0 min" and estimate.human(7200) == "2.0 h"
 
 

@@ -55,9 +55,11 @@ def test_a_frozen_configuration_is_carried_unchanged():
     np.testing.assert_array_equal(sums(x, slip), full)
 
 
-def test_the_far_part_extrapolation_error_falls_as_the_interval_squared():
-    """A sparse cloud (no near pairs) in rigid rotation: the far field at each particle changes smoothly; linear
-    extrapolation from the last two refreshes errs by O(Δ²) at a time Δ after the last."""
+@pytest.mark.parametrize("order", [1, 2])
+def test_the_far_part_extrapolation_error_falls_as_the_interval_to_its_order(order):
+    """A sparse cloud (no near pairs) in rigid rotation: the far field at each particle changes smoothly; the
+    polynomial through the last order + 1 refreshes errs by O(Δ^(order + 1)) half an interval after the last
+    (linear, the default: Δ²)."""
     rng = np.random.default_rng(2)
     n = 60
     x0 = rng.normal(size=(n, 3))
@@ -69,18 +71,20 @@ def test_the_far_part_extrapolation_error_falls_as_the_interval_squared():
         return x0 @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]).T
 
     errors = []
-    for span in (0.1, 0.05, 0.025):
-        sums = MultiRatePairSum(PairSum(hydro), 2, span / 2, near=1.0)
-        for t in (0.0, span):
-            sums.clock.t = t
-            sums(rotated(t), slip)
-        sums.clock.t = 1.5 * span  # half an interval on: carried
-        carried = sums(rotated(1.5 * span), slip)
+    for span in (0.05, 0.025, 0.0125):
+        sums = MultiRatePairSum(PairSum(hydro), 2, span / 2, near=1.0, order=order)
+        for k in range(order + 1):
+            sums.clock.t = k * span
+            sums(rotated(k * span), slip)
+        t = (order + 0.5) * span  # half an interval on: carried
+        sums.clock.t = t
+        carried = sums(rotated(t), slip)
         assert sums.carried_evaluations == 1
-        exact = sums.far(rotated(1.5 * span), slip)
+        exact = sums.far(rotated(t), slip)
         errors.append(np.max(np.abs(carried - exact)) / np.max(np.abs(exact)))
-    ratios = np.array(errors[:-1]) / np.array(errors[1:])
-    assert np.all((ratios > 3.0) & (ratios < 5.0)), (errors, ratios)
+    ratio = errors[-2] / errors[-1]
+    expected = 2.0 ** (order + 1)
+    assert 0.75 * expected < ratio < 1.25 * expected, (errors, ratio)
 
 
 def numerics(**kw):

@@ -1,4 +1,4 @@
-"""The near part's change (`kernels.multirate`) equals its brute-force NumPy sum over every pair, for the three
+"""The near part's change (`kernels.near_change`) equals its brute-force NumPy sum over every pair, for the three
 fields, on random inputs; the CSR lists hold each pair both ways in increasing order."""
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 
 from segdrop.kernels.direct import fill_sources
 from segdrop.kernels.fields import OSEEN_PARTICLE, OSEEN_SLIP, SOURCE_ROWS, STOKES
-from segdrop.kernels.multirate import both_ways, near_change_kernel
+from segdrop.kernels.near_change import both_ways, near_change_kernel
 from segdrop.kernels.neighbours import neighbour_pairs
 from segdrop.kernels.reference import convected_oseenlet_velocity, oseen_sphere_velocity, stokes_sphere_velocity
 
