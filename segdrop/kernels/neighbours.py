@@ -115,7 +115,6 @@ SWEEP_MAX_CANDIDATES = 32
 SWEPT_AUTO, SWEPT_SWEEP, SWEPT_GRID = 0, 1, 2
 
 
-@jit
 def swept_neighbour_pairs(x, v, radius, h, skin, method=SWEPT_AUTO):
     """Pairs (P, 2) int64, i < j, sorted, whose distance comes below r_i + r_j + skin at some time in
     [0, h] when every particle moves on x + t v (v (N, 3), any common frame: only differences count).
@@ -131,10 +130,33 @@ def swept_neighbour_pairs(x, v, radius, h, skin, method=SWEPT_AUTO):
     * grid (when the sweep would scan more than SWEEP_MAX_CANDIDATES per particle): boxes binned
       into the uniform cells they overlap, tested per cell, a pair only in the cell of the low corner
       of the two boxes' intersection — O(N); boxes over SWEPT_BIN_MAX_CELLS cells are tested against all.
+
+    A Python function over compiled parts, because the grid and the scan run in parallel: a cached jit
+    function that calls a parallel one segfaulted when loaded from Numba's cache in a new process (Numba
+    0.68, seen in tests/run/test_locks.py).
     """
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    v = np.ascontiguousarray(v, dtype=np.float64)
+    radius = np.ascontiguousarray(radius, dtype=np.float64)
     n = x.shape[0]
     if n < 2:
         return np.empty((0, 2), np.int64)
+    lo, hi, travel, axis, order = _swept_boxes(x, v, radius, h, skin)
+    scans = _sweep_scans(lo, hi, order, axis)
+    if method == SWEPT_AUTO:
+        method = SWEPT_SWEEP if int(scans.sum()) <= SWEEP_MAX_CANDIDATES * n else SWEPT_GRID
+    if method == SWEPT_SWEEP:
+        out_i, out_j, count = _sweep_and_prune(x, v, radius, h, skin, lo, hi, order, axis)
+    else:
+        out_i, out_j, count = _grid_pairs(x, v, radius, h, skin, lo, hi, travel / n)
+    return _sorted_pairs_of(out_i, out_j, count, n)
+
+
+@jit
+def _swept_boxes(x, v, radius, h, skin):
+    """The swept boxes (lo, hi (N, 3)) in the frame of the mean velocity, the summed longest travel, the axis of
+    largest spread and the boxes' order by lower end on it."""
+    n = x.shape[0]
     mean = np.zeros(3)
     for i in range(n):
         for k in range(3):
@@ -163,16 +185,11 @@ def swept_neighbour_pairs(x, v, radius, h, skin, method=SWEPT_AUTO):
             widest = spread
             axis = k
     order = np.argsort(lo[:, axis], kind="mergesort")
-    scans = _sweep_scans(lo, hi, order, axis)
-    if method == SWEPT_AUTO:
-        scanned = 0
-        for a in range(n):
-            scanned += scans[a]
-        method = SWEPT_SWEEP if scanned <= SWEEP_MAX_CANDIDATES * n else SWEPT_GRID
-    if method == SWEPT_SWEEP:
-        out_i, out_j, count = _sweep_and_prune(x, v, radius, h, skin, lo, hi, order, axis)
-    else:
-        out_i, out_j, count = _grid_pairs(x, v, radius, h, skin, lo, hi, travel / n)
+    return lo, hi, travel, axis, order
+
+
+@jit
+def _sorted_pairs_of(out_i, out_j, count, n):
     return _sorted_pairs(out_i, out_j, count, n)
 
 
