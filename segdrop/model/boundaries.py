@@ -7,8 +7,10 @@ What is built: one plane no-slip wall under the Stokes far field (`interaction: 
 (2007) for each sphere itself (`kernels.walls`; validated against the exact normal mobility of Brenner 1961
 and Faxén's parallel series, tests/kernels/test_walls.py). Not yet (issue #42): the image's finite-size terms
 for pairs, the Oseen fields' walls (no closed-form image: a surface of regularised Stokeslets), several walls
-and vessels, Stokesian dynamics' sphere–wall lubrication, and contacts with a wall — a particle that reaches
-the wall stops the run with a SolverError instead of passing through it.
+and vessels, Stokesian dynamics' sphere–wall lubrication. Contacts with a wall are the contact model's
+(`model.contacts`: the DEM laws against the wall as against an immovable sphere of infinite radius); without
+contacts (``contact.enabled: false``) a particle that reaches the wall stops the run with a SolverError, and
+with them a particle whose centre comes within half its radius of the plane does (the contact model failed).
 """
 from __future__ import annotations
 
@@ -31,10 +33,13 @@ class WalledPairSum(PairSumLayerBase):
     walls : list of inputs.schema.Wall
     radius : (N,) array
         The particles' radii in L.
+    contacts : bool
+        Whether the contact model acts at the walls (then a small overlap is the contact's, not an error).
     """
 
-    def __init__(self, pair_sum, walls, radius: np.ndarray):
+    def __init__(self, pair_sum, walls, radius: np.ndarray, contacts: bool = False):
         super().__init__(pair_sum)
+        self.contacts = contacts  # the contact model holds particles at the wall: a small overlap is allowed
         self.walls = [(np.asarray(w.point, dtype=float), np.asarray(w.unit_normal(), dtype=float)) for w in walls]
         self.radius = np.ascontiguousarray(radius, dtype=float)
 
@@ -55,11 +60,14 @@ class WalledPairSum(PairSumLayerBase):
         image = np.empty_like(u)
         for k, (point, normal) in enumerate(self.walls):
             heights = (x - point) @ normal
-            inside = np.flatnonzero(heights <= self.radius)
+            reach = 0.5 * self.radius if self.contacts else self.radius
+            inside = np.flatnonzero(heights <= reach)
             if len(inside):
                 i = int(inside[0])
+                why = ("the contacts did not hold it: raise contact.elasticity or lower numerics.dt" if self.contacts
+                       else "contacts are off (contact.enabled: false), so nothing holds it")
                 raise SolverError(f"walls[{k}]: particle {i} reached the wall (centre {heights[i]:.3g} L from the plane, "
-                                  f"radius {self.radius[i]:.3g} L): walls have no contact force yet (issue #42)")
+                                  f"radius {self.radius[i]:.3g} L): {why}")
             wall_image_velocity(np.ascontiguousarray(x), self.radius, np.ascontiguousarray(slip), heights, normal, image)
             u += image
         return u

@@ -65,6 +65,11 @@ class ContactModel(Protocol):
         """Take back `state`'s arrays (keys this model does not know are ignored)."""
 
 
+WALL_RADIUS_FACTOR = 1e6  # the ghost sphere of a wall contact, in largest particle radii: its curvature changes
+# the reduced radius by 1e-6 and its surface departs from the plane by 5e-9 L over 0.01 L of sliding
+GHOST_MASS = 1e300  # a wall does not move (finite: m_i M / (m_i + M) = m_i without inf/inf)
+
+
 def contact_model(scene: Scene, fluid: FluidVelocity) -> ContactModel:
     """The contact model of a scene: `NormalRepulsion` under Stokesian dynamics (lubrication resists
     approach; the contact force is solved with it), `ContactState` otherwise."""
@@ -93,13 +98,19 @@ class ContactState:
     def __init__(self, scene: Scene, fluid: FluidVelocity):
         case = scene.case
         self.params = case.contact
-        self.enabled = case.contact.enabled and scene.population.size > 1
+        self.enabled = case.contact.enabled and (scene.population.size > 1 or bool(case.walls))
         self.eps = case.eps
         self.diameter = scene.population.diameter
         self.radius = 0.5 * case.eps * scene.population.diameter
         self.skin = case.contact.skin * case.eps
         self.fluid = fluid
         n = scene.population.size
+        self.n = n
+        # walls (`case.walls`): wall k is the partner index n + k of a listed pair (i, n + k); the kernels see it as
+        # a ghost sphere WALL_RADIUS_FACTOR largest radii across, at rest, tangent to the plane under particle i
+        self.walls = [(np.asarray(w.point, dtype=float), np.asarray(w.unit_normal(), dtype=float)) for w in case.walls]
+        self.key_base = n + len(self.walls)  # pair keys i * key_base + j, sorted as the pairs are
+        self.wall_radius = WALL_RADIUS_FACTOR * float(self.radius.max()) if n else 0.0
         self.pairs = np.empty((0, 2), np.int64)
         self.spring = np.zeros((0, 3))
         self.twist = np.zeros(0)
@@ -124,6 +135,7 @@ class ContactState:
             pairs = neighbours.neighbour_pairs(x, self.radius, self.skin)
         else:
             pairs = neighbours.swept_neighbour_pairs(x, np.ascontiguousarray(v), self.radius, h, self.skin)
+        pairs = self._with_wall_pairs(pairs, x, v, h)
         self._adopt(pairs)
         if not len(pairs):
             self.force[:] = 0.0
@@ -136,7 +148,8 @@ class ContactState:
         built with; no pair may pass through another unseen). Returns the spring/twist arrays given in
         ``histories`` re-indexed to the extended list (new pairs start at zero)."""
         extra = neighbours.swept_neighbour_pairs(x, np.ascontiguousarray(held), self.radius, h, self.skin)
-        n = x.shape[0]
+        extra = self._with_wall_pairs(extra, x, held, h)
+        n = self.key_base
         keys = np.union1d(self.pairs[:, 0] * n + self.pairs[:, 1], extra[:, 0] * n + extra[:, 1])
         if len(keys) == len(self.pairs):
             return histories
@@ -147,7 +160,7 @@ class ContactState:
     def _adopt(self, pairs: np.ndarray) -> np.ndarray:
         """Make ``pairs`` (sorted) the list, carrying springs of persisting pairs. Returns, per old pair,
         its index in the new list (−1: dropped)."""
-        n = len(self.force)
+        n = self.key_base
         spring = np.zeros((len(pairs), 3))
         twist = np.zeros(len(pairs))
         index = -np.ones(len(self.pairs), np.int64)
@@ -167,11 +180,12 @@ class ContactState:
         or of pairs that come within contact.cluster_margin during h at the held velocities (clustered:
         no other pair can touch, `kernels.contact_clusters`)."""
         if self.params.integrator != "clustered":
-            return np.unique(self.pairs)
+            return self._particles(self.pairs)
         active = np.zeros(len(self.pairs), np.bool_)
-        cluster_kernels.active_pairs(x, np.ascontiguousarray(held), self.radius, self.pairs, h,
-                                     self.params.cluster_margin * self.eps, active)
-        return np.unique(self.pairs[active])
+        ghosts = self._ghosts(x, self.pairs)
+        cluster_kernels.active_pairs(ghosts.x, ghosts.pad(np.ascontiguousarray(held), 0.0), ghosts.radius, ghosts.pairs,
+                                     h, self.params.cluster_margin * self.eps, active)
+        return self._particles(self.pairs[active])
 
     def fluid_spin(self, x: np.ndarray, slip: np.ndarray, targets: np.ndarray | None = None) -> np.ndarray:
         """ω/2 at the particles (N, 3): only at targets (default: every listed particle) and only when
@@ -179,7 +193,7 @@ class ContactState:
         spin = np.zeros_like(x)
         if not self.spins or not len(self.pairs):
             return spin
-        targets = np.unique(self.pairs) if targets is None else targets  # only particles that can touch
+        targets = self._particles(self.pairs) if targets is None else targets  # only particles that can touch
         if not len(targets):
             return spin
         spin[targets] = 0.5 * self.fluid.vorticity_at(targets, x, slip)
@@ -198,10 +212,14 @@ class ContactState:
 
     def evaluate(self, x: np.ndarray, v: np.ndarray, mass: np.ndarray) -> tuple[int, float, float]:
         """Forces/torques at (x, v) with the current springs (no history update)."""
-        return contact_kernels.contact_forces(x, v, self.omega, self.radius, mass, self.pairs, self.spring, self.twist,
-                                              self.eps, self.params.elasticity, self.params.poisson,
-                                              self.params.friction, self.params.twisting, self.params.damping_ratio,
-                                              0.0, self.force, self.torque)
+        g = self._ghosts(x, self.pairs)
+        force, torque, omega = g.pad(self.force, 0.0), g.pad(self.torque, 0.0), g.pad(self.omega, 0.0)
+        result = contact_kernels.contact_forces(g.x, g.pad(v, 0.0), omega, g.radius, g.pad(mass, GHOST_MASS), g.pairs,
+                                                self.spring, self.twist, self.eps, self.params.elasticity,
+                                                self.params.poisson, self.params.friction, self.params.twisting,
+                                                self.params.damping_ratio, 0.0, force, torque)
+        self.force[...], self.torque[...] = force[:self.n], torque[:self.n]
+        return result
 
     def substeps(self, x: np.ndarray, held: np.ndarray, spin: np.ndarray, h: float, spring: np.ndarray,
                  twist: np.ndarray, t: float) -> tuple[np.ndarray, int, float]:
@@ -213,39 +231,49 @@ class ContactState:
         p = self.params
         if p.integrator == "clustered":
             return self._clustered_substeps(x, held, spin, h, spring, twist, t)
-        x_new = np.array(x, dtype=float, copy=True)
+        g = self._ghosts(x, self.pairs)
+        x_new = np.array(g.x, dtype=float, copy=True)
+        force, torque, omega = g.pad(self.force, 0.0), g.pad(self.torque, 0.0), g.pad(self.omega, 0.0)
         steps, _, worst = contact_kernels.overdamped_substeps(
-            x_new, held, self.diameter, self.radius, spin, self.pairs,
+            x_new, g.pad(held, 0.0), g.pad(self.diameter, np.inf), g.radius, g.pad(spin, 0.0), g.pairs,
             spring, twist, self.eps, p.elasticity, p.poisson, p.friction, p.twisting, h, p.substep_safety,
-            p.max_substeps, self.force, self.torque, self.omega)
+            p.max_substeps, force, torque, omega)
+        self._keep(force, torque, omega)
         self._check_substeps(steps, worst, t)
-        return x_new, steps, worst
+        return x_new[:self.n], steps, worst
 
     def _clustered_substeps(self, x, held, spin, h, spring, twist, t):
         p = self.params
+        g = self._ghosts(x, self.pairs)
+        force, torque, omega = g.pad(self.force, 0.0), g.pad(self.torque, 0.0), g.pad(self.omega, 0.0)
         x_new, most, total, overlap, _ = cluster_kernels.clustered_substeps(
-            x, held, self.diameter, self.radius, spin, self.pairs, spring, twist, self.eps, p.elasticity, p.poisson,
-            p.friction, p.twisting, h, p.substep_safety, p.max_substeps, p.cluster_margin * self.eps, self.force,
-            self.torque, self.omega)
+            g.x, g.pad(held, 0.0), g.pad(self.diameter, np.inf), g.radius, g.pad(spin, 0.0), g.pairs, spring, twist,
+            self.eps, p.elasticity, p.poisson, p.friction, p.twisting, h, p.substep_safety, p.max_substeps,
+            p.cluster_margin * self.eps, force, torque, omega)
+        self._keep(force, torque, omega)
         self._check_substeps(most, overlap, t)
         self.cluster_substeps += total
-        return x_new, most, overlap
+        return x_new[:self.n], most, overlap
 
     def inertial_substeps(self, x: np.ndarray, v: np.ndarray, held: np.ndarray, tau: np.ndarray, mass: np.ndarray,
                           spin: np.ndarray, h: float, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Inertial contact sub-steps over h of the particles in listed pairs (`kernels.contacts.
         inertial_substeps`) with the fluid velocity ``held`` (N, 3); tau, mass (N,). Returns (x, v) (N, 3)
         after the step — right for the listed particles only — and those particles (M,)."""
-        members = np.unique(self.pairs)
-        x_sub, v_sub = x.copy(), v.copy()
+        members = self._particles(self.pairs)
+        g = self._ghosts(x, self.pairs)
+        x_sub, v_sub = g.x.copy(), g.pad(v, 0.0)
+        force, torque, omega = g.pad(self.force, 0.0), g.pad(self.torque, 0.0), g.pad(self.omega, 0.0)
         p = self.params
         steps, _, worst = contact_kernels.inertial_substeps(
-            x_sub, v_sub, held, tau, self.diameter, self.radius, mass, spin, self.pairs, self.spring, self.twist,
-            self.eps, p.elasticity, p.poisson, p.friction, p.twisting, p.damping_ratio, h, p.substep_safety,
-            p.max_substeps, self.force, self.torque, self.omega)
+            x_sub, v_sub, g.pad(held, 0.0), g.pad(tau, np.inf), g.pad(self.diameter, np.inf), g.radius,
+            g.pad(mass, GHOST_MASS), g.pad(spin, 0.0), g.pairs, self.spring, self.twist, self.eps, p.elasticity,
+            p.poisson, p.friction, p.twisting, p.damping_ratio, h, p.substep_safety, p.max_substeps, force, torque,
+            omega)
+        self._keep(force, torque, omega)
         self._check_substeps(steps, worst, t)
         self.record(steps, worst)
-        return x_sub, v_sub, members
+        return x_sub[:self.n], v_sub[:self.n], members
 
     def record(self, steps: int, worst: float) -> None:
         """Count a fluid step's contact work: its sub-steps and largest overlap."""
@@ -266,11 +294,43 @@ class ContactState:
         return slip
 
     def touching(self, x: np.ndarray) -> int:
-        """Listed pairs whose spheres overlap at x."""
+        """Listed pairs (walls included) whose spheres overlap at x."""
         if not len(self.pairs):
             return 0
-        return int(np.sum(self.radius[self.pairs[:, 0]] + self.radius[self.pairs[:, 1]]
-                          > np.linalg.norm(x[self.pairs[:, 1]] - x[self.pairs[:, 0]], axis=1)))
+        g = self._ghosts(x, self.pairs)
+        return int(np.sum(g.radius[g.pairs[:, 0]] + g.radius[g.pairs[:, 1]]
+                          > np.linalg.norm(g.x[g.pairs[:, 1]] - g.x[g.pairs[:, 0]], axis=1)))
+
+    # ------------------------------------------------------------------ walls
+
+    def _particles(self, pairs: np.ndarray) -> np.ndarray:
+        """The particles (sorted, unique) of ``pairs``, walls left out."""
+        members = np.unique(pairs)
+        return members[members < self.n]
+
+    def _with_wall_pairs(self, pairs: np.ndarray, x: np.ndarray, v: np.ndarray | None, h: float) -> np.ndarray:
+        """``pairs`` and (i, n + k) for every particle whose surface comes within the skin of wall k on x + t v,
+        t in [0, h] (at x when v is None), sorted by (i, j)."""
+        if not self.walls:
+            return pairs
+        rows = [pairs]
+        for k, (point, normal) in enumerate(self.walls):
+            height = (x - point) @ normal
+            if v is not None and h > 0.0:
+                height = height + np.minimum(0.0, (np.asarray(v) @ normal) * h)  # the lowest point of the path
+            near = np.flatnonzero(height < self.radius + self.skin)
+            rows.append(np.column_stack([near, np.full(len(near), self.n + k)]).astype(np.int64))
+        listed = np.concatenate(rows)
+        keys = listed[:, 0] * self.key_base + listed[:, 1]
+        return listed[np.argsort(keys, kind="stable")]
+
+    def _ghosts(self, x: np.ndarray, pairs: np.ndarray) -> "_Ghosts":
+        """The kernels' view of ``pairs`` at x: each wall pair's partner a ghost sphere (radius wall_radius, at
+        rest, never moved: infinite diameter and mass) tangent to its wall under the particle."""
+        return _Ghosts(self, x, pairs)
+
+    def _keep(self, force, torque, omega) -> None:
+        self.force[...], self.torque[...], self.omega[...] = force[:self.n], torque[:self.n], omega[:self.n]
 
     def check_frame(self, overlap: float, t: float) -> None:
         """Nothing: the sub-steps resolve every contact they list (`_check_substeps` stops them otherwise)."""
@@ -291,6 +351,37 @@ class ContactState:
         if steps < 0:
             raise SegdropError(f"contacts: more than contact.max_substeps={p.max_substeps} sub-steps in one fluid step "
                                f"at t*={t:.6g} (overlap {worst:.3g} d_bar); lower contact.elasticity or numerics.dt")
+
+
+class _Ghosts:
+    """Positions, pairs and radii extended by one ghost sphere per wall pair (`ContactState._ghosts`): the wall
+    as a sphere of radius R = wall_radius tangent to the plane at the particle's foot point, so that every
+    contact law of `kernels.contacts` applies unchanged, with the reduced radius a R/(a + R) = a (1 − 1e-6),
+    a wall's own. ``pad(array, value)``: a per-particle array extended by the ghosts' value."""
+
+    def __init__(self, state: ContactState, x: np.ndarray, pairs: np.ndarray):
+        n = state.n
+        rows = np.flatnonzero(pairs[:, 1] >= n) if len(pairs) else np.empty(0, np.int64)
+        self.count = len(rows)
+        if not self.count:
+            self.x, self.pairs, self.radius = np.ascontiguousarray(x, dtype=float), pairs, state.radius
+            return
+        ghost = np.empty((self.count, 3))
+        owner = pairs[rows, 0]
+        for k, (point, normal) in enumerate(state.walls):
+            mine = pairs[rows, 1] == n + k
+            height = (x[owner[mine]] - point) @ normal
+            ghost[mine] = x[owner[mine]] - (height + state.wall_radius)[:, None] * normal[None, :]
+        self.x = np.ascontiguousarray(np.concatenate([x, ghost]))
+        self.pairs = pairs.copy()
+        self.pairs[rows, 1] = n + np.arange(self.count)
+        self.radius = np.concatenate([state.radius, np.full(self.count, state.wall_radius)])
+
+    def pad(self, array: np.ndarray, value: float) -> np.ndarray:
+        array = np.ascontiguousarray(array, dtype=float)
+        if not self.count:
+            return array
+        return np.ascontiguousarray(np.concatenate([array, np.full((self.count,) + array.shape[1:], value)]))
 
 
 class HeldVelocityStep:

@@ -106,7 +106,7 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
     if scene.case.walls:  # the boundary as a layer over the far field
         from .boundaries import WalledPairSum
 
-        pair_sum = WalledPairSum(pair_sum, scene.case.walls, hydro.radius)
+        pair_sum = WalledPairSum(pair_sum, scene.case.walls, hydro.radius, contacts=scene.case.contact.enabled)
     if scene.case.hydrodynamics == "stokesian":  # the near field as a layer over the far field
         from .stokesian.layer import StokesianPairSum, reuses_factorisation
 

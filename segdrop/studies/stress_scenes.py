@@ -6,6 +6,7 @@ suite runs the small sizes (tests/studies/test_stress_scenes.py).
 """
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -220,6 +221,58 @@ def scene_stokesian(label: str, n0_full: int, n0_small: int, phi: float, t_end: 
     return run
 
 
+def scene_floor_impact(full: bool) -> SceneResult:
+    """A droplet falling onto a floor at Re_d = 40 (the Stokes far field with the floor's image system; the
+    dynamics St gives), at the step that resolves the landing (the droplet moves 0.2 d̄ a step: at the default
+    step the first contact step's reaction lifts the layer 0.6 d̄ off the floor, docs/validation-walls.md): it
+    lands, a layer forms on the floor, and no particle sinks more than 5% of d̄ into it."""
+    started = time.perf_counter()
+    n0, depth = (300, 2.0) if full else (60, 1.5)
+    u_hr = 1.2 * n0 * 0.04
+    t_end = depth / u_hr + 0.3  # the floor slows the landing: time to spread after the fall
+    dt = min(0.005, 0.2 * 0.04 / u_hr)
+    case = Case(N0=n0, Re_d=40.0, interaction="stokes", walls=[{"point": [0.0, -depth, 0.0], "normal": [0.0, 1.0, 0.0]}])
+    ds = _simulate(case, Numerics(t_end=round(t_end, 3), output_every=round(t_end / 4, 4), dt=dt))
+    radius = 0.02 * ds.diameter.values[None, :]
+    into = float(np.max(radius - (ds.y.values + depth))) / 0.04  # the deepest overlap with the floor, in d̄
+    layer = int(np.sum(ds.y.values[-1] + depth - radius[0] < 0.1 * 0.04))
+    ok = into < 0.05 and layer >= 5
+    return _basic_checks(f"droplet hitting a floor (Re_d=40, {ds.attrs['dynamics']})", ds, n0, started,
+                         f"{layer} particles on the floor at the end, deepest {max(into, 0.0):.2g} d into it", ok)
+
+
+def scene_sliding_on_a_wall(full: bool) -> SceneResult:
+    """A square patch of particles resting 0.1 d̄ above a wall tilted 30° from the floor (gravity −y has a component
+    along the plane), friction 0.3: they settle onto it and slide (and roll) down the slope — every particle's
+    velocity along the plane points downhill (a patch slides collectively: the 100-particle one faster than a lone
+    particle would fall along the slope, the 16-particle one slower, held back by the wall); none sinks in."""
+    started = time.perf_counter()
+    side = 10 if full else 4
+    eps = 0.04
+    tilt = math.radians(30.0)
+    e = np.array([math.sin(tilt), math.cos(tilt), 0.0])  # the wall's normal, into the liquid
+    downhill = np.array([math.cos(tilt), -math.sin(tilt), 0.0])
+    across = np.array([0.0, 0.0, 1.0])
+    grid = (np.arange(side) - 0.5 * (side - 1)) * 2.5 * eps
+    foot = -1.0 * e  # the plane lies 1 L below the origin
+    positions = [foot + (0.6 * eps) * e + a * downhill + b * across for a in grid for b in grid]
+    case = Case(N0=side * side, eps=eps, interaction="stokes", contact={"friction": 0.3},
+                initial={"positions": [list(map(float, q)) for q in positions]},
+                walls=[{"point": foot.tolist(), "normal": e.tolist()}])
+    ds = _simulate(case, Numerics(t_end=1.0, output_every=0.25))
+    x = np.stack([ds.x.values, ds.y.values, ds.z.values], axis=-1)
+    v = np.stack([ds.vx.values[-1], ds.vy.values[-1], ds.vz.values[-1]], axis=1)
+    radius = 0.5 * eps * ds.diameter.values
+    height = (x - foot) @ e
+    into = float(np.max(radius[None, :] - height)) / eps
+    along = (x[-1] - x[0]) @ downhill  # how far each particle went down the slope
+    free = math.sin(tilt)  # a free particle's speed along the slope (U_n* = 1), without the wall's drag
+    ok = bool(np.all(along > 0.0)) and into < 0.05
+    return _basic_checks(f"particles sliding down a 30° wall (friction 0.3, {side * side})", ds, side * side, started,
+                         f"slid {along.min() / eps:.2g}-{along.max() / eps:.2g} d downhill in t*=1 (free: "
+                         f"{free / eps:.3g} d), deepest {max(into, 0.0):.2g} d", ok)
+
+
 SCENES = [
     StressScene("stiff_inertial", scene_stiff_inertial),
     StressScene("overlapping_pairs", scene_overlapping_pairs),
@@ -249,6 +302,9 @@ SCENES = [
                                                       0.05, Re_d=1.0, stresslets=True)),
     StressScene("stokesian_fts_touching", scene_stokesian("Stokesian dynamics with stresslets, touching/overlapping pairs",
                                                            200, 40, 0.05, 0.05, touching=True, Re_d=1.0, stresslets=True)),
+    # walls (issue #42): a dense droplet in a corner waits for several walls (images do not compose)
+    StressScene("floor_impact", scene_floor_impact),
+    StressScene("wall_sliding", scene_sliding_on_a_wall),
 ]
 
 
