@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: run test test-slow bench stress figures validation experiments pignatel docs clean install
+.PHONY: run test test-slow bench stress figures validation validation-walls experiments pignatel docs clean install
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -56,6 +56,10 @@ figures: $(STAMP)
 validation: $(STAMP)
 	@start=$$(date +%s); $(BIN)/segdrop validation --out . || exit $$?; \
 	echo "make validation: $$(( $$(date +%s) - start )) s wall"
+
+validation-walls: $(STAMP)
+	@start=$$(date +%s); $(BIN)/segdrop validation-walls --out . || exit $$?; \
+	echo "make validation-walls: $$(( $$(date +%s) - start )) s wall"
 
 validation-dense: $(STAMP)
 	@start=$$(date +%s); $(BIN)/segdrop validation-dense --out . || exit $$?; \

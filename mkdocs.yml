@@ -44,6 +44,7 @@ nav:
       - Numerics: numerics.md
       - Validation: validation.md
       - Dense droplets: validation-dense.md
+      - Walls: validation-walls.md
       - Reproduction of the thesis: reproduction.md
       - The thesis's experiments: experiments.md
       - Pignatel et al.: experiments-pignatel.md

@@ -67,6 +67,7 @@ class Snapshot:
         self.kind_labels = str(trajectory["kind"].attrs.get("flag_meanings", "all")).split()
         self.centres, self.inside = droplet_centre(self.positions)
         self.attrs = dict(trajectory.attrs)
+        self.walls = walls_of(self.attrs)  # [(point (3,), unit normal (3,))], in the length unit
 
         self.units = {"length": "L", "velocity": "U", "time": "L/U"}
 
@@ -79,6 +80,7 @@ class Snapshot:
         speed_mm_s = 1e3 * float(self.attrs["physical_velocity_m_s"])
         self.positions = self.positions * length_mm
         self.centres = self.centres * length_mm
+        self.walls = [(point * length_mm, normal) for point, normal in self.walls]
         self.diameter = self.diameter * length_mm
         self.velocities = self.velocities * speed_mm_s
         self.time = self.time * float(self.attrs["physical_time_s"])
@@ -94,6 +96,32 @@ class Snapshot:
 
 
 UNITS = ("scaled", "physical")
+
+
+def walls_of(attrs: dict) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The run's plane walls from its recorded config (``case.walls``): [(point (3,), unit normal (3,))] in L."""
+    import yaml
+
+    try:
+        walls = (yaml.safe_load(attrs.get("config", "")) or {}).get("case", {}).get("walls") or []
+    except (yaml.YAMLError, AttributeError):
+        return []
+    out = []
+    for wall in walls:
+        normal = np.asarray(wall["normal"], dtype=float)
+        out.append((np.asarray(wall["point"], dtype=float), normal / np.linalg.norm(normal)))
+    return out
+
+
+def wall_patch(point: np.ndarray, normal: np.ndarray, centre: np.ndarray, half: float) -> np.ndarray:
+    """The corners (4, 3), in order round the square, of a square of side 2 × half of the plane (point, unit
+    normal), centred where ``centre`` projects onto it."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    first = np.cross(normal, helper)
+    first /= np.linalg.norm(first)
+    second = np.cross(normal, first)
+    foot = centre - float((centre - point) @ normal) * normal
+    return np.array([foot + half * (a * first + b * second) for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
 
 
 def export(path: Path, fmt: str, out_dir: Path, frames: str | None = None, units: str = "scaled") -> list[Path]:
@@ -169,11 +197,22 @@ def _write_vtu(snap: Snapshot, indices, out_dir: Path, stem: str) -> list[Path]:
         target = out_dir / f"{stem}_{int(k):0{width}d}.vtu"
         _atomic(target, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
         written.append(target)
+    if snap.walls:  # the walls, fixed in the liquid's frame: one quad each, as wide as the run's extent
+        low, high = snap.positions.reshape(-1, 3).min(axis=0), snap.positions.reshape(-1, 3).max(axis=0)
+        half = 0.5 * float(np.max(high - low)) + float(snap.diameter.max()) * 10
+        corners = [wall_patch(point, normal, 0.5 * (low + high), half) for point, normal in snap.walls]
+        mesh = meshio.Mesh(np.concatenate(corners), [("quad", np.arange(4 * len(corners)).reshape(-1, 4))],
+                           cell_data={"wall": [np.arange(len(corners), dtype=np.int32)]})
+        target = out_dir / f"{stem}_walls.vtu"
+        _atomic(target, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
+        walls_file = target
+    else:
+        walls_file = None
     series = out_dir / f"{stem}.vtu.series"
     record = {"file-series-version": "1.0",
               "files": [{"name": p.name, "time": float(snap.time[k])} for p, k in zip(written, indices)]}
     _atomic(series, lambda tmp: Path(tmp).write_text(json.dumps(record, indent=1)))
-    return written + [series]
+    return written + [series] + ([walls_file] if walls_file is not None else [])
 
 
 def _atomic(target: Path, write) -> None:

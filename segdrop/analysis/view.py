@@ -113,6 +113,17 @@ def figure(source, frames=None, colour: str = "kind", units: str = "scaled", wid
                              text=hover[members], customdata=members, hoverinfo="text", name=label, showlegend=True)
                 for label, members, marker in groups]
 
+    from .export import wall_patch
+
+    def walls(k: int) -> list:
+        """Each wall as a square patch, in the co-moving frame of frame k (the liquid's walls move past the droplet)."""
+        out = []
+        for w, (point, normal) in enumerate(snap.walls):
+            corners = wall_patch(point, normal, snap.centres[k], 2.0 * half) - snap.centres[k]
+            out.append(go.Mesh3d(x=corners[:, 0], y=corners[:, 1], z=corners[:, 2], i=[0, 0], j=[1, 2], k=[2, 3],
+                                 color="#a0785a", opacity=0.35, hoverinfo="skip", name=f"wall {w}", showlegend=True))
+        return out
+
     time_unit = snap.units["time"]
 
     def title(k: int) -> str:
@@ -120,9 +131,9 @@ def figure(source, frames=None, colour: str = "kind", units: str = "scaled", wid
                 f"droplet, centre at y = {snap.centres[k][1]:.4g} {length}")
 
     first = int(indices[0])
-    traces = list(range(len(groups)))  # the particle traces; the sphere, after them, does not move
-    fig = go.Figure(data=[*particles(first), sphere],
-                    frames=[go.Frame(data=particles(int(k)), traces=traces, name=str(int(k)),
+    traces = list(range(len(groups) + len(snap.walls)))  # particles and walls move; the sphere, after them, does not
+    fig = go.Figure(data=[*particles(first), *walls(first), sphere],
+                    frames=[go.Frame(data=[*particles(int(k)), *walls(int(k))], traces=traces, name=str(int(k)),
                                      layout=go.Layout(title_text=title(int(k)))) for k in indices])
     axis = dict(range=[-half, half], autorange=False)
     fig.update_layout(

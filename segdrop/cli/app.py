@@ -482,6 +482,17 @@ def validation_dense(out: Path = typer.Option(Path("."), "--out", help="folder t
     typer.echo(f"wrote {run(out, runs_dir, smoke=smoke, stream=sys.stderr)}")
 
 
+@app.command("validation-walls")
+def validation_walls(out: Path = typer.Option(Path("."), "--out", help="folder that receives docs/validation-walls.md "
+                                              "and validation/walls_floor.png"),
+                     smoke: bool = typer.Option(False, "--smoke", help="tiny sizes (seconds): what CI runs")):
+    """Walls: the far-field model's self mobility against Brenner and Faxén, a far wall against the unbounded run,
+    the thesis droplet landing on a floor from 2, 5 and 10 L, the cost of a wall; write docs/validation-walls.md."""
+    from ..studies.validation_walls import run
+
+    typer.echo(f"wrote {run(out, smoke=smoke, stream=sys.stderr)}")
+
+
 @app.command()
 def stress(full: bool = typer.Option(False, "--full", help="full sizes (N0 = 300) instead of the small CI sizes"),
            only: Optional[str] = typer.Option(None, "--only", help="comma-separated scene names"),

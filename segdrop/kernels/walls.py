@@ -20,66 +20,111 @@ not in yet). Output ``out`` (N, 3) is overwritten with the wall's part of each p
 """
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
 from ._jit import jit, prange
 
 __all__ = ["wall_image_velocity"]
 
 
-@jit(parallel=True)
+# the image sources' rows (IMAGE_ROWS, N): the image point x* = x − 2 h e, the reflected slip M s, e·(M s), the
+# height h, the slip s and (3/4) a — computed once per evaluation, so the pair loop reads contiguous rows and vectorises
+IMAGE, REFLECTED, E_DOT_M, HEIGHT, SLIP, SCALE, IMAGE_ROWS = 0, 3, 6, 7, 8, 11, 12
+
+
 def wall_image_velocity(x, radius, slip, height, normal, out):
     """The wall's part of every particle's velocity (N, 3) into ``out``. x, slip: (N, 3); radius (N,);
-    height (N,) each particle's distance from the plane along ``normal`` (3,), unit, into the liquid."""
-    n = x.shape[0]
-    e0 = normal[0]
-    e1 = normal[1]
-    e2 = normal[2]
+    height (N,) each particle's distance from the plane along ``normal`` (3,), unit, into the liquid.
+
+    A Python function over two compiled parts (the per-source rows, then the parallel pair sum with each
+    sphere's own RPB self term): a cached jit function calling a parallel one segfaulted when loaded from
+    Numba's cache (see `kernels.neighbours.swept_neighbour_pairs`)."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    slip = np.ascontiguousarray(slip, dtype=np.float64)
+    radius = np.ascontiguousarray(radius, dtype=np.float64)
+    height = np.ascontiguousarray(height, dtype=np.float64)
+    normal = np.ascontiguousarray(normal, dtype=np.float64)
+    sources = np.empty((IMAGE_ROWS, x.shape[0]))
+    _image_sources(x, radius, slip, height, normal, sources)
+    _image_sum(np.ascontiguousarray(x.T), sources, radius, normal, out)
+    return out
+
+
+@jit
+def _image_sources(x, radius, slip, height, normal, sources):
+    """The rows of `IMAGE_ROWS` for every source j."""
+    e0, e1, e2 = normal[0], normal[1], normal[2]
+    for j in range(x.shape[0]):
+        h = height[j]
+        s0, s1, s2 = slip[j, 0], slip[j, 1], slip[j, 2]
+        normal_part = s0 * e0 + s1 * e1 + s2 * e2
+        m0 = s0 - 2.0 * normal_part * e0
+        m1 = s1 - 2.0 * normal_part * e1
+        m2 = s2 - 2.0 * normal_part * e2
+        sources[IMAGE, j] = x[j, 0] - 2.0 * h * e0
+        sources[IMAGE + 1, j] = x[j, 1] - 2.0 * h * e1
+        sources[IMAGE + 2, j] = x[j, 2] - 2.0 * h * e2
+        sources[REFLECTED, j] = m0
+        sources[REFLECTED + 1, j] = m1
+        sources[REFLECTED + 2, j] = m2
+        sources[E_DOT_M, j] = e0 * m0 + e1 * m1 + e2 * m2
+        sources[HEIGHT, j] = h
+        sources[SLIP, j] = s0
+        sources[SLIP + 1, j] = s1
+        sources[SLIP + 2, j] = s2
+        sources[SCALE, j] = 0.75 * radius[j]
+
+
+@jit(parallel=True)
+def _image_sum(points, sources, radius, normal, out):
+    """out[i] = Σ_{j≠i} the image field of source j at particle i, plus sphere i's RPB self term; points (3, N)."""
+    n = points.shape[1]
+    e0, e1, e2 = normal[0], normal[1], normal[2]
+    xs0, xs1, xs2 = sources[IMAGE, 0:n], sources[IMAGE + 1, 0:n], sources[IMAGE + 2, 0:n]
+    ms0, ms1, ms2 = sources[REFLECTED, 0:n], sources[REFLECTED + 1, 0:n], sources[REFLECTED + 2, 0:n]
+    ems, hs = sources[E_DOT_M, 0:n], sources[HEIGHT, 0:n]
+    ss0, ss1, ss2 = sources[SLIP, 0:n], sources[SLIP + 1, 0:n], sources[SLIP + 2, 0:n]
+    scales = sources[SCALE, 0:n]
     for i in prange(n):
+        p0, p1, p2 = points[0, i], points[1, i], points[2, i]
         u0 = 0.0
         u1 = 0.0
         u2 = 0.0
         for j in range(n):
-            s0 = slip[j, 0]
-            s1 = slip[j, 1]
-            s2 = slip[j, 2]
-            h = height[j]
-            if i == j:
-                q = radius[j] / h
-                q3 = q * q * q
-                q5 = q3 * q * q
-                normal_part = s0 * e0 + s1 * e1 + s2 * e2
-                par = -0.5625 * q + 0.125 * q3 - 0.0625 * q5
-                perp = -1.125 * q + 0.5 * q3 - 0.125 * q5
-                u0 += par * (s0 - normal_part * e0) + perp * normal_part * e0
-                u1 += par * (s1 - normal_part * e1) + perp * normal_part * e1
-                u2 += par * (s2 - normal_part * e2) + perp * normal_part * e2
-                continue
             # R = x_i − x_j*, x_j* = x_j − 2 h e
-            r0 = x[i, 0] - x[j, 0] + 2.0 * h * e0
-            r1 = x[i, 1] - x[j, 1] + 2.0 * h * e1
-            r2 = x[i, 2] - x[j, 2] + 2.0 * h * e2
+            r0 = p0 - xs0[j]
+            r1 = p1 - xs1[j]
+            r2 = p2 - xs2[j]
             rr = r0 * r0 + r1 * r1 + r2 * r2
-            inv = 1.0 / rr ** 0.5
+            inv = 1.0 / math.sqrt(rr)
             inv3 = inv * inv * inv
             inv5 = inv3 * inv * inv
-            # M s: the source's slip reflected in the plane
-            normal_part = s0 * e0 + s1 * e1 + s2 * e2
-            m0 = s0 - 2.0 * normal_part * e0
-            m1 = s1 - 2.0 * normal_part * e1
-            m2 = s2 - 2.0 * normal_part * e2
+            s0, s1, s2 = ss0[j], ss1[j], ss2[j]
+            m0, m1, m2 = ms0[j], ms1[j], ms2[j]
+            h = hs[j]
             r_s = r0 * s0 + r1 * s1 + r2 * s2
             r_m = r0 * m0 + r1 * m1 + r2 * m2
             r_e = r0 * e0 + r1 * e1 + r2 * e2
-            e_m = e0 * m0 + e1 * m1 + e2 * m2
             # 2h Σ_k m_k ∂_k φ_i = 2h [ h (m_i/R³ − 3 R_i (R·m)/R⁵) + e_i (R·m)/R³
             #                          − (m_i (R·e) + R_i (e·m))/R³ + 3 R_i (R·e)(R·m)/R⁵ ]
-            common = 2.0 * h * (-3.0 * h * r_m * inv5 - e_m * inv3 + 3.0 * r_e * r_m * inv5)
+            common = 2.0 * h * (-3.0 * h * r_m * inv5 - ems[j] * inv3 + 3.0 * r_e * r_m * inv5)
             along_m = 2.0 * h * (h * inv3 - r_e * inv3)
             along_e = 2.0 * h * r_m * inv3
             stokeslet = r_s * inv3
-            scale = 0.75 * radius[j]
+            scale = 0.0 if j == i else scales[j]  # the sphere's own image is its self mobility, below
             u0 += scale * (-(s0 * inv + r0 * stokeslet) + along_m * m0 + along_e * e0 + common * r0)
             u1 += scale * (-(s1 * inv + r1 * stokeslet) + along_m * m1 + along_e * e1 + common * r1)
             u2 += scale * (-(s2 * inv + r2 * stokeslet) + along_m * m2 + along_e * e2 + common * r2)
-        out[i, 0] = u0
-        out[i, 1] = u1
-        out[i, 2] = u2
+        # the Rotne–Prager–Blake self mobility (module doc)
+        q = radius[i] / hs[i]
+        q3 = q * q * q
+        q5 = q3 * q * q
+        s0, s1, s2 = ss0[i], ss1[i], ss2[i]
+        normal_part = s0 * e0 + s1 * e1 + s2 * e2
+        par = -0.5625 * q + 0.125 * q3 - 0.0625 * q5
+        perp = -1.125 * q + 0.5 * q3 - 0.125 * q5
+        out[i, 0] = u0 + par * (s0 - normal_part * e0) + perp * normal_part * e0
+        out[i, 1] = u1 + par * (s1 - normal_part * e1) + perp * normal_part * e1
+        out[i, 2] = u2 + par * (s2 - normal_part * e2) + perp * normal_part * e2

@@ -95,3 +95,32 @@ def test_movie_writes_a_still_of_the_chosen_frames(trajectory, tmp_path):
     assert image.shape[1] > 2 * image.shape[0] and np.std(image) > 0  # three panels side by side, not blank
     many = runner.invoke(app, ["movie", str(trajectory), "-o", str(tmp_path / "e.png"), "--frames", "0,1,2,3,4,5,6,0,1"])
     assert many.exit_code == 2 and "at most 8 frames" in many.output and not (tmp_path / "e.png").exists()
+
+
+def test_a_walled_run_writes_its_wall_for_paraview_and_draws_it_in_the_view(tmp_path):
+    """A run with a floor: the VTU export adds <stem>_walls.vtu, one quad on the plane around the run's extent, and
+    the 3D view draws the wall in every frame, on the plane in the droplet's co-moving frame."""
+    import meshio
+
+    from segdrop.analysis.view import figure
+
+    config = tmp_path / "w.yaml"
+    config.write_text("name: w\ncase: {N0: 20, interaction: stokes, walls: [{point: [0, -3, 0], normal: [0, 2, 0]}]}\n"
+                      "numerics: {t_end: 0.1, output_every: 0.05}\n")
+    assert runner.invoke(app, ["run", str(config), "--runs-dir", str(tmp_path / "runs")]).exit_code == 0
+    (path,) = (tmp_path / "runs").glob("w/*/seed-0.nc")
+    out = tmp_path / "vtu"
+    result = runner.invoke(app, ["export", str(path), "--format", "vtk", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    wall = meshio.read(out / "seed-0_walls.vtu")
+    assert wall.cells[0].type == "quad" and wall.cells[0].data.shape == (1, 4)
+    np.testing.assert_allclose(wall.points[:, 1], -3.0, atol=1e-12)  # on the plane y = −3
+    with xr.open_dataset(path) as ds:
+        assert np.ptp(wall.points[:, 0]) > np.ptp(ds["x"].values)  # wider than the run
+        fig = figure(ds)
+        walls = [trace for trace in fig.data if trace.name == "wall 0"]
+        assert len(walls) == 1
+        centre_y = [float(f.layout.title.text.split("y = ")[1].split()[0]) for f in fig.frames]
+        for frame, yc in zip(fig.frames, centre_y):
+            (patch,) = [t for t in frame.data if t.name == "wall 0"]
+            np.testing.assert_allclose(np.asarray(patch.y) + yc, -3.0, atol=1e-3)  # co-moving: the plane minus the centre

@@ -1,0 +1,347 @@
+"""Walls: the measurements behind docs/validation-walls.md (``make validation-walls``, `segdrop validation-walls`).
+Rules fixed here before any run; nothing is tuned.
+
+1. A sphere near a plane wall: the far-field model's self mobility (Rotne–Prager–Blake, Swan & Brady 2007) normal
+   to the wall against Brenner's (1961) exact series and parallel to it against Faxén's series, h/a = 1.01 … 10.
+2. A wall far away: the droplet's largest displacement difference from the unbounded run after t* = 0.2, over its
+   fall, for a floor 10³ and 10⁴ L below.
+3. The thesis droplet (N0 = 300, two kinds, β = 0.5, Re_d = 10; the Stokes far field, the only one with walls so
+   far) settling onto a floor whose plane lies h0 = 2, 5 and 10 L below its centre, SEEDS seeds, to the time its
+   Hadamard–Rybczynski speed U_HR needs to cover h0 plus SPREAD_TIME, at the step that resolves a landing (the
+   droplet moves LANDING_STEP d̄ a step at U_HR; at the default step the first contact step's reaction lifts the
+   layer off the floor — measured here too, on one run): the arrival time (the first frame with a
+   particle touching the floor), and after it the deposit — the particles within DEPOSIT_BAND d̄ of contact with the
+   floor — its count and radius (RMS horizontal distance from its centre) against time, and the share of particles
+   still more than TAIL_HEIGHT L above the floor at the end (the tail).
+4. The cost of one pair-sum evaluation with the wall against without (Stokes, direct, double), N = 300, 3000 and
+   30000, median of repeats on this machine.
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+HEIGHTS_OVER_A = (1.01, 1.05, 1.1, 1.25, 1.5, 2.0, 3.0, 5.0, 10.0)
+FLOOR_DEPTHS = (2.0, 5.0, 10.0)
+SEEDS = 5
+SPREAD_TIME = 1.0  # t* after the Hadamard–Rybczynski fall of h0
+LANDING_STEP = 0.2  # d̄ the droplet moves a step at U_HR
+DEPOSIT_BAND = 0.5  # d̄: a particle within this of touching the floor belongs to the deposit
+TAIL_HEIGHT = 3.0  # L above the floor at the end: still falling (the tail)
+FRAME_EVERY = 0.01  # t*: the arrival time is resolved to a frame
+COST_SIZES = (300, 3000, 30000)
+
+
+def brenner_normal_mobility(h_over_a: float) -> float:
+    """Brenner's (1961) exact mobility of a sphere moving normal to a plane wall (1/λ), by his series."""
+    alpha = math.acosh(h_over_a)
+    n = np.arange(1, int(min(4000, max(20, 340 / alpha))) + 1)
+    terms = n * (n + 1) / ((2 * n - 1) * (2 * n + 3)) * (
+        (2 * np.sinh((2 * n + 1) * alpha) + (2 * n + 1) * np.sinh(2 * alpha))
+        / (4 * np.sinh((n + 0.5) * alpha) ** 2 - (2 * n + 1) ** 2 * np.sinh(alpha) ** 2) - 1)
+    return float(1.0 / (4.0 / 3.0 * math.sinh(alpha) * terms.sum()))
+
+
+def faxen_parallel_mobility(h_over_a: float) -> float:
+    """Faxén's series for a sphere translating parallel to a wall, to (a/h)^5 (valid for h/a ≳ 2)."""
+    q = 1.0 / h_over_a
+    return 1 - 9 / 16 * q + q**3 / 8 - 45 / 256 * q**4 - q**5 / 16
+
+
+def self_mobility_table() -> list[dict]:
+    """The model's normal and parallel self mobility (one sphere, the far-field model's own kernel) at each h/a."""
+    from ..kernels.walls import wall_image_velocity
+
+    rows = []
+    radius = np.array([1.0])
+    for h in HEIGHTS_OVER_A:
+        x = np.array([[0.0, h, 0.0]])
+        out = np.empty((1, 3))
+        normal = np.array([0.0, 1.0, 0.0])
+        wall_image_velocity(x, radius, np.array([[0.0, 1.0, 0.0]]), np.array([h]), normal, out)
+        perp = 1.0 + out[0, 1]
+        wall_image_velocity(x, radius, np.array([[1.0, 0.0, 0.0]]), np.array([h]), normal, out)
+        par = 1.0 + out[0, 0]
+        exact = brenner_normal_mobility(h)
+        rows.append({"h_over_a": h, "model_normal": perp, "brenner_normal": exact,
+                     "normal_error": perp / exact - 1.0, "model_parallel": par,
+                     "faxen_parallel": faxen_parallel_mobility(h)})
+    return rows
+
+
+THESIS_DROPLET = "Re_d: 10, beta: 0.5, population: two_kinds"
+HARD_LANDING = "Re_d: 40, dynamics: overdamped"  # one kind: the stress scene's droplet
+
+
+def _sweep_text(depth: float, t_end: float, n0: int = 300, dt: float | None = None, droplet: str = THESIS_DROPLET) -> str:
+    step = "" if dt is None else f", dt: {dt:.6g}"
+    return (f"name: floor\ncase: {{N0: {n0}, {droplet}, interaction: stokes, "
+            f"walls: [{{point: [0, {-depth}, 0], normal: [0, 1, 0]}}]}}\n"
+            f"numerics: {{t_end: {t_end:.6g}, output_every: {FRAME_EVERY}{step}}}\n")
+
+
+def landing_step(n0: int, eps: float = 0.04) -> float:
+    """The step at which the droplet moves LANDING_STEP d̄ at U_HR = (6/5) N0 ε (at most the default 0.005)."""
+    return min(0.005, LANDING_STEP * eps / (1.2 * n0 * eps))
+
+
+def far_wall_table(t_end: float = 0.2) -> list[dict]:
+    """Item 2: the largest displacement difference from the unbounded run over the fall, per floor depth."""
+    import segdrop
+
+    def run(walls: str):
+        text = ("name: far\ncase: {N0: 100, interaction: stokes" + walls + "}\n"
+                f"numerics: {{t_end: {t_end}, output_every: {t_end}}}\n")
+        return segdrop.simulate(segdrop.expand(segdrop.parse_sweep(text))[0], 0)
+
+    free = run("")
+    fall = float(np.abs(free.y.values[-1] - free.y.values[0]).max())
+    rows = []
+    for depth in (1e3, 1e4):
+        far = run(f", walls: [{{point: [0, -{depth:g}, 0], normal: [0, 1, 0]}}]")
+        rows.append({"depth": depth,
+                     "difference": max(float(np.abs(far[a].values - free[a].values).max()) for a in "xyz") / fall})
+    return rows
+
+
+def floor_run(depth: float, seed: int, n0: int = 300, spread: float = SPREAD_TIME, resolved: bool = True,
+              droplet: str = THESIS_DROPLET):
+    """One droplet settling onto a floor ``depth`` L below its centre (item 3): the trajectory dataset; at the
+    landing step (`landing_step`), or at the default step when not ``resolved``."""
+    import segdrop
+
+    eps = 0.04
+    fall = depth / (1.2 * n0 * eps)  # U_d,HR covers the depth
+    text = _sweep_text(depth, fall + spread, n0, landing_step(n0, eps) if resolved else None, droplet)
+    return segdrop.simulate(segdrop.expand(segdrop.parse_sweep(text))[0], seed)
+
+
+def step_check(depth: float = 2.0, n0: int = 300, spread: float = 0.3) -> list[dict]:
+    """A landing from ``depth`` at the default step and at the landing step (seed 0), for the thesis droplet and
+    the stress scene's hard landing: the largest smallest-gap of the frames after the first contact (how far the
+    layer is lifted off the floor, d̄) and the particles touching the floor at the end."""
+    eps = 0.04
+    rows = []
+    for label, droplet in (("thesis droplet (two kinds, Re_d = 10)", THESIS_DROPLET),
+                           ("one kind, Re_d = 40, overdamped", HARD_LANDING)):
+        for resolved in (False, True):
+            ds = floor_run(depth, 0, n0, spread, resolved, droplet)
+            y = ds.y.values + depth
+            radius = 0.5 * eps * ds.diameter.values[None, :]
+            gaps = (y - radius).min(axis=1) / eps
+            first = np.flatnonzero(gaps <= 0.0)
+            lifted = float(gaps[first[0] + 1:].max()) if len(first) and first[0] + 1 < len(gaps) else math.nan
+            rows.append({"droplet": label, "dt": landing_step(n0, eps) if resolved else 0.005, "lifted": lifted,
+                         "touching_end": int(np.sum(y[-1] - radius[0] <= 0.0))})
+    return rows
+
+
+def whole_run_cost(n0: int = 300, t_end: float = 1.0, repeats: int = 3) -> dict:
+    """The thesis droplet (Stokes far field, its default step) to t_end, unbounded against a floor 100 L below
+    (never reached): median wall seconds of ``repeats`` alternating runs after a warm-up."""
+    import segdrop
+
+    def case(walls: str):
+        text = (f"name: cost\ncase: {{N0: {n0}, {THESIS_DROPLET}, interaction: stokes{walls}}}\n"
+                f"numerics: {{t_end: {t_end}, output_every: {t_end}}}\n")
+        return segdrop.expand(segdrop.parse_sweep(text))[0]
+
+    cases = {"free": case(""), "walled": case(", walls: [{point: [0, -100, 0], normal: [0, 1, 0]}]")}
+    for c in cases.values():
+        segdrop.simulate(c, 0, c.numerics.model_copy(update={"t_end": 0.01, "output_every": 0.01}))
+    times = {name: [] for name in cases}
+    for _ in range(repeats):
+        for name, c in cases.items():
+            started = time.perf_counter()
+            segdrop.simulate(c, 0)
+            times[name].append(time.perf_counter() - started)
+    free, walled = float(np.median(times["free"])), float(np.median(times["walled"]))
+    return {"n0": n0, "t_end": t_end, "free_s": free, "walled_s": walled, "ratio": walled / free}
+
+
+def floor_observables(ds, depth: float) -> dict:
+    """Arrival time, the deposit's count and radius per frame, the tail's share at the end."""
+    eps = 0.04
+    t = ds.time.values
+    y = ds.y.values + depth  # heights above the plane
+    radius = 0.5 * eps * ds.diameter.values[None, :]
+    touching = y - radius <= 0.0
+    first = np.flatnonzero(touching.any(axis=1))
+    arrival = float(t[first[0]]) if len(first) else math.nan
+    deposit = y - radius < DEPOSIT_BAND * eps
+    counts = deposit.sum(axis=1)
+    radii = np.full(len(t), math.nan)
+    for k in range(len(t)):
+        if counts[k] >= 3:
+            xs, zs = ds.x.values[k, deposit[k]], ds.z.values[k, deposit[k]]
+            radii[k] = float(np.sqrt(np.mean((xs - xs.mean()) ** 2 + (zs - zs.mean()) ** 2)))
+    n0 = ds.sizes["particle"]
+    return {"time": t, "arrival": arrival, "hr_arrival": (depth - 1.0) / (1.2 * n0 * eps), "counts": counts, "radii": radii,
+            "tail": float(np.mean(y[-1] > TAIL_HEIGHT)), "max_overlap": float(np.nanmax(ds.max_overlap.values)),
+            "lowest": float(np.min(y - radius) / eps)}
+
+
+def floor_table(seeds: int = SEEDS, n0: int = 300, depths=FLOOR_DEPTHS, spread: float = SPREAD_TIME, stream=None) -> dict:
+    out = {}
+    for depth in depths:
+        runs = []
+        for seed in range(seeds):
+            started = time.perf_counter()
+            ds = floor_run(depth, seed, n0, spread)
+            obs = floor_observables(ds, depth)
+            obs["wall_s"] = time.perf_counter() - started
+            runs.append(obs)
+            if stream is not None:
+                print(f"floor {depth:g} L seed {seed}: arrival {obs['arrival']:.3f}, {obs['wall_s']:.1f} s", file=stream)
+        out[depth] = runs
+    return out
+
+
+def cost_table(sizes=COST_SIZES, repeats: int = 3) -> list[dict]:
+    """Item 4: one Stokes pair-sum evaluation (direct, double) with a floor against without, on a droplet of N."""
+    from ..model.boundaries import WalledPairSum
+    from ..inputs.schema import Wall
+    from ..model.far_field import Hydrodynamics, PairSum
+
+    rows = []
+    for n in sizes:
+        rng = np.random.default_rng(n)
+        x = rng.normal(size=(n, 3))
+        x /= np.maximum(1.0, np.linalg.norm(x, axis=1))[:, None]
+        radius = np.full(n, 0.5 * 12.0 / n)
+        slip = np.tile([0.0, -1.0, 0.0], (n, 1))
+        free = PairSum(Hydrodynamics(radius=radius, nu=1.0, oseen=False))
+        walled = WalledPairSum(PairSum(Hydrodynamics(radius=radius, nu=1.0, oseen=False)),
+                               [Wall(point=[0.0, -3.0, 0.0], normal=[0.0, 1.0, 0.0])], radius)
+        times = {}
+        for name, pair_sum in (("free", free), ("walled", walled)):
+            pair_sum(x, slip)  # compiled and warm
+            samples = []
+            for _ in range(repeats if n < 20000 else 1):
+                started = time.perf_counter()
+                pair_sum(x, slip)
+                samples.append(time.perf_counter() - started)
+            times[name] = float(np.median(samples))
+        rows.append({"n": n, "free_s": times["free"], "walled_s": times["walled"], "ratio": times["walled"] / times["free"]})
+    return rows
+
+
+def _figure(floors: dict, path: Path) -> None:
+    from ..analysis.figures import pyplot, save_figure
+
+    plt = pyplot()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    for depth, runs in floors.items():
+        t = runs[0]["time"]
+        counts = np.mean([r["counts"] for r in runs], axis=0)
+        radii = np.nanmean([r["radii"] for r in runs], axis=0)
+        a.plot(t, counts, label=f"floor {depth:g} L below")
+        b.plot(t, radii, label=f"floor {depth:g} L below")
+    a.set_xlabel("t*")
+    a.set_ylabel("particles in the deposit (mean of seeds)")
+    b.set_xlabel("t*")
+    b.set_ylabel("deposit radius / L (mean of seeds)")
+    a.legend()
+    save_figure(fig, path)
+
+
+def report(mobility, far, floors, costs, seconds: float, machine: str, steps: list | None = None,
+           whole: dict | None = None) -> str:
+    lines = ["# Walls — validation", "",
+             f"Generated by `make validation-walls` (`segdrop validation-walls`); {machine}, {seconds / 60:.1f} min. "
+             "The rules are fixed in `segdrop/studies/validation_walls.py` before the runs. Which model takes which "
+             "boundary: the README's `case.walls` entry.", "",
+             "## 1. A sphere near a plane wall: the far-field model's self mobility", "",
+             "The Stokes far field with a wall carries each sphere's own wall correction as the Rotne–Prager–Blake "
+             "self mobility (Swan & Brady 2007), exact to O((a/h)^5); against Brenner's (1961) exact normal mobility "
+             "and Faxén's parallel series (which holds for h/a ≳ 2). Near contact the exact normal mobility vanishes "
+             "as (h − a)/a (lubrication) and the far-field model's does not: that is Stokesian dynamics' sphere–wall "
+             "lubrication, not built yet.", "",
+             "| h/a | model μ⊥ | Brenner μ⊥ | model / Brenner − 1 | model μ∥ | Faxén μ∥ |", "|---|---|---|---|---|---|"]
+    for r in mobility:
+        lines.append(f"| {r['h_over_a']:g} | {r['model_normal']:.4f} | {r['brenner_normal']:.4f} | "
+                     f"{r['normal_error']:+.2e} | {r['model_parallel']:.4f} | {r['faxen_parallel']:.4f} |")
+    lines += ["", "## 2. A wall far away", "",
+              "N0 = 100, Stokes, t* = 0.2: the largest displacement difference from the unbounded run, over the fall "
+              "(a wall's effect decays as L/h).", "", "| floor depth / L | difference / fall |", "|---|---|"]
+    for r in far:
+        lines.append(f"| {r['depth']:g} | {r['difference']:.2e} |")
+    lines += ["", "## 3. The thesis droplet settling onto a floor", "",
+              f"N0 = 300, two kinds, β = 0.5, Re_d = 10, Stokes far field with the floor's image system, contacts on "
+              f"(the DEM laws against the wall as against an immovable sphere of infinite radius), {len(next(iter(floors.values())))} "
+              f"seeds per depth; each run to the time U_HR needs for the depth plus {SPREAD_TIME:g}, at the landing step "
+              f"dt = {landing_step(300):.3g} (the droplet moves {LANDING_STEP:g} d̄ a step at U_HR). Deposit: the "
+              f"particles within {DEPOSIT_BAND:g} d̄ of touching the floor; tail: the share more than {TAIL_HEIGHT:g} L "
+              "above it at the end. Mean ± seed standard deviation.", "",
+              "| floor below the centre / L | arrival t* (first contact) | HR arrival t* | deposit at the end | deposit "
+              "radius / L at the end | tail share at the end | deepest overlap / d̄ | wall s per run |",
+              "|---|---|---|---|---|---|---|---|"]
+    for depth, runs in floors.items():
+        arrival = np.array([r["arrival"] for r in runs])
+        counts = np.array([r["counts"][-1] for r in runs], dtype=float)
+        radii = np.array([r["radii"][-1] for r in runs])
+        tails = np.array([r["tail"] for r in runs])
+        lowest = min(r["lowest"] for r in runs)
+        lines.append(f"| {depth:g} | {arrival.mean():.3f} ± {arrival.std():.3f} | {runs[0]['hr_arrival']:.3f} | "
+                     f"{counts.mean():.0f} ± {counts.std():.0f} | {np.nanmean(radii):.3f} ± {np.nanstd(radii):.3f} | "
+                     f"{tails.mean():.2f} | {max(0.0, -lowest):.4f} | {np.mean([r['wall_s'] for r in runs]):.1f} |")
+    if steps:
+        lines += ["", "**The step a landing needs.** The same landing from 2 L (seed 0) at the default step (the droplet "
+                  "moves 1.8 d̄ a step) and at the landing step, for the thesis droplet and for the stress scene's hard "
+                  "landing: the largest gap between the floor and its nearest particle in the frames after the first "
+                  "contact (a layer lifted off the floor), and the particles touching the floor at the end.", "",
+                  "| droplet | dt | largest gap after the first contact / d̄ | touching at the end |", "|---|---|---|---|"]
+        for r in steps:
+            lines.append(f"| {r['droplet']} | {r['dt']:.3g} | {r['lifted']:.3f} | {r['touching_end']} |")
+        coarse = max(r["lifted"] for r in steps if r["dt"] == 0.005)
+        fine = max(r["lifted"] for r in steps if r["dt"] != 0.005)
+        lines += ["", f"At the default step the nearest particle is lifted up to {coarse:.2f} d̄ off the floor after the "
+                  "first contact: the contact sub-steps hold the fluid velocity of the step's start — the droplet's "
+                  "whole fall — so the first contact step presses the layer into the floor against all of it, and the "
+                  "next evaluation turns those contact forces into a collective upward flow. At the landing step the "
+                  f"nearest particle stays within {fine:.2f} d̄ of the floor. Those last hundredths of d̄ close slowly: "
+                  "the far-field model's normal mobility near contact is RPB's 0.25–0.3 (table 1; no lubrication, but "
+                  "no faster either); 'touching at the end' counts particles in contact at that instant, not the "
+                  "deposit (the table above). The runs above use the landing step."]
+    lines += ["", "![deposit against time](../validation/walls_floor.png)", "",
+              "## 4. Cost", "", "One Stokes pair-sum evaluation (direct, double precision) of a droplet of N with a "
+              "floor against without, median of 3 (1 at 30000) on this machine.", "",
+              "| N | without s | with a wall s | ratio |", "|---|---|---|---|"]
+    for r in costs:
+        lines.append(f"| {r['n']} | {r['free_s']:.4f} | {r['walled_s']:.4f} | {r['ratio']:.2f} |")
+    if whole is not None:
+        lines += ["", f"A whole run: the thesis droplet (N0 = {whole['n0']}, Stokes far field, its default step, contacts) "
+                  f"to t* = {whole['t_end']:g}, unbounded {whole['free_s']:.2f} s, with a floor 100 L below (never reached) "
+                  f"{whole['walled_s']:.2f} s: {whole['ratio']:.2f}× (median of 3 alternating runs; the wall's image sum "
+                  "is one more direct double-precision sum per evaluation, the step's other work unchanged)."]
+    return "\n".join(lines) + "\n"
+
+
+def run(root: Path, smoke: bool = False, stream=None) -> Path:
+    """Measure and write root/docs/validation-walls.md (and validation/walls_floor.png)."""
+    from ..io.provenance import machine_description
+
+    started = time.perf_counter()
+    mobility = self_mobility_table()
+    if smoke:
+        far = far_wall_table(t_end=0.02)
+        floors = floor_table(seeds=1, n0=40, depths=(2.0,), spread=0.2, stream=stream)
+        steps = None
+        costs = cost_table(sizes=(100,), repeats=1)
+        whole = None
+    else:
+        far = far_wall_table()
+        floors = floor_table(stream=stream)
+        steps = step_check()
+        costs = cost_table()
+        whole = whole_run_cost()
+        (Path(root) / "validation").mkdir(exist_ok=True)
+        _figure(floors, Path(root) / "validation" / "walls_floor.png")
+    text = report(mobility, far, floors, costs, time.perf_counter() - started, machine_description(), steps, whole)
+    path = Path(root) / "docs" / ("validation-walls.md" if not smoke else "validation-walls-smoke.md")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
