@@ -49,6 +49,12 @@ class WalledPairSum(PairSumLayerBase):
             raise AttributeError(name)
         return getattr(self.far, name)
 
+    def velocity_and_vorticity(self, x, slip, targets, out=None):
+        """(`__call__` — the far field *and* the walls' images —, the far field's vorticity at targets). Without it
+        the far field's own fused pass answered through `__getattr__`, and the contact steps' held velocity lost
+        the walls' images whenever friction asks for the spin."""
+        return self(x, slip, out), self.far.vorticity_at(targets, x, slip)
+
     def vorticity_at(self, targets, x, slip, convection=None):
         """The far field's vorticity (the contact model's free spin); the wall's image vorticity is left out."""
         return self.far.vorticity_at(targets, x, slip, convection)

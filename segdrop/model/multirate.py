@@ -34,7 +34,7 @@ import time
 import numpy as np
 
 from ..kernels.direct import fill_sources
-from ..kernels.fields import OSEEN_PARTICLE, SOURCE_ROWS
+from ..kernels.fields import SOURCE_ROWS
 from ..kernels.near_change import both_ways, near_change_kernel
 from ..kernels.neighbours import neighbour_pairs
 from .far_field import Clock, PairSum, PairSumLayerBase
@@ -236,10 +236,6 @@ class MultiRatePairSum(PairSumLayerBase):
             k += 1
         self.reference = refs[0] if refs else None
         self.history = refs[1:]
-
-    def take_error(self) -> float:
-        """The far field's sampled error (the treecode's), as the pair sum's."""
-        return self.far.take_error()
 
     def take_diagnostics(self) -> dict[str, float]:
         """Per frame interval: the largest measured extrapolation error (relative to the largest |u|)."""

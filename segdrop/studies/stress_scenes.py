@@ -223,16 +223,14 @@ def scene_stokesian(label: str, n0_full: int, n0_small: int, phi: float, t_end: 
 
 def scene_floor_impact(full: bool) -> SceneResult:
     """A droplet falling onto a floor at Re_d = 40 (the Stokes far field with the floor's image system; the
-    dynamics St gives), at the step that resolves the landing (the droplet moves 0.2 d̄ a step: at the default
-    step the first contact step's reaction lifts the layer 0.6 d̄ off the floor, docs/validation-walls.md): it
-    lands, a layer forms on the floor, and no particle sinks more than 5% of d̄ into it."""
+    dynamics St gives), at its default step: it lands, a layer forms on the floor, and no particle sinks more
+    than 5% of d̄ into it."""
     started = time.perf_counter()
     n0, depth = (300, 2.0) if full else (60, 1.5)
     u_hr = 1.2 * n0 * 0.04
     t_end = depth / u_hr + 0.3  # the floor slows the landing: time to spread after the fall
-    dt = min(0.005, 0.2 * 0.04 / u_hr)
     case = Case(N0=n0, Re_d=40.0, interaction="stokes", walls=[{"point": [0.0, -depth, 0.0], "normal": [0.0, 1.0, 0.0]}])
-    ds = _simulate(case, Numerics(t_end=round(t_end, 3), output_every=round(t_end / 4, 4), dt=dt))
+    ds = _simulate(case, Numerics(t_end=round(t_end, 3), output_every=round(t_end / 4, 4)))
     radius = 0.02 * ds.diameter.values[None, :]
     into = float(np.max(radius - (ds.y.values + depth))) / 0.04  # the deepest overlap with the floor, in d̄
     layer = int(np.sum(ds.y.values[-1] + depth - radius[0] < 0.1 * 0.04))
@@ -244,8 +242,9 @@ def scene_floor_impact(full: bool) -> SceneResult:
 def scene_sliding_on_a_wall(full: bool) -> SceneResult:
     """A square patch of particles resting 0.1 d̄ above a wall tilted 30° from the floor (gravity −y has a component
     along the plane), friction 0.3: they settle onto it and slide (and roll) down the slope — every particle's
-    velocity along the plane points downhill (a patch slides collectively: the 100-particle one faster than a lone
-    particle would fall along the slope, the 16-particle one slower, held back by the wall); none sinks in."""
+    velocity along the plane points downhill — slower than a lone particle far from any wall would move along it
+    (the wall's images hold the patch back; before the walled velocity reached the contact steps' fused
+    velocity-and-spin call, the 100-particle patch slid 1.1-1.9x faster than that); none sinks in."""
     started = time.perf_counter()
     side = 10 if full else 4
     eps = 0.04
@@ -267,7 +266,7 @@ def scene_sliding_on_a_wall(full: bool) -> SceneResult:
     into = float(np.max(radius[None, :] - height)) / eps
     along = (x[-1] - x[0]) @ downhill  # how far each particle went down the slope
     free = math.sin(tilt)  # a free particle's speed along the slope (U_n* = 1), without the wall's drag
-    ok = bool(np.all(along > 0.0)) and into < 0.05
+    ok = bool(np.all(along > 0.0)) and float(along.max()) < free and into < 0.05
     return _basic_checks(f"particles sliding down a 30° wall (friction 0.3, {side * side})", ds, side * side, started,
                          f"slid {along.min() / eps:.2g}-{along.max() / eps:.2g} d downhill in t*=1 (free: "
                          f"{free / eps:.3g} d), deepest {max(into, 0.0):.2g} d", ok)

@@ -7,9 +7,9 @@ Rules fixed here before any run; nothing is tuned.
    fall, for a floor 10³ and 10⁴ L below.
 3. The thesis droplet (N0 = 300, two kinds, β = 0.5, Re_d = 10; the Stokes far field, the only one with walls so
    far) settling onto a floor whose plane lies h0 = 2, 5 and 10 L below its centre, SEEDS seeds, to the time its
-   Hadamard–Rybczynski speed U_HR needs to cover h0 plus SPREAD_TIME, at the step that resolves a landing (the
-   droplet moves LANDING_STEP d̄ a step at U_HR; at the default step the first contact step's reaction lifts the
-   layer off the floor — measured here too, on one run): the arrival time (the first frame with a
+   Hadamard–Rybczynski speed U_HR needs to cover h0 plus SPREAD_TIME, at the default step (checked against a step
+   that moves the droplet FINE_STEP d̄ at U_HR, on one landing of this droplet and of a harder one): the arrival
+   time (the first frame with a
    particle touching the floor), and after it the deposit — the particles within DEPOSIT_BAND d̄ of contact with the
    floor — its count and radius (RMS horizontal distance from its centre) against time, and the share of particles
    still more than TAIL_HEIGHT L above the floor at the end (the tail).
@@ -28,7 +28,7 @@ HEIGHTS_OVER_A = (1.01, 1.05, 1.1, 1.25, 1.5, 2.0, 3.0, 5.0, 10.0)
 FLOOR_DEPTHS = (2.0, 5.0, 10.0)
 SEEDS = 5
 SPREAD_TIME = 1.0  # t* after the Hadamard–Rybczynski fall of h0
-LANDING_STEP = 0.2  # d̄ the droplet moves a step at U_HR
+FINE_STEP = 0.2  # d̄ the droplet moves a step at U_HR in the step check
 DEPOSIT_BAND = 0.5  # d̄: a particle within this of touching the floor belongs to the deposit
 TAIL_HEIGHT = 3.0  # L above the floor at the end: still falling (the tail)
 FRAME_EVERY = 0.01  # t*: the arrival time is resolved to a frame
@@ -83,9 +83,9 @@ def _sweep_text(depth: float, t_end: float, n0: int = 300, dt: float | None = No
             f"numerics: {{t_end: {t_end:.6g}, output_every: {FRAME_EVERY}{step}}}\n")
 
 
-def landing_step(n0: int, eps: float = 0.04) -> float:
-    """The step at which the droplet moves LANDING_STEP d̄ at U_HR = (6/5) N0 ε (at most the default 0.005)."""
-    return min(0.005, LANDING_STEP * eps / (1.2 * n0 * eps))
+def fine_step(n0: int, eps: float = 0.04) -> float:
+    """The step at which the droplet moves FINE_STEP d̄ at U_HR = (6/5) N0 ε (at most the default 0.005)."""
+    return min(0.005, FINE_STEP * eps / (1.2 * n0 * eps))
 
 
 def far_wall_table(t_end: float = 0.2) -> list[dict]:
@@ -107,35 +107,66 @@ def far_wall_table(t_end: float = 0.2) -> list[dict]:
     return rows
 
 
-def floor_run(depth: float, seed: int, n0: int = 300, spread: float = SPREAD_TIME, resolved: bool = True,
-              droplet: str = THESIS_DROPLET):
-    """One droplet settling onto a floor ``depth`` L below its centre (item 3): the trajectory dataset; at the
-    landing step (`landing_step`), or at the default step when not ``resolved``."""
+class _Values:
+    def __init__(self, values):
+        self.values = np.asarray(values)
+
+
+class FloorRun:
+    """A floor run's frames as the observables read them (``time``, ``x``, ``y``, ``z``, ``diameter``,
+    ``max_overlap`` with ``.values``, like a trajectory dataset) and ``stopped``: None, or the SolverError that
+    ended the run early (its frames up to then are kept, so the page reports both)."""
+
+    def __init__(self, frames, diameter, stopped):
+        self.time = _Values([f.t for f in frames])
+        positions = np.stack([f.x for f in frames])
+        self.x, self.y, self.z = (_Values(positions[:, :, k]) for k in range(3))
+        self.diameter = _Values(diameter)
+        self.max_overlap = _Values([f.diagnostics["max_overlap"] for f in frames])
+        self.sizes = {"particle": positions.shape[1], "time": len(frames)}
+        self.stopped = stopped
+
+
+def floor_run(depth: float, seed: int, n0: int = 300, spread: float = SPREAD_TIME, fine: bool = False,
+              droplet: str = THESIS_DROPLET) -> FloorRun:
+    """One droplet settling onto a floor ``depth`` L below its centre (item 3); at the default step, or at
+    `fine_step` when ``fine``."""
     import segdrop
+    from ..errors import SolverError
+    from ..model.scene import build_scene
+    from ..model.stepping import integrate
 
     eps = 0.04
     fall = depth / (1.2 * n0 * eps)  # U_d,HR covers the depth
-    text = _sweep_text(depth, fall + spread, n0, landing_step(n0, eps) if resolved else None, droplet)
-    return segdrop.simulate(segdrop.expand(segdrop.parse_sweep(text))[0], seed)
+    text = _sweep_text(depth, fall + spread, n0, fine_step(n0, eps) if fine else None, droplet)
+    scene = build_scene(segdrop.expand(segdrop.parse_sweep(text))[0], seed)
+    frames = []
+    try:
+        integrate(scene, frames.append)
+        stopped = None
+    except SolverError as exc:
+        stopped = f"t* = {frames[-1].t:.3g}: {str(exc).split(':', 2)[-1].strip()[:90]}"
+    return FloorRun(frames, scene.population.diameter, stopped)
 
 
 def step_check(depth: float = 2.0, n0: int = 300, spread: float = 0.3) -> list[dict]:
-    """A landing from ``depth`` at the default step and at the landing step (seed 0), for the thesis droplet and
-    the stress scene's hard landing: the largest smallest-gap of the frames after the first contact (how far the
-    layer is lifted off the floor, d̄) and the particles touching the floor at the end."""
+    """A landing from ``depth`` at the default step and at `fine_step` (seed 0), for the thesis droplet and the
+    stress scene's hard landing: the largest smallest-gap of the frames after the first contact (how far the
+    layer is lifted off the floor, d̄), the particles touching the floor at the end and the arrival time."""
     eps = 0.04
     rows = []
     for label, droplet in (("thesis droplet (two kinds, Re_d = 10)", THESIS_DROPLET),
                            ("one kind, Re_d = 40, overdamped", HARD_LANDING)):
-        for resolved in (False, True):
-            ds = floor_run(depth, 0, n0, spread, resolved, droplet)
+        for fine in (False, True):
+            ds = floor_run(depth, 0, n0, spread, fine, droplet)
             y = ds.y.values + depth
             radius = 0.5 * eps * ds.diameter.values[None, :]
             gaps = (y - radius).min(axis=1) / eps
             first = np.flatnonzero(gaps <= 0.0)
             lifted = float(gaps[first[0] + 1:].max()) if len(first) and first[0] + 1 < len(gaps) else math.nan
-            rows.append({"droplet": label, "dt": landing_step(n0, eps) if resolved else 0.005, "lifted": lifted,
-                         "touching_end": int(np.sum(y[-1] - radius[0] <= 0.0))})
+            rows.append({"droplet": label, "dt": fine_step(n0, eps) if fine else 0.005, "lifted": lifted,
+                         "touching_end": int(np.sum(y[-1] - radius[0] <= 0.0)),
+                         "arrival": floor_observables(ds, depth)["arrival"]})
     return rows
 
 
@@ -174,11 +205,11 @@ def floor_observables(ds, depth: float) -> dict:
     deposit = y - radius < DEPOSIT_BAND * eps
     counts = deposit.sum(axis=1)
     radii = np.full(len(t), math.nan)
+    n0 = ds.sizes["particle"]
     for k in range(len(t)):
         if counts[k] >= 3:
             xs, zs = ds.x.values[k, deposit[k]], ds.z.values[k, deposit[k]]
             radii[k] = float(np.sqrt(np.mean((xs - xs.mean()) ** 2 + (zs - zs.mean()) ** 2)))
-    n0 = ds.sizes["particle"]
     return {"time": t, "arrival": arrival, "hr_arrival": (depth - 1.0) / (1.2 * n0 * eps), "counts": counts, "radii": radii,
             "tail": float(np.mean(y[-1] > TAIL_HEIGHT)), "max_overlap": float(np.nanmax(ds.max_overlap.values)),
             "lowest": float(np.min(y - radius) / eps)}
@@ -193,6 +224,7 @@ def floor_table(seeds: int = SEEDS, n0: int = 300, depths=FLOOR_DEPTHS, spread: 
             ds = floor_run(depth, seed, n0, spread)
             obs = floor_observables(ds, depth)
             obs["wall_s"] = time.perf_counter() - started
+            obs["stopped"] = ds.stopped
             runs.append(obs)
             if stream is not None:
                 print(f"floor {depth:g} L seed {seed}: arrival {obs['arrival']:.3f}, {obs['wall_s']:.1f} s", file=stream)
@@ -235,9 +267,12 @@ def _figure(floors: dict, path: Path) -> None:
     plt = pyplot()
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
     for depth, runs in floors.items():
-        t = runs[0]["time"]
-        counts = np.mean([r["counts"] for r in runs], axis=0)
-        radii = np.nanmean([r["radii"] for r in runs], axis=0)
+        length = min(len(r["time"]) for r in runs)  # a run stopped early ends the mean there
+        t = runs[0]["time"][:length]
+        counts = np.mean([r["counts"][:length] for r in runs], axis=0)
+        with np.errstate(all="ignore"):
+            radii = np.array([np.nan if np.all(np.isnan(col)) else np.nanmean(col)
+                              for col in np.array([r["radii"][:length] for r in runs]).T])
         a.plot(t, counts, label=f"floor {depth:g} L below")
         b.plot(t, radii, label=f"floor {depth:g} L below")
     a.set_xlabel("t*")
@@ -272,40 +307,35 @@ def report(mobility, far, floors, costs, seconds: float, machine: str, steps: li
     lines += ["", "## 3. The thesis droplet settling onto a floor", "",
               f"N0 = 300, two kinds, β = 0.5, Re_d = 10, Stokes far field with the floor's image system, contacts on "
               f"(the DEM laws against the wall as against an immovable sphere of infinite radius), {len(next(iter(floors.values())))} "
-              f"seeds per depth; each run to the time U_HR needs for the depth plus {SPREAD_TIME:g}, at the landing step "
-              f"dt = {landing_step(300):.3g} (the droplet moves {LANDING_STEP:g} d̄ a step at U_HR). Deposit: the "
+              f"seeds per depth; each run to the time U_HR needs for the depth plus {SPREAD_TIME:g}, at the default "
+              "step (checked below). Deposit: the "
               f"particles within {DEPOSIT_BAND:g} d̄ of touching the floor; tail: the share more than {TAIL_HEIGHT:g} L "
               "above it at the end. Mean ± seed standard deviation.", "",
               "| floor below the centre / L | arrival t* (first contact) | HR arrival t* | deposit at the end | deposit "
-              "radius / L at the end | tail share at the end | deepest overlap / d̄ | wall s per run |",
-              "|---|---|---|---|---|---|---|---|"]
+              "radius / L at the end | tail share at the end | deepest overlap / d̄ | wall s per run | runs stopped early |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for depth, runs in floors.items():
         arrival = np.array([r["arrival"] for r in runs])
         counts = np.array([r["counts"][-1] for r in runs], dtype=float)
         radii = np.array([r["radii"][-1] for r in runs])
         tails = np.array([r["tail"] for r in runs])
         lowest = min(r["lowest"] for r in runs)
+        stopped = [f"seed {k} at {r['stopped']}" for k, r in enumerate(runs) if r["stopped"]]
         lines.append(f"| {depth:g} | {arrival.mean():.3f} ± {arrival.std():.3f} | {runs[0]['hr_arrival']:.3f} | "
                      f"{counts.mean():.0f} ± {counts.std():.0f} | {np.nanmean(radii):.3f} ± {np.nanstd(radii):.3f} | "
-                     f"{tails.mean():.2f} | {max(0.0, -lowest):.4f} | {np.mean([r['wall_s'] for r in runs]):.1f} |")
+                     f"{tails.mean():.2f} | {max(0.0, -lowest):.4f} | {np.mean([r['wall_s'] for r in runs]):.1f} | "
+                     f"{'; '.join(stopped) if stopped else 'none'} |")
     if steps:
-        lines += ["", "**The step a landing needs.** The same landing from 2 L (seed 0) at the default step (the droplet "
-                  "moves 1.8 d̄ a step) and at the landing step, for the thesis droplet and for the stress scene's hard "
-                  "landing: the largest gap between the floor and its nearest particle in the frames after the first "
-                  "contact (a layer lifted off the floor), and the particles touching the floor at the end.", "",
-                  "| droplet | dt | largest gap after the first contact / d̄ | touching at the end |", "|---|---|---|---|"]
+        lines += ["", f"**The step.** The same landing from 2 L (seed 0) at the default step (the droplet moves 1.8 d̄ a "
+                  f"step at U_HR) and at a step that moves it {FINE_STEP:g} d̄, for the thesis droplet and for the stress "
+                  "scene's hard landing: the largest gap between the floor and its nearest particle in the frames after "
+                  "the first contact (a layer lifted off the floor shows here), the particles touching the floor at the "
+                  "end, the arrival time.", "",
+                  "| droplet | dt | largest gap after the first contact / d̄ | touching at the end | arrival t* |",
+                  "|---|---|---|---|---|"]
         for r in steps:
-            lines.append(f"| {r['droplet']} | {r['dt']:.3g} | {r['lifted']:.3f} | {r['touching_end']} |")
-        coarse = max(r["lifted"] for r in steps if r["dt"] == 0.005)
-        fine = max(r["lifted"] for r in steps if r["dt"] != 0.005)
-        lines += ["", f"At the default step the nearest particle is lifted up to {coarse:.2f} d̄ off the floor after the "
-                  "first contact: the contact sub-steps hold the fluid velocity of the step's start — the droplet's "
-                  "whole fall — so the first contact step presses the layer into the floor against all of it, and the "
-                  "next evaluation turns those contact forces into a collective upward flow. At the landing step the "
-                  f"nearest particle stays within {fine:.2f} d̄ of the floor. Those last hundredths of d̄ close slowly: "
-                  "the far-field model's normal mobility near contact is RPB's 0.25–0.3 (table 1; no lubrication, but "
-                  "no faster either); 'touching at the end' counts particles in contact at that instant, not the "
-                  "deposit (the table above). The runs above use the landing step."]
+            lines.append(f"| {r['droplet']} | {r['dt']:.3g} | {r['lifted']:.3f} | {r['touching_end']} | "
+                         f"{r['arrival']:.3f} |")
     lines += ["", "![deposit against time](../validation/walls_floor.png)", "",
               "## 4. Cost", "", "One Stokes pair-sum evaluation (direct, double precision) of a droplet of N with a "
               "floor against without, median of 3 (1 at 30000) on this machine.", "",

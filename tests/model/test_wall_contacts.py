@@ -58,7 +58,7 @@ def test_a_sphere_settling_onto_a_floor_rests_at_the_overlap_of_its_weight():
 
 def test_a_droplet_lands_on_a_floor_and_resumes_bit_for_bit():
     text = ("name: w\ncase: {N0: 60, interaction: stokes, walls: [{point: [0, -1.5, 0], normal: [0, 1, 0]}]}\n"
-            "numerics: {t_end: 0.5, output_every: 0.1}\n")
+            "numerics: {t_end: 1.0, output_every: 0.2}\n")
     case = segdrop.expand(segdrop.parse_sweep(text))[0]
     scene = build_scene(case, 0)
     frames = []
@@ -73,3 +73,22 @@ def test_a_droplet_lands_on_a_floor_and_resumes_bit_for_bit():
     for a, b in zip(frames[3:], resumed):
         np.testing.assert_array_equal(a.x, b.x)
         np.testing.assert_array_equal(a.v, b.v)
+
+
+def test_the_fused_velocity_and_vorticity_call_keeps_the_walls_images():
+    """The contact steps ask for the velocity and the spin in one call when friction can spin particles: with a
+    wall the velocity must be the walled one (the far field's own fused pass would drop the images)."""
+    from segdrop.inputs.schema import Wall
+    from segdrop.model.boundaries import WalledPairSum
+    from segdrop.model.far_field import Hydrodynamics, PairSum
+
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(30, 3))
+    radius = np.full(30, 0.02)
+    slip = rng.normal(size=(30, 3))
+    walled = WalledPairSum(PairSum(Hydrodynamics(radius=radius, nu=1.0, oseen=False)),
+                           [Wall(point=[0.0, -4.0, 0.0], normal=[0.0, 1.0, 0.0])], radius)
+    u, omega = walled.velocity_and_vorticity(x, slip, np.array([0, 5, 7]))
+    np.testing.assert_array_equal(u, walled(x, slip))
+    assert np.max(np.abs(u - walled.far(x, slip))) > 1e-4  # the images are there
+    np.testing.assert_allclose(omega, walled.far.vorticity_at(np.array([0, 5, 7]), x, slip))

@@ -1,6 +1,6 @@
 """`segdrop validation-walls --smoke` writes its report with every section, and the study's rules hold on their
 own: Brenner's series is the exact normal mobility (its known value at h/a = 2), the model's self mobility meets it
-far from the wall and stays finite at contact (no lubrication in the far field), the landing step resolves 0.2 d̄."""
+far from the wall and stays finite at contact (no lubrication in the far field), the fine step moves 0.2 d̄."""
 from __future__ import annotations
 
 import numpy as np
@@ -25,6 +25,6 @@ def test_the_mobility_table_meets_brenner_far_from_the_wall_and_not_at_contact()
     assert np.isclose(rows[10.0]["model_parallel"], rows[10.0]["faxen_parallel"], rtol=1e-4)
 
 
-def test_the_landing_step_moves_the_droplet_a_fifth_of_a_diameter():
-    assert np.isclose(vw.landing_step(300) * 1.2 * 300 * 0.04, 0.2 * 0.04)
-    assert vw.landing_step(10) == 0.005  # never above the default step
+def test_the_fine_step_moves_the_droplet_a_fifth_of_a_diameter():
+    assert np.isclose(vw.fine_step(300) * 1.2 * 300 * 0.04, 0.2 * 0.04)
+    assert vw.fine_step(10) == 0.005  # never above the default step
