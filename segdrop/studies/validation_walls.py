@@ -90,12 +90,13 @@ def fine_step(n0: int, eps: float = 0.04) -> float:
 
 def far_wall_table(t_end: float = 0.2) -> list[dict]:
     """Item 2: the largest displacement difference from the unbounded run over the fall, per floor depth."""
-    import segdrop
+    from ..inputs.sweep import expand, parse_sweep
+    from ..run.runner import simulate
 
     def run(walls: str):
         text = ("name: far\ncase: {N0: 100, interaction: stokes" + walls + "}\n"
                 f"numerics: {{t_end: {t_end}, output_every: {t_end}}}\n")
-        return segdrop.simulate(segdrop.expand(segdrop.parse_sweep(text))[0], 0)
+        return simulate(expand(parse_sweep(text))[0], 0)
 
     free = run("")
     fall = float(np.abs(free.y.values[-1] - free.y.values[0]).max())
@@ -131,15 +132,15 @@ def floor_run(depth: float, seed: int, n0: int = 300, spread: float = SPREAD_TIM
               droplet: str = THESIS_DROPLET) -> FloorRun:
     """One droplet settling onto a floor ``depth`` L below its centre (item 3); at the default step, or at
     `fine_step` when ``fine``."""
-    import segdrop
     from ..errors import SolverError
+    from ..inputs.sweep import expand, parse_sweep
     from ..model.scene import build_scene
     from ..model.stepping import integrate
 
     eps = 0.04
     fall = depth / (1.2 * n0 * eps)  # U_d,HR covers the depth
     text = _sweep_text(depth, fall + spread, n0, fine_step(n0, eps) if fine else None, droplet)
-    scene = build_scene(segdrop.expand(segdrop.parse_sweep(text))[0], seed)
+    scene = build_scene(expand(parse_sweep(text))[0], seed)
     frames = []
     try:
         integrate(scene, frames.append)
@@ -173,21 +174,22 @@ def step_check(depth: float = 2.0, n0: int = 300, spread: float = 0.3) -> list[d
 def whole_run_cost(n0: int = 300, t_end: float = 1.0, repeats: int = 3) -> dict:
     """The thesis droplet (Stokes far field, its default step) to t_end, unbounded against a floor 100 L below
     (never reached): median wall seconds of ``repeats`` alternating runs after a warm-up."""
-    import segdrop
+    from ..inputs.sweep import expand, parse_sweep
+    from ..run.runner import simulate
 
     def case(walls: str):
         text = (f"name: cost\ncase: {{N0: {n0}, {THESIS_DROPLET}, interaction: stokes{walls}}}\n"
                 f"numerics: {{t_end: {t_end}, output_every: {t_end}}}\n")
-        return segdrop.expand(segdrop.parse_sweep(text))[0]
+        return expand(parse_sweep(text))[0]
 
     cases = {"free": case(""), "walled": case(", walls: [{point: [0, -100, 0], normal: [0, 1, 0]}]")}
     for c in cases.values():
-        segdrop.simulate(c, 0, c.numerics.model_copy(update={"t_end": 0.01, "output_every": 0.01}))
+        simulate(c, 0, c.numerics.model_copy(update={"t_end": 0.01, "output_every": 0.01}))
     times = {name: [] for name in cases}
     for _ in range(repeats):
         for name, c in cases.items():
             started = time.perf_counter()
-            segdrop.simulate(c, 0)
+            simulate(c, 0)
             times[name].append(time.perf_counter() - started)
     free, walled = float(np.median(times["free"])), float(np.median(times["walled"]))
     return {"n0": n0, "t_end": t_end, "free_s": free, "walled_s": walled, "ratio": walled / free}

@@ -123,7 +123,7 @@ def _run(walls_text: str, n0: int = 40, t_end: float = 0.3):
 
 
 def test_a_wall_far_away_leaves_the_unbounded_run_as_its_distance_says():
-    """A wall 10³ L below moves the droplet by ~1e-4 of its fall (a Stokes wall reaches as L/h: the droplet's
+    """A wall 10³ L below moves the droplet by ~2e-4 of its fall (a Stokes wall reaches as L/h: the droplet's
     collective force against its image, (9/16) × 0.5 L / h ≈ 3e-4 of its drag), and ten times less from 10⁴ L —
     the unbounded run is the limit, approached as 1/h."""
     free = _run("")
@@ -132,7 +132,7 @@ def test_a_wall_far_away_leaves_the_unbounded_run_as_its_distance_says():
     for depth in (1000, 10000):
         far = _run(f", walls: [{{point: [0, -{depth}, 0], normal: [0, 1, 0]}}]")
         differences.append(max(np.abs(far[a].values - free[a].values).max() for a in "xyz") / moved)
-    assert differences[0] < 2e-4 and differences[1] < 2e-5
+    assert differences[0] < 4e-4 and differences[1] < 4e-5  # measured 2.4e-4, 2.4e-5; the estimate 3e-4
     assert 8.0 < differences[0] / differences[1] < 12.0
 
 
