@@ -262,7 +262,7 @@ class ContactState:
         after the step — right for the listed particles only — and those particles (M,)."""
         members = self._particles(self.pairs)
         g = self._ghosts(x, self.pairs)
-        x_sub, v_sub = g.x.copy(), g.pad(v, 0.0)
+        x_sub, v_sub = g.x.copy(), np.array(g.pad(v, 0.0), copy=True)  # the kernel moves them: never the caller's
         force, torque, omega = g.pad(self.force, 0.0), g.pad(self.torque, 0.0), g.pad(self.omega, 0.0)
         p = self.params
         steps, _, worst = contact_kernels.inertial_substeps(
