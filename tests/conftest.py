@@ -75,3 +75,22 @@ def open_offline(browser, url: str, viewport=(900, 700)):
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     page.goto(url)
     return page, outside, errors
+
+
+def frames_of(scene, resume=None):
+    """Every frame of the scene's run (after ``resume``'s frame when given)."""
+    from segdrop.model.stepping import integrate
+
+    frames = []
+    integrate(scene, frames.append, resume=resume)
+    return frames
+
+
+def assert_resumes_bitwise(scene, full, k):
+    """Resumed after frame k, the run gives exactly the frames after it of the uninterrupted run."""
+    resumed = frames_of(scene, resume=full[k].state)
+    assert len(resumed) == len(full) - k - 1
+    for a, b in zip(full[k + 1:], resumed):
+        assert a.t == b.t
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
+        assert a.diagnostics == b.diagnostics

@@ -29,7 +29,6 @@ Everything a resumed run needs is in `state` (references, drift, due time, inter
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
@@ -96,7 +95,6 @@ class MultiRatePairSum(PairSumLayerBase):
         self.interval_error = 0.0  # the largest since the last frame
         self.full_evaluations = 0
         self.carried_evaluations = 0
-        self.carried_seconds = 0.0
         self._now = np.zeros((SOURCE_ROWS, n))
         self._change = np.empty((3, n))
 
@@ -113,11 +111,9 @@ class MultiRatePairSum(PairSumLayerBase):
             self.full_evaluations += 1
             self._commit(t, x, slip, convection, u)
             return u
-        started = time.perf_counter()
         change = self._near_change(x, slip, convection, ref)
         u = ref.u + self._far_extrapolation(self.coefficients, t - ref.t) + change
         self.carried_evaluations += 1
-        self.carried_seconds += time.perf_counter() - started
         if out is None:
             return u
         out[...] = u

@@ -46,3 +46,20 @@ def particle_cloud_speed_slope(v_stokes: np.ndarray) -> float:
 def drop_speed_slope(U_d: float) -> float:
     """dU_d/dRe_d = −(5/32) U_d of a Hadamard–Rybczynski drop (viscosity ratio 1) at small Re_d."""
     return -DROP_DRAG_SLOPE * U_d
+
+
+def brenner_normal_mobility(h_over_a: float) -> float:
+    """Brenner's (1961) exact mobility of a sphere translating normal to a plane wall (1/λ), by his series, at
+    centre height h over radius a; the terms fall as e^{−2nα} (cosh α = h/a), summed until that is negligible."""
+    alpha = float(np.arccosh(h_over_a))
+    n = np.arange(1, int(min(4000, max(20, 340 / alpha))) + 1)
+    terms = n * (n + 1) / ((2 * n - 1) * (2 * n + 3)) * (
+        (2 * np.sinh((2 * n + 1) * alpha) + (2 * n + 1) * np.sinh(2 * alpha))
+        / (4 * np.sinh((n + 0.5) * alpha) ** 2 - (2 * n + 1) ** 2 * np.sinh(alpha) ** 2) - 1)
+    return float(1.0 / (4.0 / 3.0 * np.sinh(alpha) * terms.sum()))
+
+
+def faxen_parallel_mobility(h_over_a: float) -> float:
+    """Faxén's series for a sphere translating parallel to a plane wall, to (a/h)^5 (it holds for h/a ≳ 2)."""
+    q = 1.0 / h_over_a
+    return 1 - 9 / 16 * q + q**3 / 8 - 45 / 256 * q**4 - q**5 / 16

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..model.theory import brenner_normal_mobility, faxen_parallel_mobility
+
 HEIGHTS_OVER_A = (1.01, 1.05, 1.1, 1.25, 1.5, 2.0, 3.0, 5.0, 10.0)
 FLOOR_DEPTHS = (2.0, 5.0, 10.0)
 SEEDS = 5
@@ -33,22 +35,6 @@ DEPOSIT_BAND = 0.5  # d̄: a particle within this of touching the floor belongs 
 TAIL_HEIGHT = 3.0  # L above the floor at the end: still falling (the tail)
 FRAME_EVERY = 0.01  # t*: the arrival time is resolved to a frame
 COST_SIZES = (300, 3000, 30000)
-
-
-def brenner_normal_mobility(h_over_a: float) -> float:
-    """Brenner's (1961) exact mobility of a sphere moving normal to a plane wall (1/λ), by his series."""
-    alpha = math.acosh(h_over_a)
-    n = np.arange(1, int(min(4000, max(20, 340 / alpha))) + 1)
-    terms = n * (n + 1) / ((2 * n - 1) * (2 * n + 3)) * (
-        (2 * np.sinh((2 * n + 1) * alpha) + (2 * n + 1) * np.sinh(2 * alpha))
-        / (4 * np.sinh((n + 0.5) * alpha) ** 2 - (2 * n + 1) ** 2 * np.sinh(alpha) ** 2) - 1)
-    return float(1.0 / (4.0 / 3.0 * math.sinh(alpha) * terms.sum()))
-
-
-def faxen_parallel_mobility(h_over_a: float) -> float:
-    """Faxén's series for a sphere translating parallel to a wall, to (a/h)^5 (valid for h/a ≳ 2)."""
-    q = 1.0 / h_over_a
-    return 1 - 9 / 16 * q + q**3 / 8 - 45 / 256 * q**4 - q**5 / 16
 
 
 def self_mobility_table() -> list[dict]:

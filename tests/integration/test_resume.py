@@ -11,30 +11,13 @@ import xarray as xr
 from typer.testing import CliRunner
 
 from segdrop.cli.app import app
-from segdrop.model.stepping import integrate
 from segdrop.model.scene import build_scene
 
-from conftest import resolved
+from conftest import assert_resumes_bitwise, frames_of, resolved
 
 runner = CliRunner()
 DATA_VARS = ("x", "y", "z", "vx", "vy", "vz", "steps", "rejected_steps", "kernel_evaluations", "solver_iterations",
              "solver_residual", "min_gap", "contacts", "max_overlap", "substeps", "contact_steps")
-
-
-def frames_of(scene, resume=None):
-    frames = []
-    integrate(scene, frames.append, resume=resume)
-    return frames
-
-
-def assert_resumes_bitwise(scene, full, k):
-    """Resumed after frame k, the run gives exactly the frames after it of the uninterrupted run."""
-    resumed = frames_of(scene, resume=full[k].state)
-    assert len(resumed) == len(full) - k - 1
-    for a, b in zip(full[k + 1:], resumed):
-        assert a.t == b.t
-        assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
-        assert a.diagnostics == b.diagnostics
 
 
 @pytest.mark.parametrize("dynamics,integrator,oseen_velocity,contact_steps", [

@@ -10,7 +10,7 @@ from segdrop.inputs.schema import Numerics
 from segdrop.model.scene import build_scene
 
 from conftest import resolved, short_experiment_run
-from test_resume import assert_resumes_bitwise, frames_of
+from conftest import assert_resumes_bitwise, frames_of
 
 runner = CliRunner()
 

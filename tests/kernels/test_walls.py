@@ -10,22 +10,7 @@ import pytest
 
 from segdrop.kernels.reference import blake_velocity_at, wall_image_velocity_reference
 from segdrop.kernels.walls import wall_image_velocity
-
-
-def brenner_normal_mobility(h_over_a: float) -> float:
-    """Brenner's (1961) exact mobility of a sphere moving normal to a plane wall, 1/λ, by his series."""
-    alpha = np.arccosh(h_over_a)
-    n = np.arange(1, int(min(400, max(20, 340 / alpha))) + 1)
-    terms = n * (n + 1) / ((2 * n - 1) * (2 * n + 3)) * (
-        (2 * np.sinh((2 * n + 1) * alpha) + (2 * n + 1) * np.sinh(2 * alpha))
-        / (4 * np.sinh((n + 0.5) * alpha) ** 2 - (2 * n + 1) ** 2 * np.sinh(alpha) ** 2) - 1)
-    return 1.0 / (4.0 / 3.0 * np.sinh(alpha) * terms.sum())
-
-
-def faxen_parallel_mobility(h_over_a: float) -> float:
-    """Faxén's series for a sphere moving parallel to a wall, to (a/h)^5."""
-    q = 1.0 / h_over_a
-    return 1 - 9 / 16 * q + q**3 / 8 - 45 / 256 * q**4 - q**5 / 16
+from segdrop.model.theory import brenner_normal_mobility, faxen_parallel_mobility
 
 
 def random_wall_scene(rng, n):

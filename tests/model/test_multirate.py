@@ -14,7 +14,7 @@ from segdrop.model.multirate import MultiRatePairSum
 from segdrop.model.scene import build_scene
 from segdrop.model.stepping import integrate
 
-from conftest import resolved
+from conftest import assert_resumes_bitwise, resolved
 
 
 def layer(hydro, every=4, near=3.0, dt=0.01):
@@ -110,11 +110,7 @@ def test_multi_rate_runs_approach_the_single_rate_run_and_resume_bit_for_bit(sin
     assert frames[-1].diagnostics["kernel_evaluations"] < single_rate[-1].diagnostics["kernel_evaluations"] or \
         every == "auto"
     assert frames[-1].diagnostics["far_field_error"] > 0.0
-    resumed = []
-    integrate(scene, resumed.append, resume=frames[1].state)
-    for a, b in zip(frames[2:], resumed):
-        np.testing.assert_array_equal(a.x, b.x)
-        np.testing.assert_array_equal(a.v, b.v)
+    assert_resumes_bitwise(scene, frames, 1)
 
 
 def test_rules_it_cannot_run_under_are_one_line_errors():

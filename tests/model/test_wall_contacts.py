@@ -13,6 +13,8 @@ from segdrop.model.contacts import ContactState
 from segdrop.model.scene import build_scene
 from segdrop.model.stepping import integrate
 
+from conftest import assert_resumes_bitwise
+
 
 def one_sphere(normal, height, elasticity=1e5):
     normal = np.asarray(normal, float) / np.linalg.norm(normal)
@@ -68,11 +70,7 @@ def test_a_droplet_lands_on_a_floor_and_resumes_bit_for_bit():
     assert np.min(heights - radius) > -0.01 * case.case.eps  # no particle more than 1% d̄ into the floor
     assert np.sum(heights < radius + 0.1 * case.case.eps) >= 10  # the droplet has landed: a layer on the floor
     assert frames[-1].diagnostics["contacts"] >= 10
-    resumed = []
-    integrate(scene, resumed.append, resume=frames[2].state)
-    for a, b in zip(frames[3:], resumed):
-        np.testing.assert_array_equal(a.x, b.x)
-        np.testing.assert_array_equal(a.v, b.v)
+    assert_resumes_bitwise(scene, frames, 2)
 
 
 def test_the_fused_velocity_and_vorticity_call_keeps_the_walls_images():

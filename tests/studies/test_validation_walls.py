@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from segdrop.model.theory import brenner_normal_mobility
 from segdrop.studies import validation_walls as vw
 
 
@@ -19,7 +20,7 @@ def test_the_smoke_report_has_every_section(tmp_path):
 
 def test_the_mobility_table_meets_brenner_far_from_the_wall_and_not_at_contact():
     rows = {r["h_over_a"]: r for r in vw.self_mobility_table()}
-    assert np.isclose(1 / vw.brenner_normal_mobility(2.0), 2.125, rtol=2e-3)  # Brenner's λ at h/a = 2 (his table)
+    assert np.isclose(1 / brenner_normal_mobility(2.0), 2.125, rtol=2e-3)  # Brenner's λ at h/a = 2 (his table)
     assert abs(rows[10.0]["normal_error"]) < 1e-4 and abs(rows[3.0]["normal_error"]) < 1e-2
     assert rows[1.01]["brenner_normal"] < 0.02 < 0.2 < rows[1.01]["model_normal"]  # lubrication is not in the model
     assert np.isclose(rows[10.0]["model_parallel"], rows[10.0]["faxen_parallel"], rtol=1e-4)
