@@ -482,6 +482,15 @@ class FluidVelocity:
             convection = slip if self.convection is None else self.convection
         return self.pair_sum.vorticity_at(targets, x, slip, convection)
 
+    def added_mass_velocity(self, x: np.ndarray, slip: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The fluid velocity (N, 3) the added-mass term follows at (x, s): u itself (the velocity just
+        evaluated there) for the far-field models; the far field alone where a layer says otherwise (Stokesian
+        dynamics: `StokesianPairSum.added_mass_velocity`)."""
+        separate = getattr(self.pair_sum, "added_mass_velocity", None)
+        if separate is None:
+            return u
+        return separate(x, slip, self.convection if self.convected else None)
+
     def solve_slip(self, x: np.ndarray, rhs: np.ndarray, kappa: np.ndarray, guess: np.ndarray, method: str = "auto",
                    tol: float = 1e-8, max_iter: int = 1000, depth: int = 8) -> tuple[np.ndarray, "SolveReport"]:
         """The inertial slip system s = rhs − κ⊙u(s) (see `solve_slip`). Particle convection: the

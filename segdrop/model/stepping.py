@@ -370,6 +370,15 @@ def _rk_step(velocity, x, v0, t, h, c, a, b, b_low, fsal):
     return x_new, ks[-1], err
 
 
+def _inertial_state(u, fluid_acceleration, slip, followed) -> dict[str, np.ndarray]:
+    """The inertial stepping's own resume state; the added-mass velocity only where it is not u (SD), so the
+    far-field models' checkpoints are as before."""
+    state = {"u": u, "fluid_acceleration": fluid_acceleration, "slip": slip}
+    if followed is not u:
+        state["added_mass_velocity"] = followed
+    return state
+
+
 def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactModel, counters: _Counters,
                   times: np.ndarray, emit, resume=None):
     """Exponential-midpoint stepping (module doc). Particles in near-contact pairs are instead
@@ -391,14 +400,16 @@ def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactModel, cou
         u = np.zeros_like(x)
         fluid_acceleration = np.zeros_like(x)
         slip = gravity.copy()  # warm start: the overdamped slip
+        followed = u  # the velocity the added-mass term follows (`FluidVelocity.added_mass_velocity`): at rest
         t = 0.0
         frame = 0
         if times[0] <= 0.0:
-            emit(0.0, x, v, {"u": u, "fluid_acceleration": fluid_acceleration, "slip": slip})
+            emit(0.0, x, v, _inertial_state(u, fluid_acceleration, slip, followed))
             frame = 1
     else:
         x, v, t = np.array(resume["x"]), np.array(resume["v"]), float(resume["t"])
         u, fluid_acceleration = np.array(resume["u"]), np.array(resume["fluid_acceleration"])
+        followed = np.array(resume["added_mass_velocity"]) if "added_mass_velocity" in resume else u
         slip = np.array(resume["slip"])
         frame = int(resume["frame_index"]) + 1
     for t_next in times[frame:]:
@@ -437,9 +448,10 @@ def _run_inertial(scene: Scene, fluid: FluidVelocity, contact: ContactModel, cou
                 x_new[members] = x_sub[members]
                 v_new[members] = v_sub[members]
             x = x_new
-            fluid_acceleration = (u_new - u) / h
-            u, v = u_new, v_new
+            followed_new = fluid.added_mass_velocity(x_mid, slip, u_new)
+            fluid_acceleration = (followed_new - followed) / h
+            u, v, followed = u_new, v_new, followed_new
             counters.steps += 1
         t = t_next
         _check_finite(x, t)
-        emit(t, x, v, {"u": u, "fluid_acceleration": fluid_acceleration, "slip": slip})
+        emit(t, x, v, _inertial_state(u, fluid_acceleration, slip, followed))

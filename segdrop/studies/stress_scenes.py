@@ -263,35 +263,48 @@ def scene_dense_corner(full: bool) -> SceneResult:
                          "into a wall", ok)
 
 
-def scene_dense_inertial(full: bool) -> SceneResult:
-    """A dense cloud with micro-scale inertia (issue #44): Pignatel et al.'s micro cloud with the particle-convected
-    Oseenlets, inertial (``full``: configs/pignatel/pignatel_micro.yaml itself, seed 2, over its stated fall of
-    10 L at the Hadamard–Rybczynski speed, 201 steps; else 150 particles at its φ = 0.45, Re_p = 0.28, χ = 0.404
-    for 40 steps of 0.05 L at that speed), released from rest. Every fluid solve must converge — the full
-    scene's solve stalled at its 50th step before the inertial solve's velocity was reused (Anderson at
-    1.5e-4) — the cloud must fall (at least 0.1 L: a dense cloud accelerating from rest falls far slower than
-    that speed; measured 0.39 L small, 1.2 L full), and no pair may overlap by 5% of d̄."""
-    from ..inputs.shipped import configs_dir
-    from ..inputs.sweep import expand, load_sweep
+def scene_dense_inertial(hydrodynamics: str = "far_field"):
+    """A dense cloud with micro-scale inertia (issue #44): Pignatel et al.'s micro cloud, inertial, with the
+    particle-convected Oseenlets (``far_field``) or under Stokesian dynamics with the slip-convected Oseen part
+    (``stokesian``). ``full``: configs/pignatel/pignatel_micro.yaml itself (seed 2 far-field, seed 0 SD) over its
+    stated fall of 10 L at the Hadamard–Rybczynski speed, 201 steps; else 150 particles at its φ = 0.45,
+    Re_p = 0.28, χ = 0.404 for 40 steps of 0.05 L at that speed; released from rest. Every fluid solve must
+    converge — the full far-field scene's solve stalled at its 50th step before the inertial solve's velocity was
+    reused (Anderson at 1.5e-4); the full SD scene stopped at its 45th with pairs 0.34 d̄ into each other before
+    the added-mass term followed the far field (`StokesianPairSum.added_mass_velocity`) — the cloud must fall (at
+    least 0.1 L: a dense cloud accelerating from rest falls far slower than that speed; measured far-field 0.39 L
+    small, 1.2 L full), and no pair may overlap by 5% of d̄."""
 
-    started = time.perf_counter()
-    model = {"dynamics": "inertial", "oseen_velocity": "particle", "interaction": "oseen"}
-    if full:
-        resolved = expand(load_sweep(configs_dir() / "pignatel" / "pignatel_micro.yaml"))[0]
-        case, numerics = resolved.case.model_copy(update=model), resolved.numerics
-        steps = round(numerics.t_end / numerics.dt)
-    else:
-        n0, steps = 150, 40
-        eps = (600 / n0) ** (1.0 / 3.0) / 11.0  # φ = 600 (1/11)³ = 0.45, the micro cloud's
-        dt = round(0.05 / (1.2 * n0 * eps), 6)
-        case = Case(N0=n0, eps=eps, Re_d=1.2 * n0 * 0.28, chi=0.404, dense_far_field=True, **model)
-        numerics = Numerics(t_end=round(steps * dt, 6), output_every=round(steps * dt / 4, 6), dt=dt)
-    ds = _simulate(case, numerics, seed=2)
-    residual = float(np.nanmax(ds["solver_residual"].values))
-    fallen = -float(ds.y.values[-1].mean() - ds.y.values[0].mean())
-    ok = residual <= 1e-8 and fallen > 0.1
-    return _basic_checks(f"dense inertial cloud (phi=0.45, particle Oseenlets, Re_d={case.Re_d:.0f})", ds, case.N0,
-                         started, f"fell {fallen:.2f} L in {steps} steps, worst solve residual {residual:.1e}", ok)
+    def scene(full: bool) -> SceneResult:
+        from ..inputs.shipped import configs_dir
+        from ..inputs.sweep import expand, load_sweep
+
+        started = time.perf_counter()
+        stokesian = hydrodynamics == "stokesian"
+        model = {"dynamics": "inertial", "interaction": "oseen", "hydrodynamics": hydrodynamics,
+                 "oseen_velocity": "slip" if stokesian else "particle"}
+        dense = {} if stokesian else {"dense_far_field": True}
+        seed = 0 if stokesian else 2
+        if full:
+            resolved = expand(load_sweep(configs_dir() / "pignatel" / "pignatel_micro.yaml"))[0]
+            case = Case(**{**resolved.case.model_dump(exclude_unset=True, exclude={"dense_far_field"}), **model, **dense})
+            numerics = resolved.numerics
+            steps = round(numerics.t_end / numerics.dt)
+        else:
+            n0, steps = 150, 40
+            eps = (600 / n0) ** (1.0 / 3.0) / 11.0  # φ = 600 (1/11)³ = 0.45, the micro cloud's
+            dt = round(0.05 / (1.2 * n0 * eps), 6)
+            case = Case(N0=n0, eps=eps, Re_d=1.2 * n0 * 0.28, chi=0.404, **model, **dense)
+            numerics = Numerics(t_end=round(steps * dt, 6), output_every=round(steps * dt / 4, 6), dt=dt)
+        ds = _simulate(case, numerics, seed=seed)
+        residual = float(np.nanmax(ds["solver_residual"].values))
+        fallen = -float(ds.y.values[-1].mean() - ds.y.values[0].mean())
+        ok = residual <= 1e-8 and fallen > 0.1
+        what = "Stokesian dynamics, slip Oseen part" if stokesian else "particle Oseenlets"
+        return _basic_checks(f"dense inertial cloud (phi=0.45, {what}, Re_d={case.Re_d:.0f})", ds, case.N0,
+                             started, f"fell {fallen:.2f} L in {steps} steps, worst solve residual {residual:.1e}", ok)
+
+    return scene
 
 
 def scene_sliding_on_a_wall(full: bool) -> SceneResult:
@@ -358,7 +371,8 @@ SCENES = [
                                                            200, 40, 0.05, 0.05, touching=True, Re_d=1.0, stresslets=True)),
     # walls (issue #42): a dense droplet in a corner waits for several walls (images do not compose)
     StressScene("floor_impact", scene_floor_impact),
-    StressScene("dense_inertial", scene_dense_inertial),
+    StressScene("dense_inertial", scene_dense_inertial()),
+    StressScene("dense_inertial_stokesian", scene_dense_inertial("stokesian")),
     StressScene("wall_sliding", scene_sliding_on_a_wall),
     StressScene("dense_corner", scene_dense_corner),
 ]

@@ -663,3 +663,30 @@ def test_preconditioned_newton_krylov_solves_the_same_inertial_system_in_fewer_p
     assert report_p.residual <= 1e-9 and report.residual <= 1e-9
     assert np.abs(with_p - plain).max() <= 1e-6 * np.abs(plain).max()
     assert report_p.iterations < report.iterations
+
+
+# --- the added-mass term under Stokesian dynamics --------------------------------------------------------
+
+@pytest.mark.parametrize("oseen", [False, True])
+def test_the_added_mass_term_follows_the_ambient_flow_not_the_lubrication_force(oseen):
+    """Under SD the velocity the inertial added-mass term differentiates (`StokesianPairSum.added_mass_velocity`)
+    is the resistance problem's ambient flow u' = U_Oseen − U_Stokes of the same point forces (brute force: the two
+    far-field pair sums), zero for ``interaction: stokes`` — not u = v − s, which holds the spheres' lubrication
+    and Stokes interactions: for two spheres 1e-3 a apart u is O(1) while u' is the small Oseen correction."""
+    from segdrop.model.far_field import FluidVelocity, Hydrodynamics, PairSum
+
+    a = np.array([0.05, 0.05, 0.04])
+    x = np.array([[0.0, 0.0, 0.0], [2.001 * 0.05, 0.0, 0.0], [0.0, 0.4, 0.1]])
+    slip = np.array([[1.0, -1.0, 0.0], [-1.0, -1.0, 0.0], [0.0, -1.0, 0.2]])
+    pair_sum = _stokesian_pair_sum(a, oseen=oseen)
+    u = pair_sum(x, slip)  # v − s: the SD solution less the slips
+    followed = FluidVelocity(pair_sum).added_mass_velocity(x, slip, u)
+    if not oseen:
+        assert np.array_equal(followed, np.zeros_like(x))
+        return
+    stokes = PairSum(Hydrodynamics(radius=a, nu=1.0, oseen=False))
+    ambient = pair_sum.far(x, slip) - stokes(x, slip)
+    assert np.allclose(followed, ambient, rtol=1e-13, atol=1e-15)
+    # asked without an evaluation before it (a resumed step): summed afresh, the same numbers
+    assert np.allclose(_stokesian_pair_sum(a, oseen=True).added_mass_velocity(x, slip), ambient, rtol=1e-13, atol=1e-15)
+    assert 0 < np.abs(followed).max() < 0.2 * np.abs(u).max()

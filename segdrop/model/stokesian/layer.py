@@ -92,6 +92,8 @@ class StokesianPairSum(PairSumLayerBase):
         self._stokes = PairSumWorkspace(self.hydro.radius, self.hydro.nu, STOKES) if self.hydro.oseen else None
         self._cache_key = None
         self._cache = None
+        self._ambient_key = None  # (x, s) of the last evaluation's ambient flow u', and u' (N, 3)
+        self._ambient = None
 
     def stokesian_velocity(self, x: np.ndarray, slip: np.ndarray, ambient: np.ndarray | None) -> np.ndarray:
         """U_SD (N, 3) for forces a s and ambient flow u'; the last call is remembered (the
@@ -114,6 +116,7 @@ class StokesianPairSum(PairSumLayerBase):
             # per evaluation; the sums' results do not depend on the thread count)
             with numba_threads(1):
                 ambient = self.far(x, slip, convection=convection) - self._stokes.velocity(x, slip)
+            self._ambient_key, self._ambient = (x.tobytes(), slip.tobytes()), ambient
         else:
             self.far.evaluations += 1
         started = time.perf_counter()
@@ -123,6 +126,30 @@ class StokesianPairSum(PairSumLayerBase):
             return u
         out[...] = u
         return out
+
+    def added_mass_velocity(self, x: np.ndarray, slip: np.ndarray, convection: np.ndarray | None = None) -> np.ndarray:
+        """The fluid velocity (N, 3) whose rate the inertial dynamics' added-mass term St c_M χ d² Du/Dt follows:
+        the ambient flow of the resistance problem, u' = U_far(x; s, c) − U_Stokes(x; s) (zero for ``interaction:
+        stokes``) — the last evaluation's at these (x, s) where there was one (the inertial step asks right after
+        its solve), else summed here.
+
+        Why u' and not u = v − s, as for the far-field models (where u is the others' flow at the particle): under
+        SD the others' Stokes flows are not an ambient flow but part of the many-body resistance R, and v − s holds
+        each sphere's lubrication force (s = F/a, ~1/gap). That force's rate, fed back explicitly into the next
+        step's forcing, drove near pairs into each other: at Pignatel et al.'s micro cloud (φ = 0.45, Re_d = 202,
+        seed 0, the configured step) the relative velocities grew ×17 in 15 steps and pairs overlapped by 0.34 d̄
+        at t* = 0.034 (docs/decisions.md, "Dense droplets"); following the far field U_far instead moved the stop
+        to t* = 0.061 (a stalled solve), the term off entirely kept the velocities smooth. Maxey–Riley's term
+        belongs to the flow the particles did not make; here that is the Oseen part the resistance problem is
+        given as its ambient flow."""
+        x = np.ascontiguousarray(x, dtype=float)
+        slip = np.ascontiguousarray(slip, dtype=float)
+        if self._stokes is None:
+            return np.zeros_like(x)
+        if self._ambient_key == (x.tobytes(), slip.tobytes()):
+            return self._ambient.copy()
+        with numba_threads(1):
+            return self.far(x, slip, convection=convection) - self._stokes.velocity(x, slip)
 
     def preconditioner(self, x: np.ndarray, kappa: np.ndarray):
         """For the inertial slip system s = b − κ⊙U(s) (`solvers.solve_slip`'s Newton–Krylov): v (N, 3) ↦ P⁻¹v,
