@@ -150,6 +150,17 @@ def bench_integrators_cmd(n0: int = typer.Option(3000, "--n0", min=10, max=10000
     typer.echo(integrators_table(bench_integrators(n0=n0, t_end=t_end, seeds=seeds, dt=dt)))
 
 
+@bench_app.command("multirate")
+def bench_multirate_cmd(n0: int = typer.Option(3000, "--n0", min=10, max=100000, help="particles (ε = 12/N0)"),
+                        t_end: float = typer.Option(0.4, "--t-end", min=0.05, max=10.0, help="end time t*"),
+                        dt: float = typer.Option(0.005, "--dt", min=1e-5, max=0.1, help="the step (rk4)")):
+    """The multi-rate far field's extrapolation error, open loop, against the near cut-off, the extrapolation
+    order and the interval (`bench.bench_multirate`)."""
+    from ..studies.benchmarks import bench_multirate, multirate_table
+
+    typer.echo(multirate_table(bench_multirate(n0=n0, t_end=t_end, dt=dt)))
+
+
 @bench_app.command("large")
 def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, help="particles"),
                     eps: float = typer.Option(0.02, "--eps", min=1e-4, max=0.2, help="ε = d̄/L"),

@@ -125,9 +125,16 @@ class ParticleType(_Physical):
 
 
 class Vessel(_Physical):
-    """The container, for the wall-effect estimate (a square duct of this width; not simulated)."""
+    """The container: a square duct of ``width`` for the wall-effect estimate (`wall_factor`); with
+    ``simulate: true`` also a closed box of width × height × width (floor to the liquid's surface, taken as a
+    no-slip lid) around the droplet, which the run then simulates (`case.vessel`, the surface method), the
+    droplet's centre starting on the vessel's axis at ``release_height`` above the floor (default: half way)."""
 
-    width: str
+    width: str = Field(..., description="inner width of the square vessel, e.g. '9 cm'")
+    height: Optional[str] = Field(None, description="with simulate: the liquid's depth, floor to surface, e.g. '28 cm'")
+    simulate: bool = Field(False, description="simulate the vessel's walls (else they enter only the wall_factor estimate)")
+    release_height: Optional[str] = Field(None, description="with simulate: the droplet centre's starting height above "
+                                          "the floor (default: half the height)")
 
 
 class Experiment(_Physical):
@@ -262,10 +269,39 @@ EXPERIMENT_CASE_FIELDS = ("N0", "N0_sd", "eps", "chi", "Re_d", "population", "ki
 
 
 def case_fields(experiment: Experiment, d: Derived) -> dict:
-    """The dimensionless case fields (EXPERIMENT_CASE_FIELDS) of an experiment, from its `derive`."""
-    return {"N0": d.N0, "N0_sd": d.N0_sd, "eps": d.eps, "chi": d.chi, "Re_d": d.Re_d, "population": "kinds",
-            "kinds": tuple(d.kinds), "physical": {"length_m": d.L, "velocity_m_s": d.U,
-                                                  "velocity_scale": experiment.velocity_scale}}
+    """The dimensionless case fields (EXPERIMENT_CASE_FIELDS) of an experiment, from its `derive`; ``vessel`` too
+    where the experiment's vessel is simulated (`vessel_case`)."""
+    out = {"N0": d.N0, "N0_sd": d.N0_sd, "eps": d.eps, "chi": d.chi, "Re_d": d.Re_d, "population": "kinds",
+           "kinds": tuple(d.kinds), "physical": {"length_m": d.L, "velocity_m_s": d.U,
+                                                 "velocity_scale": experiment.velocity_scale}}
+    vessel = vessel_case(experiment, d)
+    if vessel is not None:
+        out["vessel"] = vessel
+    return out
+
+
+def vessel_case(experiment: Experiment, d: Derived) -> Optional[dict]:
+    """``case.vessel`` (units of L, the droplet's centre at the origin) of an experiment whose vessel is
+    simulated: a box of width × height × width, its axis through the droplet's centre, its floor
+    ``release_height`` below it. None where the vessel is not simulated."""
+    vessel, f = experiment.vessel, "experiment.vessel"
+    if vessel is None or not vessel.simulate:
+        for name in ("height", "release_height"):
+            if vessel is not None and getattr(vessel, name) is not None:
+                raise ConfigError(f"{f}.{name}: only a simulated vessel takes it (add simulate: true)")
+        return None
+    if vessel.height is None:
+        raise ConfigError(f"{f}.height: a simulated vessel needs the liquid's depth, e.g. '28 cm'")
+    width = parse_quantity(vessel.width, "length", f"{f}.width")[0] / d.L
+    height = parse_quantity(vessel.height, "length", f"{f}.height")[0] / d.L
+    release = 0.5 * height if vessel.release_height is None else \
+        parse_quantity(vessel.release_height, "length", f"{f}.release_height")[0] / d.L
+    if width <= 1.0:
+        raise ConfigError(f"{f}.width: {vessel.width!r} is not wider than the droplet ({d.L * 1e3:.4g} mm)")
+    if not 0.5 < release < height - 0.5:
+        raise ConfigError(f"{f}.release_height: the droplet ({d.L * 1e3:.4g} mm across) must start inside the liquid "
+                          f"(its centre more than half its diameter from the floor and the surface)")
+    return {"shape": "box", "size": [width, height, width], "centre": [0.0, 0.5 * height - release, 0.0]}
 
 
 STEP_TRAVEL = 0.05  # the droplet moves at most this many L per step at its speed (6/5) N0 ε U (eq. 2.9)

@@ -521,6 +521,9 @@ class Sweep(_Model):
             given = sorted(set(self.case.model_fields_set) & set(EXPERIMENT_CASE_FIELDS))
             if given:
                 raise ValueError(f"case.{given[0]}: set by the experiment (remove it, or drop the experiment block)")
+            vessel = self.experiment.vessel
+            if vessel is not None and vessel.simulate and self.case.vessel is not None:
+                raise ValueError("case.vessel: set by experiment.vessel (simulate: true); give one of them")
             if self.experiment.duration is not None and "t_end" in self.numerics.model_fields_set:
                 raise ValueError("numerics.t_end: set by experiment.duration (give one of them)")
             if self.experiment.frame_interval is not None and "output_every" in self.numerics.model_fields_set:

@@ -149,12 +149,17 @@ class TooManyPanels(ValueError):
     """The mesh would exceed its limit (raised while it is built, before it is)."""
 
 
-def _graded_rectangle(l1: float, l2: float, spacing_at, limit: float = math.inf):
+def _graded_rectangle(l1: float, l2: float, spacing_at, limit: float = math.inf, coarsest: float = math.inf):
     """Cells of the rectangle [0, l1) × [0, l2), split in four until each is no larger than ``spacing_at`` its
     centre ((K, 2) → (K,)): (centres (K, 2), half-widths (K, 2)), in a fixed order. TooManyPanels as soon as
-    more than ``limit`` cells are certain."""
+    more than ``limit`` cells are certain. The first cells are squares of the shorter side, or of ``coarsest``
+    (the largest spacing asked anywhere) where that is smaller: halving a square that is just above it would
+    make every far panel half its size and four times as many — a 9 × 28 × 9 cm vessel around a 4.1 mm droplet
+    (22 × 68 × 22 L, panels ≤ 2.75 L) needed 3000+ panels that way, 1000 this way."""
     side = min(l1, l2)
     n1, n2 = max(1, round(l1 / side)), max(1, round(l2 / side))
+    if math.isfinite(coarsest):
+        n1, n2 = max(n1, math.ceil(l1 / coarsest - 1e-9)), max(n2, math.ceil(l2 / coarsest - 1e-9))
     cells = np.array([(i * l1 / n1, j * l2 / n2, l1 / n1, l2 / n2) for j in range(n2) for i in range(n1)])
     centres, halves = [], []
     while len(cells):
@@ -199,7 +204,7 @@ class _Panels:
         """A rectangle origin + u e1 + v e2, u < l1, v < l2."""
         origin, e1, e2 = (np.asarray(v, dtype=float) for v in (origin, e1, e2))
         mid, half = _graded_rectangle(l1, l2, lambda uv: column.spacing(origin + uv[:, :1] * e1 + uv[:, 1:] * e2),
-                                      self.limit - len(self))
+                                      self.limit - len(self), column.coarsest)
         self.add(origin + mid[:, :1] * e1 + mid[:, 1:] * e2, normal, e1, e2, half[:, 0], half[:, 1])
 
 
@@ -250,7 +255,7 @@ def _cylinder(mesh: _Panels, centre: np.ndarray, radius: float, height: float, c
                          centre[2] + radius * np.sin(theta)], axis=1)
 
     mid, half = _graded_rectangle(2 * math.pi * radius, height, lambda su: column.spacing(wall_point(su)),
-                                  mesh.limit - len(mesh))
+                                  mesh.limit - len(mesh), column.coarsest)
     theta = mid[:, 0] / radius
     zero = np.zeros_like(theta)
     radial = np.stack([np.cos(theta), zero, np.sin(theta)], axis=1)

@@ -126,6 +126,14 @@ def _experiment_file(tmp_path, **changes) -> Path:
     ({"experiment.particles.0.fraction": 0.7}, r"fractions must add up to 1"),
     ({"case.dense_far_field": False}, r"case\.N0: volume fraction phi = 0\.\d+ is beyond the far-field model's limit"),
     ({"experiment.droplet_diameter": "2.5 mm"}, r"beyond random close packing"),
+    ({"experiment.vessel": {"width": "9 cm", "simulate": True}}, r"experiment\.vessel\.height: a simulated vessel needs"),
+    ({"experiment.vessel": {"width": "9 cm", "height": "28 cm"}}, r"experiment\.vessel\.height: only a simulated vessel"),
+    ({"experiment.vessel": {"width": "3 mm", "height": "28 cm", "simulate": True}},
+     r"experiment\.vessel\.width: '3 mm' is not wider than the droplet"),
+    ({"experiment.vessel": {"width": "9 cm", "height": "28 cm", "simulate": True, "release_height": "1 mm"}},
+     r"experiment\.vessel\.release_height: the droplet .* must start inside the liquid"),
+    ({"experiment.vessel": {"width": "9 cm", "height": "28 kg", "simulate": True}},
+     r"experiment\.vessel\.height: '28 kg' is .*not a length"),
 ])
 def test_bad_physical_input_is_one_line_exit_2(tmp_path, change, pattern):
     path = _experiment_file(tmp_path, **change)
@@ -141,6 +149,30 @@ def test_case_fields_an_experiment_sets_cannot_be_given_twice(tmp_path):
     path = _experiment_file(tmp_path, **{"case.eps": 0.1})
     with pytest.raises(ConfigError, match=r"case\.eps: set by the experiment"):
         load_sweep(path)
+
+
+def test_a_simulated_vessel_becomes_the_cases_box_in_units_of_L(tmp_path):
+    """experiment.vessel with simulate: the 9 × 28 × 9 cm box around set 1's 4.1 mm droplet, in L, its axis through
+    the droplet's centre, the floor release_height below it (default half way; 3 cm here, nearer than the side walls); without simulate the case has no
+    vessel and keeps its id (the wall factor alone)."""
+    plain = expand(load_sweep(_experiment_file(tmp_path)))[0]
+    assert plain.case.vessel is None
+    assert plain.case_id == expand(load_sweep(CONFIGS / "faletra_set1.yaml"))[0].case_id
+    vessel = {"width": "9 cm", "height": "28 cm", "simulate": True}
+    box = expand(load_sweep(_experiment_file(tmp_path, **{"experiment.vessel": vessel})))[0]
+    width, height = 90 / 4.1, 280 / 4.1
+    assert box.case.vessel.shape == "box"
+    assert box.case.vessel.size == pytest.approx([width, height, width], rel=1e-12)
+    assert box.case.vessel.centre == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
+    assert box.case_id != plain.case_id
+    low = expand(load_sweep(_experiment_file(tmp_path, **{"experiment.vessel": {**vessel, "release_height": "3 cm"}})))[0]
+    assert low.case.vessel.centre == pytest.approx([0.0, (140 - 30) / 4.1, 0.0], rel=1e-12)
+    assert low.case.vessel.clearance([0.0, 0.0, 0.0]) == pytest.approx(30 / 4.1, rel=1e-12)  # the floor, 3 cm below
+    data = yaml.safe_load(_experiment_file(tmp_path, **{"experiment.vessel": vessel}).read_text())
+    data["case"]["vessel"] = {"shape": "box", "size": [20, 60, 20]}
+    (tmp_path / "twice.yaml").write_text(yaml.safe_dump(data, allow_unicode=True))
+    with pytest.raises(ConfigError, match=r"case\.vessel: set by experiment\.vessel"):
+        load_sweep(tmp_path / "twice.yaml")
 
 
 def test_validate_prints_the_resolved_case():

@@ -113,3 +113,16 @@ def test_bench_asm_reads_the_vectorised_pair_loop():
     assert mix["mul_fma"] > 0 and mix["divider_cycles_per_inverse_sqrt"] > 0
     bad = runner.invoke(app, ["bench", "asm", "--kernel", "lattice"])
     assert bad.exit_code == 2 and "--kernel" in bad.stderr
+
+
+def test_bench_multirate_open_loop_error_falls_with_the_extrapolation_order():
+    """`segdrop bench multirate`'s replay: on a smooth contact-free trajectory a cubic extrapolation of the far part
+    errs less than a linear one over the same interval, and a longer interval errs more; every error is finite and
+    positive (the far part does change between refreshes)."""
+    from segdrop.studies.benchmarks import bench_multirate, multirate_table
+
+    result = bench_multirate(n0=80, t_end=0.12, near=(3.0,), orders=(1, 3), every=(2, 4))
+    error = {(r["order"], r["every"]): r["mean_error"] for r in result["rows"]}
+    assert all(0 < e < 1 for e in error.values())
+    assert error[3, 2] < error[1, 2] and error[1, 2] < error[1, 4]
+    assert "| 3 | 3 | 4 |" in multirate_table(result)
