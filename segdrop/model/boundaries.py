@@ -155,7 +155,7 @@ def _graded_rectangle(l1: float, l2: float, spacing_at, limit: float = math.inf,
     more than ``limit`` cells are certain. The first cells are squares of the shorter side, or of ``coarsest``
     (the largest spacing asked anywhere) where that is smaller: halving a square that is just above it would
     make every far panel half its size and four times as many — a 9 × 28 × 9 cm vessel around a 4.1 mm droplet
-    (22 × 68 × 22 L, panels ≤ 2.75 L) needed 3000+ panels that way, 1000 this way."""
+    (22 × 68 × 22 L, panels ≤ 2.75 L) needed more than 3000 panels that way, 928 this way."""
     side = min(l1, l2)
     n1, n2 = max(1, round(l1 / side)), max(1, round(l2 / side))
     if math.isfinite(coarsest):

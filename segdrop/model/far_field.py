@@ -484,8 +484,8 @@ class FluidVelocity:
 
     def added_mass_velocity(self, x: np.ndarray, slip: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The fluid velocity (N, 3) the added-mass term follows at (x, s): u itself (the velocity just
-        evaluated there) for the far-field models; the far field alone where a layer says otherwise (Stokesian
-        dynamics: `StokesianPairSum.added_mass_velocity`)."""
+        evaluated there) for the far-field models; what the top layer says where it says otherwise (Stokesian
+        dynamics: the resistance problem's ambient flow, `StokesianPairSum.added_mass_velocity`)."""
         separate = getattr(self.pair_sum, "added_mass_velocity", None)
         if separate is None:
             return u
