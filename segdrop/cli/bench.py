@@ -156,7 +156,7 @@ def bench_multirate_cmd(n0: int = typer.Option(3000, "--n0", min=10, max=100000,
                         dt: float = typer.Option(0.005, "--dt", min=1e-5, max=0.1, help="the step (rk4)")):
     """The multi-rate far field's extrapolation error, open loop, against the near cut-off, the extrapolation
     order and the interval (`bench.bench_multirate`)."""
-    from ..studies.benchmarks import bench_multirate, multirate_table
+    from ..studies.benchmark_multirate import bench_multirate, multirate_table
 
     typer.echo(multirate_table(bench_multirate(n0=n0, t_end=t_end, dt=dt)))
 

@@ -119,7 +119,7 @@ def test_bench_multirate_open_loop_error_falls_with_the_extrapolation_order():
     """`segdrop bench multirate`'s replay: on a smooth contact-free trajectory a cubic extrapolation of the far part
     errs less than a linear one over the same interval, and a longer interval errs more; every error is finite and
     positive (the far part does change between refreshes)."""
-    from segdrop.studies.benchmarks import bench_multirate, multirate_table
+    from segdrop.studies.benchmark_multirate import bench_multirate, multirate_table
 
     result = bench_multirate(n0=80, t_end=0.12, near=(3.0,), orders=(1, 3), every=(2, 4))
     error = {(r["order"], r["every"]): r["mean_error"] for r in result["rows"]}
