@@ -155,7 +155,7 @@ def bench_multirate_cmd(n0: int = typer.Option(3000, "--n0", min=10, max=100000,
                         t_end: float = typer.Option(0.4, "--t-end", min=0.05, max=10.0, help="end time t*"),
                         dt: float = typer.Option(0.005, "--dt", min=1e-5, max=0.1, help="the step (rk4)")):
     """The multi-rate far field's extrapolation error, open loop, against the near cut-off, the extrapolation
-    order and the interval (`bench.bench_multirate`)."""
+    order and the interval (`studies.benchmark_multirate`)."""
     from ..studies.benchmark_multirate import bench_multirate, multirate_table
 
     typer.echo(multirate_table(bench_multirate(n0=n0, t_end=t_end, dt=dt)))
