@@ -114,8 +114,7 @@ class StokesianPairSum(PairSumLayerBase):
             # parallel region here leaves its OpenMP threads spin-waiting into the LAPACK calls that
             # follow, on the cores OpenBLAS's threads need (measured at N0 = 156, φ = 0.5: 68 → 51 ms
             # per evaluation; the sums' results do not depend on the thread count)
-            with numba_threads(1):
-                ambient = self.far(x, slip, convection=convection) - self._stokes.velocity(x, slip)
+            ambient = self._ambient_flow(x, slip, convection)
             self._ambient_key, self._ambient = (x.tobytes(), slip.tobytes()), ambient
         else:
             self.far.evaluations += 1
@@ -148,6 +147,10 @@ class StokesianPairSum(PairSumLayerBase):
             return np.zeros_like(x)
         if self._ambient_key == (x.tobytes(), slip.tobytes()):
             return self._ambient.copy()
+        return self._ambient_flow(x, slip, convection)
+
+    def _ambient_flow(self, x: np.ndarray, slip: np.ndarray, convection: np.ndarray | None) -> np.ndarray:
+        """u' = U_far(x; s, c) − U_Stokes(x; s) (N, 3), both sums on the calling thread (see `__call__`)."""
         with numba_threads(1):
             return self.far(x, slip, convection=convection) - self._stokes.velocity(x, slip)
 
