@@ -348,6 +348,15 @@ def haberman_sayre(k: float) -> float:
     return (1 - 2.105 * k + 2.0865 * k**3 - 1.7068 * k**5 + 0.72603 * k**6) / (1 - 0.75857 * k**5)
 
 
+def applied_wall_factor(experiment: Experiment) -> Optional[float]:
+    """The factor the laboratory comparison applies to a run's fall speed afterwards: `wall_factor`, but 1 where
+    the run simulates the vessel itself (``experiment.vessel.simulate``: applying the estimate on top would count
+    the walls twice). None without a vessel."""
+    if experiment.vessel is not None and experiment.vessel.simulate:
+        return 1.0
+    return wall_factor(experiment)
+
+
 def wall_factor(experiment: Experiment) -> Optional[float]:
     """The droplet's fall speed in the vessel over its speed in unbounded liquid, estimated as a rigid
     sphere of the droplet's diameter on the axis of a cylinder of the vessel's width

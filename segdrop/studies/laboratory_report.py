@@ -51,7 +51,7 @@ def run_variant(sweep, runs_dir: Path, stream) -> list:
 def build(out: Path, runs_dir: Path, seeds: int | None = None, stream=None, say=print) -> Path:
     """Run every set × model (and the fluid-density reruns) and write ``out``/docs/experiments.md."""
     from ..inputs.sweep import load_sweep
-    from ..inputs.physical import derive, wall_factor
+    from ..inputs.physical import applied_wall_factor, derive
     from ..analysis.figures import lab_figure
 
     started = time.perf_counter()
@@ -64,7 +64,7 @@ def build(out: Path, runs_dir: Path, seeds: int | None = None, stream=None, say=
     for name in SETS:
         sweep = load_sweep(config_path(name))
         experiments[name] = sweep.experiment
-        wall = wall_factor(sweep.experiment)
+        wall = applied_wall_factor(sweep.experiment)
         for model, overrides in MODELS.items():
             variant = _variant(sweep, f"{name}-{_slug(model)}", overrides, seeds)
             say(f"{name}, {model}: {len(variant.seed_list)} seed(s)")

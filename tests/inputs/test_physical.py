@@ -168,6 +168,12 @@ def test_a_simulated_vessel_becomes_the_cases_box_in_units_of_L(tmp_path):
     low = expand(load_sweep(_experiment_file(tmp_path, **{"experiment.vessel": {**vessel, "release_height": "3 cm"}})))[0]
     assert low.case.vessel.centre == pytest.approx([0.0, (140 - 30) / 4.1, 0.0], rel=1e-12)
     assert low.case.vessel.clearance([0.0, 0.0, 0.0]) == pytest.approx(30 / 4.1, rel=1e-12)  # the floor, 3 cm below
+    # the comparison applies the Haberman-Sayre estimate afterwards only where the walls were not simulated
+    from segdrop.inputs.physical import applied_wall_factor, wall_factor
+
+    simulated = load_sweep(_experiment_file(tmp_path, **{"experiment.vessel": vessel})).experiment
+    assert applied_wall_factor(simulated) == 1.0
+    assert applied_wall_factor(set1()) == wall_factor(set1()) == pytest.approx(haberman_sayre(4.1 / 90), rel=1e-12)
     data = yaml.safe_load(_experiment_file(tmp_path, **{"experiment.vessel": vessel}).read_text())
     data["case"]["vessel"] = {"shape": "box", "size": [20, 60, 20]}
     (tmp_path / "twice.yaml").write_text(yaml.safe_dump(data, allow_unicode=True))
