@@ -215,10 +215,11 @@ class Case(_Model):
     physical: Optional[PhysicalScales] = None
     walls: list[Wall] = Field(default_factory=list, description="plane no-slip walls (hydrodynamics: far_field: one "
                               "wall under interaction: stokes by the Blake image system, anything else by the surface "
-                              "method, numerics.wall_method; hydrodynamics: stokesian: one wall, its images in the far "
-                              "field and the exact sphere-wall lubrication; docs/decisions.md, \"Walls\")")
+                              "method, numerics.wall_method; hydrodynamics: stokesian: one wall exactly (its images in the "
+                              "far field and the sphere-wall lubrication), anything else by the surface method's "
+                              "reflected flow; docs/decisions.md, \"Walls\")")
     vessel: Optional[Vessel] = Field(None, description="a closed box or vertical cylinder around the droplet (the surface "
-                                     "method; hydrodynamics: far_field)")
+                                     "method, every model)")
 
     def planes(self) -> list[Wall]:
         """Every plane wall the contacts see: ``walls`` and a box vessel's six faces."""
@@ -293,21 +294,10 @@ class Case(_Model):
 
 
 def _check_walls(case: "Case", population: str) -> None:
-    """The boundaries' rules: Stokesian dynamics takes one plane wall and no vessel (its sphere–wall lubrication and
-    images are a plane's, `model.stokesian.wall_lubrication`; a vessel's walls are the surface method's), and a
-    droplet clear of every wall (placed droplets: the droplet sphere, diameter 1 L at the origin, farther
-    than 0.5 L + its largest particle's radius from each wall; explicit positions: each particle farther than
-    its own radius). Which method carries them is numerics.wall_method's (`inputs.sweep._cross_rule`)."""
-    if case.hydrodynamics == "stokesian" and len(case.walls) > 1:
-        raise ValueError("walls: hydrodynamics: stokesian takes one plane wall (two walls' images superposed lost the "
-                         "far field's positive definiteness in a corner): give one, or use hydrodynamics: far_field")
-    if case.hydrodynamics == "stokesian" and case.stresslets and case.walls:
-        raise ValueError("walls: hydrodynamics: stokesian takes plane walls at the FT level only (the walls' images "
-                         "of the stresslets are not built): set stresslets: false")
-    if case.hydrodynamics == "stokesian" and case.vessel is not None:
-        raise ValueError("vessel: hydrodynamics: stokesian takes plane walls (case.walls) but no vessel yet (a vessel's "
-                         "walls are the surface method's, which the sphere-wall lubrication does not use): use one "
-                         "wall, or hydrodynamics: far_field")
+    """The boundaries' rules: a droplet clear of every wall (placed droplets: the droplet sphere, diameter 1 L at
+    the origin, farther than 0.5 L + its largest particle's radius from each wall; explicit positions: each
+    particle farther than its own radius), no contacts with a cylinder's curved wall. Which method carries them is `inputs.sweep.wall_method`'s
+    (and its rules `inputs.sweep._cross_rule`'s)."""
     vessel = case.vessel
     if vessel is not None and vessel.shape == "cylinder" and case.contact.enabled:
         raise ValueError("vessel: contacts with a cylinder's curved wall are not built yet: set contact.enabled: false "

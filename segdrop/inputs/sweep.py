@@ -293,13 +293,17 @@ def _cross_rule(case: Case, numerics: Numerics) -> str | None:
     if numerics.multirate and case.hydrodynamics == "stokesian":
         return ("numerics.far_field_every: the multi-rate far field is built for hydrodynamics: far_field (the "
                 "Stokesian solve needs the far field as a linear operator every evaluation); use 1")
-    if case.hydrodynamics == "stokesian" and case.walls:
+    if case.hydrodynamics == "stokesian" and numerics.wall_method == "images":
+        return ("numerics.wall_method: hydrodynamics: stokesian has no point-force images (its one plane wall is "
+                "exact, anything else the surface method's): use auto or surface")
+    if wall_method(case, numerics) == "stokesian":
         if numerics.stokesian_solver == "iterative":
-            return ("numerics.stokesian_solver: walls under hydrodynamics: stokesian take the dense solver (the walls' "
-                    "images are a dense matrix): use auto or dense")
+            return ("numerics.stokesian_solver: a plane wall under hydrodynamics: stokesian takes the dense solver (the "
+                    "wall's images are a dense matrix): use auto or dense, or numerics.wall_method: surface")
         if case.N0 > STOKESIAN_WALLS_MAX_PARTICLES:
-            return (f"case.N0: walls under hydrodynamics: stokesian take the dense solver, up to "
-                    f"{STOKESIAN_WALLS_MAX_PARTICLES} particles (this case has {case.N0})")
+            return (f"case.N0: a plane wall under hydrodynamics: stokesian takes the dense solver, up to "
+                    f"{STOKESIAN_WALLS_MAX_PARTICLES} particles (this case has {case.N0}): or numerics.wall_method: "
+                    "surface")
     if numerics.wall_method == "images" and not _images_apply(case):
         return ("numerics.wall_method: images need exactly one plane wall, no vessel and interaction: stokes (the "
                 "Blake image system; several walls and the Oseen fields take the surface method)")
@@ -307,23 +311,36 @@ def _cross_rule(case: Case, numerics: Numerics) -> str | None:
 
 
 def wall_method(case: Case, numerics: Numerics) -> str | None:
-    """The method that carries the case's walls (None: no walls): ``stokesian`` under Stokesian dynamics (its
-    sphere–wall lubrication and the others' Blake images, `model.stokesian.layer`), else ``images`` for one plane
-    wall under the Stokes far field (exact and cheap), ``surface`` otherwise, unless numerics.wall_method names one."""
+    """The method that carries the case's walls (None: no walls). Under Stokesian dynamics ``stokesian`` for one
+    plane wall at the FT level (the others' Blake images in its far field and the exact sphere–wall lubrication,
+    `model.stokesian.layer`), ``stokesian_surface`` for anything else — several walls, a vessel, stresslets, or
+    numerics.wall_method: surface (the surface method's reflection of the far field as the resistance problem's
+    ambient flow: exact as a/h → 0, no sphere–wall lubrication). Under the far field ``images`` for one plane wall
+    under the Stokes far field (exact and cheap), ``surface`` otherwise, unless numerics.wall_method names one."""
     if not case.walls and case.vessel is None:
         return None
     if case.hydrodynamics == "stokesian":
-        return "stokesian"
+        return "stokesian" if stokesian_exact_walls(case, numerics) else "stokesian_surface"
     if numerics.wall_method != "auto":
         return numerics.wall_method
     return "images" if _images_apply(case) else "surface"
 
 
+def stokesian_exact_walls(case: Case, numerics: Numerics) -> bool:
+    """Whether Stokesian dynamics carries the case's walls exactly (`model.stokesian.wall_lubrication`): one plane
+    wall, no vessel, the FT level, numerics.wall_method auto. Why not more: two planes' images superposed lost the
+    far field's positive definiteness in a corner (LAPACK info 231), and the images of the stresslets are not
+    built; those cases take the surface method's reflection (docs/decisions.md, "Walls")."""
+    return (len(case.walls) == 1 and case.vessel is None and not case.stresslets
+            and numerics.wall_method == "auto")
+
+
 def needs_surface_mesh(case: Case, numerics: Numerics) -> bool:
-    """Whether a run builds the surface method's panels: the surface method's walls, or Stokesian dynamics' plane
-    wall under the Oseen interaction (whose ambient flow u' the panels reflect, `model.stokesian.layer`)."""
+    """Whether a run builds the surface method's panels: the surface method's walls (over the far field or under
+    Stokesian dynamics), or Stokesian dynamics' exact plane wall under the Oseen interaction (whose ambient flow
+    u' the panels reflect, `model.stokesian.layer`)."""
     method = wall_method(case, numerics)
-    return method == "surface" or (method == "stokesian" and case.interaction == "oseen")
+    return method in ("surface", "stokesian_surface") or (method == "stokesian" and case.interaction == "oseen")
 
 
 def _images_apply(case: Case) -> bool:

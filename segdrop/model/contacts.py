@@ -80,7 +80,7 @@ def contact_model(scene: Scene, fluid: FluidVelocity) -> ContactModel:
         case = scene.case
         return NormalRepulsion(scene.hydrodynamics.radius, scene.population.diameter, case.eps, case.contact.elasticity,
                                case.contact.enabled, scene.positions, scene.numerics.dt, scene.params.U_d_HR,
-                               [(w.point, w.unit_normal()) for w in case.walls])
+                               [(w.point, w.unit_normal()) for w in case.planes()])  # a box's faces too
     return ContactState(scene, fluid)
 
 

@@ -292,8 +292,11 @@ def _steps_seconds(case: ResolvedCase) -> float:
         far = 2.0 * seconds if c.interaction == "oseen" else 0.0  # the ambient flow's two far-field sums
         from ..model.stokesian.layer import reuses_factorisation, solver_kind
 
+        from ..inputs.sweep import wall_method
+
         solver = solver_kind(numerics.stokesian_solver, c.N0, c.stresslets,
-                             reuses_factorisation(dynamics, c.interaction, c.oseen_velocity), bool(c.walls))
+                             reuses_factorisation(dynamics, c.interaction, c.oseen_velocity),
+                             wall_method(c, numerics) == "stokesian")
         phi = round(params.phi, 2)  # the calibration's φ (rounded: one calibration per case family)
         seconds = seconds_per_stokesian_evaluation(c.N0, solver, phi if solver == "iterative" else 0.3, c.stresslets)
         seconds, overhead = seconds + far, 1.1

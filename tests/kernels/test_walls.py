@@ -149,24 +149,19 @@ def test_bad_walls_are_one_line_errors(tmp_path, walls, pattern):
                                       pattern)
 
 
-def test_walls_with_a_model_that_has_none_yet_are_refused():
+def test_the_walls_rules_name_their_field():
     import segdrop
     from segdrop.errors import ConfigError
 
     walled = "name: w\ncase: {N0: 20, interaction: stokes, hydrodynamics: stokesian, walls: [{point: [0, -3, 0], normal: [0, 1, 0]}]"
-    segdrop.parse_sweep(walled + "}\n")  # Stokesian dynamics takes plane walls
-    with pytest.raises(ConfigError, match="vessel: hydrodynamics: stokesian takes plane walls"):
-        segdrop.parse_sweep("name: w\ncase: {N0: 20, hydrodynamics: stokesian, vessel: {shape: box, size: [3, 8, 3]}}\n")
-    with pytest.raises(ConfigError, match="walls: hydrodynamics: stokesian takes one plane wall"):
-        segdrop.parse_sweep(walled[:-1] + ", {point: [-3, 0, 0], normal: [1, 0, 0]}]}\n")
-    with pytest.raises(ConfigError, match="walls: hydrodynamics: stokesian takes plane walls at the FT level only"):
-        segdrop.parse_sweep(walled + ", stresslets: true}\n")
-    with pytest.raises(ConfigError, match="numerics.stokesian_solver: walls under hydrodynamics: stokesian take the "
-                                          "dense solver"):
+    segdrop.parse_sweep(walled + "}\n")  # Stokesian dynamics takes plane walls (and vessels: test_stokesian_surface_walls)
+    with pytest.raises(ConfigError, match="numerics.stokesian_solver: a plane wall under hydrodynamics: stokesian takes "
+                                          "the dense solver"):
         segdrop.parse_sweep(walled + "}\nnumerics: {stokesian_solver: iterative}\n")
-    with pytest.raises(ConfigError, match="case.N0: walls under hydrodynamics: stokesian take the dense solver, up to "
-                                          "800 particles"):
+    with pytest.raises(ConfigError, match="case.N0: a plane wall under hydrodynamics: stokesian takes the dense solver, "
+                                          "up to 800 particles"):
         segdrop.parse_sweep(walled.replace("N0: 20", "N0: 900") + "}\n")
+    segdrop.parse_sweep(walled.replace("N0: 20", "N0: 900") + "}\nnumerics: {wall_method: surface}\n")
     with pytest.raises(ConfigError, match="numerics.wall_method: images need exactly one plane wall, no vessel and "
                                           "interaction: stokes"):
         segdrop.parse_sweep("name: w\ncase: {N0: 20, interaction: oseen, walls: [{point: [0, -3, 0], normal: [0, 1, 0]}]}"

@@ -183,7 +183,8 @@ def test_a_mesh_too_fine_is_refused_before_anything_is_written(tmp_path):
     ("vessel: {shape: cylinder, radius: 2}", r"vessel\.shape: a cylinder takes radius and height"),
     ("vessel: {shape: cylinder, radius: 2, height: 4}", r"vessel: contacts with a cylinder's curved wall"),
     ("vessel: {shape: box, size: [3, 3, 3], centre: [0, 1.2, 0]}", r"vessel: the vessel is smaller than the droplet"),
-    ("hydrodynamics: stokesian, vessel: {shape: box, size: [3, 3, 3]}", r"case.vessel: hydrodynamics: stokesian takes plane walls \(case.walls\) but no vessel yet"),
+    ("hydrodynamics: stokesian, vessel: {shape: box, size: [3, 3, 3]}}\nnumerics: {wall_method: images",
+     r"numerics.wall_method: hydrodynamics: stokesian has no point-force images"),
 ])
 def test_bad_vessels_are_one_line_errors(tmp_path, text, pattern):
     assert_validate_fails_in_one_line(tmp_path, f"name: v\ncase: {{N0: 20, {text}}}\n", pattern)

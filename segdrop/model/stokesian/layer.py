@@ -29,6 +29,17 @@ walls' own flow is Stokes flow whatever the particles' (docs/decisions.md, "Wall
 the order of the droplet's speed, and left unreflected it over-corrected the walls' slowed Stokes part — a droplet
 1 L above a floor rose (measured: mean v_y +1.2 at t* = 0.035, N0 = 40, φ = 0.32, inertial).
 
+Anything else — several walls, a vessel, stresslets with a wall, or numerics.wall_method: surface
+(`inputs.sweep.wall_method`: ``stokesian_surface``) — takes the surface method's panels for the whole far field:
+the reflection of the particles' far field (the case's Oseen or Stokes field of the forces a s) joins u' as the
+ambient flow, w = u' + W(U_far), W the panels' flow that cancels U_far on the walls. Why this form: two planes'
+images superposed lost the far field's positive definiteness in a corner (docs/decisions.md, "Walls"), and a
+reflection that is given, not solved, cannot (it adds a known flow; R is untouched). In the dilute limit it is
+v = U_far + W(U_far) + (Faxén terms), the far-field model's own surface walls (tests: one sphere equals
+`boundaries.SurfaceWalls` to round-off); a sphere near such a wall has no sphere–wall lubrication (its error
+against Brenner grows as (a/h)³ at h ≫ a, docs/validation-walls.md), so a droplet that lands on one is held by
+its contacts as a far-field droplet is.
+
 The layer has the pair sum's interface (`dynamics.PairSum`): ``u = v − s``, so every integrator
 (overdamped RK, the inertial slip solve) runs on it unchanged. In the inertial dynamics the
 hydrodynamic force a·(−s) then equals the quasi-steady SD resistance force.
@@ -99,24 +110,30 @@ class StokesianPairSum(PairSumLayerBase):
 
     def __init__(self, far: PairSum, cutoff: float, xi_min: float, solver: str = "auto", tol: float = 1e-8,
                  stresslets: bool = False, reuses_factorisation: bool = True, walls=(), contacts: bool = False,
-                 mesh=None):
+                 mesh=None, clearance=None):
+        """walls: plane walls (point (3,), normal (3,)) carried exactly — their images in the resistance problem's
+        far field, each sphere's exact wall resistance in its near field; mesh: the walls' `boundaries.SurfaceMesh`,
+        which reflects u' for those walls, or — with ``clearance`` (x (N, 3) → (N,) each sphere's distance from
+        the nearest wall, L) and no ``walls`` — the whole far field for the surface method's walls (module doc)."""
         super().__init__(far)
-        # plane walls (point, unit normal into the liquid): their images in the resistance problem's far field and
-        # each sphere's exact wall resistance in its near field (module doc, "Walls")
+        if clearance is not None and (walls or mesh is None):
+            raise ValueError("StokesianPairSum: the surface method's walls take a mesh and no exact walls")
         self.walls = [(np.asarray(p, dtype=float), np.asarray(e, dtype=float) / np.linalg.norm(e)) for p, e in walls]
         self.contacts = contacts  # the contact model holds spheres at a wall: a small overlap is allowed
+        self.clearance = clearance
         self.resistance = resistance_solver(self.hydro.radius, cutoff, xi_min, solver, tol, stresslets,
                                             reuses_factorisation, self.walls)
         self._stokes = PairSumWorkspace(self.hydro.radius, self.hydro.nu, STOKES) if self.hydro.oseen else None
-        # with walls, u' reflected by the surface method's panels (``mesh``: the walls' `boundaries.SurfaceMesh`)
-        self._reflection = self._oseen = None
-        if mesh is not None and self._stokes is not None:
+        # the panels reflect u' (exact walls, Oseen) or the whole far field (the surface method's walls)
+        self._reflection = self._field = None
+        if mesh is not None and (self._stokes is not None or clearance is not None):
             from ...kernels.fields import OSEEN_PARTICLE, OSEEN_SLIP
             from ..boundaries import SurfaceReflection
 
             self._reflection = SurfaceReflection(mesh)
-            field = OSEEN_PARTICLE if self.hydro.particle_convected else OSEEN_SLIP
-            self._oseen = PairSumWorkspace(self.hydro.radius, self.hydro.nu, field)
+            field = (STOKES if not self.hydro.oseen else OSEEN_PARTICLE if self.hydro.particle_convected
+                     else OSEEN_SLIP)
+            self._field = PairSumWorkspace(self.hydro.radius, self.hydro.nu, field)
         self._cache_key = None
         self._cache = None
         self._ambient_key = None  # (x, s) of the last evaluation's ambient flow u', and u' (N, 3)
@@ -138,7 +155,7 @@ class StokesianPairSum(PairSumLayerBase):
         ambient = None
         if self._stokes is None:  # no far-field sum counts this evaluation
             self.far.evaluations += 1
-        if self._stokes is not None or self.walls:
+        if self._stokes is not None or self.walls or self._reflection is not None:
             # the far-field sums on the calling thread only: they are ~1% of an evaluation, and a Numba
             # parallel region here leaves its OpenMP threads spin-waiting into the LAPACK calls that
             # follow, on the cores OpenBLAS's threads need (measured at N0 = 156, φ = 0.5: 68 → 51 ms
@@ -170,29 +187,33 @@ class StokesianPairSum(PairSumLayerBase):
         given as its ambient flow."""
         x = np.ascontiguousarray(x, dtype=float)
         slip = np.ascontiguousarray(slip, dtype=float)
-        if self._stokes is None and not self.walls:
+        if self._stokes is None and not self.walls and self._reflection is None:
             return np.zeros_like(x)
         if self._ambient_key == (x.tobytes(), slip.tobytes()):
             return self._ambient.copy()
         return self._ambient_flow(x, slip, convection)
 
     def _ambient_flow(self, x: np.ndarray, slip: np.ndarray, convection: np.ndarray | None) -> np.ndarray:
-        """u' = U_far(x; s, c) − U_Stokes(x; s) (N, 3) (zero under interaction: stokes), both sums on the calling
-        thread (see `__call__`); with walls, a SolverError for a sphere that reached one."""
+        """The ambient flow (N, 3): u' = U_far(x; s, c) − U_Stokes(x; s) (zero under interaction: stokes), with the
+        surface method's walls plus the whole far field's reflection W(U_far); all sums on the calling thread (see
+        `__call__`). With walls, a SolverError for a sphere that reached one."""
+        from ..boundaries import check_reach
+
         with numba_threads(1):
             if self._stokes is not None:
                 flow = self.far(x, slip, convection=convection) - self._stokes.velocity(x, slip)
             else:
                 flow = np.zeros_like(x)
             if self.walls:  # the walls' images are in the resistance problem's far field (`wall_lubrication`)
-                from ..boundaries import check_reach
-
                 for k, (point, normal) in enumerate(self.walls):
                     check_reach((x - point) @ normal, self.hydro.radius, self.contacts, f"walls[{k}]")
-            if self._reflection is not None:  # u' made to vanish on the walls too (module doc, "Walls")
+            if self.clearance is not None:
+                check_reach(self.clearance(x), self.hydro.radius, self.contacts, "walls")
+            if self._reflection is not None:  # the flow the walls must cancel at their panels (module doc)
                 centres = self._reflection.mesh.centres
-                onto = (self._oseen.field_velocity(centres, x, slip, convection)
-                        - self._stokes.field_velocity(centres, x, slip))
+                onto = self._field.field_velocity(centres, x, slip, convection)
+                if self.walls:  # exact walls: their Stokes part is in R already, only u' is reflected
+                    onto -= self._stokes.field_velocity(centres, x, slip)
                 flow += self._reflection.velocity(x, self._reflection.tractions(onto))
             return flow
 
