@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: run test test-slow bench stress figures validation validation-walls experiments pignatel breakup docs clean install
+.PHONY: run test test-slow bench stress figures validation validation-walls experiments experiments-vessel pignatel breakup docs clean install
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -68,6 +68,10 @@ validation-dense: $(STAMP)
 experiments: $(STAMP)
 	@start=$$(date +%s); $(BIN)/segdrop experiments --out . || exit $$?; \
 	echo "make experiments: $$(( $$(date +%s) - start )) s wall"
+
+experiments-vessel: $(STAMP)
+	@start=$$(date +%s); $(BIN)/segdrop experiments --vessel --out . || exit $$?; \
+	echo "make experiments-vessel: $$(( $$(date +%s) - start )) s wall"
 
 pignatel: $(STAMP)
 	@start=$$(date +%s); $(BIN)/segdrop experiments --pignatel --out . || exit $$?; \

@@ -450,14 +450,21 @@ def experiments(out: Path = typer.Option(Path("."), "--out", help="folder that r
                                               "→ docs/experiments-pignatel.md (the macro cloud, N0 = 16000, is long)"),
                 skip_macro: bool = typer.Option(False, "--skip-macro", help="with --pignatel: the micro cloud only"),
                 breakup: bool = typer.Option(False, "--breakup", help="the break-up ladder over Re_c instead "
-                                             "(segdrop/studies/breakup.py) → docs/experiments-breakup.md")):
+                                             "(segdrop/studies/breakup.py) → docs/experiments-breakup.md"),
+                vessel: bool = typer.Option(False, "--vessel", help="the three sets inside their 9 x 9 cm vessel "
+                                            "beside their unbounded twins (segdrop/studies/laboratory_vessel.py) → "
+                                            "docs/experiments-vessel.md")):
     """The thesis's experiments (Chapter 5) simulated with every model and compared with the measurements
     (segdrop/studies/laboratory.py: the rules) → docs/experiments.md and experiments/*.png."""
     from ..studies.laboratory_report import build, build_pignatel
 
     say = lambda line: typer.echo(line, err=True)  # noqa: E731
     try:
-        if breakup:
+        if vessel:
+            from ..studies.laboratory_vessel import build_vessel
+
+            path = build_vessel(out, runs_dir, seeds, say=say)
+        elif breakup:
             from ..studies.breakup import LADDER_SEEDS, build_breakup
 
             path = build_breakup(out, runs_dir, say=say, seeds=seeds or LADDER_SEEDS)

@@ -52,6 +52,22 @@ MODELS = {  # label → case overrides
     "Stokesian dynamics, FTS": {"hydrodynamics": "stokesian", "dense_far_field": False, "stresslets": True},
 }
 FLUID_DENSITIES = ("1.00 g/cm^3", "1.10 g/cm^3")
+# Inside the vessel (`segdrop experiments --vessel`, docs/experiments-vessel.md), fixed before its runs: the models
+# these dense droplets call for and the thesis's own, each with its defaults, VESSEL_SEEDS seeds (the first ones of
+# the unbounded runs, so each vessel run starts from the same particles as its unbounded twin); the 9 x 9 cm vessel
+# filled to 28 cm (thesis §5.1) as a closed box with a no-slip lid for the free surface, the droplet's centre released
+# 4 cm below the surface (~10 L; the thesis injects at the surface and films the droplet once it is spherical, but
+# says not where): over their filmed durations the droplets fall 30-55 L of the 67-76 L depth, so the release decides how near
+# the floor the run ends (set 3, the fastest, within ~10 L of it; released half way, 34 L up, it would hit it). The vessel effect of a model is the seed mean of U_vessel / U_unbounded (each
+# the time-averaged ratio of the rule above, no wall factor applied), set against Haberman & Sayre's factor (what
+# docs/experiments.md applies) and the first-order square-duct factors of a rigid sphere, 1 − DUCT_K k, and of a
+# Hadamard–Rybczynski drop of the liquid's own viscosity, 1 − (5/6) DUCT_K k (k = L / W; the drop's first
+# reflection is the rigid sphere's, its unbounded speed 6/5 of it). The in-vessel ratio is judged against the
+# measurement by `verdicts`, unchanged.
+VESSEL_MODELS = ("Stokesian dynamics", "far-field, slip Oseenlets")
+VESSEL_SEEDS = 3
+VESSEL_FIELDS = {"simulate": True, "height": "28 cm", "release_height": "24 cm"}
+DUCT_K = 1.903  # a point force on a square duct's axis, in units of a / half-width (Happel & Brenner table 7-4.1)
 TIME_STEP_CHECK = (2,)  # the default model rerun at dt / 2 ...
 TIME_STEP_SEEDS = 2  # ... with this many seeds, to show how much the step moves the results
 

@@ -12,14 +12,16 @@ from .laboratory import (FLUID_DENSITIES, MODELS, SETS, TABLE3, TIME_STEP_CHECK,
 
 
 def _variant(sweep, name: str, case_overrides: dict | None = None, seeds: int | None = None,
-             fluid_density: str | None = None, numerics_overrides: dict | None = None):
-    """A copy of an experiment sweep under another name, with case or numerics overrides, seeds or fluid
-    density (validated as any sweep file)."""
+             fluid_density: str | None = None, numerics_overrides: dict | None = None, vessel: dict | None = None):
+    """A copy of an experiment sweep under another name, with case or numerics overrides, seeds, fluid
+    density or experiment.vessel fields (validated as any sweep file)."""
     from ..inputs.schema import Sweep
 
     experiment = sweep.experiment.model_dump()
     if fluid_density is not None:
         experiment["fluid"] = {**experiment["fluid"], "density": fluid_density}
+    if vessel is not None:
+        experiment["vessel"] = {**experiment["vessel"], **vessel}
     data = {"name": name, "experiment": experiment,
             "case": {**sweep.case.model_dump(exclude_unset=True, mode="json"), **(case_overrides or {})},
             "numerics": {**sweep.numerics.model_dump(exclude_unset=True, mode="json"), **(numerics_overrides or {})},
