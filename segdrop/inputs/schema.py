@@ -296,12 +296,9 @@ class Case(_Model):
 def _check_walls(case: "Case", population: str) -> None:
     """The boundaries' rules: a droplet clear of every wall (placed droplets: the droplet sphere, diameter 1 L at
     the origin, farther than 0.5 L + its largest particle's radius from each wall; explicit positions: each
-    particle farther than its own radius), no contacts with a cylinder's curved wall. Which method carries them is `inputs.sweep.wall_method`'s
+    particle farther than its own radius). Which method carries them is `inputs.sweep.wall_method`'s
     (and its rules `inputs.sweep._cross_rule`'s)."""
     vessel = case.vessel
-    if vessel is not None and vessel.shape == "cylinder" and case.contact.enabled:
-        raise ValueError("vessel: contacts with a cylinder's curved wall are not built yet: set contact.enabled: false "
-                         "(a particle that reaches the wall then stops the run), or use a box")
     bounds = [(f"walls[{k}]", wall.height) for k, wall in enumerate(case.walls)]
     if vessel is not None:
         bounds.append(("vessel", vessel.clearance))

@@ -365,17 +365,18 @@ def inertial_substeps(x, v, held, tau, diameter, radius, mass, fluid_spin, pairs
     return steps, contacts, worst
 
 
-def wall_normal_forces(x, radius, point, normal, eps, elasticity, force):
-    """force (N, 3) += the frictionless Hertz repulsion of the spheres overlapping a plane wall (through ``point``,
-    unit ``normal`` into the liquid): `normal_contact_forces`' law against an immovable sphere of infinite radius
-    (the reduced radius a_i). NumPy (a few spheres per step). Returns (spheres in contact, largest overlap / d̄)."""
-    overlap = radius - (x - point) @ normal
+def wall_normal_forces(x, radius, heights, normals, eps, elasticity, force):
+    """force (N, 3) += the frictionless Hertz repulsion of the spheres overlapping a wall (each centre ``heights``
+    (N,) from it, ``normals`` (N, 3) the unit normal into the liquid at its foot point): `normal_contact_forces`'
+    law against an immovable sphere of infinite radius (the reduced radius a_i). NumPy (a few spheres per step).
+    Returns (spheres in contact, largest overlap / d̄)."""
+    overlap = radius - heights
     touching = np.flatnonzero(overlap > 0.0)
     if not len(touching):
         return 0, 0.0
     overlap_hat = overlap[touching] / eps
     strength = HERTZ_PREFACTOR * elasticity * np.sqrt(radius[touching] / eps * overlap_hat) * overlap_hat
-    force[touching] += strength[:, None] * normal
+    force[touching] += strength[:, None] * normals[touching]
     return len(touching), float(overlap_hat.max())
 
 

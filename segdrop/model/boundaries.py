@@ -23,11 +23,13 @@ runs on it unchanged. Two methods (`inputs.sweep.wall_method`):
   2.10444) and of a square duct (1.903), tests/model/test_surface_walls.py and docs/validation-walls.md.
 
 Contacts with a wall are the contact model's (`model.contacts`: the DEM laws against the wall as against an
-immovable sphere of infinite radius; a box's faces are planes); without contacts (``contact.enabled: false``) a
+immovable sphere of infinite radius; a box's faces are planes, a cylinder's curved wall the tangent plane at the
+particle's foot point, `contact_surfaces`); without contacts (``contact.enabled: false``) a
 particle that reaches the wall stops the run with a SolverError, and with them a particle whose centre comes
-within half its radius of the wall does (the contact model failed). Stokesian dynamics carries plane walls itself
-(`model.stokesian.layer`, sphere–wall lubrication), not through this layer. Not yet (issue #42): Stokesian dynamics
-in a vessel, a cylinder's contacts, the image's finite-size terms for pairs.
+within half its radius of the wall does (the contact model failed). Stokesian dynamics carries its walls itself
+(`model.stokesian.layer`: one plane exactly, with sphere–wall lubrication; anything else as this module's
+`SurfaceReflection` of its far field, an ambient flow), not through this layer. Not yet (issue #42): the image's
+finite-size terms for pairs.
 """
 from __future__ import annotations
 
@@ -41,8 +43,9 @@ from ..errors import SolverError
 from ..kernels.walls import wall_image_velocity
 from .far_field import PairSumLayerBase
 
-__all__ = ["SurfaceMesh", "SurfaceReflection", "SurfaceWalls", "TooManyPanels", "WallLayerBase", "WalledPairSum",
-           "boundary_clearance", "boundary_layer", "case_mesh", "check_meshes", "check_reach", "surface_mesh"]
+__all__ = ["CylinderSide", "PlaneSurface", "SurfaceMesh", "SurfaceReflection", "SurfaceWalls", "TooManyPanels",
+           "WallLayerBase", "WalledPairSum", "boundary_clearance", "boundary_layer", "case_mesh", "check_meshes",
+           "check_reach", "contact_surfaces", "surface_mesh"]
 
 
 class WallLayerBase(PairSumLayerBase):
@@ -372,6 +375,72 @@ class SurfaceWalls(WallLayerBase):
         self.traction = self.wall_tractions(x, slip, convection)
         u += self.reflection.velocity(x, self.traction)
         return u
+
+
+# ------------------------------------------------------------------------------------- what the contacts touch
+
+class PlaneSurface:
+    """A plane wall as the contact model sees it: ``heights(x)`` (N,) each centre's signed distance (positive in
+    the liquid), ``normals(x)`` (N, 3) the unit normal into the liquid at the foot point, ``lowest(x, v, h)`` (N,)
+    the smallest height on the straight path x + t v, t ∈ [0, h]."""
+
+    def __init__(self, point, normal):
+        self.point = np.asarray(point, dtype=float)
+        self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+
+    def heights(self, x: np.ndarray) -> np.ndarray:
+        return (x - self.point) @ self.normal
+
+    def normals(self, x: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self.normal, (len(x), 3))
+
+    def lowest(self, x: np.ndarray, v: np.ndarray, h: float) -> np.ndarray:
+        return self.heights(x) + np.minimum(0.0, (v @ self.normal) * h)
+
+
+class CylinderSide:
+    """A vertical cylinder's curved wall (axis along y through ``centre``, the liquid inside ``radius``) as the contact
+    model sees it (the interface of `PlaneSurface`): the height is radius − ρ (ρ the distance from the axis), the
+    normal −ρ̂ (toward the axis). A particle touches it at its foot point as it would the tangent plane there: the
+    wall's curvature 1/R changes the contact's reduced radius a by a/R (a few 1e-3 for the thesis's vessel),
+    which the plane's law leaves out — the same ghost-sphere contact as a plane's, with the normal of the foot
+    point. ρ along a straight path is convex, so the smallest height on it is at one of its ends."""
+
+    def __init__(self, centre, radius: float):
+        self.centre = np.asarray(centre, dtype=float)
+        self.radius = float(radius)
+
+    def _rho(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rel = x - self.centre
+        rel = np.stack([rel[:, 0], np.zeros(len(x)), rel[:, 2]], axis=1)
+        return rel, np.sqrt(rel[:, 0] ** 2 + rel[:, 2] ** 2)
+
+    def heights(self, x: np.ndarray) -> np.ndarray:
+        return self.radius - self._rho(x)[1]
+
+    def normals(self, x: np.ndarray) -> np.ndarray:
+        rel, rho = self._rho(x)
+        out = np.zeros((len(x), 3))
+        out[:, 0] = -1.0  # on the axis (never touching): any horizontal direction
+        far = rho > 0.0
+        out[far] = -rel[far] / rho[far, None]
+        return out
+
+    def lowest(self, x: np.ndarray, v: np.ndarray, h: float) -> np.ndarray:
+        return np.minimum(self.heights(x), self.heights(x + v * h))
+
+
+def contact_surfaces(case) -> list:
+    """Every wall surface a case's contacts see, in a fixed order: ``case.walls``, then a box vessel's six faces, or a
+    cylinder's floor, lid and curved side."""
+    out = [PlaneSurface(w.point, w.unit_normal()) for w in case.planes()]
+    vessel = case.vessel
+    if vessel is not None and vessel.shape == "cylinder":
+        centre = np.asarray(vessel.centre, dtype=float)
+        for sign in (-1.0, 1.0):  # floor (normal up), lid (normal down)
+            out.append(PlaneSurface(centre + np.array([0.0, sign * 0.5 * vessel.height, 0.0]), [0.0, -sign, 0.0]))
+        out.append(CylinderSide(centre, vessel.radius))
+    return out
 
 
 def check_reach(clearance: np.ndarray, radius: np.ndarray, contacts: bool, name: str) -> None:

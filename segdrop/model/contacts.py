@@ -20,6 +20,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from .boundaries import PlaneSurface, contact_surfaces
 from .far_field import FluidVelocity
 from ..errors import SegdropError, SolverError
 from ..kernels import contact_clusters as cluster_kernels
@@ -80,7 +81,7 @@ def contact_model(scene: Scene, fluid: FluidVelocity) -> ContactModel:
         case = scene.case
         return NormalRepulsion(scene.hydrodynamics.radius, scene.population.diameter, case.eps, case.contact.elasticity,
                                case.contact.enabled, scene.positions, scene.numerics.dt, scene.params.U_d_HR,
-                               [(w.point, w.unit_normal()) for w in case.planes()])  # a box's faces too
+                               contact_surfaces(case))  # a vessel's walls too
     return ContactState(scene, fluid)
 
 
@@ -102,8 +103,8 @@ class ContactState:
     def __init__(self, scene: Scene, fluid: FluidVelocity):
         case = scene.case
         self.params = case.contact
-        planes = case.planes()  # the plane walls and a box vessel's faces
-        self.enabled = case.contact.enabled and (scene.population.size > 1 or bool(planes))
+        surfaces = contact_surfaces(case)  # the plane walls and a vessel's walls
+        self.enabled = case.contact.enabled and (scene.population.size > 1 or bool(surfaces))
         self.eps = case.eps
         self.diameter = scene.population.diameter
         self.radius = 0.5 * case.eps * scene.population.diameter
@@ -111,9 +112,10 @@ class ContactState:
         self.fluid = fluid
         n = scene.population.size
         self.n = n
-        # walls (`case.walls`): wall k is the partner index n + k of a listed pair (i, n + k); the kernels see it as
-        # a ghost sphere WALL_RADIUS_FACTOR largest radii across, at rest, tangent to the plane under particle i
-        self.walls = [(np.asarray(w.point, dtype=float), np.asarray(w.unit_normal(), dtype=float)) for w in planes]
+        # walls (`boundaries.contact_surfaces`): wall k is the partner index n + k of a listed pair (i, n + k); the
+        # kernels see it as a ghost sphere WALL_RADIUS_FACTOR largest radii across, at rest, tangent to the wall at
+        # particle i's foot point
+        self.walls = surfaces
         self.key_base = n + len(self.walls)  # pair keys i * key_base + j, sorted as the pairs are
         self.wall_radius = WALL_RADIUS_FACTOR * float(self.radius.max()) if n else 0.0
         self.pairs = np.empty((0, 2), np.int64)
@@ -319,10 +321,11 @@ class ContactState:
         if not self.walls:
             return pairs
         rows = [pairs]
-        for k, (point, normal) in enumerate(self.walls):
-            height = (x - point) @ normal
+        for k, wall in enumerate(self.walls):
             if v is not None and h > 0.0:
-                height = height + np.minimum(0.0, (np.asarray(v) @ normal) * h)  # the lowest point of the path
+                height = wall.lowest(x, np.asarray(v), h)  # the lowest point of the path
+            else:
+                height = wall.heights(x)
             near = np.flatnonzero(height < self.radius + self.skin)
             rows.append(np.column_stack([near, np.full(len(near), self.n + k)]).astype(np.int64))
         listed = np.concatenate(rows)
@@ -373,10 +376,10 @@ class _Ghosts:
             return
         ghost = np.empty((self.count, 3))
         owner = pairs[rows, 0]
-        for k, (point, normal) in enumerate(state.walls):
+        for k, wall in enumerate(state.walls):
             mine = pairs[rows, 1] == n + k
-            height = (x[owner[mine]] - point) @ normal
-            ghost[mine] = x[owner[mine]] - (height + state.wall_radius)[:, None] * normal[None, :]
+            at = x[owner[mine]]
+            ghost[mine] = at - (wall.heights(at) + state.wall_radius)[:, None] * wall.normals(at)
         self.x = np.ascontiguousarray(np.concatenate([x, ghost]))
         self.pairs = pairs.copy()
         self.pairs[rows, 1] = n + np.arange(self.count)
@@ -542,8 +545,9 @@ class NormalRepulsion:
     increment every step (measured: 0.85% d̄ after t* = 0.5 at φ = 0.47). Solved together with the
     resistance, the spring is no longer stiff (its rate is the lubricated mobility × the stiffness), an
     explicit step integrates it. Friction and twisting springs are not modelled here: tangential
-    motion of a near pair is resisted by the Y lubrication functions instead (docs/decisions.md). A plane
-    wall (``walls``: (point, unit normal) each): the same Hertz law, reduced radius a_i, along its normal."""
+    motion of a near pair is resisted by the Y lubrication functions instead (docs/decisions.md). A wall
+    (``walls``: `boundaries.contact_surfaces`): the same Hertz law, reduced radius a_i, along its normal at the
+    sphere's foot point."""
 
     def __init__(self, radius: np.ndarray, diameter: np.ndarray, eps: float, elasticity: float, enabled: bool,
                  placed: np.ndarray, dt: float, droplet_speed: float, walls=()):
@@ -551,7 +555,8 @@ class NormalRepulsion:
         self.diameter = np.ascontiguousarray(diameter, dtype=float)
         self.eps = float(eps)
         self.elasticity = float(elasticity)
-        self.walls = [(np.asarray(p, dtype=float), np.asarray(e, dtype=float) / np.linalg.norm(e)) for p, e in walls]
+        # `boundaries.contact_surfaces` (a plane may also come as (point, normal))
+        self.walls = [PlaneSurface(*w) if isinstance(w, tuple) else w for w in walls]
         self.enabled = enabled and (len(radius) > 1 or bool(self.walls))
         self.force = np.zeros((len(radius), 3))  # no sub-stepped force: the repulsion is in the evaluations
         self.repulsion = np.zeros((len(radius), 3))  # (N, 3) the Hertz forces at the last `slip`
@@ -571,9 +576,9 @@ class NormalRepulsion:
         pairs = neighbours.neighbour_pairs(np.ascontiguousarray(x), self.radius, 0.0)
         self.contacts, worst = contact_kernels.normal_contact_forces(np.ascontiguousarray(x), self.radius, pairs,
                                                                      self.eps, self.elasticity, self.repulsion)
-        for point, normal in self.walls:
-            touching, deepest = contact_kernels.wall_normal_forces(x, self.radius, point, normal, self.eps,
-                                                                   self.elasticity, self.repulsion)
+        for wall in self.walls:
+            touching, deepest = contact_kernels.wall_normal_forces(x, self.radius, wall.heights(x), wall.normals(x),
+                                                                   self.eps, self.elasticity, self.repulsion)
             self.contacts += touching
             worst = max(worst, deepest)
         self.max_overlap = max(self.max_overlap, worst)

@@ -181,7 +181,6 @@ def test_a_mesh_too_fine_is_refused_before_anything_is_written(tmp_path):
     ("vessel: {shape: box, size: [0.8, 3, 3]}", r"vessel: the vessel is smaller than the droplet or off its centre"),
     ("vessel: {shape: box, size: [3, 3]}", r"vessel\.size: .*three positive edge lengths"),
     ("vessel: {shape: cylinder, radius: 2}", r"vessel\.shape: a cylinder takes radius and height"),
-    ("vessel: {shape: cylinder, radius: 2, height: 4}", r"vessel: contacts with a cylinder's curved wall"),
     ("vessel: {shape: box, size: [3, 3, 3], centre: [0, 1.2, 0]}", r"vessel: the vessel is smaller than the droplet"),
     ("hydrodynamics: stokesian, vessel: {shape: box, size: [3, 3, 3]}}\nnumerics: {wall_method: images",
      r"numerics.wall_method: hydrodynamics: stokesian has no point-force images"),

@@ -90,3 +90,68 @@ def test_the_fused_velocity_and_vorticity_call_keeps_the_walls_images():
     np.testing.assert_array_equal(u, walled(x, slip))
     assert np.max(np.abs(u - walled.far(x, slip))) > 1e-4  # the images are there
     np.testing.assert_allclose(omega, walled.far.vorticity_at(np.array([0, 5, 7]), x, slip))
+
+
+def _in_a_cylinder():
+    text = ("name: c\ncase: {N0: 1, eps: 0.04, interaction: stokes, dynamics: overdamped, "
+            "initial: {positions: [[0.0, 0.0, 0.0]]}, vessel: {shape: cylinder, radius: 1.0, height: 4.0}}\n"
+            "numerics: {t_end: 0.1, output_every: 0.1, dt: 0.001}\n")
+    return segdrop.expand(segdrop.parse_sweep(text))[0]
+
+
+@pytest.mark.parametrize("azimuth", [0.0, 0.7, 2.5, 4.0])
+def test_a_sphere_pressed_on_a_cylinders_wall_feels_hertz_along_the_inward_normal(azimuth):
+    """The curved wall as the tangent plane at the sphere's foot point: the force is Hertz's sphere–plane law
+    (reduced radius a, the wall's curvature a/R = 2% left out) along −ρ̂, for the far-field contact model and for
+    Stokesian dynamics' repulsion; the floor and lid are planes."""
+    from segdrop.model.boundaries import contact_surfaces
+    from segdrop.model.contacts import NormalRepulsion
+
+    case = _in_a_cylinder()
+    scene = build_scene(case, 0)
+    state = ContactState(scene, None)
+    radius = state.radius[0]
+    overlap = 1e-3 * radius
+    outward = np.array([np.cos(azimuth), 0.0, np.sin(azimuth)])
+    x = ((1.0 - radius + overlap) * outward + np.array([0.0, 0.3, 0.0]))[None, :]
+    assert state.refresh(x) and state.touching(x) == 1
+    state.evaluate(x, np.zeros_like(x), np.zeros(1))
+    eps = case.case.eps
+    expected = HERTZ_PREFACTOR * case.case.contact.elasticity * np.sqrt(radius / eps * overlap / eps) * (overlap / eps)
+    np.testing.assert_allclose(state.force[0], -expected * outward, rtol=1e-5, atol=1e-12 * expected)
+    repulsion = NormalRepulsion(state.radius, scene.population.diameter, eps, case.case.contact.elasticity, True, x,
+                                0.001, 1.0, contact_surfaces(case.case))
+    np.testing.assert_allclose(repulsion.slip(x)[0] * scene.population.diameter[0], -expected * outward,
+                               rtol=1e-9)  # the overlap, 1e-5 L, is a difference of numbers ~1 L
+    assert [type(s).__name__ for s in contact_surfaces(case.case)] == ["PlaneSurface", "PlaneSurface", "CylinderSide"]
+
+
+def test_the_lowest_height_on_a_path_inside_a_cylinder_is_at_an_end():
+    """`CylinderSide.lowest` against the path sampled finely: the distance from the axis is convex along a line."""
+    from segdrop.model.boundaries import CylinderSide
+
+    rng = np.random.default_rng(4)
+    side = CylinderSide([0.1, 0.0, -0.2], 1.5)
+    x = rng.uniform(-1.0, 1.0, (200, 3))
+    v = rng.normal(size=(200, 3))
+    t = np.linspace(0.0, 0.3, 601)
+    sampled = np.min([side.heights(x + s * v) for s in t], axis=0)
+    np.testing.assert_allclose(side.lowest(x, v, 0.3), sampled, atol=1e-12)
+
+
+def test_a_droplet_lands_in_a_cylinder_with_contacts_and_resumes_bit_for_bit():
+    """Contacts with a cylinder vessel (refused before they were built): a droplet falls onto its floor inside it;
+    no particle goes more than 1% d̄ into the floor or the curved wall, a layer forms, and the run resumes bitwise."""
+    text = ("name: c\ncase: {N0: 40, interaction: stokes, vessel: {shape: cylinder, radius: 1.0, height: 3.0, "
+            "centre: [0, 0.6, 0]}}\nnumerics: {t_end: 0.6, output_every: 0.15}\n")
+    case = segdrop.expand(segdrop.parse_sweep(text))[0]
+    scene = build_scene(case, 0)
+    frames = []
+    integrate(scene, frames.append)
+    radius = 0.5 * case.case.eps * scene.population.diameter
+    last = frames[-1].x
+    floor = last[:, 1] + 0.9
+    side = 1.0 - np.hypot(last[:, 0], last[:, 2])
+    assert np.min(floor - radius) > -0.01 * case.case.eps and np.min(side - radius) > -0.01 * case.case.eps
+    assert np.sum(floor < radius + 0.1 * case.case.eps) >= 5
+    assert_resumes_bitwise(scene, frames, 2)
