@@ -402,8 +402,8 @@ class CylinderSide:
     """A vertical cylinder's curved wall (axis along y through ``centre``, the liquid inside ``radius``) as the contact
     model sees it (the interface of `PlaneSurface`): the height is radius − ρ (ρ the distance from the axis), the
     normal −ρ̂ (toward the axis). A particle touches it at its foot point as it would the tangent plane there: the
-    wall's curvature 1/R changes the contact's reduced radius a by a/R (a few 1e-3 for the thesis's vessel),
-    which the plane's law leaves out — the same ghost-sphere contact as a plane's, with the normal of the foot
+    wall's concave curvature around the axis raises Hertz's effective radius to a (1 + a/2R) (the geometric mean
+    of a R/(R − a) around the axis and a along it), which the plane's law leaves out — the same ghost-sphere contact as a plane's, with the normal of the foot
     point. ρ along a straight path is convex, so the smallest height on it is at one of its ends."""
 
     def __init__(self, centre, radius: float):

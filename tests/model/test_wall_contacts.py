@@ -102,7 +102,7 @@ def _in_a_cylinder():
 @pytest.mark.parametrize("azimuth", [0.0, 0.7, 2.5, 4.0])
 def test_a_sphere_pressed_on_a_cylinders_wall_feels_hertz_along_the_inward_normal(azimuth):
     """The curved wall as the tangent plane at the sphere's foot point: the force is Hertz's sphere–plane law
-    (reduced radius a, the wall's curvature a/R = 2% left out) along −ρ̂, for the far-field contact model and for
+    (reduced radius a; the wall's curvature, a force 1 + a/4R = 1 + 5e-3, left out) along −ρ̂, for the far-field contact model and for
     Stokesian dynamics' repulsion; the floor and lid are planes."""
     from segdrop.model.boundaries import contact_surfaces
     from segdrop.model.contacts import NormalRepulsion
