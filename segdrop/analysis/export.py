@@ -68,6 +68,7 @@ class Snapshot:
         self.centres, self.inside = droplet_centre(self.positions)
         self.attrs = dict(trajectory.attrs)
         self.walls = walls_of(self.attrs)  # [(point (3,), unit normal (3,))], in the length unit
+        self.cylinder = cylinder_of(self.attrs)  # a cylinder vessel (centre (3,), radius, height) or None
 
         self.units = {"length": "L", "velocity": "U", "time": "L/U"}
 
@@ -81,6 +82,9 @@ class Snapshot:
         self.positions = self.positions * length_mm
         self.centres = self.centres * length_mm
         self.walls = [(point * length_mm, normal) for point, normal in self.walls]
+        if self.cylinder is not None:
+            centre, radius, height = self.cylinder
+            self.cylinder = (centre * length_mm, radius * length_mm, height * length_mm)
         self.diameter = self.diameter * length_mm
         self.velocities = self.velocities * speed_mm_s
         self.time = self.time * float(self.attrs["physical_time_s"])
@@ -100,7 +104,7 @@ UNITS = ("scaled", "physical")
 
 def walls_of(attrs: dict) -> list[tuple[np.ndarray, np.ndarray]]:
     """The run's plane walls from its recorded config (``case.walls`` and a box vessel's faces, ``case.vessel``):
-    [(point (3,), unit normal (3,))] in L. A cylinder vessel is not drawn (no plane)."""
+    [(point (3,), unit normal (3,))] in L. A cylinder vessel is `cylinder_of`'s."""
     import yaml
 
     from ..inputs.schema import Vessel
@@ -117,6 +121,38 @@ def walls_of(attrs: dict) -> list[tuple[np.ndarray, np.ndarray]]:
         normal = np.asarray(wall["normal"], dtype=float)
         out.append((np.asarray(wall["point"], dtype=float), normal / np.linalg.norm(normal)))
     return out
+
+
+def cylinder_of(attrs: dict) -> tuple[np.ndarray, float, float] | None:
+    """The run's cylinder vessel from its recorded config: (centre (3,), radius, height) in L, or None."""
+    import yaml
+
+    try:
+        vessel = ((yaml.safe_load(attrs.get("config", "")) or {}).get("case", {}) or {}).get("vessel") or {}
+        if vessel.get("shape") != "cylinder":
+            return None
+        return (np.asarray(vessel.get("centre", [0.0, 0.0, 0.0]), dtype=float), float(vessel["radius"]),
+                float(vessel["height"]))
+    except (yaml.YAMLError, AttributeError, KeyError, TypeError, ValueError):
+        return None
+
+
+CYLINDER_SEGMENTS = 48  # a drawn cylinder's facets around its axis
+
+
+def cylinder_mesh(centre: np.ndarray, radius: float, height: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A vertical cylinder for drawing: (points (2S + 2, 3), side quads (S, 4), floor and lid triangles (2S, 3)),
+    S = CYLINDER_SEGMENTS; the rings' points first (bottom, then top), then the floor's and the lid's centres."""
+    angle = 2.0 * np.pi * np.arange(CYLINDER_SEGMENTS) / CYLINDER_SEGMENTS
+    ring = np.stack([radius * np.cos(angle), np.zeros_like(angle), radius * np.sin(angle)], axis=1)
+    lift = np.array([0.0, 0.5 * height, 0.0])
+    points = np.concatenate([centre + ring - lift, centre + ring + lift, [centre - lift, centre + lift]])
+    s = CYLINDER_SEGMENTS
+    k = np.arange(s)
+    side = np.stack([k, (k + 1) % s, s + (k + 1) % s, s + k], axis=1)
+    floor = np.stack([np.full(s, 2 * s), (k + 1) % s, k], axis=1)
+    lid = np.stack([np.full(s, 2 * s + 1), s + k, s + (k + 1) % s], axis=1)
+    return points, side, np.concatenate([floor, lid])
 
 
 def wall_patch(point: np.ndarray, normal: np.ndarray, centre: np.ndarray, half: float) -> np.ndarray:
@@ -203,12 +239,23 @@ def _write_vtu(snap: Snapshot, indices, out_dir: Path, stem: str) -> list[Path]:
         target = out_dir / f"{stem}_{int(k):0{width}d}.vtu"
         _atomic(target, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
         written.append(target)
-    if snap.walls:  # the walls, fixed in the liquid's frame: one quad each, as wide as the run's extent
+    if snap.walls or snap.cylinder is not None:  # the walls, fixed in the liquid's frame: a plane as one quad as
+        # wide as the run's extent, a cylinder vessel as its side's quads and its floor's and lid's triangles
         low, high = snap.positions.reshape(-1, 3).min(axis=0), snap.positions.reshape(-1, 3).max(axis=0)
         half = 0.5 * float(np.max(high - low)) + float(snap.diameter.max()) * 10
         corners = [wall_patch(point, normal, 0.5 * (low + high), half) for point, normal in snap.walls]
-        mesh = meshio.Mesh(np.concatenate(corners), [("quad", np.arange(4 * len(corners)).reshape(-1, 4))],
-                           cell_data={"wall": [np.arange(len(corners), dtype=np.int32)]})
+        points = list(corners)
+        quads = np.arange(4 * len(corners)).reshape(-1, 4)
+        wall_ids = [np.arange(len(corners), dtype=np.int32)]
+        blocks = [("quad", quads)]
+        if snap.cylinder is not None:
+            at, side, ends = cylinder_mesh(*snap.cylinder)
+            offset = 4 * len(corners)
+            points.append(at)
+            blocks = [("quad", np.concatenate([quads, side + offset])), ("triangle", ends + offset)]
+            wall_ids = [np.concatenate([wall_ids[0], np.full(len(side), len(corners), np.int32)]),
+                        np.full(len(ends), len(corners), np.int32)]
+        mesh = meshio.Mesh(np.concatenate(points), blocks, cell_data={"wall": wall_ids})
         target = out_dir / f"{stem}_walls.vtu"
         _atomic(target, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
         walls_file = target

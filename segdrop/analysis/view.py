@@ -113,15 +113,25 @@ def figure(source, frames=None, colour: str = "kind", units: str = "scaled", wid
                              text=hover[members], customdata=members, hoverinfo="text", name=label, showlegend=True)
                 for label, members, marker in groups]
 
-    from .export import wall_patch
+    from .export import cylinder_mesh, wall_patch
+
+    cylinder = None if snap.cylinder is None else cylinder_mesh(*snap.cylinder)
+    if cylinder is not None:  # the side's quads as two triangles each, then the floor's and lid's
+        points, side, ends = cylinder
+        faces = np.concatenate([side[:, [0, 1, 2]], side[:, [0, 2, 3]], ends])
 
     def walls(k: int) -> list:
-        """Each wall as a square patch, in the co-moving frame of frame k (the liquid's walls move past the droplet)."""
+        """Each wall as a square patch, and a cylinder vessel whole, in the co-moving frame of frame k (the liquid's
+        walls move past the droplet)."""
         out = []
         for w, (point, normal) in enumerate(snap.walls):
             corners = wall_patch(point, normal, snap.centres[k], 2.0 * half) - snap.centres[k]
             out.append(go.Mesh3d(x=corners[:, 0], y=corners[:, 1], z=corners[:, 2], i=[0, 0], j=[1, 2], k=[2, 3],
                                  color="#a0785a", opacity=0.35, hoverinfo="skip", name=f"wall {w}", showlegend=True))
+        if cylinder is not None:
+            at = points - snap.centres[k]
+            out.append(go.Mesh3d(x=at[:, 0], y=at[:, 1], z=at[:, 2], i=faces[:, 0], j=faces[:, 1], k=faces[:, 2],
+                                 color="#a0785a", opacity=0.2, hoverinfo="skip", name="vessel", showlegend=True))
         return out
 
     time_unit = snap.units["time"]
@@ -131,7 +141,7 @@ def figure(source, frames=None, colour: str = "kind", units: str = "scaled", wid
                 f"droplet, centre at y = {snap.centres[k][1]:.4g} {length}")
 
     first = int(indices[0])
-    traces = list(range(len(groups) + len(snap.walls)))  # particles and walls move; the sphere, after them, does not
+    traces = list(range(len(groups) + len(snap.walls) + (cylinder is not None)))  # particles and walls move; the sphere, after them, does not
     fig = go.Figure(data=[*particles(first), *walls(first), sphere],
                     frames=[go.Frame(data=[*particles(int(k)), *walls(int(k))], traces=traces, name=str(int(k)),
                                      layout=go.Layout(title_text=title(int(k)))) for k in indices])

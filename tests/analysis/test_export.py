@@ -124,3 +124,31 @@ def test_a_walled_run_writes_its_wall_for_paraview_and_draws_it_in_the_view(tmp_
         for frame, yc in zip(fig.frames, centre_y):
             (patch,) = [t for t in frame.data if t.name == "wall 0"]
             np.testing.assert_allclose(np.asarray(patch.y) + yc, -3.0, atol=1e-3)  # co-moving: the plane minus the centre
+
+
+def test_a_cylinder_vessel_is_written_for_paraview_and_drawn_in_the_view(tmp_path):
+    """A run inside a cylinder: the walls file holds its side (quads) and its floor and lid (triangles), every point
+    on the cylinder's surface; the 3D view draws it as one 'vessel' trace in every frame."""
+    import meshio
+
+    from segdrop.analysis.export import CYLINDER_SEGMENTS
+    from segdrop.analysis.view import figure
+
+    config = tmp_path / "c.yaml"
+    config.write_text("name: c\ncase: {N0: 20, interaction: stokes, contact: {enabled: false}, "
+                      "vessel: {shape: cylinder, radius: 1.5, height: 4.0, centre: [0, -0.5, 0]}}\n"
+                      "numerics: {t_end: 0.05, output_every: 0.05}\n")
+    assert runner.invoke(app, ["run", str(config), "--runs-dir", str(tmp_path / "runs")]).exit_code == 0
+    (path,) = (tmp_path / "runs").glob("c/*/seed-0.nc")
+    out = tmp_path / "vtu"
+    assert runner.invoke(app, ["export", str(path), "--format", "vtk", "-o", str(out)]).exit_code == 0
+    vessel = meshio.read(out / "seed-0_walls.vtu")
+    kinds = {block.type: len(block.data) for block in vessel.cells}
+    assert kinds == {"quad": CYLINDER_SEGMENTS, "triangle": 2 * CYLINDER_SEGMENTS}
+    rim = vessel.points[:2 * CYLINDER_SEGMENTS]
+    np.testing.assert_allclose(np.hypot(rim[:, 0], rim[:, 2]), 1.5, atol=1e-12)
+    np.testing.assert_allclose(sorted(set(np.round(vessel.points[:, 1], 9))), [-2.5, 1.5])
+    with xr.open_dataset(path) as ds:
+        fig = figure(ds)
+    assert [t.name for t in fig.data].count("vessel") == 1
+    assert all([t.name for t in frame.data].count("vessel") == 1 for frame in fig.frames)
