@@ -47,6 +47,7 @@ nav:
       - Walls: validation-walls.md
       - Reproduction of the thesis: reproduction.md
       - The thesis's experiments: experiments.md
+      - The experiments inside their vessel: experiments-vessel.md
       - Pignatel et al.: experiments-pignatel.md
       - "Break-up at finite Re: the Re_c ladder": experiments-breakup.md
   - Performance:

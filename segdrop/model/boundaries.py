@@ -385,8 +385,10 @@ class PlaneSurface:
     the smallest height on the straight path x + t v, t ∈ [0, h]."""
 
     def __init__(self, point, normal):
+        """normal: the unit normal as given (`inputs.schema.Wall.unit_normal`; not normalised again, so that the
+        heights keep their bits)."""
         self.point = np.asarray(point, dtype=float)
-        self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        self.normal = np.asarray(normal, dtype=float)
 
     def heights(self, x: np.ndarray) -> np.ndarray:
         return (x - self.point) @ self.normal
@@ -403,8 +405,9 @@ class CylinderSide:
     model sees it (the interface of `PlaneSurface`): the height is radius − ρ (ρ the distance from the axis), the
     normal −ρ̂ (toward the axis). A particle touches it at its foot point as it would the tangent plane there: the
     wall's concave curvature around the axis raises Hertz's effective radius to a (1 + a/2R) (the geometric mean
-    of a R/(R − a) around the axis and a along it), which the plane's law leaves out — the same ghost-sphere contact as a plane's, with the normal of the foot
-    point. ρ along a straight path is convex, so the smallest height on it is at one of its ends."""
+    of a R/(R − a) around the axis and a along it), which the plane's law leaves out — the same ghost-sphere
+    contact as a plane's, with the normal of the foot point. ρ along a straight path is convex, so the smallest
+    height on it is at one of its ends."""
 
     def __init__(self, centre, radius: float):
         self.centre = np.asarray(centre, dtype=float)
@@ -443,14 +446,15 @@ def contact_surfaces(case) -> list:
     return out
 
 
-def check_reach(clearance: np.ndarray, radius: np.ndarray, contacts: bool, name: str) -> None:
-    """SolverError when a particle has reached a wall (its centre within its radius — half of it with contacts)."""
+def check_reach(clearance: np.ndarray, radius: np.ndarray, contacts: bool, name: str, why: str | None = None) -> None:
+    """SolverError when a particle has reached a wall (its centre within its radius — half of it with contacts);
+    ``why`` replaces the message's explanation."""
     reach = 0.5 * radius if contacts else radius
     inside = np.flatnonzero(clearance <= reach)
     if len(inside):
         i = int(inside[0])
-        why = ("the contacts did not hold it: raise contact.elasticity or lower numerics.dt" if contacts
-               else "contacts are off (contact.enabled: false), so nothing holds it")
+        why = why or ("the contacts did not hold it: raise contact.elasticity or lower numerics.dt" if contacts
+                      else "contacts are off (contact.enabled: false), so nothing holds it")
         raise SolverError(f"{name}: particle {i} reached the wall (centre {clearance[i]:.3g} L from it, radius "
                           f"{radius[i]:.3g} L): {why}")
 

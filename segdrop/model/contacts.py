@@ -556,7 +556,8 @@ class NormalRepulsion:
         self.eps = float(eps)
         self.elasticity = float(elasticity)
         # `boundaries.contact_surfaces` (a plane may also come as (point, normal))
-        self.walls = [PlaneSurface(*w) if isinstance(w, tuple) else w for w in walls]
+        self.walls = [PlaneSurface(w[0], np.asarray(w[1], dtype=float) / np.linalg.norm(w[1])) if isinstance(w, tuple)
+                      else w for w in walls]
         self.enabled = enabled and (len(radius) > 1 or bool(self.walls))
         self.force = np.zeros((len(radius), 3))  # no sub-stepped force: the repulsion is in the evaluations
         self.repulsion = np.zeros((len(radius), 3))  # (N, 3) the Hertz forces at the last `slip`

@@ -55,17 +55,20 @@ class Profile:
     lagged_fluid: bool
     solver: str
     hydrodynamics: str = "far_field"  # stokesian: the miniature runs the Stokesian layer (its kernels)
+    walls: str = "none"  # `inputs.sweep.wall_method`: the walls' kernels (images, the surface method's panels, SD's)
 
     def describe(self) -> str:
         fields = "Stokes" if self.interaction == "stokes" else f"Oseen {self.oseen_velocity}"
         sums = self.summation + (" float32" if self.summation == "tree" and self.tree_float32 else "")
         contacts = f"contacts {self.contact_integrator}" if self.contacts else "no contacts"
         near = ", Stokesian dynamics" if self.hydrodynamics == "stokesian" else ""
-        return f"{self.dynamics}, {fields}, {self.precision} {sums}, {contacts}{near}"
+        walls = "" if self.walls == "none" else f", walls: {self.walls.replace('_', ' ')}"
+        return f"{self.dynamics}, {fields}, {self.precision} {sums}, {contacts}{near}{walls}"
 
 
 def profile(resolved) -> Profile:
     """The `Profile` of a resolved case (`cases.ResolvedCase`)."""
+    from ..inputs.sweep import wall_method
     from ..model.scene import Scene
 
     case, numerics = resolved.case, resolved.numerics
@@ -77,7 +80,8 @@ def profile(resolved) -> Profile:
                    tree_float32=tree_float32, contacts=case.contact.enabled, contact_integrator=case.contact.integrator,
                    spins=case.contact.enabled and case.contact.friction > 0.0, integrator=numerics.integrator,
                    contact_steps=numerics.contact_steps, lagged_fluid=numerics.fluid_step is not None,
-                   solver=numerics.solver, hydrodynamics=case.hydrodynamics)
+                   solver=numerics.solver, hydrodynamics=case.hydrodynamics,
+                   walls=wall_method(case, numerics) or "none")
 
 
 class _Population:
@@ -110,7 +114,7 @@ def _marker(folder: Path, prof: Profile) -> Path:
     digest.update(f"{kernel_source_digest()} {numba.__version__} {sys.version} {sys.executable} "
                   f"{os.environ.get('NUMBA_CPU_FEATURES', '')}".encode())
     for name in ("model/stepping.py", "model/contacts.py", "model/frame.py", "model/far_field.py", "model/slip_solve.py",
-                 "run/warmup.py"):
+                 "model/boundaries.py", "run/warmup.py"):
         digest.update((package / name).read_bytes())
     return folder / f"segdrop-warm-{digest.hexdigest()[:16]}.ok"
 
@@ -251,6 +255,8 @@ def _compile_pair_sums(prof: Profile) -> None:
                 pair_sum.velocity_and_vorticity(x, slip, targets)
         if prof.dynamics == "inertial" and pair_sum.gauss_seidel is not None and not hydro.particle_convected:
             pair_sum.gauss_seidel(x, slip, slip, np.full(len(x), 0.5))
+    if prof.walls != "none":
+        _compile_walls(prof, pair_sum, hydro, x, slip, convection if hydro.particle_convected else None)
     if prof.hydrodynamics == "stokesian":  # the miniature takes the dense FT solver; larger droplets the iterative
         from ..model.stokesian.iterative import StokesianIterative  # one, and `case.stresslets` the FTS rows
         from ..model.stokesian.solver import StokesianResistance
@@ -259,3 +265,31 @@ def _compile_pair_sums(prof: Profile) -> None:
             StokesianIterative(hydro.radius, stresslets=stresslets).solve(x, hydro.radius[:, None] * slip,
                                                                           ambient=0.1 * slip)
         StokesianResistance(hydro.radius, stresslets=True).solve(x, hydro.radius[:, None] * slip, ambient=0.1 * slip)
+
+
+def _compile_walls(prof: Profile, pair_sum, hydro, x, slip, convection) -> None:
+    """The kernels of the profile's walls (`inputs.sweep.wall_method`), on a floor 3 L under the miniature: Blake's
+    images (`kernels.walls`); the surface method's panels (`kernels.surfaces`: the matrix, the tractions, the panels'
+    flow) and the particles' fields at their centres, which Stokesian dynamics' walls use too; and Stokesian
+    dynamics' exact wall (`kernels.wall_images`, the sphere–wall series' table). A first run with a floor compiled
+    them inside its job, after the warm-up (measured: the SD floor scene's first run 58 s against 40 s without)."""
+    from ..inputs.schema import Wall
+    from ..kernels.direct import PairSumWorkspace
+    from ..kernels.fields import OSEEN_PARTICLE, OSEEN_SLIP, STOKES
+    from ..model import boundaries
+
+    floor = [Wall(point=[0.0, -3.0, 0.0], normal=[0.0, 1.0, 0.0])]
+    if prof.walls == "images":
+        boundaries.WalledPairSum(pair_sum, floor, hydro.radius)(x, slip)
+        return
+    reflection = boundaries.SurfaceReflection(boundaries.surface_mesh(floor, None, 2.0, 4.0, 0.0))
+    centres = reflection.mesh.centres
+    fields = {STOKES} | ({OSEEN_PARTICLE if hydro.particle_convected else OSEEN_SLIP} if hydro.oseen else set())
+    for field in sorted(fields):
+        onto = PairSumWorkspace(hydro.radius, hydro.nu, field).field_velocity(centres, x, slip, convection)
+        reflection.velocity(x, reflection.tractions(onto))
+    if prof.walls == "stokesian":
+        from ..model.stokesian.solver import StokesianResistance
+
+        solver = StokesianResistance(hydro.radius, walls=[(w.point, w.unit_normal()) for w in floor])
+        solver.solve(x, hydro.radius[:, None] * slip, ambient=0.1 * slip)

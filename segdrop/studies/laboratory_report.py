@@ -249,7 +249,8 @@ def report(results: dict, sensitivity: dict, timestep: dict, experiments: dict, 
               "every absolute time and velocity below, not on the dimensionless ratio U_d/(2.9).", ""]
     lines += ["## Fall velocity over eq. 2.9 (Fig. 41)", "",
               "The simulated droplet falls in unbounded liquid; the vessel slows a sphere of the droplet's size by "
-              "the Haberman–Sayre factor, applied before comparing (`lab.summarise`).", "",
+              "the Haberman–Sayre factor, applied before comparing (`lab.summarise`). docs/experiments-vessel.md "
+              "runs the droplets inside the vessel instead and measures that factor.", "",
               "| set | wall factor | measured | " + " | ".join(MODELS) + " | effective-medium drop (analytic) |",
               "|---|---|---|" + "---|" * (len(MODELS) + 1)]
     analytic = {}

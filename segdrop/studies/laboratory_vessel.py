@@ -138,18 +138,32 @@ def vessel_report(rows: dict, derived: dict, k_of: dict, hs_of: dict, seeds: int
 
 
 def _reading(rows: dict, k_of: dict, hs_of: dict) -> list[str]:
-    """The tables in words, from their numbers."""
+    """The tables in words, from their numbers. A model's vessel effect is read as measured where its standard error
+    is below a third of Haberman & Sayre's slowing, (1 − factor)/3; else the seed pairs scatter more than the effect
+    (a droplet that disperses: the ratio follows its largest fragment) and it is said so."""
     out = []
     for model in dict.fromkeys(model for _, model in rows):
         done = [(name, r) for (name, m), r in rows.items() if m == model and "error" not in r]
         if not done:
             out.append(f"* {model}: could not run in the vessel.")
             continue
-        parts = []
+        parts, scattered = [], []
         for name, r in done:
+            if not r["sem"] < (1.0 - hs_of[name]) / 3.0:
+                scattered.append(f"set {name[-1]} {r['mean']:.2f} ± {r['sem']:.2f}")
+                continue
             duct = duct_factors(k_of[name], float(np.mean(r["free"])))
             parts.append(f"set {name[-1]} {r['mean']:.3f} ± {r['sem']:.3f} (Haberman–Sayre {hs_of[name]:.3f}, "
-                         f"{(r['mean'] - hs_of[name]) / max(r['sem'], 1e-12):+.1f} standard errors; at its own speed "
-                         f"in the duct {duct['own']:.3f}, {(r['mean'] - duct['own']) / max(r['sem'], 1e-12):+.1f})")
-        out.append(f"* {model}: the vessel slows the droplet to " + "; ".join(parts) + ".")
+                         f"{(r['mean'] - hs_of[name]) / r['sem']:+.1f} standard errors; at its own speed "
+                         f"in the duct {duct['own']:.3f}, {(r['mean'] - duct['own']) / r['sem']:+.1f})")
+        text = f"* {model}: "
+        if parts:
+            text += "the vessel slows the droplet to " + "; ".join(parts) + "."
+        if scattered:
+            text += (" " if parts else "") + ("Not resolved in " + ", ".join(scattered) + ": the seed pairs scatter "
+                     "more than a third of the slowing (the droplet disperses and the ratio follows its largest "
+                     "fragment, docs/experiments.md).")
+        cost = [r["wall_vessel"] / max(r["wall_free"], 1e-9) for _, r in done]
+        text += f" The vessel costs {min(cost):.1f}–{max(cost):.1f}× the unbounded run's wall time."
+        out.append(text)
     return out

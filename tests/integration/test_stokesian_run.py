@@ -264,3 +264,33 @@ def test_the_walls_particle_limit_is_the_dense_solvers():
     from segdrop.model.stokesian.layer import DENSE_MAX_PARTICLES
 
     assert STOKESIAN_WALLS_MAX_PARTICLES == DENSE_MAX_PARTICLES
+
+
+@pytest.mark.parametrize("walls,method", [
+    ({"walls": [{"point": [0, -2, 0], "normal": [0, 1, 0]}], "interaction": "stokes"}, "images"),
+    ({"vessel": {"shape": "box", "size": [3, 6, 3]}}, "surface"),
+    ({"walls": [{"point": [0, -2, 0], "normal": [0, 1, 0]}], "hydrodynamics": "stokesian"}, "stokesian"),
+    ({"vessel": {"shape": "box", "size": [3, 6, 3]}, "hydrodynamics": "stokesian"}, "stokesian_surface"),
+])
+def test_the_warm_up_compiles_the_walls_kernels(monkeypatch, walls, method):
+    """A walled case has its own warm-up profile (the wall method), and its pair-sum task runs the walls' kernels:
+    the images, the surface method's panels, Stokesian dynamics' exact wall."""
+    from segdrop.model import boundaries
+    from segdrop.model.stokesian import solver as sd_solver
+    from segdrop.run import warmup
+
+    case = {"N0": 40, "eps": 0.2, "Re_d": 1.0, **walls}
+    if case.get("hydrodynamics") != "stokesian":
+        case["dense_far_field"] = True
+    prof = warmup.profile(resolved(**case))
+    assert prof.walls == method and "walls" in prof.describe()
+    called = []
+    for owner, name in ((boundaries.WalledPairSum, "__call__"), (boundaries.SurfaceReflection, "velocity"),
+                        (sd_solver.StokesianResistance, "solve")):
+        original = getattr(owner, name)
+        monkeypatch.setattr(owner, name, lambda self, *a, _o=original, _n=name, **k: called.append(_n) or _o(self, *a, **k))
+    warmup._compile_pair_sums(prof)
+    assert ("__call__" in called) == (method == "images")
+    assert ("velocity" in called) == (method != "images")
+    if method == "stokesian":
+        assert "solve" in called

@@ -37,8 +37,12 @@ images superposed lost the far field's positive definiteness in a corner (docs/d
 reflection that is given, not solved, cannot (it adds a known flow; R is untouched). In the dilute limit it is
 v = U_far + W(U_far) + (Faxén terms), the far-field model's own surface walls (tests: one sphere equals
 `boundaries.SurfaceWalls` to round-off); a sphere near such a wall has no sphere–wall lubrication (its error
-against Brenner grows as (a/h)³ at h ≫ a, docs/validation-walls.md), so a droplet that lands on one is held by
-its contacts as a far-field droplet is.
+against Brenner is 0.08–0.14 (a/h)³ for h/a from 3 to 20, tests/model/test_stokesian_surface_walls.py). So it is
+for droplets that stay clear of those walls (the thesis's experiments in their vessel, 11 L from the side walls)
+or meet them gently: its contacts (`contacts.NormalRepulsion`) act inside each evaluation and rely on lubrication
+to slow a sphere's last approach, and without it a sphere arriving at the droplet's speed goes in within a step —
+measured: a φ = 0.5 droplet at Re_d = 0.69 into a corner (N0 = 40, the default step) stopped with SURFACE_WALL_REACH
+when a sphere's centre crossed the side wall; a φ ≈ 0.3 droplet at Re_d = 1 lands in a corner (the test).
 
 The layer has the pair sum's interface (`dynamics.PairSum`): ``u = v − s``, so every integrator
 (overdamped RK, the inertial slip solve) runs on it unchanged. In the inertial dynamics the
@@ -58,6 +62,9 @@ from .iterative import StokesianIterative
 from .solver import StokesianResistance
 
 
+SURFACE_WALL_REACH = ("under hydrodynamics: stokesian the surface method's walls have no sphere-wall lubrication to "
+                      "slow a sphere's last approach, and its contacts act inside each evaluation, so a sphere that "
+                      "arrives at speed goes in: lower numerics.dt, or give one plane wall (exact, with lubrication)")
 DENSE_MAX_PARTICLES = 800  # auto, where a factorisation is reused (inertial, particle-convected): dense up to here
 DENSE_MAX_PARTICLES_ONE_SOLVE = 200  # auto, one solve per configuration (overdamped, slip-convected or Stokes), FT
 DENSE_MAX_PARTICLES_ONE_SOLVE_FTS = 120  # the same with stresslets
@@ -208,7 +215,7 @@ class StokesianPairSum(PairSumLayerBase):
                 for k, (point, normal) in enumerate(self.walls):
                     check_reach((x - point) @ normal, self.hydro.radius, self.contacts, f"walls[{k}]")
             if self.clearance is not None:
-                check_reach(self.clearance(x), self.hydro.radius, self.contacts, "walls")
+                check_reach(self.clearance(x), self.hydro.radius, self.contacts, "walls", SURFACE_WALL_REACH)
             if self._reflection is not None:  # the flow the walls must cancel at their panels (module doc)
                 centres = self._reflection.mesh.centres
                 onto = self._field.field_velocity(centres, x, slip, convection)
