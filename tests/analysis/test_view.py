@@ -171,3 +171,34 @@ def test_the_page_in_a_real_browser_draws_plays_and_fetches_nothing(run_file, tm
     page.wait_for_timeout(2000)
     assert page.evaluate(title) != first
     assert not errors, errors
+
+
+def test_a_cylinder_vessel_in_a_real_browser_is_drawn_without_errors(tmp_path, browser):
+    """A run inside a cylinder: its page opened in headless Chromium draws the scene with the vessel's trace in the
+    legend, with no console error and nothing fetched; the slider still moves the frames (the vessel moves with
+    the co-moving frame)."""
+    from conftest import open_offline
+
+    from segdrop.inputs.sweep import parse_sweep
+    from segdrop.run.runner import run_sweep
+
+    sweep = parse_sweep("name: c\ncase: {N0: 20, interaction: stokes, contact: {enabled: false}, "
+                        "vessel: {shape: cylinder, radius: 1.5, height: 4.0}}\nnumerics: {t_end: 0.1, output_every: 0.05}\n")
+    run_sweep(sweep, tmp_path / "runs")
+    (run,) = sorted((tmp_path / "runs").rglob("seed-0.nc"))
+    out = tmp_path / "cylinder.html"
+    subprocess.run([sys.executable, "-m", "segdrop", "view", str(run), "-o", str(out)], check=True)
+    page, outside, errors = open_offline(browser, out.as_uri())
+    page.wait_for_function("() => { const g = document.querySelector('.js-plotly-plot');"
+                           " return g && g._fullLayout && document.querySelector('.gl-container canvas'); }")
+    page.wait_for_timeout(1500)
+    legend = page.eval_on_selector_all(".legend .legendtext", "nodes => nodes.map(n => n.textContent)")
+    assert "vessel" in legend, legend
+    title = "() => document.querySelector('.gtitle').textContent"
+    first = page.evaluate(title)
+    rail = page.locator(".slider-rail-rect").bounding_box()
+    page.mouse.click(rail["x"] + rail["width"] - 2, rail["y"] + rail["height"] / 2)
+    page.wait_for_timeout(800)
+    assert page.evaluate(title) != first
+    assert not errors, errors
+    assert not outside, outside
