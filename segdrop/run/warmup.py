@@ -223,10 +223,20 @@ def _miniature(prof: Profile, **numerics):
 
 
 def _run_miniature(prof: Profile) -> None:
+    """The scene task: the miniature run, then the walls' kernels (here, not in the pair-sum task, which is the
+    longer of the two: measured on the SD floor case, 34 s and 57 s with them there, 32 s and 41 s without)."""
+    from ..model.far_field import PairSum, gravity_slip
     from ..model.stepping import integrate
     from ..model.scene import build_scene
 
-    integrate(build_scene(_miniature(prof), 0), lambda frame: None)
+    scene = build_scene(_miniature(prof), 0)
+    integrate(scene, lambda frame: None)
+    if prof.walls != "none":
+        hydro = scene.hydrodynamics
+        slip = gravity_slip(scene.population.settling_speed)
+        pair_sum = PairSum(hydro, precision=scene.pair_precision)
+        _compile_walls(prof, pair_sum, hydro, scene.positions, slip,
+                       2.0 * slip + 0.1 if hydro.particle_convected else None)
 
 
 def _compile_pair_sums(prof: Profile) -> None:
@@ -255,8 +265,6 @@ def _compile_pair_sums(prof: Profile) -> None:
                 pair_sum.velocity_and_vorticity(x, slip, targets)
         if prof.dynamics == "inertial" and pair_sum.gauss_seidel is not None and not hydro.particle_convected:
             pair_sum.gauss_seidel(x, slip, slip, np.full(len(x), 0.5))
-    if prof.walls != "none":
-        _compile_walls(prof, pair_sum, hydro, x, slip, convection if hydro.particle_convected else None)
     if prof.hydrodynamics == "stokesian":  # the miniature takes the dense FT solver; larger droplets the iterative
         from ..model.stokesian.iterative import StokesianIterative  # one, and `case.stresslets` the FTS rows
         from ..model.stokesian.solver import StokesianResistance

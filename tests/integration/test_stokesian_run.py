@@ -273,7 +273,7 @@ def test_the_walls_particle_limit_is_the_dense_solvers():
     ({"vessel": {"shape": "box", "size": [3, 6, 3]}, "hydrodynamics": "stokesian"}, "stokesian_surface"),
 ])
 def test_the_warm_up_compiles_the_walls_kernels(monkeypatch, walls, method):
-    """A walled case has its own warm-up profile (the wall method), and its pair-sum task runs the walls' kernels:
+    """A walled case has its own warm-up profile (the wall method), and its scene task runs the walls' kernels:
     the images, the surface method's panels, Stokesian dynamics' exact wall."""
     from segdrop.model import boundaries
     from segdrop.model.stokesian import solver as sd_solver
@@ -289,7 +289,7 @@ def test_the_warm_up_compiles_the_walls_kernels(monkeypatch, walls, method):
                         (sd_solver.StokesianResistance, "solve")):
         original = getattr(owner, name)
         monkeypatch.setattr(owner, name, lambda self, *a, _o=original, _n=name, **k: called.append(_n) or _o(self, *a, **k))
-    warmup._compile_pair_sums(prof)
+    warmup._run_miniature(prof)
     assert ("__call__" in called) == (method == "images")
     assert ("velocity" in called) == (method != "images")
     if method == "stokesian":
