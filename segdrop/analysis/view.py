@@ -141,7 +141,8 @@ def figure(source, frames=None, colour: str = "kind", units: str = "scaled", wid
                 f"droplet, centre at y = {snap.centres[k][1]:.4g} {length}")
 
     first = int(indices[0])
-    traces = list(range(len(groups) + len(snap.walls) + (cylinder is not None)))  # particles and walls move; the sphere, after them, does not
+    # particles and walls move; the sphere, after them, does not
+    traces = list(range(len(groups) + len(snap.walls) + (cylinder is not None)))
     fig = go.Figure(data=[*particles(first), *walls(first), sphere],
                     frames=[go.Frame(data=[*particles(int(k)), *walls(int(k))], traces=traces, name=str(int(k)),
                                      layout=go.Layout(title_text=title(int(k)))) for k in indices])

@@ -225,18 +225,13 @@ def _miniature(prof: Profile, **numerics):
 def _run_miniature(prof: Profile) -> None:
     """The scene task: the miniature run, then the walls' kernels (here, not in the pair-sum task, which is the
     longer of the two: measured on the SD floor case, 34 s and 57 s with them there, 32 s and 41 s without)."""
-    from ..model.far_field import PairSum, gravity_slip
     from ..model.stepping import integrate
     from ..model.scene import build_scene
 
     scene = build_scene(_miniature(prof), 0)
     integrate(scene, lambda frame: None)
     if prof.walls != "none":
-        hydro = scene.hydrodynamics
-        slip = gravity_slip(scene.population.settling_speed)
-        pair_sum = PairSum(hydro, precision=scene.pair_precision)
-        _compile_walls(prof, pair_sum, hydro, scene.positions, slip,
-                       2.0 * slip + 0.1 if hydro.particle_convected else None)
+        _compile_walls(prof, scene)
 
 
 def _compile_pair_sums(prof: Profile) -> None:
@@ -275,20 +270,25 @@ def _compile_pair_sums(prof: Profile) -> None:
         StokesianResistance(hydro.radius, stresslets=True).solve(x, hydro.radius[:, None] * slip, ambient=0.1 * slip)
 
 
-def _compile_walls(prof: Profile, pair_sum, hydro, x, slip, convection) -> None:
-    """The kernels of the profile's walls (`inputs.sweep.wall_method`), on a floor 3 L under the miniature: Blake's
-    images (`kernels.walls`); the surface method's panels (`kernels.surfaces`: the matrix, the tractions, the panels'
-    flow) and the particles' fields at their centres, which Stokesian dynamics' walls use too; and Stokesian
-    dynamics' exact wall (`kernels.wall_images`, the sphere–wall series' table). A first run with a floor compiled
-    them inside its job, after the warm-up (measured: the SD floor scene's first run 58 s against 40 s without)."""
+def _compile_walls(prof: Profile, scene) -> None:
+    """The kernels of the profile's walls (`inputs.sweep.wall_method`), on a floor 3 L under the miniature ``scene``:
+    Blake's images (`kernels.walls`); the surface method's panels (`kernels.surfaces`: the matrix, the tractions, the
+    panels' flow) and the particles' fields at their centres, which Stokesian dynamics' walls use too; and Stokesian
+    dynamics' exact wall (`kernels.wall_images`, the sphere–wall series' table). Before, a first run with a floor
+    compiled them inside its job, after the warm-up: measured on an SD floor case (N0 = 40, t* = 0.16) from an empty
+    cache, 70.0 s then, 59.2 s with them here, 49.1 s without a floor."""
     from ..inputs.schema import Wall
     from ..kernels.direct import PairSumWorkspace
     from ..kernels.fields import OSEEN_PARTICLE, OSEEN_SLIP, STOKES
     from ..model import boundaries
+    from ..model.far_field import PairSum, gravity_slip
 
+    hydro, x = scene.hydrodynamics, scene.positions
+    slip = gravity_slip(scene.population.settling_speed)
+    convection = 2.0 * slip + 0.1 if hydro.particle_convected else None
     floor = [Wall(point=[0.0, -3.0, 0.0], normal=[0.0, 1.0, 0.0])]
     if prof.walls == "images":
-        boundaries.WalledPairSum(pair_sum, floor, hydro.radius)(x, slip)
+        boundaries.WalledPairSum(PairSum(hydro, precision=scene.pair_precision), floor, hydro.radius)(x, slip)
         return
     reflection = boundaries.SurfaceReflection(boundaries.surface_mesh(floor, None, 2.0, 4.0, 0.0))
     centres = reflection.mesh.centres

@@ -43,7 +43,7 @@ def vessel_effect(unbounded: list, vessel: list) -> dict:
 
 def build_vessel(out: Path, runs_dir: Path, seeds: int | None = None, stream=None, say=print) -> Path:
     """Run VESSEL_MODELS on every set, unbounded and in the vessel, VESSEL_SEEDS seeds → docs/experiments-vessel.md."""
-    from ..inputs.physical import derive, parse_quantity, wall_factor
+    from ..inputs.physical import parse_quantity, wall_factor
     from ..inputs.sweep import load_sweep
     from .laboratory import MODELS, SETS, VESSEL_FIELDS, VESSEL_MODELS, VESSEL_SEEDS, config_path, summarise
     from .laboratory_report import _slug, _variant, run_variant
@@ -70,18 +70,19 @@ def build_vessel(out: Path, runs_dir: Path, seeds: int | None = None, stream=Non
             result["wall_free"] = float(np.mean([s.wall for s in unbounded]))
             result["wall_vessel"] = float(np.mean([s.wall for s in inside]))
             rows[name, model] = result
-    d_of = {name: derive(e) for name, e in experiments.items()}
     k_of = {name: parse_quantity(e.droplet_diameter, "length", "")[0] / parse_quantity(e.vessel.width, "length", "")[0]
             for name, e in experiments.items()}
     hs_of = {name: wall_factor(e) for name, e in experiments.items()}
-    text = vessel_report(rows, d_of, k_of, hs_of, seeds, time.perf_counter() - started)
+    text = vessel_report(rows, k_of, hs_of, seeds, time.perf_counter() - started)
     path = Path(out) / "docs" / "experiments-vessel.md"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
     return path
 
 
-def vessel_report(rows: dict, derived: dict, k_of: dict, hs_of: dict, seeds: int, seconds: float) -> str:
+def vessel_report(rows: dict, k_of: dict, hs_of: dict, seeds: int, seconds: float) -> str:
+    """docs/experiments-vessel.md from the rows of `build_vessel` ((set, model) → `vessel_effect` or an error), each
+    set's k = L/W and Haberman–Sayre factor."""
     from ..io.provenance import machine_description
     from .laboratory import DUCT_K, SETS, VESSEL_MODELS, verdicts
 
