@@ -102,20 +102,38 @@ class Snapshot:
 UNITS = ("scaled", "physical")
 
 
-def walls_of(attrs: dict) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The run's plane walls from its recorded config (``case.walls`` and a box vessel's faces, ``case.vessel``):
-    [(point (3,), unit normal (3,))] in L. A cylinder vessel is `cylinder_of`'s."""
+def _recorded_case(attrs: dict) -> dict:
+    """The ``case`` mapping of a run's recorded config ({} where it cannot be read)."""
     import yaml
-
-    from ..inputs.schema import Vessel
 
     try:
         case = (yaml.safe_load(attrs.get("config", "")) or {}).get("case", {})
+    except (yaml.YAMLError, AttributeError):
+        return {}
+    return case if isinstance(case, dict) else {}
+
+
+def _recorded_vessel(case: dict):
+    """The recorded case's `inputs.schema.Vessel`, or None (none, or not readable)."""
+    from ..inputs.schema import Vessel
+
+    try:
+        return Vessel.model_validate(case["vessel"]) if case.get("vessel") else None
+    except ValueError:
+        return None
+
+
+def walls_of(attrs: dict) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The run's plane walls from its recorded config (``case.walls`` and a box vessel's faces, ``case.vessel``):
+    [(point (3,), unit normal (3,))] in L. A cylinder vessel is `cylinder_of`'s."""
+    case = _recorded_case(attrs)
+    try:
         walls = list(case.get("walls") or [])
-        if case.get("vessel"):
-            walls += [w.model_dump() for w in Vessel.model_validate(case["vessel"]).planes()]
-    except (yaml.YAMLError, AttributeError, ValueError):
+    except TypeError:
         return []
+    vessel = _recorded_vessel(case)
+    if vessel is not None:
+        walls += [w.model_dump() for w in vessel.planes()]
     out = []
     for wall in walls:
         normal = np.asarray(wall["normal"], dtype=float)
@@ -125,16 +143,10 @@ def walls_of(attrs: dict) -> list[tuple[np.ndarray, np.ndarray]]:
 
 def cylinder_of(attrs: dict) -> tuple[np.ndarray, float, float] | None:
     """The run's cylinder vessel from its recorded config: (centre (3,), radius, height) in L, or None."""
-    import yaml
-
-    try:
-        vessel = ((yaml.safe_load(attrs.get("config", "")) or {}).get("case", {}) or {}).get("vessel") or {}
-        if vessel.get("shape") != "cylinder":
-            return None
-        return (np.asarray(vessel.get("centre", [0.0, 0.0, 0.0]), dtype=float), float(vessel["radius"]),
-                float(vessel["height"]))
-    except (yaml.YAMLError, AttributeError, KeyError, TypeError, ValueError):
+    vessel = _recorded_vessel(_recorded_case(attrs))
+    if vessel is None or vessel.shape != "cylinder":
         return None
+    return np.asarray(vessel.centre, dtype=float), float(vessel.radius), float(vessel.height)
 
 
 CYLINDER_SEGMENTS = 48  # a drawn cylinder's facets around its axis

@@ -58,14 +58,19 @@ def test_a_sphere_settling_onto_a_floor_rests_at_the_overlap_of_its_weight():
     assert all(f.x[0, 1] + 0.05 > 0.99 * radius for f in frames)
 
 
-def test_a_droplet_lands_on_a_floor_and_resumes_bit_for_bit():
-    text = ("name: w\ncase: {N0: 60, interaction: stokes, walls: [{point: [0, -1.5, 0], normal: [0, 1, 0]}]}\n"
-            "numerics: {t_end: 1.0, output_every: 0.2}\n")
+def _landing(text):
+    """(case, scene, frames, radii) of the run of the sweep ``text``'s one case, seed 0."""
     case = segdrop.expand(segdrop.parse_sweep(text))[0]
     scene = build_scene(case, 0)
     frames = []
     integrate(scene, frames.append)
-    radius = 0.5 * case.case.eps * scene.population.diameter
+    return case, scene, frames, 0.5 * case.case.eps * scene.population.diameter
+
+
+def test_a_droplet_lands_on_a_floor_and_resumes_bit_for_bit():
+    case, scene, frames, radius = _landing(
+        "name: w\ncase: {N0: 60, interaction: stokes, walls: [{point: [0, -1.5, 0], normal: [0, 1, 0]}]}\n"
+        "numerics: {t_end: 1.0, output_every: 0.2}\n")
     heights = frames[-1].x[:, 1] + 1.5
     assert np.min(heights - radius) > -0.01 * case.case.eps  # no particle more than 1% d̄ into the floor
     assert np.sum(heights < radius + 0.1 * case.case.eps) >= 10  # the droplet has landed: a layer on the floor
@@ -142,13 +147,9 @@ def test_the_lowest_height_on_a_path_inside_a_cylinder_is_at_an_end():
 def test_a_droplet_lands_in_a_cylinder_with_contacts_and_resumes_bit_for_bit():
     """Contacts with a cylinder vessel (refused before they were built): a droplet falls onto its floor inside it;
     no particle goes more than 1% d̄ into the floor or the curved wall, a layer forms, and the run resumes bitwise."""
-    text = ("name: c\ncase: {N0: 40, interaction: stokes, vessel: {shape: cylinder, radius: 1.0, height: 3.0, "
-            "centre: [0, 0.6, 0]}}\nnumerics: {t_end: 0.6, output_every: 0.15}\n")
-    case = segdrop.expand(segdrop.parse_sweep(text))[0]
-    scene = build_scene(case, 0)
-    frames = []
-    integrate(scene, frames.append)
-    radius = 0.5 * case.case.eps * scene.population.diameter
+    case, scene, frames, radius = _landing(
+        "name: c\ncase: {N0: 40, interaction: stokes, vessel: {shape: cylinder, radius: 1.0, height: 3.0, "
+        "centre: [0, 0.6, 0]}}\nnumerics: {t_end: 0.6, output_every: 0.15}\n")
     last = frames[-1].x
     floor = last[:, 1] + 0.9
     side = 1.0 - np.hypot(last[:, 0], last[:, 2])
