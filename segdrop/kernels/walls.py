@@ -25,8 +25,9 @@ import math
 import numpy as np
 
 from ._jit import jit, prange
+from .wall_image_flow import image_uf
 
-__all__ = ["wall_image_velocity"]
+__all__ = ["FAXEN_REACH", "finite_image_flow", "point_image_local", "wall_image_velocity"]
 
 
 # the image sources' rows (IMAGE_ROWS, N): the image point x* = x − 2 h e, the reflected slip M s, e·(M s), the
@@ -128,3 +129,85 @@ def _image_sum(points, sources, radius, normal, out):
         out[i, 0] = u0 + par * (s0 - normal_part * e0) + perp * normal_part * e0
         out[i, 1] = u1 + par * (s1 - normal_part * e1) + perp * normal_part * e1
         out[i, 2] = u2 + par * (s2 - normal_part * e2) + perp * normal_part * e2
+
+
+# finite_image_flow: receivers closer than this many source radii to a source get the Faxén-averaged image
+# (`wall_image_flow.image_uf`); farther ones its point-force image, whose finite-size terms are (a²/3R²) of it
+# (< 1e-3 there: the two meet to that at the switch)
+FAXEN_REACH = 20.0
+
+
+@jit(fastmath=False)
+def point_image_local(p0, p1, p2, q0, q1, q2, f0, f1, f2):
+    """The point-force image's flow (3 floats) at p of a force f (units of 6πμ) at q, all in the wall's frame (the
+    wall z = 0, the liquid at z > 0): `_image_sum`'s pair term with e = ẑ and f = a s."""
+    h = q2
+    r0 = p0 - q0
+    r1 = p1 - q1
+    r2 = p2 + q2  # R = p − q*, q* = (q0, q1, −h)
+    inv = 1.0 / math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    inv3 = inv * inv * inv
+    inv5 = inv3 * inv * inv
+    m0, m1, m2 = f0, f1, -f2  # the reflected force
+    r_s = r0 * f0 + r1 * f1 + r2 * f2
+    r_m = r0 * m0 + r1 * m1 + r2 * m2
+    common = 2.0 * h * (-3.0 * h * r_m * inv5 - m2 * inv3 + 3.0 * r2 * r_m * inv5)
+    along_m = 2.0 * h * (h * inv3 - r2 * inv3)
+    along_e = 2.0 * h * r_m * inv3
+    stokeslet = r_s * inv3
+    u0 = 0.75 * (-(f0 * inv + r0 * stokeslet) + along_m * m0 + common * r0)
+    u1 = 0.75 * (-(f1 * inv + r1 * stokeslet) + along_m * m1 + common * r1)
+    u2 = 0.75 * (-(f2 * inv + r2 * stokeslet) + along_m * m2 + along_e + common * r2)
+    return u0, u1, u2
+
+
+@jit(parallel=True, fastmath=False)
+def finite_image_flow(points, point_radius, skip, sources, source_radius, source_id, force, plane_point, frame,
+                      out):
+    """out (M, 3) += the flow at points (M, 3) of each source's own image in its own plane wall: source k (centre
+    sources[k], radius source_radius[k], force (K, 3) in units of 6πμ) is reflected in the plane through
+    plane_point[k] with frame[k] (3, 3; rows two axes along it and its normal into the liquid) — the image part of
+    the Faxén-averaged Blake tensor (Swan & Brady's Rotne–Prager–Blake for the source's size and the receiver's,
+    point_radius (M,), 0 for a bare point; `wall_image_flow.image_uf`) within FAXEN_REACH source radii, the
+    point-force image beyond. Point m skips the sources whose source_id (K,) is skip[m] (its own images; −1 for
+    none). Parallel over the points, each summing its sources in order: thread-count independent. With the
+    source's free Faxén-averaged Stokeslet it vanishes on that plane (a receiver of zero size on it)."""
+    m_points = points.shape[0]
+    for m in prange(m_points):
+        acc0 = 0.0
+        acc1 = 0.0
+        acc2 = 0.0
+        for k in range(sources.shape[0]):
+            if skip[m] == source_id[k]:
+                continue
+            fr = frame[k]
+            # both centres and the force in the source's wall frame (local z: the height)
+            p0 = points[m, 0] - plane_point[k, 0]
+            p1 = points[m, 1] - plane_point[k, 1]
+            p2 = points[m, 2] - plane_point[k, 2]
+            q0 = sources[k, 0] - plane_point[k, 0]
+            q1 = sources[k, 1] - plane_point[k, 1]
+            q2 = sources[k, 2] - plane_point[k, 2]
+            px = fr[0, 0] * p0 + fr[0, 1] * p1 + fr[0, 2] * p2
+            py = fr[1, 0] * p0 + fr[1, 1] * p1 + fr[1, 2] * p2
+            pz = fr[2, 0] * p0 + fr[2, 1] * p1 + fr[2, 2] * p2
+            qx = fr[0, 0] * q0 + fr[0, 1] * q1 + fr[0, 2] * q2
+            qy = fr[1, 0] * q0 + fr[1, 1] * q1 + fr[1, 2] * q2
+            qz = fr[2, 0] * q0 + fr[2, 1] * q1 + fr[2, 2] * q2
+            f0 = fr[0, 0] * force[k, 0] + fr[0, 1] * force[k, 1] + fr[0, 2] * force[k, 2]
+            f1 = fr[1, 0] * force[k, 0] + fr[1, 1] * force[k, 1] + fr[1, 2] * force[k, 2]
+            f2 = fr[2, 0] * force[k, 0] + fr[2, 1] * force[k, 1] + fr[2, 2] * force[k, 2]
+            reach = FAXEN_REACH * source_radius[k]
+            if (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2 < reach * reach:
+                b = image_uf(px, py, pz, qx, qy, qz, point_radius[m], source_radius[k])
+                u0 = b[0] * f0 + b[1] * f1 + b[2] * f2
+                u1 = b[3] * f0 + b[4] * f1 + b[5] * f2
+                u2 = b[6] * f0 + b[7] * f1 + b[8] * f2
+            else:
+                u0, u1, u2 = point_image_local(px, py, pz, qx, qy, qz, f0, f1, f2)
+            acc0 += fr[0, 0] * u0 + fr[1, 0] * u1 + fr[2, 0] * u2
+            acc1 += fr[0, 1] * u0 + fr[1, 1] * u1 + fr[2, 1] * u2
+            acc2 += fr[0, 2] * u0 + fr[1, 2] * u1 + fr[2, 2] * u2
+        out[m, 0] += acc0
+        out[m, 1] += acc1
+        out[m, 2] += acc2

@@ -113,16 +113,17 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
 
         numerics, case = scene.numerics, scene.case
         from ..inputs.sweep import needs_surface_mesh, wall_method
-        from .boundaries import boundary_clearance, case_mesh
+        from .boundaries import boundary_clearance, case_mesh, contact_surfaces
 
         exact = wall_method(case, numerics) == "stokesian"  # one plane wall: exact; else the surface reflection
         walls = [(w.point, w.unit_normal()) for w in case.walls] if exact else []
         mesh = case_mesh(case, numerics) if needs_surface_mesh(case, numerics) else None
         clearance = None if exact or mesh is None else boundary_clearance(case.walls, case.vessel)
+        surfaces = contact_surfaces(case) if clearance is not None else []  # their sphere–wall lubrication
         pair_sum = StokesianPairSum(pair_sum, numerics.lubrication_cutoff, numerics.lubrication_min_gap,
                                     numerics.stokesian_solver, numerics.solver_tol, case.stresslets,
                                     reuses_factorisation(scene.dynamics, case.interaction, case.oseen_velocity),
-                                    walls, case.contact.enabled, mesh, clearance)
+                                    walls, case.contact.enabled, mesh, clearance, surfaces)
     fluid = FluidVelocity(pair_sum, scene.convection_tol, scene.numerics.solver_max_iter,
                           scene.numerics.anderson_depth)
     counters = _Counters()

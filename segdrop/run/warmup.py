@@ -274,7 +274,8 @@ def _compile_walls(prof: Profile, scene) -> None:
     """The kernels of the profile's walls (`inputs.sweep.wall_method`), on a floor 3 L under the miniature ``scene``:
     Blake's images (`kernels.walls`); the surface method's panels (`kernels.surfaces`: the matrix, the tractions, the
     panels' flow) and the particles' fields at their centres, which Stokesian dynamics' walls use too; and Stokesian
-    dynamics' exact wall (`kernels.wall_images`, the sphere–wall series' table). Before, a first run with a floor
+    dynamics' exact wall (`kernels.wall_images`, the sphere–wall series' table) or its surface walls' lubrication
+    (`kernels.wall_image_flow`: the near spheres' images, 2 s to compile). Before, a first run with a floor
     compiled them inside its job, after the warm-up: measured on an SD floor case (N0 = 40, t* = 0.16) from an empty
     cache, 70.0 s then, 59.2 s with them here, 49.1 s without a floor."""
     from ..inputs.schema import Wall
@@ -301,3 +302,14 @@ def _compile_walls(prof: Profile, scene) -> None:
 
         solver = StokesianResistance(hydro.radius, walls=[(w.point, w.unit_normal()) for w in floor])
         solver.solve(x, hydro.radius[:, None] * slip, ambient=0.1 * slip)
+    if prof.walls == "stokesian_surface":  # the surface walls' lubrication: a floor just under the lowest sphere
+        import numpy as np
+
+        from ..model.stokesian.wall_lubrication import SurfaceWallLubrication
+
+        lowest = int(np.argmin(x[:, 1]))
+        under = boundaries.PlaneSurface([0.0, x[lowest, 1] - 1.5 * hydro.radius[lowest], 0.0], [0.0, 1.0, 0.0])
+        lubrication = SurfaceWallLubrication(hydro.radius, [under], 1e-5)
+        force = hydro.radius[:, None] * slip
+        lubrication.image_flow(x, force)
+        lubrication.image_flow(x, force, centres)

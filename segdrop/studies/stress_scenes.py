@@ -360,6 +360,31 @@ def scene_stokesian_floor(full: bool) -> SceneResult:
                          f"mean fall speed {fall[0]:.3g} → {fall[-1]:.3g}, deepest {max(into, 0.0):.2g} d into the floor", ok)
 
 
+def scene_stokesian_corner(full: bool) -> SceneResult:
+    """A dense droplet (φ = 0.5) under Stokesian dynamics falling into a corner — a floor and a side wall, so the
+    surface method's reflection with each sphere's sphere–wall lubrication at its near wall
+    (`wall_lubrication.SurfaceWallLubrication`) — at the thesis's experimental Re_d = 0.69, contacts on (``full``:
+    N0 = 156, set 1's droplet; else 40): it lands, comes nearly to rest (mean fall speed at the end under a tenth
+    of the start's) and no particle passes more than 5% of d̄ into either wall. Before the lubrication the small
+    scene stopped at t* ≈ 0.22 with a sphere's centre in the floor."""
+    started = time.perf_counter()
+    n0, depth, side = (156, 1.5, 1.0) if full else (40, 0.8, 0.7)
+    eps = (0.5 / n0) ** (1.0 / 3.0)
+    walls = [{"point": [0.0, -depth, 0.0], "normal": [0.0, 1.0, 0.0]},
+             {"point": [-side, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]}]
+    case = Case(N0=n0, eps=eps, Re_d=0.69, chi=0.4, hydrodynamics="stokesian", walls=walls)
+    t_end = 1.5 if full else 1.0
+    ds = _simulate(case, Numerics(t_end=t_end, output_every=t_end / 4, wall_spacing=0.2, wall_extent=4.0))
+    radius = 0.5 * eps * ds.diameter.values[None, :]
+    into_floor = float(np.max(radius - (ds.y.values + depth))) / eps
+    into_side = float(np.max(radius - (ds.x.values + side))) / eps
+    fall = -ds.vy.values.mean(axis=1)
+    ok = max(into_floor, into_side) < 0.05 and fall[-1] < 0.1 * fall[0]
+    return _basic_checks("Stokesian dynamics into a corner (φ=0.5, surface walls)", ds, n0, started,
+                         f"mean fall speed {fall[0]:.3g} → {fall[-1]:.3g}, deepest {max(into_floor, into_side, 0.0):.2g} d "
+                         "into a wall", ok)
+
+
 SCENES = [
     StressScene("stiff_inertial", scene_stiff_inertial),
     StressScene("overlapping_pairs", scene_overlapping_pairs),
@@ -396,6 +421,7 @@ SCENES = [
     StressScene("wall_sliding", scene_sliding_on_a_wall),
     StressScene("dense_corner", scene_dense_corner),
     StressScene("stokesian_floor", scene_stokesian_floor),
+    StressScene("stokesian_corner", scene_stokesian_corner),
 ]
 
 

@@ -274,9 +274,10 @@ def test_the_walls_particle_limit_is_the_dense_solvers():
 ])
 def test_the_warm_up_compiles_the_walls_kernels(monkeypatch, walls, method):
     """A walled case has its own warm-up profile (the wall method), and its scene task runs the walls' kernels:
-    the images, the surface method's panels, Stokesian dynamics' exact wall."""
+    the images, the surface method's panels, Stokesian dynamics' exact wall or its surface walls' lubrication."""
     from segdrop.model import boundaries
     from segdrop.model.stokesian import solver as sd_solver
+    from segdrop.model.stokesian import wall_lubrication
     from segdrop.run import warmup
 
     case = {"N0": 40, "eps": 0.2, "Re_d": 1.0, **walls}
@@ -286,7 +287,7 @@ def test_the_warm_up_compiles_the_walls_kernels(monkeypatch, walls, method):
     assert prof.walls == method and "walls" in prof.describe()
     called = []
     for owner, name in ((boundaries.WalledPairSum, "__call__"), (boundaries.SurfaceReflection, "velocity"),
-                        (sd_solver.StokesianResistance, "solve")):
+                        (sd_solver.StokesianResistance, "solve"), (wall_lubrication.SurfaceWallLubrication, "image_flow")):
         original = getattr(owner, name)
         monkeypatch.setattr(owner, name, lambda self, *a, _o=original, _n=name, **k: called.append(_n) or _o(self, *a, **k))
     warmup._run_miniature(prof)
@@ -294,3 +295,4 @@ def test_the_warm_up_compiles_the_walls_kernels(monkeypatch, walls, method):
     assert ("velocity" in called) == (method != "images")
     if method == "stokesian":
         assert "solve" in called
+    assert (called.count("image_flow") == 2) == (method == "stokesian_surface")  # at the spheres and at the panels

@@ -169,3 +169,71 @@ def test_the_walls_rules_name_their_field():
     with pytest.raises(ConfigError, match=r"walls\[0\]: particle 0 is 0.01 L from the wall"):
         segdrop.parse_sweep("name: w\ncase: {N0: 1, interaction: stokes, initial: {positions: [[0.0, 0.0, 0.0]]}, "
                             "walls: [{point: [0, -0.01, 0], normal: [0, 1, 0]}]}\n")
+
+
+def test_the_generated_image_flow_block_and_the_point_image_equal_the_full_mobility_blocks():
+    """`wall_image_flow.image_uf` is `pair_blocks`' UF block for any sizes, and `point_image_local` its zero-size limit
+    (the same derivation, generated separately and written by hand): equal to round-off on random pairs."""
+    from segdrop.kernels.wall_image_flow import image_uf
+    from segdrop.kernels.wall_images import pair_blocks
+    from segdrop.kernels.walls import point_image_local
+
+    rng = np.random.default_rng(1)
+    blk = np.empty((4, 3, 3))
+    for _ in range(100):
+        x, y = rng.normal(size=3), rng.normal(size=3)
+        x[2], y[2] = abs(x[2]) + 0.2, abs(y[2]) + 0.3
+        ai, aj = rng.uniform(0.0, 0.2), rng.uniform(0.01, 0.3)
+        pair_blocks(*x, *y, ai, aj, blk)
+        assert np.allclose(np.reshape(image_uf(*x, *y, ai, aj), (3, 3)), blk[0], rtol=1e-12, atol=1e-14)
+        force = rng.normal(size=3)
+        pair_blocks(*x, *y, 0.0, 0.0, blk)
+        assert np.allclose(point_image_local(*x, *y, *force), blk[0] @ force, rtol=1e-12, atol=1e-14)
+
+
+def test_finite_image_flow_equals_the_blockwise_sum_and_cancels_its_source_on_its_plane():
+    """`finite_image_flow` (Numba, parallel) against a NumPy loop over `pair_blocks` in each source's own frame, with
+    sources near and far from the points (both sides of FAXEN_REACH: the far ones to the point image's (a/R)² terms),
+    each point skipping its own sources; and on each source's own tilted plane, within FAXEN_REACH, its image cancels
+    its free field (the Stokes field of a sphere, `kernels.reference`) to round-off — beyond, to the doublet's
+    image the point image leaves out, (a/R)² of the field."""
+    from segdrop.kernels.reference import stokes_sphere_velocity
+    from segdrop.kernels.wall_images import pair_blocks
+    from segdrop.kernels.walls import FAXEN_REACH, finite_image_flow
+    from segdrop.model.stokesian.wall_lubrication import wall_frame
+
+    rng = np.random.default_rng(7)
+    k, m = 5, 40
+    normals = rng.normal(size=(k, 3))
+    frames = wall_frame(normals)
+    feet = rng.normal(size=(k, 3))
+    radius = rng.uniform(0.02, 0.1, k)
+    sources = feet + (radius * rng.uniform(1.01, 3.0, k))[:, None] * frames[:, 2]
+    force = rng.normal(size=(k, 3))
+    points = np.concatenate([sources[rng.integers(0, k, m // 2)] + 0.3 * rng.normal(size=(m // 2, 3)),
+                             5.0 * rng.normal(size=(m // 2, 3))])
+    point_radius = rng.uniform(0.0, 0.05, m)
+    skip = np.where(rng.random(m) < 0.3, rng.integers(0, k, m), -1)
+    source_id = np.arange(k)
+    out = np.zeros((m, 3))
+    finite_image_flow(points, point_radius, skip, sources, radius, source_id, force, feet, frames, out)
+    expected = np.zeros((m, 3))
+    blk = np.empty((4, 3, 3))
+    for i in range(m):
+        for j in range(k):
+            if skip[i] == j:
+                continue
+            fr = frames[j]
+            p, q = fr @ (points[i] - feet[j]), fr @ (sources[j] - feet[j])
+            near = np.linalg.norm(p - q) < FAXEN_REACH * radius[j]
+            pair_blocks(*p, *q, point_radius[i] if near else 0.0, radius[j] if near else 0.0, blk)
+            expected[i] += fr.T @ (blk[0] @ (fr @ force[j]))
+    assert np.allclose(out, expected, rtol=1e-11, atol=1e-13)
+    for j in range(k):  # on the source's own plane, within reach: image + free field = 0
+        spread = 5.0 * radius[j]
+        on_plane = feet[j] + spread * (rng.normal(size=(20, 1)) * frames[j, 0] + rng.normal(size=(20, 1)) * frames[j, 1])
+        image = np.zeros((20, 3))
+        finite_image_flow(on_plane, np.zeros(20), np.full(20, -1), sources[j:j + 1], radius[j:j + 1],
+                          np.zeros(1, np.int64), force[j:j + 1], feet[j:j + 1], frames[j:j + 1], image)
+        free = stokes_sphere_velocity(on_plane - sources[j], radius[j], force[j] / radius[j])
+        assert np.max(np.abs(image + free)) < 1e-12 * np.max(np.abs(free))

@@ -84,8 +84,12 @@ class StokesianIterative:
     ``part_seconds``)."""
 
     def __init__(self, radius: np.ndarray, cutoff: float = DEFAULT_CUTOFF, xi_min: float = DEFAULT_XI_MIN,
-                 tol: float = 1e-8, preconditioner_gap: float = PRECONDITIONER_GAP, stresslets: bool = False):
+                 tol: float = 1e-8, preconditioner_gap: float = PRECONDITIONER_GAP, stresslets: bool = False,
+                 surface_walls=None):
+        """surface_walls: the surface method's walls' lubrication (`wall_lubrication.SurfaceWallLubrication`), or
+        None: its per-sphere blocks join Δ, and all of them the preconditioner (they hold the wall's 1/ξ)."""
         self.radius = checked_settings(radius, cutoff)
+        self.surface_walls = surface_walls
         self.stresslets = bool(stresslets)
         self.cutoff = float(cutoff)
         self.xi_min = float(xi_min)
@@ -130,6 +134,8 @@ class StokesianIterative:
         self._blocks, self._oriented = blocks, oriented
         self._pair_out = np.empty((len(pairs), 12))  # `apply_blocks`'s scratch
         self._incidence = pair_incidence(oriented, n)
+        if self.surface_walls is not None:
+            self.surface_walls.factor(x)
         lap = self._lap("pair list and corrections", lap)
         self._lu = self._preconditioner(x, blocks, oriented, n)
         self._lap("preconditioner (SuperLU)", lap)
@@ -153,6 +159,10 @@ class StokesianIterative:
         rows = np.concatenate([np.broadcast_to(idx[:, :, None], (len(near), 12, 12)).ravel(), np.arange(6 * n)])
         cols = np.concatenate([np.broadcast_to(idx[:, None, :], (len(near), 12, 12)).ravel(), np.arange(6 * n)])
         values = np.concatenate([blocks[near].ravel(), self._self_drag])
+        if self.surface_walls is not None:
+            wall_rows, wall_cols, wall_values = self.surface_walls.sparse_entries()
+            rows, cols = np.concatenate([rows, wall_rows]), np.concatenate([cols, wall_cols])
+            values = np.concatenate([values, wall_values])
         K = scipy.sparse.csc_matrix((values, (rows, cols)), shape=(6 * n, 6 * n))
         try:
             # K is symmetric with a dominant diagonal: a symmetric ordering without pivoting keeps its
@@ -246,7 +256,7 @@ class StokesianIterative:
             rhs = mobility_loads + self._mobility(x, drive)
             rhs[:3 * n] += flow.reshape(-1)
             lap = self._lap("right-hand side (2 RPY products)", lap)
-            lu, self_drag = self._lu, self._self_drag
+            lu, self_drag, walls = self._lu, self._self_drag, self.surface_walls
             scratch = np.empty(6 * n)
             products = [0]
 
@@ -257,6 +267,8 @@ class StokesianIterative:
                 products[0] += 1
                 z = precondition(v)
                 apply_blocks(blocks, oriented, start, pair, side, z, scratch, self._pair_out)
+                if walls is not None:
+                    walls.apply(z, scratch)
                 return z + self._mobility(x, scratch)
 
             y = precondition(self._gmres(operator, rhs, rhs.copy(), products, "stokesian (iterative)"))
@@ -279,7 +291,7 @@ class StokesianIterative:
         scale = np.repeat(self.radius, 5)  # A: the strain rows in velocity units
         rhs = np.concatenate([top, scale * strain.reshape(-1)])
         self_strain = scale * np.repeat(SELF_STRAIN / self.radius**3, 5)  # A D_SS
-        lu, self_drag = self._lu, self._self_drag
+        lu, self_drag, walls = self._lu, self._self_drag, self.surface_walls
         scratch = np.empty(6 * n)
         products = [0]
 
@@ -290,6 +302,8 @@ class StokesianIterative:
             products[0] += 1
             y, sigma = unknowns(v)
             apply_blocks(blocks, oriented, start, pair, side, y, scratch, self._pair_out)
+            if walls is not None:
+                walls.apply(y, scratch)
             moved, strain = self._grand(x, scratch, -sigma.reshape(n, 5))
             return np.concatenate([y + moved, scale * strain.reshape(-1)])
 

@@ -35,14 +35,17 @@ the reflection of the particles' far field (the case's Oseen or Stokes field of 
 ambient flow, w = u' + W(U_far), W the panels' flow that cancels U_far on the walls. Why this form: two planes'
 images superposed lost the far field's positive definiteness in a corner (docs/decisions.md, "Walls"), and a
 reflection that is given, not solved, cannot (it adds a known flow; R is untouched). In the dilute limit it is
-v = U_far + W(U_far) + (Faxén terms), the far-field model's own surface walls (tests: one sphere equals
-`boundaries.SurfaceWalls` to round-off); a sphere near such a wall has no sphere–wall lubrication (its error
-against Brenner is 0.08–0.14 (a/h)³ for h/a from 3 to 20, tests/model/test_stokesian_surface_walls.py). So it is
-for droplets that stay clear of those walls (the thesis's experiments in their vessel, 11 L from the side walls)
-or meet them gently: its contacts (`contacts.NormalRepulsion`) act inside each evaluation and rely on lubrication
-to slow a sphere's last approach, and without it a sphere arriving at the droplet's speed goes in within a step —
-measured: a φ = 0.5 droplet at Re_d = 0.69 into a corner (N0 = 40, the default step) stopped with SURFACE_WALL_REACH
-when a sphere's centre crossed the side wall; a φ ≈ 0.3 droplet at Re_d = 1 lands in a corner (the test).
+v = U_far + W(U_far) + (Faxén terms), the far-field model's own surface walls (tests: one sphere far from the walls
+equals `boundaries.SurfaceWalls` to round-off). Near a wall (h < 5a) each sphere has its sphere–wall lubrication
+(`wall_lubrication.SurfaceWallLubrication`, the walls as the contacts see them, a cylinder's side by the tangent
+plane at the foot point): the exact sphere–plane resistance less the free sphere's joins R, and the sphere's own
+image in that wall joins the ambient flow at the others and the flow the panels cancel, so that the panels no longer
+see the sphere's own flow on its near wall. One sphere near a floor is then exact at every gap up to h = 3a (Brenner
+to 1e-7; without it 13 times his mobility at h/a = 1.01, where the panels cannot resolve a sphere closer to them than
+their spacing), 1e-3 between 3a and 5a (the blend), and beyond as the reflection (0.08–0.14 (a/h)³, tests). Before
+it, a φ = 0.5 droplet at Re_d = 0.69 falling into a corner (N0 = 40, the default step) stopped with a sphere's
+centre inside a wall (the contacts act inside each evaluation and relied on lubrication to slow a sphere's last
+approach); it lands now (tests/model/test_stokesian_surface_walls.py).
 
 The layer has the pair sum's interface (`dynamics.PairSum`): ``u = v − s``, so every integrator
 (overdamped RK, the inertial slip solve) runs on it unchanged. In the inertial dynamics the
@@ -62,22 +65,22 @@ from .iterative import StokesianIterative
 from .solver import StokesianResistance
 
 
-SURFACE_WALL_REACH = ("under hydrodynamics: stokesian the surface method's walls have no sphere-wall lubrication to "
-                      "slow a sphere's last approach, and its contacts act inside each evaluation, so a sphere that "
-                      "arrives at speed goes in: lower numerics.dt, or give one plane wall (exact, with lubrication)")
+SURFACE_WALL_REACH = ("the sphere-wall lubrication and the contacts did not hold it (they act inside each evaluation): "
+                      "lower numerics.dt, or raise contact.elasticity")
 DENSE_MAX_PARTICLES = 800  # auto, where a factorisation is reused (inertial, particle-convected): dense up to here
 DENSE_MAX_PARTICLES_ONE_SOLVE = 200  # auto, one solve per configuration (overdamped, slip-convected or Stokes), FT
 DENSE_MAX_PARTICLES_ONE_SOLVE_FTS = 120  # the same with stresslets
 
 
 def resistance_solver(radius: np.ndarray, cutoff: float, xi_min: float, choice: str = "auto", tol: float = 1e-8,
-                      stresslets: bool = False, reuses_factorisation: bool = True, walls=()):
+                      stresslets: bool = False, reuses_factorisation: bool = True, walls=(), surface_walls=None):
     """The resistance problem's solver for spheres of radii (N,) (numerics.stokesian_solver): `StokesianResistance`
     (dense) or `StokesianIterative` (GMRES to the relative residual tol), by `solver_kind`'s rule; walls a list
-    of plane walls (point (3,), unit normal (3,)) for the sphere–wall lubrication (`wall_lubrication`)."""
+    of plane walls (point (3,), unit normal (3,)) for the sphere–wall lubrication (`wall_lubrication`);
+    surface_walls the surface method's walls' lubrication (`wall_lubrication.SurfaceWallLubrication`) or None."""
     if solver_kind(choice, len(radius), stresslets, reuses_factorisation, bool(walls)) == "dense":
-        return StokesianResistance(radius, cutoff, xi_min, stresslets, walls)
-    return StokesianIterative(radius, cutoff, xi_min, tol, stresslets=stresslets)
+        return StokesianResistance(radius, cutoff, xi_min, stresslets, walls, surface_walls)
+    return StokesianIterative(radius, cutoff, xi_min, tol, stresslets=stresslets, surface_walls=surface_walls)
 
 
 def reuses_factorisation(dynamics: str, interaction: str, oseen_velocity: str) -> bool:
@@ -117,19 +120,26 @@ class StokesianPairSum(PairSumLayerBase):
 
     def __init__(self, far: PairSum, cutoff: float, xi_min: float, solver: str = "auto", tol: float = 1e-8,
                  stresslets: bool = False, reuses_factorisation: bool = True, walls=(), contacts: bool = False,
-                 mesh=None, clearance=None):
+                 mesh=None, clearance=None, surfaces=()):
         """walls: plane walls (point (3,), normal (3,)) carried exactly — their images in the resistance problem's
         far field, each sphere's exact wall resistance in its near field; mesh: the walls' `boundaries.SurfaceMesh`,
         which reflects u' for those walls, or — with ``clearance`` (x (N, 3) → (N,) each sphere's distance from
-        the nearest wall, L) and no ``walls`` — the whole far field for the surface method's walls (module doc)."""
+        the nearest wall, L) and no ``walls`` — the whole far field for the surface method's walls (module doc);
+        surfaces: those walls as the contacts see them (`boundaries.contact_surfaces`), for their sphere–wall
+        lubrication (`wall_lubrication.SurfaceWallLubrication`; none without)."""
         super().__init__(far)
         if clearance is not None and (walls or mesh is None):
             raise ValueError("StokesianPairSum: the surface method's walls take a mesh and no exact walls")
+        if surfaces and clearance is None:
+            raise ValueError("StokesianPairSum: surfaces are the surface method's walls (give a clearance)")
+        from .wall_lubrication import SurfaceWallLubrication
+
+        self.surface_walls = SurfaceWallLubrication(self.hydro.radius, surfaces, xi_min) if surfaces else None
         self.walls = [(np.asarray(p, dtype=float), np.asarray(e, dtype=float) / np.linalg.norm(e)) for p, e in walls]
         self.contacts = contacts  # the contact model holds spheres at a wall: a small overlap is allowed
         self.clearance = clearance
         self.resistance = resistance_solver(self.hydro.radius, cutoff, xi_min, solver, tol, stresslets,
-                                            reuses_factorisation, self.walls)
+                                            reuses_factorisation, self.walls, self.surface_walls)
         self._stokes = PairSumWorkspace(self.hydro.radius, self.hydro.nu, STOKES) if self.hydro.oseen else None
         # the panels reflect u' (exact walls, Oseen) or the whole far field (the surface method's walls)
         self._reflection = self._field = None
@@ -221,6 +231,10 @@ class StokesianPairSum(PairSumLayerBase):
                 onto = self._field.field_velocity(centres, x, slip, convection)
                 if self.walls:  # exact walls: their Stokes part is in R already, only u' is reflected
                     onto -= self._stokes.field_velocity(centres, x, slip)
+                if self.surface_walls is not None:  # the near spheres' images in their near walls (their lubrication)
+                    force = self.hydro.radius[:, None] * slip
+                    onto += self.surface_walls.image_flow(x, force, centres)
+                    flow += self.surface_walls.image_flow(x, force)
                 flow += self._reflection.velocity(x, self._reflection.tractions(onto))
             return flow
 

@@ -20,6 +20,10 @@ With plane walls (`case.walls`) M∞ gains the walls' Faxén-averaged Blake imag
 each sphere's exact sphere–wall resistance, less the far field's, joins R — acting on the sphere's own velocity,
 the wall being at rest (`wall_lubrication`).
 
+With the surface method's walls (several walls, a vessel) the walls' far field is an ambient flow (`layer`) and
+each sphere near a wall gains its sphere–wall resistance less the free sphere's (`wall_lubrication.
+SurfaceWallLubrication`), on its own velocity as for plane walls, at the FT level whatever the far field's.
+
 With ``stresslets`` (`case.stresslets`, the FTS level) M∞ is the rigid spheres' Schur complement
 M_FT − M_FS M_SS⁻¹ M_SF of the FTS grand mobility (`fts`; their strain rate E = 0 fixes the stresslets) and
 the pair corrections subtract the two-body FTS inverse (`tables`); everything else is as below.
@@ -77,8 +81,11 @@ class StokesianResistance:
     """Factorises R at a configuration and solves for velocities. radius (N,) in units of L."""
 
     def __init__(self, radius: np.ndarray, cutoff: float = DEFAULT_CUTOFF, xi_min: float = DEFAULT_XI_MIN,
-                 stresslets: bool = False, walls=()):
+                 stresslets: bool = False, walls=(), surface_walls=None):
+        """surface_walls: the surface method's walls' lubrication (`wall_lubrication.SurfaceWallLubrication`), or
+        None."""
         self.radius = checked_settings(radius, cutoff)
+        self.surface_walls = surface_walls
         # the plane walls' sphere–wall corrections (`wall_lubrication`; none without walls)
         if walls and stresslets:
             raise ValueError("stokesian: plane walls are built at the FT level only (no stresslets)")
@@ -150,9 +157,11 @@ class StokesianResistance:
         self.pairs = add_lubrication(inv, x, self.radius, pairs, table.values, table.v0, table.dv, table.u0,
                                      table.du, self.xi_min, self.cutoff - 2.0, self._blocks, self._oriented, True)
         lap = self._lap("pair corrections (list, blocks, scatter)", lap)
-        if self.walls is not None:
-            self.walls.add_to(inv)
-            self._lap("sphere-wall corrections", lap)
+        for walls in (self.walls, self.surface_walls):
+            if walls is not None:
+                walls.factor(x)
+                walls.add_to(inv)
+                lap = self._lap("sphere-wall corrections", lap)
         return inv
 
     def _eliminate_stresslets(self, x: np.ndarray, M: np.ndarray, lap: float) -> float:
