@@ -153,12 +153,18 @@ def bench_integrators_cmd(n0: int = typer.Option(3000, "--n0", min=10, max=10000
 @bench_app.command("multirate")
 def bench_multirate_cmd(n0: int = typer.Option(3000, "--n0", min=10, max=100000, help="particles (ε = 12/N0)"),
                         t_end: float = typer.Option(0.4, "--t-end", min=0.05, max=10.0, help="end time t*"),
-                        dt: float = typer.Option(0.005, "--dt", min=1e-5, max=0.1, help="the step (rk4)")):
+                        dt: float = typer.Option(0.005, "--dt", min=1e-5, max=0.1, help="the step (rk4)"),
+                        frame: bool = typer.Option(False, "--frame", help="instead: is the far part slow in the "
+                                                   "droplet's frame (sources held, targets moved)?")):
     """The multi-rate far field's extrapolation error, open loop, against the near cut-off, the extrapolation
-    order and the interval (`studies.benchmark_multirate`)."""
-    from ..studies.benchmark_multirate import bench_multirate, multirate_table
+    order and the interval (`studies.benchmark_multirate`); ``--frame``: the same trajectory's far part predicted
+    in the droplet's frame, the bound on any spatial carrying of it (`bench_droplet_frame`)."""
+    from ..studies.benchmark_multirate import bench_droplet_frame, bench_multirate, droplet_frame_table, multirate_table
 
-    typer.echo(multirate_table(bench_multirate(n0=n0, t_end=t_end, dt=dt)))
+    if frame:
+        typer.echo(droplet_frame_table(bench_droplet_frame(n0=n0, t_end=t_end, dt=dt)))
+    else:
+        typer.echo(multirate_table(bench_multirate(n0=n0, t_end=t_end, dt=dt)))
 
 
 @bench_app.command("large")

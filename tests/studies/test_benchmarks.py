@@ -126,3 +126,18 @@ def test_bench_multirate_open_loop_error_falls_with_the_extrapolation_order():
     assert all(0 < e < 1 for e in error.values())
     assert error[3, 2] < error[1, 2] and error[1, 2] < error[1, 4]
     assert "| 3 | 3 | 4 |" in multirate_table(result)
+
+
+def test_bench_droplet_frame_is_exact_when_every_pair_is_near_and_orders_its_predictions():
+    """`segdrop bench multirate --frame`: with a near cut-off that holds every pair of a small droplet every
+    prediction is the full sum itself (round-off); with a short one the far part held errs most, and moving the
+    targets through the held sources' field does better than holding it; the table prints every row."""
+    from segdrop.studies.benchmark_multirate import bench_droplet_frame, droplet_frame_table
+
+    result = bench_droplet_frame(n0=80, t_end=0.06, near=(4.0, 60.0), every=(2,))
+    rows = {r["near"]: r for r in result["rows"]}
+    everything = rows[60.0]  # 80 spheres of ε = 0.15 in a droplet of 1 L: every pair within 60 d̄
+    assert max(everything[k] for k in ("held", "linear", "frozen", "frozen_drift")) < 1e-10
+    short = rows[4.0]
+    assert short["held"] > short["frozen"] > 0 and short["held"] > short["linear"] > 0
+    assert [line.split(" | ")[0] for line in droplet_frame_table(result).splitlines()[-2:]] == ["| 4", "| 60"]
