@@ -25,6 +25,11 @@ plus the far field's Oseen and Stokes sums for the ambient flow, overhead 1.1.
 The multi-rate far field (``numerics.far_field_every`` = k, far-field hydrodynamics): a pair sum costs 1/k of a
 full one plus (1 − 1/k) carried evaluations (`carried_seconds`: the near list and the near pairs' change, linear
 in N); ``auto`` is planned as single-rate (its interval is only known as it runs: an upper bound).
+Walls (`case.walls`, `case.vessel`; `inputs.sweep.wall_method`) add to every evaluation what `wall_seconds`
+measures on the case's own placed droplet and mesh — the images' sum, or the surface method's field at the panels,
+its two triangular solves and the panels' flow (the same for Stokesian dynamics' surface walls, whose ambient flow
+is that reflection), or the exact wall's images in the SD mobility — and to the job its one-time set-up (the
+panels' LU factorisation).
 """
 from __future__ import annotations
 
@@ -236,11 +241,65 @@ def seconds_per_tree_evaluation(n: int, eps: float, nu: float, tol: float, kerne
 
 
 def job_seconds(case: ResolvedCase) -> float:
-    """Estimated wall time (s) of one job of a resolved case: JOB_SETUP_SECONDS and its steps."""
+    """Estimated wall time (s) of one job of a resolved case: JOB_SETUP_SECONDS, its walls' set-up and its steps."""
     c, numerics = case.case, case.numerics
     if c.N0 < 2:
         return 0.0
-    return JOB_SETUP_SECONDS + _steps_seconds(case)
+    return JOB_SETUP_SECONDS + wall_seconds(case)[0] + _steps_seconds(case)
+
+
+def wall_seconds(case: ResolvedCase) -> tuple[float, float]:
+    """(set-up, per evaluation) seconds of the case's walls (module doc); (0, 0) without walls."""
+    from ..inputs.sweep import wall_method
+
+    if wall_method(case.case, case.numerics) is None:
+        return 0.0, 0.0
+    return _wall_calibration(case.case.model_dump_json(), case.numerics.model_dump_json())
+
+
+def _best_of(call, repeats: int = 3) -> float:
+    best = np.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        call()
+        best = min(best, time.perf_counter() - start)
+    return float(best)
+
+
+@functools.lru_cache(maxsize=16)
+def _wall_calibration(case_json: str, numerics_json: str) -> tuple[float, float]:
+    """`wall_seconds` measured on the case's placed droplet (seed 0): a walled evaluation less a free one (after an
+    untimed pair), best of 3; the set-up the walls' layer construction."""
+    from ..inputs.schema import Case, Numerics
+    from ..inputs.sweep import wall_method
+    from ..model.boundaries import boundary_layer
+    from ..model.far_field import PairSum, gravity_slip
+    from ..model.scene import build_scene
+
+    c, numerics = Case.model_validate_json(case_json), Numerics.model_validate_json(numerics_json)
+    scene = build_scene(ResolvedCase(case=c, numerics=numerics, swept=()), 0)
+    x, hydro = scene.positions, scene.hydrodynamics
+    slip = gravity_slip(scene.population.settling_speed)
+    method = wall_method(c, numerics)
+    if method == "stokesian":  # the exact wall's images in the SD mobility: a factorisation with them less without
+        from ..model.stokesian.solver import StokesianResistance
+
+        walls = [(w.point, w.unit_normal()) for w in c.walls]
+        free = StokesianResistance(hydro.radius)
+        walled = StokesianResistance(hydro.radius, walls=walls)
+        seconds = []
+        for solver in (free, walled):
+            solver.factor(x)
+            seconds.append(_best_of(lambda: (setattr(solver, "_x", None), solver.factor(x)), 2))
+        return 0.0, max(seconds[1] - seconds[0], 0.0)
+    free = PairSum(hydro)
+    kwargs = {"convection": 2.0 * slip} if hydro.particle_convected else {}
+    start = time.perf_counter()
+    layer = boundary_layer(PairSum(hydro), scene)  # the images' layer, or the surface method's (its LU here)
+    setup = time.perf_counter() - start
+    layer(x, slip, **kwargs), free(x, slip, **kwargs)  # untimed: first calls
+    per_evaluation = _best_of(lambda: layer(x, slip, **kwargs)) - _best_of(lambda: free(x, slip, **kwargs))
+    return float(setup), max(float(per_evaluation), 0.0)
 
 
 def _steps_seconds(case: ResolvedCase) -> float:
@@ -270,6 +329,8 @@ def _steps_seconds(case: ResolvedCase) -> float:
     if numerics.far_field_every not in (1, "auto") and c.hydrodynamics != "stokesian":
         every = float(numerics.far_field_every)
         seconds = seconds / every + (1.0 - 1.0 / every) * carried_seconds(c.N0, params.phi, numerics.far_field_near)
+    walls = wall_seconds(case)[1]  # every evaluation's walls (module doc)
+    seconds += walls
     if c.hydrodynamics != "stokesian" and dynamics == "overdamped":
         # the rest of a step (contacts, lists, output) grows as N, the pair sums as N²: the thesis case's overhead
         # is that share at N0 = 300, so the rest of a step is (overhead − 1) × its pair sums there, × N/300 (one
@@ -299,7 +360,7 @@ def _steps_seconds(case: ResolvedCase) -> float:
                              wall_method(c, numerics) == "stokesian")
         phi = round(params.phi, 2)  # the calibration's φ (rounded: one calibration per case family)
         seconds = seconds_per_stokesian_evaluation(c.N0, solver, phi if solver == "iterative" else 0.3, c.stresslets)
-        seconds, overhead = seconds + far, 1.1
+        seconds, overhead = seconds + far + walls, 1.1
     return float(steps * per_step * seconds * overhead)
 
 

@@ -422,3 +422,23 @@ def test_progress_shows_percent_eta_and_resume_note():
     text = stream.getvalue()
     assert "a/seed-0: resumed from t* = 1" in text and "a/seed-0 50%" in text and "25% of 2 jobs" in text
     assert "ETA" in text
+
+
+def test_cost_estimate_adds_the_walls_set_up_and_every_evaluations_share(monkeypatch):
+    """A walled case costs its walls' set-up once and their share at every evaluation (rk4's 4 a step, contacts
+    off): the estimate's arithmetic with the calibration replaced; and the calibration itself, on a floor (the
+    images) and a box vessel (the surface method: its LU is the set-up), measures a positive share."""
+    from segdrop.run import plan as estimate
+
+    monkeypatch.setattr(estimate, "JOB_SETUP_SECONDS", 0.0)
+    text = "name: w\ncase: {N0: 30, Re_d: 10, contact: {enabled: false}, dynamics: overdamped%s}\n" \
+           "numerics: {t_end: 0.2, output_every: 0.1, dt: 0.01}\n"
+    free = expand(parse_sweep(text % ""))[0]
+    box = expand(parse_sweep(text % ", vessel: {shape: box, size: [3, 6, 3]}"))[0]
+    floor = expand(parse_sweep(text % ", walls: [{point: [0, -2, 0], normal: [0, 1, 0]}], interaction: stokes"))[0]
+    for walled in (box, floor):
+        setup, per_evaluation = estimate.wall_seconds(walled)
+        assert per_evaluation > 0 and setup >= 0
+    assert estimate.wall_seconds(box)[0] > 0 and estimate.wall_seconds(free) == (0.0, 0.0)
+    monkeypatch.setattr(estimate, "wall_seconds", lambda case: (2.0, 0.01) if case is box else (0.0, 0.0))
+    assert estimate.job_seconds(box) - estimate.job_seconds(free) == pytest.approx(2.0 + 20 * 4 * 0.01)
