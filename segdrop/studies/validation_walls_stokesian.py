@@ -30,16 +30,31 @@ def stokesian_mobility_table(heights) -> list[dict]:
     against Brenner's series and its torque-free parallel mobility against O'Neill's published table (μ = 1/(f − c t /
     g)) where it has the height and Faxén's series (its (a/h)⁶ truncation) from h/a = 3; at ``heights`` (h/a) and
     O'Neill's."""
+    from ..inputs.schema import Numerics, Wall
+    from ..model.boundaries import PlaneSurface, boundary_clearance, surface_mesh
+    from ..model.far_field import Hydrodynamics, PairSum
+    from ..model.stokesian.layer import StokesianPairSum
     from ..model.stokesian.solver import StokesianResistance
 
     a = 0.01
     heights = sorted(set(heights) | {math.cosh(alpha) for alpha in ONEILL_TABLE})
+    # the same floor by the surface method (`stokesian_surface`: the panels' reflection, and the sphere–wall
+    # lubrication on the near wall), the default panels
+    floor = [Wall(point=[0.0, 0.0, 0.0], normal=[0.0, 1.0, 0.0])]
+    defaults = Numerics()
+    surface = StokesianPairSum(PairSum(Hydrodynamics(radius=np.array([a]), nu=1.0, oseen=False)), 8.0, 1e-5, "dense",
+                               1e-12, mesh=surface_mesh(floor, None, defaults.wall_spacing, defaults.wall_extent, 0.0),
+                               clearance=boundary_clearance(floor, None),
+                               surfaces=[PlaneSurface(floor[0].point, floor[0].unit_normal())])
     rows = []
     for h in heights:
         solver = StokesianResistance(np.array([a]), walls=[((0.0, 0.0, 0.0), (0.0, 1.0, 0.0))])
         x = np.array([[0.0, h * a, 0.0]])
         normal = -solver.solve(x, np.array([[0.0, -a, 0.0]]))[0][0, 1]
         parallel = solver.solve(x, np.array([[a, 0.0, 0.0]]))[0][0, 0]
+        down, along = np.array([[0.0, -1.0, 0.0]]), np.array([[1.0, 0.0, 0.0]])
+        surface_normal = -(surface(x, down) + down)[0, 1]
+        surface_parallel = (surface(x, along) + along)[0, 0]
         published = next((v for alpha, v in ONEILL_TABLE.items() if abs(math.cosh(alpha) - h) < 1e-12), None)
         if published is not None:
             f, t, c, g = published
@@ -51,7 +66,9 @@ def stokesian_mobility_table(heights) -> list[dict]:
         exact = brenner_normal_mobility(h)
         rows.append({"h_over_a": h, "normal": normal, "brenner": exact, "normal_error": normal / exact - 1.0,
                      "parallel": parallel, "reference": reference, "source": source,
-                     "parallel_error": parallel / reference - 1.0})
+                     "parallel_error": parallel / reference - 1.0,
+                     "surface_normal_error": surface_normal / exact - 1.0,
+                     "surface_parallel_error": surface_parallel / parallel - 1.0})
     return rows
 
 
@@ -99,14 +116,20 @@ def stokesian_mobility_lines(stokesian: list) -> list[str]:
               "sphere–wall resistance less the far field's (Brenner; O'Neill; Dean & O'Neill; Jeffery — "
               "`model.stokesian.wall_series`), one sphere, the dense solver: its normal mobility against Brenner's "
               "series, its torque-free parallel mobility against O'Neill's (1964) published table (μ = 1/(f − c t/g), "
-              "at his heights cosh α) or Faxén's series from h/a = 3 (to its (a/h)⁶ truncation).", "",
-              "| h/a | SD μ⊥ | Brenner μ⊥ | SD / Brenner − 1 | SD μ∥ | published μ∥ | source | SD / published − 1 |",
-              "|---|---|---|---|---|---|---|---|"]
+              "at his heights cosh α) or Faxén's series from h/a = 3 (to its (a/h)⁶ truncation). The last two columns: "
+              "the same floor by the surface method (`numerics.wall_method: surface`, the default panels: the panels' "
+              "reflection of the far field, and within 5 radii the sphere–wall lubrication with the sphere's own "
+              "image, `wall_lubrication.SurfaceWallLubrication`), against Brenner and against the exact wall's SD μ∥.",
+              "",
+              "| h/a | SD μ⊥ | Brenner μ⊥ | SD / Brenner − 1 | SD μ∥ | published μ∥ | source | SD / published − 1 "
+              "| surface μ⊥ / Brenner − 1 | surface μ∥ / SD μ∥ − 1 |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in stokesian:
         published = "–" if math.isnan(r["reference"]) else f"{r['reference']:.5f}"
         error = "–" if math.isnan(r["reference"]) else f"{r['parallel_error']:+.1e}"
         lines.append(f"| {r['h_over_a']:.6g} | {r['normal']:.5f} | {r['brenner']:.5f} | {r['normal_error']:+.1e} | "
-                     f"{r['parallel']:.5f} | {published} | {r['source']} | {error} |")
+                     f"{r['parallel']:.5f} | {published} | {r['source']} | {error} | "
+                     f"{r['surface_normal_error']:+.1e} | {r['surface_parallel_error']:+.1e} |")
     return lines
 
 

@@ -78,7 +78,7 @@ FLOOR = [Wall(point=[0.0, -1.0, 0.0], normal=[0.0, 1.0, 0.0])]
 @pytest.mark.parametrize("solver", ["dense", "iterative"])
 @pytest.mark.parametrize("h", [1.01, 1.1, 1.5, 2.0, 3.0])
 def test_a_sphere_near_a_floor_moves_at_brenners_mobility(h, solver):
-    """Within the lubrication's reach (h ≤ 3a: `wall_lubrication.SURFACE_REACH`) one sphere approaching a floor is
+    """Within the lubrication's reach (h ≤ max(3a, 2 panel sizes): `wall_lubrication`) one sphere approaching a floor is
     exact at every gap — its own image in the floor makes the panels see nothing of it there, and the sphere–plane
     resistance replaces the free one: Brenner's series to 1e-6 (to 13× off at h/a = 1.01 without it: the panels,
     0.2 L apart, cannot resolve a sphere 0.003 L from them)."""
@@ -92,7 +92,7 @@ def test_a_sphere_near_a_floor_moves_at_brenners_mobility(h, solver):
 
 @pytest.mark.parametrize("h", [5.0, 10.0, 20.0])
 def test_a_sphere_above_a_floor_meets_brenner_to_the_terms_the_reflection_leaves_out(h):
-    """Beyond the lubrication's reach (h ≥ 5a) the panels' reflection of the sphere's own far field (its Stokeslet and
+    """Beyond the lubrication's reach (h ≥ 5a and 3 panel sizes: the sphere 1 L up, panels 0.2 L) the panels' reflection of the sphere's own far field (its Stokeslet and
     its finite-size term) carries the floor: it leaves out the sphere's rigidity in the reflected flow, an O((a/h)³)
     error against Brenner's exact series — measured 0.08–0.14 (a/h)³ from h/a = 3 to 20 (the panels' own error
     included); bound 0.25."""
@@ -121,6 +121,18 @@ def test_a_sphere_moving_obliquely_near_a_floor_equals_the_exact_plane_wall(h):
     v_surface, v_exact = sd(x, slip) + slip, exact(x, slip) + slip
     assert np.max(np.abs(v_surface - v_exact)) <= 2e-4 * np.max(np.abs(v_exact))
     assert abs(v_exact[0, 1]) < 0.6 * abs(slip[0, 1])  # the wall matters here
+
+
+def test_a_small_sphere_near_coarse_panels_is_exact_as_far_as_they_cannot_resolve_it():
+    """A sphere much smaller than the panels (a = 0.01 L, panels 0.2 L): the reflection alone errs by +9.8% at h = 5a
+    (a quarter panel) and 1.4% at 10a; the lubrication's reach grows with the panel size (to two panels in full), so
+    the sphere's own image keeps it exact there: Brenner to 1e-5 at h/a = 5, 10, 30."""
+    a = 0.01
+    for h in (5.0, 10.0, 30.0):
+        x = np.array([[0.03, -1.0 + h * a, 0.07]])
+        slip = np.array([[0.0, -1.0, 0.0]])
+        sd, _ = _layers(x, np.array([a]), 1.0, False, walls=FLOOR, spacing=0.2, extent=10.0)
+        assert -(sd(x, slip) + slip)[0, 1] == pytest.approx(brenner_normal_mobility(h), rel=1e-5)
 
 
 def test_a_sphere_beside_a_cylinders_side_feels_its_lubrication_to_the_curvature():

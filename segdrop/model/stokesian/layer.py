@@ -36,16 +36,16 @@ ambient flow, w = u' + W(U_far), W the panels' flow that cancels U_far on the wa
 images superposed lost the far field's positive definiteness in a corner (docs/decisions.md, "Walls"), and a
 reflection that is given, not solved, cannot (it adds a known flow; R is untouched). In the dilute limit it is
 v = U_far + W(U_far) + (Faxén terms), the far-field model's own surface walls (tests: one sphere far from the walls
-equals `boundaries.SurfaceWalls` to round-off). Near a wall (h < 5a) each sphere has its sphere–wall lubrication
-(`wall_lubrication.SurfaceWallLubrication`, the walls as the contacts see them, a cylinder's side by the tangent
-plane at the foot point): the exact sphere–plane resistance less the free sphere's joins R, and the sphere's own
-image in that wall joins the ambient flow at the others and the flow the panels cancel, so that the panels no longer
-see the sphere's own flow on its near wall. One sphere near a floor is then exact at every gap up to h = 3a (Brenner
-to 1e-7; without it 13 times his mobility at h/a = 1.01, where the panels cannot resolve a sphere closer to them than
-their spacing), 1e-3 between 3a and 5a (the blend), and beyond as the reflection (0.08–0.14 (a/h)³, tests). Before
-it, a φ = 0.5 droplet at Re_d = 0.69 falling into a corner (N0 = 40, the default step) stopped with a sphere's
+equals `boundaries.SurfaceWalls` to round-off). Near a wall (h < max(5a, 3 panel sizes)) each sphere has its
+sphere–wall lubrication (`wall_lubrication.SurfaceWallLubrication`, the walls as the contacts see them, a cylinder's
+side by the tangent plane at the foot point): the exact sphere–plane resistance less the free sphere's joins R, and
+the sphere's own image in that wall joins the ambient flow at the others and the flow the panels cancel, so that the
+panels no longer see the sphere's own flow on its near wall. One sphere near a floor is then exact at every gap up
+to h = max(3a, two panel sizes) (Brenner to 1e-7; without it 13 times his mobility at h/a = 1.01, where the panels
+cannot resolve a sphere closer to them than their size), and beyond as the reflection (0.08–0.14 (a/h)³, tests).
+Before it, a φ = 0.5 droplet at Re_d = 0.69 falling into a corner (N0 = 40, the default step) stopped with a sphere's
 centre inside a wall (the contacts act inside each evaluation and relied on lubrication to slow a sphere's last
-approach); it lands now (tests/model/test_stokesian_surface_walls.py).
+approach); it lands now (the stress suite's `stokesian_corner`).
 
 The layer has the pair sum's interface (`dynamics.PairSum`): ``u = v − s``, so every integrator
 (overdamped RK, the inertial slip solve) runs on it unchanged. In the inertial dynamics the
@@ -134,7 +134,10 @@ class StokesianPairSum(PairSumLayerBase):
             raise ValueError("StokesianPairSum: surfaces are the surface method's walls (give a clearance)")
         from .wall_lubrication import SurfaceWallLubrication
 
-        self.surface_walls = SurfaceWallLubrication(self.hydro.radius, surfaces, xi_min) if surfaces else None
+        self.surface_walls = None
+        if surfaces:  # the reach grows with the panels' finest size (their resolution: `wall_lubrication`)
+            panel_size = float(2.0 * np.min(np.maximum(mesh.h1, mesh.h2)))
+            self.surface_walls = SurfaceWallLubrication(self.hydro.radius, surfaces, xi_min, panel_size)
         self.walls = [(np.asarray(p, dtype=float), np.asarray(e, dtype=float) / np.linalg.norm(e)) for p, e in walls]
         self.contacts = contacts  # the contact model holds spheres at a wall: a small overlap is allowed
         self.clearance = clearance

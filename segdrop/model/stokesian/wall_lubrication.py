@@ -52,14 +52,17 @@ from ...kernels.wall_images import pair_blocks, wall_image_mobility
 from ...kernels.walls import finite_image_flow
 from .wall_series import wall_scalars
 
-__all__ = ["SURFACE_REACH", "SphereWallCorrections", "SurfaceWallLubrication", "WallBlocksBase", "exact_wall_resistance",
-           "free_mobility", "image_grand_mobility", "self_wall_blocks", "wall_frame", "wall_switch"]
+__all__ = ["PANEL_REACH", "SURFACE_REACH", "SphereWallCorrections", "SurfaceWallLubrication", "WallBlocksBase",
+           "exact_wall_resistance", "free_mobility", "image_grand_mobility", "self_wall_blocks", "wall_frame",
+           "wall_switch"]
 
-# The surface method's walls: full sphere–wall lubrication up to h = 3a, none from h = 5a, blended between
-# (`SurfaceWallLubrication`). Why there: nearer than 3a the reflection alone misses the wall's lubrication (it errs
-# 0.45% at 3a, 32% at 1.2a, 13-fold at 1.01a: one sphere above a floor, panels 0.2 L, a = L/3); from 5a its error is
-# 0.14% and falls as (a/h)³, and the reflection carries the whole vessel, which single-wall terms would not.
-SURFACE_REACH = (3.0, 5.0)
+# The surface method's walls: full sphere–wall lubrication up to h = max(3a, 2 s), none from h = max(5a, 3 s), s the
+# panels' finest size, blended between (`SurfaceWallLubrication`). Why there: the reflection alone misses the wall's
+# lubrication nearer than a few radii (it errs 0.45% at 3a, 32% at 1.2a, 13-fold at 1.01a: one sphere above a
+# floor, panels 0.2 L, a = L/3), and it cannot resolve a sphere closer to the panels than their size whatever a
+# (a = 0.01 L, panels 0.2 L: +9.8% at h = s/4, +1.4% at s/2, 1.6e-3 at s, 1.1e-4 at 2s, 2.1e-5 at 3s).
+SURFACE_REACH = (3.0, 5.0)  # in sphere radii
+PANEL_REACH = (2.0, 3.0)  # in panel sizes
 
 
 def wall_frame(normal: np.ndarray) -> np.ndarray:
@@ -226,11 +229,10 @@ class SphereWallCorrections(WallBlocksBase):
         return mobility_force - np.einsum("iab,ib->ia", self.self_image, loads)
 
 
-def wall_switch(ratio: np.ndarray) -> np.ndarray:
-    """The surface walls' lubrication weight at h/a = ratio (N,): 1 up to SURFACE_REACH[0], 0 from SURFACE_REACH[1],
-    1 − 3σ² + 2σ³ between (the multi-rate near set's switch): a sphere crossing the reach meets no jump."""
-    inner, outer = SURFACE_REACH
-    sigma = np.clip((np.asarray(ratio, dtype=float) - inner) / (outer - inner), 0.0, 1.0)
+def wall_switch(height: np.ndarray, inner: np.ndarray, outer: np.ndarray) -> np.ndarray:
+    """The surface walls' lubrication weight at heights (N,): 1 up to inner, 0 from outer, 1 − 3σ² + 2σ³ between
+    (the multi-rate near set's switch): a sphere crossing the reach meets no jump."""
+    sigma = np.clip((np.asarray(height, dtype=float) - inner) / (outer - inner), 0.0, 1.0)
     return 1.0 - 3.0 * sigma**2 + 2.0 * sigma**3
 
 
@@ -239,8 +241,9 @@ class SurfaceWallLubrication(WallBlocksBase):
     walls' far field is the panels' reflection of the particles' flow, an ambient flow of the resistance problem
     (`layer` module doc), not images in M.
 
-    For sphere i within reach of surface k (h/a < SURFACE_REACH[1]; h its centre's distance, e the unit normal at
-    its foot point — a curved wall's tangent plane there), with weight w = `wall_switch`(h/a):
+    For sphere i within reach of surface k (h < max(SURFACE_REACH[1] a, PANEL_REACH[1] s); h its centre's distance,
+    e the unit normal at its foot point — a curved wall's tangent plane there; s the panels' finest size), with
+    weight w = `wall_switch` (1 up to max(SURFACE_REACH[0] a, PANEL_REACH[0] s)):
 
         R += w (R_wall(h/a) − R_free),
 
@@ -251,9 +254,11 @@ class SurfaceWallLubrication(WallBlocksBase):
     resolve at gaps below their spacing: the reflection alone gave one sphere at h/a = 1.01 above a floor 13 times
     Brenner's mobility) and the others get its image in closed form. For one sphere near one wall (w = 1) the
     problem is R_wall U = F, exact at every gap; R_wall − R_free is positive semi-definite (a wall only adds
-    dissipation), so R stays positive definite. Where w < 1 the two forms blend; beyond the reach the panels carry
-    the wall alone — the whole vessel's reflection, which single-wall terms summed would not (images do not
-    compose: docs/decisions.md, "Walls"). The correction acts on the sphere's own
+    dissipation), so R stays positive definite. The other walls stay the panels': their boundary data holds the
+    sphere's free field plus its image, so they cancel what the image leaves on them, and the near wall's panels
+    what the others' flow leaves there (the method of reflections, the panels doing all but the first). Where
+    w < 1 the two forms blend (they meet to 1e-4 there); beyond the reach the panels carry the wall alone, which
+    they resolve there (module constants). The correction acts on the sphere's own
     velocity (the wall is at rest: `SphereWallCorrections`). Left out: the wall's lubrication force is not in
     the reflected flow (the panels and the image reflect the given forces F, not F less that force), so while a
     sphere is being slowed by a wall the others feel its image as if it were not — once it rests, its contact
@@ -267,12 +272,16 @@ class SurfaceWallLubrication(WallBlocksBase):
         The walls as the contacts see them (`model.boundaries.contact_surfaces`: ``heights(x)``, ``normals(x)``).
     xi_min : float
         The gap ξ = h/a − 1 below which the lubrication stops growing (as for pairs: contacts take over).
+    panel_size : float
+        The panels' finest size s (L): the reach grows with it (module constants).
     """
 
-    def __init__(self, radius: np.ndarray, surfaces, xi_min: float):
+    def __init__(self, radius: np.ndarray, surfaces, xi_min: float, panel_size: float = 0.0):
         self.radius = np.ascontiguousarray(radius, dtype=float)
         self.surfaces = list(surfaces)
         self.xi_min = float(xi_min)
+        self.inner = np.maximum(SURFACE_REACH[0] * self.radius, PANEL_REACH[0] * panel_size)  # (N,) heights, L
+        self.outer = np.maximum(SURFACE_REACH[1] * self.radius, PANEL_REACH[1] * panel_size)
         self.sphere = np.zeros(0, dtype=np.int64)
         self.blocks = np.zeros((0, 6, 6))
         self.weight = np.zeros(0)  # (K,) each block's w
@@ -289,12 +298,12 @@ class SurfaceWallLubrication(WallBlocksBase):
         spheres, blocks, weights, feet, frames = [], [], [], [], []
         for surface in self.surfaces:
             height = surface.heights(x)
-            near = np.flatnonzero(height < SURFACE_REACH[1] * a)
+            near = np.flatnonzero(height < self.outer)
             if not len(near):
                 continue
             b, h = a[near], height[near]
             e = np.ascontiguousarray(surface.normals(x)[near])
-            weight = wall_switch(h / b)
+            weight = wall_switch(h, self.inner[near], self.outer[near])
             xi = np.maximum(h / b - 1.0, self.xi_min)
             block = exact_wall_resistance(b, xi, e)
             block[:, :3, :3] -= b[:, None, None] * np.eye(3)  # less R_free = diag(a I, (4/3) a³ I)
