@@ -18,6 +18,22 @@ MULTIRATE_ORDERS = (1, 2, 3)  # the far part's extrapolation: a polynomial throu
 MULTIRATE_EVERY = (2, 4, 8)
 
 
+def _replayed_trajectory(n0: int, t_end: float, dt: float, seed: int):
+    """The replays' trajectory: `bench_integrators`' contact-free droplet at N0, rk4 at dt, a frame every step →
+    (case, scene, positions (T, N, 3), times (T,), gravity slips (N, 3))."""
+    from ..inputs.sweep import ResolvedCase
+    from ..model.far_field import gravity_slip
+    from ..model.scene import build_scene
+    from ..run.runner import simulate
+
+    case = Case(N0=n0, eps=12.0 / n0, Re_d=10.0, contact={"enabled": False})
+    numerics = Numerics(t_end=t_end, output_every=dt, dt=dt, integrator="rk4")
+    ds = simulate(case, seed, numerics)
+    scene = build_scene(ResolvedCase(case=case, numerics=numerics, swept=()), seed)
+    x = np.stack([ds.x.values, ds.y.values, ds.z.values], -1)
+    return case, scene, x, ds.time.values, gravity_slip(scene.population.settling_speed)
+
+
 def bench_multirate(n0: int = 3000, t_end: float = 0.4, dt: float = 0.005, seed: int = 0,
                     near=MULTIRATE_NEAR, orders=MULTIRATE_ORDERS, every=MULTIRATE_EVERY) -> dict:
     """The multi-rate far field's own error, open loop: one single-rate trajectory (rk4 at dt, `bench_integrators`'
@@ -25,21 +41,12 @@ def bench_multirate(n0: int = 3000, t_end: float = 0.4, dt: float = 0.005, seed:
     extrapolation order and interval, and each step's carried velocity is compared with the full sum at the same
     positions. Error: RMS over particles of the difference over the RMS of the velocity relative to the droplet's
     mean (what moves the particles within the droplet); mean and max over the steps after the first refreshes."""
-    from ..inputs.sweep import ResolvedCase
-    from ..model.far_field import PairSum, gravity_slip
+    from ..model.far_field import PairSum
     from ..model.multirate import MultiRatePairSum
-    from ..model.scene import build_scene
-    from ..run.runner import simulate
 
-    case = Case(N0=n0, eps=12.0 / n0, Re_d=10.0, contact={"enabled": False})
-    numerics = Numerics(t_end=t_end, output_every=dt, dt=dt, integrator="rk4")
     started = time.perf_counter()
-    ds = simulate(case, seed, numerics)
-    scene = build_scene(ResolvedCase(case=case, numerics=numerics, swept=()), seed)
-    x = np.stack([ds.x.values, ds.y.values, ds.z.values], -1)
-    times = ds.time.values
+    case, scene, x, times, slip = _replayed_trajectory(n0, t_end, dt, seed)
     full_sum = PairSum(scene.hydrodynamics)
-    slip = gravity_slip(scene.population.settling_speed)
     exact = np.array([full_sum(x[n], slip) for n in range(len(times))])
     scale = float(np.sqrt(np.mean((exact - exact.mean(axis=1, keepdims=True)) ** 2)))
     rows = []
@@ -87,23 +94,15 @@ def bench_droplet_frame(n0: int = 3000, t_end: float = 0.4, dt: float = 0.005, s
     the far part at a fixed point of the droplet's frame over the previous interval (its drift). Error: RMS over the
     particles over the RMS velocity relative to the droplet, mean over the intervals. Slip-convected Oseenlets;
     NumPy for the near terms (`kernels.reference`, O(N · neighbours))."""
-    from ..inputs.sweep import ResolvedCase
     from ..kernels.direct import PairSumWorkspace
     from ..kernels.fields import OSEEN_SLIP
     from ..kernels.neighbours import neighbour_pairs
     from ..kernels.reference import oseen_sphere_velocity
-    from ..model.far_field import PairSum, gravity_slip
-    from ..model.scene import build_scene
-    from ..run.runner import simulate
+    from ..model.far_field import PairSum
 
-    case = Case(N0=n0, eps=12.0 / n0, Re_d=10.0, contact={"enabled": False})
-    numerics = Numerics(t_end=t_end, output_every=dt, dt=dt, integrator="rk4")
     started = time.perf_counter()
-    ds = simulate(case, seed, numerics)
-    scene = build_scene(ResolvedCase(case=case, numerics=numerics, swept=()), seed)
-    x = np.stack([ds.x.values, ds.y.values, ds.z.values], -1)
+    case, scene, x, _, slip = _replayed_trajectory(n0, t_end, dt, seed)
     hydro = scene.hydrodynamics
-    slip = gravity_slip(scene.population.settling_speed)
     if not np.allclose(slip, slip[0]):
         raise ValueError("bench_droplet_frame: one kind only (equal slips)")
     a, s0, nu = float(hydro.radius[0]), slip[0], hydro.nu
