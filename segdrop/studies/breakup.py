@@ -183,7 +183,16 @@ def trend_verdicts(rows: list[dict]) -> dict:
     return out
 
 
-MACRO_MODEL = "far-field, particle Oseenlets"  # the macro cloud's run here: the model with cloud-scale inertia
+# the macro cloud's runs here: the model with cloud-scale inertia, and the Stokes limit (Re_c → 0) as the baseline.
+# The slip-convected field is left to docs/experiments-pignatel.md's 40 R0: 160 R0 would cost ≈ 52 min (775 s for
+# 40 R0 there), and its cloud drag has no cloud-scale inertia (docs/validation.md) — its ladder rungs below 0.7 stay
+# with Stokes'.
+MACRO_MODELS = ("far-field, particle Oseenlets", "Stokes")
+# The macro cloud is followed this far (R0 at the Hadamard–Rybczynski speed, as the ladder counts), four times the
+# config's stated 40 R0: the ladder's particle-convected rung at the same Re_c (0.7) broke up after 48 ± 2 R0 of
+# real fall, which took 115 R0 at that speed. Fixed before the run; 1600 steps of N0 = 16000 (≈ 1.4 s a step,
+# treecode, 2-core Zen 3). Frames as the config's, one per R0.
+MACRO_FALL_R0 = 160.0
 
 
 def build_breakup(out: Path, runs_dir: Path, say=print, seeds: int = LADDER_SEEDS, n0: int = LADDER_N0,
@@ -192,8 +201,8 @@ def build_breakup(out: Path, runs_dir: Path, say=print, seeds: int = LADDER_SEED
     """Run the ladder (finished runs are reused) → ``out``/docs/experiments-breakup.md and
     ``out``/experiments/breakup_ladder.png. The Stokes model does not depend on Re_c: it runs once, at the
     lowest rung, as the baseline. ``macro``: also Pignatel et al.'s macro cloud (configs/pignatel/
-    pignatel_macro.yaml, N0 = 16000, its stated 40 R0) with MACRO_MODEL, reduced by the same rules (its slip
-    and Stokes runs are in docs/experiments-pignatel.md)."""
+    pignatel_macro.yaml, N0 = 16000) with each of MACRO_MODELS, followed MACRO_FALL_R0 and reduced by the same rules
+    (its 40-R0 runs with the slip model are in docs/experiments-pignatel.md)."""
     started = time.perf_counter()
     results, errors = {}, {}
     for label in models:
@@ -204,12 +213,12 @@ def build_breakup(out: Path, runs_dir: Path, say=print, seeds: int = LADDER_SEED
                 results[(label, re_c)] = series
             else:
                 errors[(label, re_c)] = error
-    macro_row = _run_macro(runs_dir, say) if macro else None
+    macro_rows = {model: _run_macro(runs_dir, say, model) for model in MACRO_MODELS} if macro else {}
     rows = summarise_ladder(results)
     verdicts = trend_verdicts(rows)
     figure = Path(out) / "experiments" / "breakup_ladder.png"
     _figure(results, figure)
-    text = breakup_report(rows, verdicts, errors, time.perf_counter() - started, n0, seeds, max_fall_r0, macro_row)
+    text = breakup_report(rows, verdicts, errors, time.perf_counter() - started, n0, seeds, max_fall_r0, macro_rows)
     path = Path(out) / "docs" / "experiments-breakup.md"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
@@ -233,16 +242,16 @@ def _run_and_reduce(sweep, runs_dir: Path) -> tuple[list[BreakupSeries], str | N
     return series, None
 
 
-def _run_macro(runs_dir: Path, say) -> dict:
-    """Pignatel's macro cloud with MACRO_MODEL: one row of the module's measures at the end of its run, or its
-    error."""
+def _run_macro(runs_dir: Path, say, model: str) -> dict:
+    """Pignatel's macro cloud with ``model`` (a MACRO_MODELS label): one row of the module's measures at the end of its
+    run, or its error."""
     from ..inputs.sweep import load_sweep
     from .laboratory import config_path
-    from .laboratory_report import PIGNATEL_MODELS, _pignatel_variant, _slug
+    from .laboratory_report import PIGNATEL_MODELS, _slug
 
-    sweep = _pignatel_variant(load_sweep(config_path("pignatel_macro", "pignatel")),
-                              f"pignatel_macro-{_slug(MACRO_MODEL)}", PIGNATEL_MODELS[MACRO_MODEL])
-    say(f"breakup: Pignatel's macro cloud, {MACRO_MODEL}")
+    sweep = _macro_sweep(load_sweep(config_path("pignatel_macro", "pignatel")),
+                         f"pignatel_macro-{_slug(model)}-{MACRO_FALL_R0:g}r0", PIGNATEL_MODELS[model])
+    say(f"breakup: Pignatel's macro cloud, {model}")
     series, error = _run_and_reduce(sweep, runs_dir)
     if error is not None:
         return {"error": error}
@@ -253,6 +262,19 @@ def _run_macro(runs_dir: Path, say) -> dict:
     for rule in ("flat", "torus", "broken"):
         row[rule] = _mean_and_error([first_distance(s, rule) for s in series])
     return row
+
+
+def _macro_sweep(sweep, name: str, overrides: dict):
+    """The config's sweep with a model's overrides, followed MACRO_FALL_R0 instead of its stated 40 R0 (its
+    step and frame interval kept; t_end a whole number of frames)."""
+    from .laboratory_report import _pignatel_variant
+
+    variant = _pignatel_variant(sweep, name, overrides)
+    data = variant.model_dump(mode="json", exclude_unset=True)
+    per_r0 = 0.5 / (1.2 * variant.case.N0 * variant.case.eps)  # time to fall one R0 = L/2 at that speed
+    frame = variant.numerics.output_every
+    data["numerics"] = {**data["numerics"], "t_end": round(MACRO_FALL_R0 * per_r0 / frame) * frame}
+    return type(sweep).model_validate(data)
 
 
 def _figure(results: dict, path: Path) -> None:
@@ -294,7 +316,7 @@ def _fmt(mean: float, error: float, count: int, seeds: int, followed: float) -> 
 
 
 def breakup_report(rows: list[dict], verdicts: dict, errors: dict, seconds: float, n0: int, seeds: int,
-                   max_fall_r0: float, macro_row: dict | None = None) -> str:
+                   max_fall_r0: float, macro_rows: dict | None = None) -> str:
     from ..io.provenance import machine_description
     from .laboratory import FLAT_ASPECT, LEAK_HEIGHT, TORUS_HOLE
 
@@ -335,22 +357,34 @@ def breakup_report(rows: list[dict], verdicts: dict, errors: dict, seconds: floa
         else:
             lines.append(f"* {label}: {v['verdict']}")
     lines += ["", "![the ladder: aspect, hole and the largest group against the fall](../experiments/breakup_ladder.png)", ""]
-    if macro_row is not None:
-        lines += ["## Pignatel's macro cloud with the particle-convected Oseenlets", "",
-                  "configs/pignatel/pignatel_macro.yaml (N0 = 16000, φ = 6%, Re_c = 0.7 published, Re_d = 3.07: "
-                  "1.54 at the Hadamard–Rybczynski speed), followed its stated 40 R0 at that speed, the rules above. "
+    if macro_rows:
+        from .laboratory import SIGNIFICANT_LEAK
+
+        lines += ["## Pignatel's macro cloud, followed to break-up", "",
+                  f"configs/pignatel/pignatel_macro.yaml (N0 = 16000, φ = 6%, Re_c = 0.7 published, Re_d = 3.07: "
+                  f"1.54 at the Hadamard–Rybczynski speed), followed {MACRO_FALL_R0:g} R0 at that speed (four times the "
+                  "config's stated 40 R0; a rule fixed in this module before the runs), one seed, the rules above. "
                   "Observed by Pignatel et al.: it flattens, becomes a torus and breaks into droplets without "
-                  "significant leakage. The slip-convected and Stokes runs of the same cloud (docs/experiments-"
-                  "pignatel.md) neither flattened nor holed in that distance.", ""]
-        if "error" in macro_row:
-            lines += [f"Cannot run: {macro_row['error'][:300]}", ""]
-        else:
-            r = macro_row
+                  "significant leakage. The slip-convected model is not run this far (module rule MACRO_MODELS: "
+                  "≈ 52 min; docs/experiments-pignatel.md has its 40 R0).", "",
+                  "| model | fallen (R0) | to flatten (R0) | to torus (R0) | to break-up (R0) | aspect | hole | largest group "
+                  "| droplets | torus radius (R0) | leaked % | wall per run (s) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        verdict_lines = []
+        for model, r in macro_rows.items():
+            if "error" in r:
+                lines.append(f"| {model} | cannot run: {r['error'][:200]} |" + " |" * 10)
+                continue
             cell = {rule: _fmt(*r[rule], r["seeds"], r["fallen"]) for rule in ("flat", "torus", "broken")}
-            lines += ["| fallen (R0) | to flatten (R0) | to torus (R0) | to break-up (R0) | aspect | hole | largest group "
-                      "| droplets | torus radius (R0) | leaked % | wall per run (s) |",
-                      "|---|---|---|---|---|---|---|---|---|---|---|",
-                      f"| {r['fallen']:.1f} | {cell['flat']} | {cell['torus']} | {cell['broken']} | {r['aspect']:.2f} | "
-                      f"{r['hole']:.2f} | {r['largest']:.2f} | {r['droplets']:.0f} | {r['torus_radius']:.2f} | "
-                      f"{r['leaked']:.1f} | {r['wall']:.0f} |", ""]
+            lines.append(f"| {model} | {r['fallen']:.1f} | {cell['flat']} | {cell['torus']} | {cell['broken']} | "
+                         f"{r['aspect']:.2f} | {r['hole']:.2f} | {r['largest']:.2f} | {r['droplets']:.0f} | "
+                         f"{r['torus_radius']:.2f} | {r['leaked']:.1f} | {r['wall']:.0f} |")
+            met = [name for name, rule in (("flattens", "flat"), ("becomes a torus", "torus"), ("breaks up", "broken"))
+                   if r[rule][2]]
+            significant = r["leaked"] > SIGNIFICANT_LEAK
+            shape = ", ".join(met) if met else "neither flattens nor breaks up"
+            when = f" (break-up after {r['broken'][0]:.0f} R0 of fall)" if r["broken"][2] else ""
+            leakage = "significant, where Pignatel et al. saw none" if significant else "not significant, as observed"
+            verdict_lines.append(f"* {model}: {shape}{when}; leakage {r['leaked']:.1f}% — {leakage}")
+        lines += ["", *verdict_lines, ""]
     return "\n".join(lines) + "\n"

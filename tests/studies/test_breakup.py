@@ -117,3 +117,31 @@ def test_build_writes_the_page_and_figure(tmp_path):
     runs = sorted(p.stat().st_mtime for p in (tmp_path / "runs").rglob("*.nc"))
     breakup.build_breakup(tmp_path, tmp_path / "runs", say=lambda _: None, **kwargs)
     assert sorted(p.stat().st_mtime for p in (tmp_path / "runs").rglob("*.nc")) == runs  # finished runs reused
+
+
+def test_the_macro_cloud_is_followed_its_rules_distance_and_reported_per_model():
+    """The macro cloud's sweep keeps the config's step and frames and follows MACRO_FALL_R0 at the
+    Hadamard–Rybczynski speed (to a whole frame); each model gets a row and a verdict line by the rules (break-up
+    distance, leakage against SIGNIFICANT_LEAK), a model that cannot run its error."""
+    from segdrop.inputs.sweep import load_sweep
+    from segdrop.studies.laboratory import SIGNIFICANT_LEAK, config_path
+    from segdrop.studies.laboratory_report import PIGNATEL_MODELS
+
+    config = load_sweep(config_path("pignatel_macro", "pignatel"))
+    sweep = breakup._macro_sweep(config, "m", PIGNATEL_MODELS["far-field, particle Oseenlets"])
+    assert sweep.case.oseen_velocity == "particle" and sweep.case.N0 == config.case.N0
+    assert sweep.numerics.dt == config.numerics.dt and sweep.numerics.output_every == config.numerics.output_every
+    speed = 1.2 * sweep.case.N0 * sweep.case.eps
+    assert abs(sweep.numerics.t_end * speed / 0.5 - breakup.MACRO_FALL_R0) < 1.0  # R0 fallen, to a frame (≈ 1 R0)
+    assert sweep.numerics.t_end / sweep.numerics.output_every == pytest.approx(
+        round(sweep.numerics.t_end / sweep.numerics.output_every))
+    row = {"seeds": 1, "wall": 10.0, "fallen": 55.0, "aspect": 0.1, "hole": 0.0, "largest": 0.4, "droplets": 3.0,
+           "torus_radius": 5.0, "leaked": SIGNIFICANT_LEAK + 1.0, "flat": (1.0, 0.0, 1), "torus": (6.0, 0.0, 1),
+           "broken": (41.0, 0.0, 1)}
+    calm = {**row, "leaked": 1.0, "broken": (0.0, 0.0, 0)}
+    text = breakup.breakup_report([], {}, {}, 1.0, 1000, 3, 400.0, {"A": row, "B": calm, "C": {"error": "stalled"}})
+    assert "| A | 55.0 | 1 | 6 | 41 |" in text and "| B | 55.0 | 1 | 6 | > 55 |" in text
+    assert "| C | cannot run: stalled |" in text
+    assert "* A: flattens, becomes a torus, breaks up (break-up after 41 R0 of fall); leakage" in text
+    assert "significant, where Pignatel et al. saw none" in text
+    assert "* B: flattens, becomes a torus; leakage 1.0% — not significant" in text
