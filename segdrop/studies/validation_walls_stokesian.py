@@ -118,8 +118,9 @@ def stokesian_mobility_lines(stokesian: list) -> list[str]:
               "series, its torque-free parallel mobility against O'Neill's (1964) published table (μ = 1/(f − c t/g), "
               "at his heights cosh α) or Faxén's series from h/a = 3 (to its (a/h)⁶ truncation). The last two columns: "
               "the same floor by the surface method (`numerics.wall_method: surface`, the default panels: the panels' "
-              "reflection of the far field, and within 5 radii the sphere–wall lubrication with the sphere's own "
-              "image, `wall_lubrication.SurfaceWallLubrication`), against Brenner and against the exact wall's SD μ∥.",
+              "reflection of the far field, and within 5 radii or 3 panel sizes the sphere–wall lubrication with the "
+              "sphere's own image, `wall_lubrication.SurfaceWallLubrication`), against Brenner and against the exact "
+              "wall's SD μ∥.",
               "",
               "| h/a | SD μ⊥ | Brenner μ⊥ | SD / Brenner − 1 | SD μ∥ | published μ∥ | source | SD / published − 1 "
               "| surface μ⊥ / Brenner − 1 | surface μ∥ / SD μ∥ − 1 |",
