@@ -28,7 +28,8 @@ in N); ``auto`` is planned as single-rate (its interval is only known as it runs
 Walls (`case.walls`, `case.vessel`; `inputs.sweep.wall_method`) add to every evaluation what `wall_seconds`
 measures on the case's own placed droplet and mesh — the images' sum, or the surface method's field at the panels,
 its two triangular solves and the panels' flow (the same for Stokesian dynamics' surface walls, whose ambient flow
-is that reflection), or the exact wall's images in the SD mobility — and to the job its one-time set-up (the
+is that reflection; their near spheres' images are not counted: at N0 = 40 beside two walls they cost about as much
+again, docs/decisions.md "Walls"), or the exact wall's images in the SD mobility — and to the job its one-time set-up (the
 panels' LU factorisation).
 """
 from __future__ import annotations
