@@ -91,15 +91,11 @@ def image_grand_mobility(x: np.ndarray, radius: np.ndarray, point: np.ndarray, n
 
 
 def self_wall_blocks(radius: np.ndarray, height: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """(N, 6, 6): each sphere's own wall terms of `image_grand_mobility` ([U; Ω] × [F; T], global axes); normal (3,)
-    one wall's, or (N, 3) each sphere's own (the tangent plane at its foot point on a curved wall)."""
-    normals = np.broadcast_to(np.asarray(normal, dtype=float), (len(radius), 3))
+    """(N, 6, 6): each sphere's own wall terms of `image_grand_mobility` ([U; Ω] × [F; T], global axes)."""
+    frame = wall_frame(normal)
     out = np.empty((len(radius), 6, 6))
     blk = np.empty((4, 3, 3))
-    frame = None
     for k, (a, h) in enumerate(zip(radius, height)):
-        if frame is None or normals.strides[0] != 0:  # one frame for one wall, else each sphere's own
-            frame = wall_frame(normals[k])
         pair_blocks(0.0, 0.0, h, 0.0, 0.0, h, a, a, blk)
         for m, (r, c) in enumerate(((0, 0), (0, 3), (3, 0), (3, 3))):
             out[k, r:r + 3, c:c + 3] = frame.T @ blk[m] @ frame
