@@ -167,6 +167,36 @@ def bench_multirate_cmd(n0: int = typer.Option(3000, "--n0", min=10, max=100000,
         typer.echo(multirate_table(bench_multirate(n0=n0, t_end=t_end, dt=dt)))
 
 
+@bench_app.command("wall-clock")
+def bench_wall_clock_cmd(fraction: float = typer.Option(0.1, "--fraction", min=0.01, max=1.0,
+                                                        help="of each set's filmed duration"),
+                         sets: str = typer.Option("1,2,3", help="comma-separated thesis experiment sets"),
+                         models: str = typer.Option("far,sd", help="far (slip Oseenlets), sd (Stokesian dynamics)"),
+                         tols: str = typer.Option("", help="comma-separated wall_tol values, one clock run each "
+                                                  "(default: the schema's)")):
+    """The walls' clock (numerics.wall_every) on the thesis sets in their vessel: wall time against unbounded and
+    against the walls solved every evaluation, its position error beside the time step's own
+    (`studies.benchmark_walls`)."""
+    from ..studies.benchmark_walls import WALL_CLOCK_MODELS, bench_wall_clock, wall_clock_table
+
+    chosen = _int_list(sets, "sets")
+    if any(k not in (1, 2, 3) for k in chosen):
+        _fail(f"sets: the thesis has sets 1, 2 and 3, got {sets!r}")
+    names = {"far": WALL_CLOCK_MODELS[0], "sd": WALL_CLOCK_MODELS[1]}
+    picked = [m.strip() for m in models.split(",") if m.strip()]
+    if not picked or any(m not in names for m in picked):
+        _fail(f"models: comma-separated far and/or sd, got {models!r}")
+    try:
+        tol_values = tuple(float(v) for v in tols.split(",") if v.strip()) or (None,)
+    except ValueError:
+        _fail(f"tols: expected comma-separated numbers, got {tols!r}")
+    if any(t is not None and not 0 < t < 1 for t in tol_values):
+        _fail(f"tols: each wall_tol must lie in (0, 1), got {tols!r}")
+    rows = bench_wall_clock(fraction, tuple(f"faletra_set{k}" for k in chosen), tuple(names[m] for m in picked),
+                            tol_values, say=lambda text: typer.echo(text, err=True))
+    typer.echo(wall_clock_table(rows))
+
+
 @bench_app.command("large")
 def bench_large_cmd(n0: int = typer.Option(10000, "--n0", min=2, max=100000, help="particles"),
                     eps: float = typer.Option(0.02, "--eps", min=1e-4, max=0.2, help="ε = d̄/L"),

@@ -415,6 +415,13 @@ class Numerics(_Model):
                                 "where they pass the droplet's column; coarser away from it (docs/validation-walls.md)")
     wall_extent: float = Field(10.0, gt=0, le=1000, description="surface method: each plane wall is meshed as a "
                                "square of this half-width (L) around the foot of the droplet's centre")
+    wall_every: Union[int, Literal["auto"]] = Field(
+        "auto", description="surface method: the walls' panel tractions solved every this many steps (1: every "
+        "evaluation); between solves carried linearly in time, their flow evaluated at the particles' current positions; "
+        "auto: the interval from the walls' measured error over the last one (wall_tol), at most 256 steps "
+        "(docs/numerics.md)")
+    wall_tol: float = Field(1e-4, gt=0, lt=1, description="wall_every auto: the walls' flow error allowed over an "
+                            "interval, relative to the largest particle velocity")
     fluid_step: Optional[float] = Field(
         None, gt=0, le=100, description="thesis reproduction only (not physics): coarse fluid step; the fluid velocity "
         "used during each fluid step is the one of the configuration one fluid step earlier (zero during the first)")
@@ -443,7 +450,7 @@ class Numerics(_Model):
             raise ValueError("fluid_step: the coarse-fluid-step reproduction uses fixed steps (integrator rk4/heun/euler/ab2/ab3)")
         return self
 
-    @field_validator("far_field_every")
+    @field_validator("far_field_every", "wall_every")
     @classmethod
     def _far_field_every(cls, value):
         if isinstance(value, bool) or (isinstance(value, int) and not 1 <= value <= 1000):

@@ -121,6 +121,11 @@ HASH_NEUTRAL_DEFAULTS = {"case.hydrodynamics": "far_field", "case.stresslets": F
                          "numerics.far_field_every": 1, "numerics.far_field_near": 3.0, "numerics.far_field_tol": 1e-4,
                          "case.vessel": None, "numerics.wall_method": "auto", "numerics.wall_spacing": 0.2,
                          "numerics.wall_extent": 10.0}
+# The walls' clock (`model.wall_clock`) acts only where the surface method's walls are, and reproduces the walls
+# before it at ``wall_every: 1``: its fields are left out of the hash of an unbounded case (no case.walls, no
+# case.vessel) whatever they hold, and of any case at wall_every 1 (wall_tol has nothing to control then). Their
+# schema default (auto) changes the results of walled cases only, so only those get new ids.
+HASH_WALLS_ONLY = ("numerics.wall_every", "numerics.wall_tol")
 MODEL_VERSION = 0  # bump with any change that alters results for an unchanged config (then every id changes)
 
 
@@ -144,7 +149,7 @@ def _drop_at(node: Any, path: list[str], neutral: Any) -> None:
 
 def hash_view(resolved: dict) -> dict:
     """The resolved config as the case_id sees it: `HASH_NEUTRAL_DEFAULTS` dropped where they hold their
-    neutral value, ``model_version`` added once `MODEL_VERSION` > 0.
+    neutral value, `HASH_WALLS_ONLY` where they cannot act, ``model_version`` added once `MODEL_VERSION` > 0.
 
     Parameters
     ----------
@@ -159,6 +164,10 @@ def hash_view(resolved: dict) -> dict:
     view = json.loads(canonical_json(resolved))  # a deep copy
     for dotted, neutral in HASH_NEUTRAL_DEFAULTS.items():
         _drop_at(view, dotted.split("."), neutral)
+    case, numerics = view.get("case", {}), view.get("numerics", {})
+    if (not case.get("walls") and case.get("vessel") is None) or numerics.get("wall_every", 1) == 1:
+        for dotted in HASH_WALLS_ONLY:
+            numerics.pop(dotted.split(".")[1], None)
     if MODEL_VERSION > 0:
         view["model_version"] = MODEL_VERSION
     return view

@@ -47,6 +47,8 @@ from ..errors import DiskError, StoreError
 from ..model.frame import DIAGNOSTICS, Frame
 from ..model.scene import Scene
 
+# `numerics.wall_every` other than 1: refreshes, held evaluations and the largest measured interval error (relative)
+WALL_CLOCK_TOTALS = ("wall_refreshes", "wall_held_evaluations", "wall_clock_error")
 POSITION_VARS = {"x": "x position", "y": "y position (gravity along -y)", "z": "z position"}
 VELOCITY_VARS = {"vx": "x velocity", "vy": "y velocity", "vz": "z velocity"}
 TIME_ATTRS = {"long_name": "time t*", "units": "1", "standard_name": "time", "scaling": "t / (L/U)"}
@@ -249,6 +251,9 @@ class TrajectoryWriter:
                     fault_point("consolidate", ds.sync)  # a kill here leaves a half-written partial file
             ds.setncattr("wall_time", float(totals["wall_time"]) + self.elapsed_before)
             ds.setncattr("pair_sum_time", float(totals.get("pair_sum_time", 0.0)))
+            for name in WALL_CLOCK_TOTALS:  # the walls on their own clock only (`model.wall_clock`)
+                if name in totals:
+                    ds.setncattr(name, float(totals[name]))
             ds.setncattr("resumed_from", " ".join(self.resumed_from))  # t* of each resume ("" if none)
             ds.setncattr("complete", 1)
 
@@ -450,7 +455,7 @@ def dataset_from_frames(frames: list[Frame], case: ResolvedCase, seed: int, scen
     coords = {"time": ("time", times, TIME_ATTRS), "particle": ("particle", np.arange(n, dtype=np.int32), PARTICLE_ATTRS)}
     attrs = global_attrs(case, seed, scene)
     attrs.update(complete=1, wall_time=float(totals["wall_time"]), pair_sum_time=float(totals.get("pair_sum_time", 0.0)),
-                 resumed_from="")
+                 resumed_from="", **{name: float(totals[name]) for name in WALL_CLOCK_TOTALS if name in totals})
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
 

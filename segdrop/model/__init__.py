@@ -12,6 +12,7 @@
 * `boundaries` — the walls as a layer over the far field (`WalledPairSum`: Blake's images; `SurfaceWalls`: Stokeslet
   panels for several walls, vessels and the Oseen fields);
 * `multirate` — the far field on its own clock, a layer over the pair sum (`MultiRatePairSum`);
+* `wall_clock` — the surface method's walls on their own clock (`WallClock`, `solve_in_rounds`);
 * `theory` — the analytic limits the simulations are tested against.
 
 Imports `inputs` and `kernels`, never I/O.

@@ -13,7 +13,8 @@ runs on it unchanged. Two methods (`inputs.sweep.wall_method`):
   own forces carry no wake and their flow is Stokes flow, exact in the Stokes limit, docs/decisions.md "Walls").
   A is fixed (the walls do not move): it is LU-factorised once, and every evaluation costs the particles' field
   at the M centres (N·M pairs), one pair of triangular solves ((3M)² each) and the walls' field at the particles
-  (N·4M, the 2 × 2 Gauss rule, finer on the panels nearest each particle). The panels are graded:
+  (N·4M, the 2 × 2 Gauss rule, finer on the panels nearest each particle) — on the walls' own clock
+  (``numerics.wall_every``, `model.wall_clock`) the first two only at refreshes, the tractions carried between. The panels are graded:
   ``wall_spacing`` where a wall passes the droplet's column (the vertical line through the droplet's start, from
   above it down the fall's Hadamard–Rybczynski distance), growing by GRADING × the distance from it, a vessel's
   at most its smallest dimension / VESSEL_PANELS. A closed vessel's single layer has the uniform normal traction
@@ -349,9 +350,12 @@ class SurfaceWalls(WallLayerBase):
         Whether the contact model acts at the walls (then a small overlap is the contact's, not an error).
     """
 
-    def __init__(self, pair_sum, mesh: SurfaceMesh, radius: np.ndarray, clearance, contacts: bool = False):
+    def __init__(self, pair_sum, mesh: SurfaceMesh, radius: np.ndarray, clearance, contacts: bool = False,
+                 every=1, dt: float = 1.0, tol: float = 1e-4):
         from ..kernels.direct import PairSumWorkspace
         from ..kernels.fields import OSEEN_PARTICLE, OSEEN_SLIP, STOKES
+        from .far_field import Clock
+        from .wall_clock import WallClock
 
         super().__init__(pair_sum)
         self.reflection = SurfaceReflection(mesh)
@@ -362,6 +366,12 @@ class SurfaceWalls(WallLayerBase):
         self._workspace = PairSumWorkspace(self.radius, hydro.nu, field)
         self.factor_seconds = self.reflection.factor_seconds
         self.traction = np.zeros((len(mesh), 3))  # the last evaluation's panel tractions q (force per area / 8πμ)
+        self.clock = getattr(pair_sum, "clock", None) or Clock()  # shared with a far field that keeps time
+        self.wall_clock = WallClock(every, dt, tol, self.clock)  # `wall_every`: when q is solved (module doc)
+        self._held: tuple | None = None  # (t, x, walls' flow) of the last held evaluation
+        self._frozen = False  # a refresh's slip solve holds the tractions it was given (`solve_slip`)
+        self._exact: tuple | None = None  # (t, x, slip, convection, walls' flow) of the last exact evaluation
+        self._scale = 1.0  # its largest velocity
 
     def wall_tractions(self, x: np.ndarray, slip: np.ndarray, convection: np.ndarray | None = None) -> np.ndarray:
         """The panel tractions q (M, 3) that cancel the particles' flow at the panels' centres."""
@@ -372,9 +382,76 @@ class SurfaceWalls(WallLayerBase):
         """u (N, 3) at the particles x (N, 3) for slips (N, 3): the far field and the walls' field."""
         u = self.far(x, slip, out, convection=convection)
         check_reach(self.clearance(x), self.radius, self.contacts, "walls")
+        clock = self.wall_clock
+        if self._frozen or not clock.is_refresh():
+            u += self.held_flow(x)
+            return u
+        if clock.single_rate:
+            self.traction = self.wall_tractions(x, slip, convection)
+            u += self.reflection.velocity(x, self.traction)
+            return u
+        t, last = self.clock.t, self._exact
+        if (last is not None and last[0] == t and np.array_equal(last[1], x) and np.array_equal(last[2], slip)
+                and (convection is None or np.array_equal(last[3], convection))):
+            u += last[4]  # the step's evaluation at the slips its refresh solve ended on: solved there already
+            return u
         self.traction = self.wall_tractions(x, slip, convection)
-        u += self.reflection.velocity(x, self.traction)
+        self._held = None  # a held flow from earlier tractions is stale now
+        flow = self.reflection.velocity(x, self.traction)
+        u += flow
+        scale = max(float(np.max(np.abs(u))), 1e-300)
+        clock.commit(t, self.traction, lambda dq: float(np.max(np.abs(self.reflection.velocity(x, dq)))) / scale)
+        self._exact = (t, np.array(x, dtype=float), np.array(slip, dtype=float),
+                       None if convection is None else np.array(convection, dtype=float), flow)
+        self._scale = scale
         return u
+
+    def held_flow(self, x: np.ndarray) -> np.ndarray:
+        """Between refreshes: the walls' flow (N, 3) at x of the carried tractions q(t) — an ambient flow, the same
+        for any slips (computed once per time and positions)."""
+        t = self.clock.t
+        held = self._held
+        if held is not None and held[0] == t and np.array_equal(held[1], x):
+            return held[2]
+        self.traction = self.wall_clock.held(t)
+        flow = self.reflection.velocity(x, self.traction)
+        self._held = (t, np.array(x, dtype=float), flow)
+        return flow
+
+    @property
+    def gauss_seidel(self):
+        """Between refreshes the walls are an ambient flow w: the slip system s = rhs − κ(U_far(s) + w) is the far
+        field's with rhs − κ w, so its Gauss–Seidel sweep serves (None at a refresh: there the walls respond to s)."""
+        sweep = getattr(self.far, "gauss_seidel", None)
+        if sweep is None or not self.holds_walls:
+            return None
+
+        def held_sweep(x, slip, rhs, kappa):
+            return sweep(x, slip, rhs - np.asarray(kappa)[:, None] * self.held_flow(x), kappa)
+
+        return held_sweep
+
+    @property
+    def linear(self) -> bool:
+        """Between refreshes U(s) = U_far(s) + w is affine, not linear: the slip solve takes differences there."""
+        return self.far.linear and not self.holds_walls
+
+    @property
+    def holds_walls(self) -> bool:
+        """Whether an evaluation now takes the walls' carried flow (between refreshes, or in a refresh's rounds)."""
+        return self._frozen or not self.wall_clock.is_refresh()
+
+    def solve_slip(self, x, rhs, kappa, guess, method="auto", tol=1e-8, max_iter=1000, depth=8):
+        """The inertial slip system s = rhs − κ⊙U(s): on the walls' clock, at a refresh, in walls' rounds
+        (`wall_clock.solve_in_rounds`); otherwise `slip_solve.solve_slip` on this layer."""
+        from .wall_clock import solve_in_rounds
+
+        return solve_in_rounds(self, x, rhs, kappa, guess, method, tol, max_iter, depth)
+
+    def traction_change(self, x: np.ndarray, before: np.ndarray) -> float:
+        """The walls' flow at x of the tractions' change since ``before`` (M, 3), relative to the last exact
+        evaluation's largest velocity."""
+        return float(np.max(np.abs(self.reflection.velocity(x, self.traction - before)))) / self._scale
 
 
 # ------------------------------------------------------------------------------------- what the contacts touch
@@ -486,7 +563,7 @@ def boundary_layer(pair_sum, scene):
     if method == "images":
         return WalledPairSum(pair_sum, case.walls, radius, contacts=case.contact.enabled)
     return SurfaceWalls(pair_sum, case_mesh(case, numerics), radius, boundary_clearance(case.walls, case.vessel),
-                        contacts=case.contact.enabled)
+                        contacts=case.contact.enabled, every=numerics.wall_every, dt=numerics.dt, tol=numerics.wall_tol)
 
 
 def case_mesh(case, numerics) -> SurfaceMesh:

@@ -266,10 +266,14 @@ class PairSum:
 
 
 class _FixedConvection:
-    """U(s) = U(x; s, c) with the convection velocities c held: linear in s (no Gauss–Seidel kernel)."""
+    """U(s) = U(x; s, c) with the convection velocities c held: linear in s (no Gauss–Seidel kernel) — affine
+    while a walls' layer holds its walls (`model.wall_clock`: their flow does not respond to s then)."""
 
-    linear = True
     gauss_seidel = None
+
+    @property
+    def linear(self) -> bool:
+        return not getattr(self.pair_sum, "holds_walls", False)
 
     def __init__(self, pair_sum: PairSum, convection: np.ndarray):
         self.pair_sum = pair_sum
@@ -502,7 +506,10 @@ class FluidVelocity:
         β = 0.5, Re_d = 10: relative change 0.44 after 1000 updates at the second step,
         docs/performance.md); Anderson's least-squares mixing is GMRES on the linearised map and
         converges there."""
-        if not self.convected:
+        if not self.convected:  # a layer with its own coupled solve (the walls on their own clock) gives it
+            solver = getattr(self.pair_sum, "solve_slip", None)
+            if solver is not None:
+                return solver(x, rhs, kappa, guess, method, tol, max_iter, depth)
             return solve_slip(self.pair_sum, x, rhs, kappa, guess, method, tol, max_iter, depth)
         predicted = self.predictor.predict(x)
         if predicted is None:

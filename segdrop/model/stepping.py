@@ -123,7 +123,9 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         pair_sum = StokesianPairSum(pair_sum, numerics.lubrication_cutoff, numerics.lubrication_min_gap,
                                     numerics.stokesian_solver, numerics.solver_tol, case.stresslets,
                                     reuses_factorisation(scene.dynamics, case.interaction, case.oseen_velocity),
-                                    walls, case.contact.enabled, mesh, clearance, surfaces)
+                                    walls, case.contact.enabled, mesh, clearance, surfaces, numerics.wall_every,
+                                    numerics.dt, numerics.wall_tol)
+    wall_clock = getattr(pair_sum, "wall_clock", None)  # the walls on their own clock (`model.wall_clock`)
     fluid = FluidVelocity(pair_sum, scene.convection_tol, scene.numerics.solver_max_iter,
                           scene.numerics.anderson_depth)
     counters = _Counters()
@@ -139,6 +141,8 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         fluid.restore(resume)
         if multirate is not None:
             multirate.restore(resume)
+        if wall_clock is not None:
+            wall_clock.restore(resume)
         emitted[0] = int(resume["frame_index"]) + 1
 
     def emit(t, x, v, extra=None):
@@ -162,6 +166,8 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         state.update(fluid.state())
         if multirate is not None:
             state.update(multirate.state())
+        if wall_clock is not None:
+            state.update(wall_clock.state())
         emitted[0] += 1
         on_frame(Frame(t=float(t), x=x.copy(), v=v.copy(), diagnostics=diagnostics, state=state))
 
@@ -175,7 +181,8 @@ def integrate(scene: Scene, on_frame: FrameSink, frame_times: np.ndarray | None 
         _run_inertial(scene, fluid, contact, counters, times, emit, resume)
     return {"wall_time": time.perf_counter() - started, "steps": counters.steps,
             "kernel_evaluations": pair_sum.evaluations, "rejected_steps": counters.rejected,
-            "pair_sum_time": pair_sum.seconds, "pair_sum": pair_sum.summation.name}
+            "pair_sum_time": pair_sum.seconds, "pair_sum": pair_sum.summation.name,
+            **({} if wall_clock is None else wall_clock.totals())}
 
 
 def _check_finite(x: np.ndarray, t: float):

@@ -27,7 +27,8 @@ full one plus (1 − 1/k) carried evaluations (`carried_seconds`: the near list 
 in N); ``auto`` is planned as single-rate (its interval is only known as it runs: an upper bound).
 Walls (`case.walls`, `case.vessel`; `inputs.sweep.wall_method`) add to every evaluation what `wall_seconds`
 measures on the case's own placed droplet and mesh — the images' sum, or the surface method's field at the panels,
-its two triangular solves and the panels' flow (the same for Stokesian dynamics' surface walls, whose ambient flow
+its two triangular solves and the panels' flow (on the walls' clock, `numerics.wall_every`, the panels' flow alone
+plus a refresh's solves once an interval: `_clocked_share`) (the same for Stokesian dynamics' surface walls, whose ambient flow
 is that reflection; their near spheres' images are not counted: at N0 = 40 beside two walls they cost about as much
 again, docs/decisions.md "Walls"), or the exact wall's images in the SD mobility — and to the job its one-time set-up (the
 panels' LU factorisation).
@@ -267,6 +268,14 @@ def _best_of(call, repeats: int = 3) -> float:
     return float(best)
 
 
+# The walls on their own clock: steps between refreshes that `auto` is planned with — measured on the thesis's set 3 in
+# its vessel (1305 steps, 204 refreshes at wall_tol 1e-4: the slips' jitter sets it; a calmer droplet refreshes less
+# often, so this is an upper bound) — and the walls' solves a refresh makes (overdamped: its first stage; inertial:
+# the slip solve's walls' rounds, 476 solves over those 204 refreshes)
+PLAN_WALL_INTERVAL = 6.4
+WALL_REFRESH_SOLVES = {False: 1.0, True: 2.3}
+
+
 @functools.lru_cache(maxsize=16)
 def _wall_calibration(case_json: str, numerics_json: str) -> tuple[float, float]:
     """`wall_seconds` measured on the case's placed droplet (seed 0): a walled evaluation less a free one (after an
@@ -298,9 +307,30 @@ def _wall_calibration(case_json: str, numerics_json: str) -> tuple[float, float]
     start = time.perf_counter()
     layer = boundary_layer(PairSum(hydro), scene)  # the images' layer, or the surface method's (its LU here)
     setup = time.perf_counter() - start
+    clock = getattr(layer, "wall_clock", None)
+    if clock is not None:  # a refresh's cost: the walls solved at every call
+        from ..model.wall_clock import WallClock
+
+        layer.wall_clock = WallClock(1, numerics.dt, numerics.wall_tol, layer.clock)
     layer(x, slip, **kwargs), free(x, slip, **kwargs)  # untimed: first calls
-    per_evaluation = _best_of(lambda: layer(x, slip, **kwargs)) - _best_of(lambda: free(x, slip, **kwargs))
-    return float(setup), max(float(per_evaluation), 0.0)
+    free_seconds = _best_of(lambda: free(x, slip, **kwargs))
+    per_evaluation = max(float(_best_of(lambda: layer(x, slip, **kwargs)) - free_seconds), 0.0)
+    if clock is None or clock.single_rate:
+        return float(setup), per_evaluation
+    held = _best_of(lambda: (layer.clearance(x), layer.reflection.velocity(x, layer.traction)))
+    return float(setup), _clocked_share(per_evaluation, float(held), clock, c, numerics)
+
+
+def _clocked_share(refresh: float, held: float, clock, c, numerics) -> float:
+    """The walls' mean share of an evaluation on their clock (`model.wall_clock`): held evaluations cost the panels'
+    flow at the particles, and every refresh WALL_REFRESH_SOLVES walls' solves (rounds, inertial; one, overdamped)
+    over the step's evaluations, once per interval — ``wall_every``, or for auto PLAN_WALL_INTERVAL."""
+    params = derive(c.N0, c.eps, c.chi, c.Re_d)
+    dynamics = resolve_dynamics(c, numerics, params.St)
+    per_step = 4.0 if dynamics == "inertial" else PAIR_SUMS_PER_STEP[numerics.integrator]
+    interval = PLAN_WALL_INTERVAL if clock.auto else float(clock.every)
+    solves = WALL_REFRESH_SOLVES[dynamics == "inertial"]
+    return held + refresh * min(1.0, solves / (per_step * interval))
 
 
 def _steps_seconds(case: ResolvedCase) -> float:

@@ -442,3 +442,21 @@ def test_cost_estimate_adds_the_walls_set_up_and_every_evaluations_share(monkeyp
     assert estimate.wall_seconds(box)[0] > 0 and estimate.wall_seconds(free) == (0.0, 0.0)
     monkeypatch.setattr(estimate, "wall_seconds", lambda case: (2.0, 0.01) if case is box else (0.0, 0.0))
     assert estimate.job_seconds(box) - estimate.job_seconds(free) == pytest.approx(2.0 + 20 * 4 * 0.01)
+
+
+def test_the_walls_clock_is_planned_as_held_evaluations_and_a_refresh_an_interval():
+    """`plan._clocked_share`: the panels' flow at every evaluation plus a refresh's walls' solves once an interval
+    (wall_every, or PLAN_WALL_INTERVAL for auto), over the step's evaluations (rk4: 4; inertial: 4 with its rounds)."""
+    from segdrop.model.far_field import Clock
+    from segdrop.model.wall_clock import WallClock
+    from segdrop.run import plan as estimate
+
+    text = "name: w\ncase: {N0: 30, Re_d: 10, dynamics: %s, vessel: {shape: box, size: [3, 6, 3]}}\n" \
+           "numerics: {t_end: 0.2, output_every: 0.1, dt: 0.01, integrator: rk4}\n"
+    for dynamics, solves in (("overdamped", 1.0), ("inertial", estimate.WALL_REFRESH_SOLVES[True])):
+        case = expand(parse_sweep(text % dynamics))[0]
+        auto = WallClock("auto", 0.01, 1e-4, Clock())
+        share = estimate._clocked_share(1.0, 0.1, auto, case.case, case.numerics)
+        assert share == pytest.approx(0.1 + solves / (4 * estimate.PLAN_WALL_INTERVAL))
+        every = WallClock(8, 0.01, 1e-4, Clock())
+        assert estimate._clocked_share(1.0, 0.1, every, case.case, case.numerics) == pytest.approx(0.1 + solves / 32)

@@ -104,6 +104,7 @@ def _pinned():
     del resolved["numerics"]["far_field_every"], resolved["numerics"]["far_field_near"]
     del resolved["numerics"]["far_field_tol"], resolved["case"]["vessel"], resolved["numerics"]["wall_method"]
     del resolved["numerics"]["wall_spacing"], resolved["numerics"]["wall_extent"]
+    del resolved["numerics"]["wall_every"], resolved["numerics"]["wall_tol"]  # unbounded: the walls' clock cannot act
     text = json.dumps(resolved, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 

@@ -12,7 +12,7 @@ from pydantic import BaseModel
 
 from segdrop.inputs import sweep as sweep_module
 from segdrop.inputs.schema import Case, Numerics
-from segdrop.inputs.sweep import HASH_NEUTRAL_DEFAULTS, ID_BASELINE, ResolvedCase, expand, load_sweep
+from segdrop.inputs.sweep import HASH_NEUTRAL_DEFAULTS, HASH_WALLS_ONLY, ID_BASELINE, ResolvedCase, expand, load_sweep
 
 RELEASE = Path(__file__).resolve().parents[1] / "data" / "release-0.2.0"
 
@@ -49,7 +49,7 @@ def test_every_schema_field_is_in_the_id_baseline_or_registered_neutral():
     fails here: register it in HASH_NEUTRAL_DEFAULTS at the value that reproduces the behaviour before it
     (existing ids stay valid), or bump MODEL_VERSION if no such value exists."""
     fields = {**schema_paths(Case, "case"), **schema_paths(Numerics, "numerics")}
-    registered = set(HASH_NEUTRAL_DEFAULTS)
+    registered = set(HASH_NEUTRAL_DEFAULTS) | set(HASH_WALLS_ONLY)
     # the fields inside a registered one exist only where it differs from its neutral value (which changes the
     # id anyway): a wall's point and normal are decided with case.walls itself
     undecided = sorted(p for p in set(fields) - ID_BASELINE - registered
@@ -79,6 +79,22 @@ def test_a_field_added_at_its_neutral_default_keeps_the_id_and_another_value_cha
               "numerics": resolved["numerics"]}
     assert sweep_module.short_hash(sweep_module.hash_view(nested)) == before
     assert "rolling" in nested["case"]["contact"]  # the view is a copy
+
+
+def test_the_walls_clock_re_ids_only_the_cases_whose_results_it_changes():
+    """numerics.wall_every (default auto) and wall_tol: an unbounded case's id does not see them; a walled case at
+    wall_every 1 (the walls before the clock) keeps the id it had without the fields; auto gives it a new one."""
+    free = ResolvedCase(case=Case(N0=30), numerics=Numerics(t_end=1), swept=())
+    other = ResolvedCase(case=Case(N0=30), numerics=Numerics(t_end=1, wall_every=7, wall_tol=1e-3), swept=())
+    assert free.case_id == other.case_id
+    vessel = {"shape": "box", "size": [3.0, 3.0, 3.0]}
+    single = ResolvedCase(case=Case(N0=30, vessel=vessel), numerics=Numerics(t_end=1, wall_every=1), swept=())
+    resolved = single.resolved
+    for name in HASH_WALLS_ONLY:
+        resolved["numerics"].pop(name.split(".")[1])
+    assert single.case_id == sweep_module.short_hash(sweep_module.hash_view(resolved))  # the id before the clock
+    clocked = ResolvedCase(case=Case(N0=30, vessel=vessel), numerics=Numerics(t_end=1), swept=())
+    assert clocked.numerics.wall_every == "auto" and clocked.case_id != single.case_id
 
 
 def test_a_model_version_bump_changes_every_id(monkeypatch):

@@ -184,6 +184,9 @@ def test_a_mesh_too_fine_is_refused_before_anything_is_written(tmp_path):
     ("vessel: {shape: box, size: [3, 3, 3], centre: [0, 1.2, 0]}", r"vessel: the vessel is smaller than the droplet"),
     ("hydrodynamics: stokesian, vessel: {shape: box, size: [3, 3, 3]}}\nnumerics: {wall_method: images",
      r"numerics.wall_method: hydrodynamics: stokesian has no point-force images"),
+    ("vessel: {shape: box, size: [3, 3, 3]}}\nnumerics: {wall_every: 0", r"numerics\.wall_every: must be auto or a step "
+     r"count in \[1, 1000\], got 0"),
+    ("vessel: {shape: box, size: [3, 3, 3]}}\nnumerics: {wall_tol: 2", r"numerics\.wall_tol: .*less than 1"),
 ])
 def test_bad_vessels_are_one_line_errors(tmp_path, text, pattern):
     assert_validate_fails_in_one_line(tmp_path, f"name: v\ncase: {{N0: 20, {text}}}\n", pattern)
