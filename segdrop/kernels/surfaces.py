@@ -46,7 +46,8 @@ def _stokeslet(r0, r1, r2, weight, q0, q1, q2):
     return a * q0 + b * r0, a * q1 + b * r1, a * q2 + b * r2
 
 
-@jit
+@jit(forceinline=True)  # LLVM-inlined into its callers: a separately compiled callee linked in a fresh process rounded
+# differently (last bits of the walls' matrix and flow) from the cached callers of a later one; inlined, both are the same code
 def _panel_flow(x, c, t1, t2, h1, h2, q, out):
     """out (3,) = the flow at x (3,) of the panel centred at c with unit axes t1, t2, half-widths h1, h2 and
     traction q (3,); x never at the centre itself (the self term is the caller's)."""

@@ -43,6 +43,7 @@ import numpy as np
 from ..errors import SolverError
 from ..kernels.walls import wall_image_velocity
 from .far_field import PairSumLayerBase
+from .wall_clock import ClockedReflection, WallClock, solve_in_rounds
 
 __all__ = ["CylinderSide", "PlaneSurface", "SurfaceMesh", "SurfaceReflection", "SurfaceWalls", "TooManyPanels",
            "WallLayerBase", "WalledPairSum", "boundary_clearance", "boundary_layer", "case_mesh", "check_meshes",
@@ -355,7 +356,6 @@ class SurfaceWalls(WallLayerBase):
         from ..kernels.direct import PairSumWorkspace
         from ..kernels.fields import OSEEN_PARTICLE, OSEEN_SLIP, STOKES
         from .far_field import Clock
-        from .wall_clock import WallClock
 
         super().__init__(pair_sum)
         self.reflection = SurfaceReflection(mesh)
@@ -365,58 +365,30 @@ class SurfaceWalls(WallLayerBase):
         field = STOKES if not hydro.oseen else OSEEN_PARTICLE if hydro.particle_convected else OSEEN_SLIP
         self._workspace = PairSumWorkspace(self.radius, hydro.nu, field)
         self.factor_seconds = self.reflection.factor_seconds
-        self.traction = np.zeros((len(mesh), 3))  # the last evaluation's panel tractions q (force per area / 8πμ)
         self.clock = getattr(pair_sum, "clock", None) or Clock()  # shared with a far field that keeps time
         self.wall_clock = WallClock(every, dt, tol, self.clock)  # `wall_every`: when q is solved (module doc)
-        self._held: tuple | None = None  # (t, x, walls' flow) of the last held evaluation
-        self._frozen = False  # a refresh's slip solve holds the tractions it was given (`solve_slip`)
-        self._exact: tuple | None = None  # (t, x, slip, convection, walls' flow) of the last exact evaluation
-        self._scale = 1.0  # its largest velocity
+        self.walls_reflection = ClockedReflection(self.reflection, self.wall_clock)
+
+    @property
+    def traction(self) -> np.ndarray:
+        """The last evaluation's panel tractions q (M, 3) (force per area / 8πμ)."""
+        return self.walls_reflection.traction
 
     def wall_tractions(self, x: np.ndarray, slip: np.ndarray, convection: np.ndarray | None = None) -> np.ndarray:
         """The panel tractions q (M, 3) that cancel the particles' flow at the panels' centres."""
-        return self.reflection.tractions(self._workspace.field_velocity(self.mesh.centres, x, slip, convection))
+        return self.reflection.tractions(self._boundary_data(x, slip, convection))
+
+    def _boundary_data(self, x, slip, convection) -> np.ndarray:
+        return self._workspace.field_velocity(self.mesh.centres, x, slip, convection)
 
     def __call__(self, x: np.ndarray, slip: np.ndarray, out: np.ndarray | None = None,
                  convection: np.ndarray | None = None) -> np.ndarray:
         """u (N, 3) at the particles x (N, 3) for slips (N, 3): the far field and the walls' field."""
         u = self.far(x, slip, out, convection=convection)
         check_reach(self.clearance(x), self.radius, self.contacts, "walls")
-        clock = self.wall_clock
-        if self._frozen or not clock.is_refresh():
-            u += self.held_flow(x)
-            return u
-        if clock.single_rate:
-            self.traction = self.wall_tractions(x, slip, convection)
-            u += self.reflection.velocity(x, self.traction)
-            return u
-        t, last = self.clock.t, self._exact
-        if (last is not None and last[0] == t and np.array_equal(last[1], x) and np.array_equal(last[2], slip)
-                and (convection is None or np.array_equal(last[3], convection))):
-            u += last[4]  # the step's evaluation at the slips its refresh solve ended on: solved there already
-            return u
-        self.traction = self.wall_tractions(x, slip, convection)
-        self._held = None  # a held flow from earlier tractions is stale now
-        flow = self.reflection.velocity(x, self.traction)
-        u += flow
-        scale = max(float(np.max(np.abs(u))), 1e-300)
-        clock.commit(t, self.traction, lambda dq: float(np.max(np.abs(self.reflection.velocity(x, dq)))) / scale)
-        self._exact = (t, np.array(x, dtype=float), np.array(slip, dtype=float),
-                       None if convection is None else np.array(convection, dtype=float), flow)
-        self._scale = scale
+        u += self.walls_reflection.flow(x, slip, convection, lambda: self._boundary_data(x, slip, convection),
+                                        lambda flow: np.max(np.abs(u + flow)))
         return u
-
-    def held_flow(self, x: np.ndarray) -> np.ndarray:
-        """Between refreshes: the walls' flow (N, 3) at x of the carried tractions q(t) — an ambient flow, the same
-        for any slips (computed once per time and positions)."""
-        t = self.clock.t
-        held = self._held
-        if held is not None and held[0] == t and np.array_equal(held[1], x):
-            return held[2]
-        self.traction = self.wall_clock.held(t)
-        flow = self.reflection.velocity(x, self.traction)
-        self._held = (t, np.array(x, dtype=float), flow)
-        return flow
 
     @property
     def gauss_seidel(self):
@@ -425,9 +397,11 @@ class SurfaceWalls(WallLayerBase):
         sweep = getattr(self.far, "gauss_seidel", None)
         if sweep is None or not self.holds_walls:
             return None
+        walls = self.walls_reflection
 
         def held_sweep(x, slip, rhs, kappa):
-            return sweep(x, slip, rhs - np.asarray(kappa)[:, None] * self.held_flow(x), kappa)
+            ambient = walls.flow(x, slip, None, None, None)  # held: neither the data nor the scale is asked for
+            return sweep(x, slip, rhs - np.asarray(kappa)[:, None] * ambient, kappa)
 
         return held_sweep
 
@@ -439,19 +413,12 @@ class SurfaceWalls(WallLayerBase):
     @property
     def holds_walls(self) -> bool:
         """Whether an evaluation now takes the walls' carried flow (between refreshes, or in a refresh's rounds)."""
-        return self._frozen or not self.wall_clock.is_refresh()
+        return self.walls_reflection.holds
 
     def solve_slip(self, x, rhs, kappa, guess, method="auto", tol=1e-8, max_iter=1000, depth=8):
         """The inertial slip system s = rhs − κ⊙U(s): on the walls' clock, at a refresh, in walls' rounds
         (`wall_clock.solve_in_rounds`); otherwise `slip_solve.solve_slip` on this layer."""
-        from .wall_clock import solve_in_rounds
-
         return solve_in_rounds(self, x, rhs, kappa, guess, method, tol, max_iter, depth)
-
-    def traction_change(self, x: np.ndarray, before: np.ndarray) -> float:
-        """The walls' flow at x of the tractions' change since ``before`` (M, 3), relative to the last exact
-        evaluation's largest velocity."""
-        return float(np.max(np.abs(self.reflection.velocity(x, self.traction - before)))) / self._scale
 
 
 # ------------------------------------------------------------------------------------- what the contacts touch

@@ -32,10 +32,10 @@ import math
 
 import numpy as np
 
-__all__ = ["MAX_WALL_EVERY", "WallClock", "solve_in_rounds"]
+__all__ = ["MAX_WALL_EVERY", "ClockedReflection", "WallClock", "solve_in_rounds"]
 
 MAX_WALL_EVERY = 256  # auto: the longest interval, in steps (a hard ceiling whatever the error says)
-MAX_WALL_ROUNDS = 20  # a refresh's slip solve: walls' rounds at most
+MAX_WALL_ROUNDS = 12  # a refresh's slip solve: walls' rounds at most, then the fully coupled solve
 DUE_SLACK = 0.25  # a refresh is due from a quarter step before its time (stage times are t + c h)
 
 
@@ -82,6 +82,12 @@ class WallClock:
         t = self.clock.t if t is None else t
         ref = self.reference
         return ref is None or t >= self.due - DUE_SLACK * self.dt or t == ref[0]
+
+    def refresh_now(self) -> None:
+        """The next evaluations (from the clock's time on) solve the walls exactly, and the interval starts again
+        from one step: a held step's slip solve failed (`solve_in_rounds`)."""
+        self.due = self.clock.t
+        self.interval = self.dt
 
     def held(self, t: float | None = None) -> np.ndarray:
         """q(t) (M, 3) between refreshes: the last refresh's tractions carried at their rate."""
@@ -161,31 +167,107 @@ class WallClock:
 
 def solve_in_rounds(layer, x, rhs, kappa, guess, method="auto", tol=1e-8, max_iter=1000, depth=8):
     """The inertial slip system s = rhs − κ⊙U(s) (`slip_solve.solve_slip`) of a layer whose walls keep this clock
-    (``layer.wall_clock``; `boundaries.SurfaceWalls`, `stokesian.layer.StokesianPairSum`). At a refresh: the walls'
-    tractions are solved at the guess, the system then with them held (``layer._frozen``: the far field's own solve,
-    Gauss–Seidel first where it has one), the tractions again at its solution, and so on until a round changes the
-    walls' flow by less than the clock's tolerance (wall_tol of the largest velocity — what every held step is
-    allowed; ``layer.traction_change``). Each round is one walls' solve, where the fully coupled Newton–Krylov solve
+    (``layer.walls_reflection``, a `ClockedReflection`; `boundaries.SurfaceWalls`, `stokesian.layer.StokesianPairSum`).
+    At a refresh: the walls' tractions are solved at the guess, the system then with them held (``frozen``: the far
+    field's own solve, Gauss–Seidel first where it has one), the tractions again at its solution, and so on until a
+    round changes the walls' flow by less than the clock's tolerance (wall_tol of the largest velocity — what every
+    held step is allowed). Each round is one walls' solve, where the fully coupled Newton–Krylov solve
     makes one per product (26 at the vessel's set 3, 7 ms each); the walls respond to the slips by their wall factor
     (≲ 0.1 a/ℓ), so a round or two. The last round's tractions are the reference, and the step's evaluation at the
     solution reuses them. Single-rate (``wall_every: 1``) or between refreshes: `solve_slip` on the layer."""
     from .slip_solve import SolveReport, solve_slip
 
-    clock = layer.wall_clock
-    if clock is None or clock.single_rate or not clock.is_refresh():
+    from ..errors import SolverError
+
+    walls = layer.walls_reflection
+    if walls is None or walls.clock.single_rate:
         return solve_slip(layer, x, rhs, kappa, guess, method, tol, max_iter, depth)
-    slip, iterations, rounds = np.array(guess, dtype=float), 0, 0
+    if not walls.clock.is_refresh():
+        try:
+            return solve_slip(layer, x, rhs, kappa, guess, method, tol, max_iter, depth)
+        except SolverError:  # held walls can leave the system ill-posed (below): a refresh now, coupled if need be
+            walls.clock.refresh_now()
+    start = np.array(guess, dtype=float)
+    slip, iterations, rounds, last_change = start, 0, 0, math.inf
     layer(x, slip)  # exact tractions at the guess (committed: the reference at this time)
     while True:
         rounds += 1
-        held = layer.traction
-        layer._frozen = True  # the solve below holds them
+        held = walls.traction
+        walls.frozen = True  # the solve below holds them
         try:
             slip, report = solve_slip(layer, x, rhs, kappa, slip, method, tol, max(max_iter - iterations, 1), depth)
+        except SolverError:
+            # held, the walls' reflection of the Oseen part no longer answers the slips; where it is what keeps the
+            # coupling definite the held system is ill-posed (a φ ≈ 0.3 droplet at Re_d = 50 landing on a floor under
+            # Stokesian dynamics stalled at 0.098, tests/integration/test_stokesian_run.py): the coupled solve
+            break
         finally:
-            layer._frozen = False
+            walls.frozen = False
         iterations += report.iterations
         layer(x, slip)  # the tractions at its solution
-        if layer.traction_change(x, held) <= clock.tol or rounds >= MAX_WALL_ROUNDS:
+        change = walls.change(x, held)
+        if change <= walls.clock.tol:
+            return slip, SolveReport(iterations, report.residual, f"{report.method}, {rounds} walls' rounds")
+        if rounds >= MAX_WALL_ROUNDS or change > 0.5 * last_change:
             break
-    return slip, SolveReport(iterations, report.residual, f"{report.method}, {rounds} walls' rounds")
+        last_change = change
+    # the rounds do not contract (spheres near a wall respond to it by O(1): an Oseen droplet at Re_d = 50 landing on a
+    # floor, tests/integration/test_stokesian_run.py): the fully coupled solve, from the guess (where the rounds got
+    # to can be farther off: Newton–Krylov stalled at 0.098 from there)
+    slip, report = solve_slip(layer, x, rhs, kappa, start, method, tol, max(max_iter - iterations, 1), depth)
+    return slip, SolveReport(iterations + report.iterations, report.residual,
+                             f"{report.method}, coupled after {rounds} walls' rounds")
+
+
+class ClockedReflection:
+    """The surface method's reflection (`boundaries.SurfaceReflection`) on a `WallClock`: the panels' flow at the
+    particles, its tractions solved at refreshes (every evaluation single-rate) and carried between them — what both
+    layers that keep the walls (`boundaries.SurfaceWalls`, `stokesian.layer.StokesianPairSum`) share.
+
+    ``traction`` (M, 3) is the last tractions used; ``frozen`` holds them through a refresh's slip solve
+    (`solve_in_rounds`); ``scale`` is the last refresh's velocity scale."""
+
+    def __init__(self, reflection, clock: WallClock):
+        self.reflection, self.clock = reflection, clock
+        self.traction = np.zeros((len(reflection.mesh), 3))
+        self.frozen = False
+        self.scale = 1.0
+        self._held: tuple | None = None  # (t, x, flow) of the last held evaluation
+        self._exact: tuple | None = None  # (t, x, slip, convection, flow) of the last refresh's evaluation
+
+    @property
+    def holds(self) -> bool:
+        """Whether an evaluation now takes the carried tractions (between refreshes, or in a refresh's rounds)."""
+        return self.frozen or not self.clock.is_refresh()
+
+    def flow(self, x, slip, convection, onto, scale_of) -> np.ndarray:
+        """The panels' flow (N, 3) at x (N, 3): at a refresh from the tractions that cancel ``onto()`` (M, 3) at the
+        panels' centres, the interval's error measured relative to ``scale_of(flow)``; between refreshes of the
+        carried tractions (once per time and positions: the same for any slips)."""
+        clock, t = self.clock, self.clock.clock.t
+        if self.holds:
+            held = self._held
+            if held is None or held[0] != t or not np.array_equal(held[1], x):
+                self.traction = clock.held(t)
+                self._held = held = (t, np.array(x, dtype=float), self.reflection.velocity(x, self.traction))
+            return held[2]
+        if clock.single_rate:
+            self.traction = self.reflection.tractions(onto())
+            return self.reflection.velocity(x, self.traction)
+        last = self._exact
+        if (last is not None and last[0] == t and np.array_equal(last[1], x) and np.array_equal(last[2], slip)
+                and (convection is None or np.array_equal(last[3], convection))):
+            return last[4]  # the step's evaluation at the slips its refresh solve ended on: solved there already
+        self.traction = self.reflection.tractions(onto())
+        self._held = None  # a held flow of earlier tractions is stale now
+        flow = self.reflection.velocity(x, self.traction)
+        self.scale = scale = max(float(scale_of(flow)), 1e-300)
+        clock.commit(t, self.traction, lambda dq: float(np.max(np.abs(self.reflection.velocity(x, dq)))) / scale)
+        self._exact = (t, np.array(x, dtype=float), np.array(slip, dtype=float),
+                       None if convection is None else np.array(convection, dtype=float), flow)
+        return flow
+
+    def change(self, x, before) -> float:
+        """The panels' flow at x of the tractions' change since ``before`` (M, 3), relative to the last refresh's
+        velocity scale."""
+        return float(np.max(np.abs(self.reflection.velocity(x, self.traction - before)))) / self.scale

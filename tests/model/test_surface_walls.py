@@ -147,6 +147,33 @@ def test_bits_do_not_depend_on_the_thread_count(rng):
     assert all(np.array_equal(a, b) for a, b in zip(one, two))
 
 
+PANEL_BITS = """
+import sys, numpy as np
+from segdrop.inputs.schema import Vessel
+from segdrop.kernels.surfaces import gauss_points, panel_matrix, panel_velocity
+from segdrop.model.boundaries import surface_mesh
+rng = np.random.default_rng(0)
+mesh = surface_mesh([], Vessel(shape="box", size=[3.0, 3.0, 3.0]), 0.3, 10.0, 0.0)
+x, q = rng.uniform(-1.3, 1.3, (30, 3)), rng.normal(size=(len(mesh), 3))
+np.savez(sys.argv[1], A=panel_matrix(*mesh.panels), v=panel_velocity(x, *mesh.panels, q, rule=gauss_points(*mesh.panels)))
+"""
+
+
+def test_bits_do_not_depend_on_whether_the_kernels_were_compiled_or_loaded(tmp_path):
+    """A process that compiles the panel kernels and one that loads them from its cache give the same bits (they
+    did not while `_panel_flow` was a separately compiled callee: 1e-15 apart)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    (tmp_path / "bits.py").write_text(PANEL_BITS)
+    for name in ("compiled", "loaded"):
+        subprocess.run([sys.executable, str(tmp_path / "bits.py"), str(tmp_path / f"{name}.npz")], env=env, check=True)
+    compiled, loaded = np.load(tmp_path / "compiled.npz"), np.load(tmp_path / "loaded.npz")
+    assert all(np.array_equal(compiled[k], loaded[k]) for k in ("A", "v"))
+
+
 def test_mesh_covers_each_wall_exactly():
     """The panels' areas add up to the walls' (box 2·(wx wy + wy wz + wz wx); the cylinder's side exactly, its
     floor and lid as rings); each panel's normal points into the liquid."""

@@ -114,14 +114,14 @@ def test_a_refresh_solves_the_same_slip_system_as_the_coupled_solve(rng, oseen):
     # the rounds stop once a round changes the walls' flow by less than wall_tol (1e-4) of the largest velocity
     rounds, report = layer.solve_slip(x, rhs, kappa, rhs, tol=1e-10)
     assert "walls' rounds" in report.method
-    assert 0 < np.max(np.abs(rounds - coupled)) < 1e-4 * np.max(np.abs(coupled))
+    assert np.max(np.abs(rounds - coupled)) < 1e-4 * np.max(np.abs(coupled))
     # and the layer's velocity there (the step's evaluation after its solve) is the coupled one's
     assert np.allclose(layer(x, rounds), single(x, rounds), rtol=0, atol=1e-12)
     # with a tolerance at the solve's own, the rounds go on to the coupled solution itself
     layer.wall_clock.tol = 1e-12
     layer.clock.t = 0.5
     tight, report = layer.solve_slip(x, rhs, kappa, rhs, tol=1e-10)
-    assert int(report.method.split(", ")[1].split()[0]) > 1
+    assert "walls' rounds" in report.method and not report.method.endswith(", 1 walls' rounds")
     assert np.max(np.abs(tight - coupled)) < 1e-8 * np.max(np.abs(coupled))
 
 

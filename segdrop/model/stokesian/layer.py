@@ -156,15 +156,13 @@ class StokesianPairSum(PairSumLayerBase):
                      else OSEEN_SLIP)
             self._field = PairSumWorkspace(self.hydro.radius, self.hydro.nu, field)
         from ..far_field import Clock
-        from ..wall_clock import WallClock
+        from ..wall_clock import ClockedReflection, WallClock
 
         self.clock = getattr(far, "clock", None) or Clock()  # shared with a far field that keeps time
-        self.wall_clock = None if self._reflection is None else WallClock(wall_every, dt, wall_tol, self.clock)
-        self._held = None  # (t, x, the panels' flow) of the last held evaluation
-        self._frozen = False  # a refresh's slip solve holds the tractions it was given (`wall_clock.solve_in_rounds`)
-        self._exact = None  # (t, x, slip, convection, the panels' flow) of the last refresh's evaluation
-        self._scale = 1.0  # its spheres' largest slip
-        self.traction = None  # the panels' tractions of the last refresh
+        self.wall_clock = self.walls_reflection = None  # the panels' tractions on their own clock (`model.wall_clock`)
+        if self._reflection is not None:
+            self.wall_clock = WallClock(wall_every, dt, wall_tol, self.clock)
+            self.walls_reflection = ClockedReflection(self._reflection, self.wall_clock)
         self._cache_key = None
         self._cache = None
         self._ambient_key = None  # (x, s) of the last evaluation's ambient flow u', and u' (N, 3)
@@ -179,7 +177,7 @@ class StokesianPairSum(PairSumLayerBase):
     @property
     def holds_walls(self) -> bool:
         """Whether an evaluation now takes the panels' carried flow (between refreshes, or in a refresh's rounds)."""
-        return self.wall_clock is not None and (self._frozen or not self.wall_clock.is_refresh())
+        return self.walls_reflection is not None and self.walls_reflection.holds
 
     def stokesian_velocity(self, x: np.ndarray, slip: np.ndarray, ambient: np.ndarray | None) -> np.ndarray:
         """U_SD (N, 3) for forces a s and ambient flow u'; the last call is remembered (the
@@ -260,32 +258,19 @@ class StokesianPairSum(PairSumLayerBase):
 
     def _panels_flow(self, x, slip, convection, force) -> np.ndarray:
         """The panels' flow (N, 3) at x: their tractions solved for the flow they cancel at their centres at a refresh
-        of the walls' clock (every evaluation single-rate), carried between refreshes (`model.wall_clock`)."""
-        clock, t = self.wall_clock, self.clock.t
-        if self._frozen or not clock.is_refresh():
-            held = self._held
-            if held is None or held[0] != t or not np.array_equal(held[1], x):
-                self._held = held = (t, x.copy(), self._reflection.velocity(x, clock.held(t)))
-            return held[2]
-        last = self._exact
-        if (not clock.single_rate and last is not None and last[0] == t and np.array_equal(last[1], x)
-                and np.array_equal(last[2], slip) and (convection is None or np.array_equal(last[3], convection))):
-            return last[4]  # the step's evaluation at the slips its refresh solve ended on: solved there already
-        centres = self._reflection.mesh.centres
-        onto = self._field.field_velocity(centres, x, slip, convection)
-        if self.walls:  # exact walls: their Stokes part is in R already, only u' is reflected
-            onto -= self._stokes.field_velocity(centres, x, slip)
-        if self.surface_walls is not None:
-            onto += self.surface_walls.image_flow(x, force, centres)
-        traction = self._reflection.tractions(onto)
-        self._held = None
-        reflected = self._reflection.velocity(x, traction)
-        if not clock.single_rate:  # the interval's error relative to the spheres' largest slip (their own speed)
-            scale = max(float(np.max(np.abs(slip))), 1e-300)
-            clock.commit(t, traction, lambda dq: float(np.max(np.abs(self._reflection.velocity(x, dq)))) / scale)
-            self.traction, self._scale = traction, scale
-            self._exact = (t, x.copy(), slip.copy(), None if convection is None else np.array(convection), reflected)
-        return reflected
+        of the walls' clock (every evaluation single-rate), carried between refreshes (`model.wall_clock`); the
+        interval's error is measured relative to the spheres' largest slip (their own speed)."""
+
+        def onto():
+            centres = self._reflection.mesh.centres
+            data = self._field.field_velocity(centres, x, slip, convection)
+            if self.walls:  # exact walls: their Stokes part is in R already, only u' is reflected
+                data -= self._stokes.field_velocity(centres, x, slip)
+            if self.surface_walls is not None:
+                data += self.surface_walls.image_flow(x, force, centres)
+            return data
+
+        return self.walls_reflection.flow(x, slip, convection, onto, lambda flow: np.max(np.abs(slip)))
 
     def solve_slip(self, x, rhs, kappa, guess, method="auto", tol=1e-8, max_iter=1000, depth=8):
         """The inertial slip system s = rhs − κ⊙U(s): on the walls' clock, at a refresh, in walls' rounds
@@ -293,11 +278,6 @@ class StokesianPairSum(PairSumLayerBase):
         from ..wall_clock import solve_in_rounds
 
         return solve_in_rounds(self, x, rhs, kappa, guess, method, tol, max_iter, depth)
-
-    def traction_change(self, x: np.ndarray, before: np.ndarray) -> float:
-        """The panels' flow at x of the tractions' change since ``before`` (M, 3), relative to the last refresh's
-        largest slip."""
-        return float(np.max(np.abs(self._reflection.velocity(x, self.traction - before)))) / self._scale
 
     def preconditioner(self, x: np.ndarray, kappa: np.ndarray):
         """For the inertial slip system s = b − κ⊙U(s) (`solvers.solve_slip`'s Newton–Krylov): v (N, 3) ↦ P⁻¹v,
