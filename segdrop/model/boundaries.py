@@ -366,8 +366,13 @@ class SurfaceWalls(WallLayerBase):
         self._workspace = PairSumWorkspace(self.radius, hydro.nu, field)
         self.factor_seconds = self.reflection.factor_seconds
         self.clock = getattr(pair_sum, "clock", None) or Clock()  # shared with a far field that keeps time
-        self.wall_clock = WallClock(every, dt, tol, self.clock)  # `wall_every`: when q is solved (module doc)
-        self.walls_reflection = ClockedReflection(self.reflection, self.wall_clock)
+        # `wall_every`: when q is solved (module doc)
+        self.walls_reflection = ClockedReflection(self.reflection, WallClock(every, dt, tol, self.clock))
+
+    @property
+    def wall_clock(self) -> WallClock:
+        """The walls' clock (`model.wall_clock`; its state is what a resumed run needs)."""
+        return self.walls_reflection.clock
 
     @property
     def traction(self) -> np.ndarray:

@@ -175,9 +175,8 @@ def solve_in_rounds(layer, x, rhs, kappa, guess, method="auto", tol=1e-8, max_it
     makes one per product (26 at the vessel's set 3, 7 ms each); the walls respond to the slips by their wall factor
     (≲ 0.1 a/ℓ), so a round or two. The last round's tractions are the reference, and the step's evaluation at the
     solution reuses them. Single-rate (``wall_every: 1``) or between refreshes: `solve_slip` on the layer."""
-    from .slip_solve import SolveReport, solve_slip
-
     from ..errors import SolverError
+    from .slip_solve import SolveReport, solve_slip
 
     walls = layer.walls_reflection
     if walls is None or walls.clock.single_rate:

@@ -311,7 +311,7 @@ def _wall_calibration(case_json: str, numerics_json: str) -> tuple[float, float]
     if clock is not None:  # a refresh's cost: the walls solved at every call
         from ..model.wall_clock import WallClock
 
-        layer.wall_clock = layer.walls_reflection.clock = WallClock(1, numerics.dt, numerics.wall_tol, layer.clock)
+        layer.walls_reflection.clock = WallClock(1, numerics.dt, numerics.wall_tol, layer.clock)
     layer(x, slip, **kwargs), free(x, slip, **kwargs)  # untimed: first calls
     free_seconds = _best_of(lambda: free(x, slip, **kwargs))
     per_evaluation = max(float(_best_of(lambda: layer(x, slip, **kwargs)) - free_seconds), 0.0)

@@ -159,14 +159,18 @@ class StokesianPairSum(PairSumLayerBase):
         from ..wall_clock import ClockedReflection, WallClock
 
         self.clock = getattr(far, "clock", None) or Clock()  # shared with a far field that keeps time
-        self.wall_clock = self.walls_reflection = None  # the panels' tractions on their own clock (`model.wall_clock`)
+        self.walls_reflection = None  # the panels' tractions on their own clock (`model.wall_clock`)
         if self._reflection is not None:
-            self.wall_clock = WallClock(wall_every, dt, wall_tol, self.clock)
-            self.walls_reflection = ClockedReflection(self._reflection, self.wall_clock)
+            self.walls_reflection = ClockedReflection(self._reflection, WallClock(wall_every, dt, wall_tol, self.clock))
         self._cache_key = None
         self._cache = None
         self._ambient_key = None  # (x, s) of the last evaluation's ambient flow u', and u' (N, 3)
         self._ambient = None
+
+    @property
+    def wall_clock(self):
+        """The panels' clock (`model.wall_clock`), None without panels."""
+        return None if self.walls_reflection is None else self.walls_reflection.clock
 
     @property
     def linear(self) -> bool:
